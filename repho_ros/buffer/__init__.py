@@ -1,0 +1,1 @@
+"""The adaptive buffer: per-frame rollout statistics, start sampling and kinematic updates."""
