@@ -1,0 +1,134 @@
+"""The adaptive buffer: Traverse RSI, adaptive probabilities, kinematic updates, persistence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from repho_ros.buffer.adaptive import AdaptiveBuffer, BufferConfig
+from repho_ros.buffer.records import RolloutRecord, pack_records, unpack_records
+
+
+def _record(direction, start, steps, terminated=True, reward=1.0, nq=3, nv=2):
+    sign = 1 if direction == "forward" else -1
+    frames = start + sign * np.arange(steps + 1)
+    return RolloutRecord(direction, start, frames, np.tile(frames[:, None], (1, nq)).astype(float) + 0.5,
+                         np.ones((steps + 1, nv)), np.full(steps + 1, reward), terminated)
+
+
+def test_traverse_rsi_visits_every_frame_equally_often():
+    buf = AdaptiveBuffer(50, BufferConfig(traverse_passes=3))
+    rng = np.random.default_rng(0)
+    frames = np.concatenate([buf.sample_starts("forward", 7, rng) for _ in range(21)])  # 147 = 3 x 49
+    counts = np.bincount(frames, minlength=50)
+    assert counts[:49].tolist() == [3] * 49 and counts[49] == 0  # last frame has no step left
+    assert not buf.in_traverse("forward")
+    back = np.concatenate([buf.sample_starts("backward", 49, rng) for _ in range(3)])
+    assert np.bincount(back, minlength=50)[1:].tolist() == [3] * 49 and 0 not in back
+
+
+def test_adaptive_probabilities_move_toward_long_rollout_frames():
+    cfg = BufferConfig(traverse_passes=1, ramp_rollouts=10, floor=0.1, sharpness=1.0, kinematic_updates="off")
+    buf = AdaptiveBuffer(11, cfg, directions=("forward",))
+    rng = np.random.default_rng(0)
+    buf.sample_starts("forward", 9, rng)
+    assert buf.in_traverse("forward")
+    buf.sample_starts("forward", 1, rng)  # the pass (frames 0..9) is complete
+    p0 = buf.probabilities("forward")  # no statistics yet: uniform
+    # frame 2 survives to the clip end (ratio 1), every other frame fails after 1 step;
+    # these 10 reports complete the ramp (ramp_rollouts=10)
+    buf.report([_record("forward", f, 1) for f in range(10) if f != 2] + [_record("forward", 2, 8, terminated=False)])
+    p = buf.probabilities("forward")
+    assert p0[:10] == pytest.approx(np.full(10, 0.1))
+    assert p.sum() == pytest.approx(1.0) and p[10] == 0.0
+    # rho: frame 2 -> 1; frame f with 1 step out of (10 - f) possible -> 1/(10-f)
+    rho = np.array([1 / (10 - f) for f in range(10)])
+    rho[2] = 1.0
+    expected = 0.1 / 10 + 0.9 * rho / rho.sum()
+    assert p[:10] == pytest.approx(expected)
+    assert p[2] == p.max() and p[:10].min() >= 0.1 / 10 - 1e-12
+
+
+def test_uniform_sampling_when_adaptive_is_off():
+    buf = AdaptiveBuffer(11, BufferConfig(traverse_passes=0, adaptive_sampling=False), ("forward",))
+    buf.report([_record("forward", 2, 8, terminated=False)] * 5)
+    assert buf.probabilities("forward")[:10] == pytest.approx(np.full(10, 0.1))
+
+
+def test_update_replaces_only_with_a_better_score():
+    cfg = BufferConfig(min_update_score=0.5, skip_first_steps=0, skip_last_steps=0, min_rollout_steps=1,
+                       reward_window=1, score_decay=0.0)
+    buf = AdaptiveBuffer(40, cfg, ("forward",))
+    assert buf.report([_record("forward", 0, 20, terminated=False, reward=0.6)]) == 21
+    mask, qpos, _, score = buf.updated_states()
+    assert mask[:21].all() and not mask[21:].any() and score[5] == pytest.approx(0.6)
+    # a worse rollout over the same frames changes nothing
+    assert buf.report([_record("forward", 0, 20, terminated=False, reward=0.55)]) == 0
+    # a better one replaces; its states are marked by a different qpos offset
+    rec = _record("forward", 0, 20, terminated=False, reward=0.9)
+    rec.qpos = rec.qpos + 100
+    assert buf.report([rec]) == 21
+    assert buf.updated_states()[1][5, 0] == pytest.approx(105.5)
+    # scores under the threshold never update
+    assert buf.report([_record("forward", 25, 10, terminated=False, reward=0.4)]) == 0
+
+
+def test_state_score_uses_remaining_length_and_reward():
+    cfg = BufferConfig(skip_first_steps=2, skip_last_steps=3, min_rollout_steps=5, reward_window=2, max_episode_steps=300)
+    buf = AdaptiveBuffer(100, cfg, ("forward",))
+    rec = _record("forward", 10, 20, terminated=True, reward=0.8)
+    s = buf.state_scores(rec)
+    # state k: remaining 20-k of min(300, 99-(10+k)) frames left, times mean reward 0.8
+    k = 5
+    assert s[k] == pytest.approx((20 - k) / (89 - k) * 0.8)
+    assert (s[:2] == -1).all() and (s[18:] == -1).all() and s[17] > 0
+
+
+def test_backward_updates_land_on_the_unreversed_frames():
+    cfg = BufferConfig(min_update_score=0.1, skip_first_steps=0, skip_last_steps=0, min_rollout_steps=1, score_decay=0)
+    buf = AdaptiveBuffer(30, cfg)
+    rec = _record("backward", 20, 10, terminated=False)  # visits frames 20, 19, ..., 10
+    buf.report([rec])
+    mask, qpos, _, _ = buf.updated_states()
+    assert np.nonzero(mask)[0].tolist() == list(range(10, 21))
+    assert qpos[13, 0] == pytest.approx(13.5)  # the state simulated at forward frame 13
+    has, q, _ = buf.initial_states(np.array([13, 25]))
+    assert has.tolist() == [True, False] and q[0, 0] == pytest.approx(13.5)
+
+
+def test_updates_off_stores_nothing():
+    buf = AdaptiveBuffer(30, BufferConfig(kinematic_updates="off", min_rollout_steps=1))
+    buf.report([_record("forward", 0, 20, terminated=False)])
+    has, q, _ = buf.initial_states(np.arange(5))
+    assert not has.any() and q is None and buf.coverage() == 0
+
+
+def test_state_dict_round_trip_continues_identically(tmp_path):
+    cfg = BufferConfig(traverse_passes=1, ramp_rollouts=5, min_rollout_steps=1, skip_first_steps=0)
+    a = AdaptiveBuffer(20, cfg)
+    rng = np.random.default_rng(3)
+    a.sample_starts("forward", 7, rng)
+    a.report([_record("forward", 3, 10, terminated=False, reward=0.9), _record("backward", 15, 4)])
+    state = a.state_dict()
+    np.savez(tmp_path / "b.npz", **state)
+    b = AdaptiveBuffer(20, cfg)
+    b.load_state_dict(dict(np.load(tmp_path / "b.npz")))
+    ra, rb = np.random.default_rng(9), np.random.default_rng(9)
+    assert np.array_equal(a.sample_starts("forward", 30, ra), b.sample_starts("forward", 30, rb))
+    assert np.array_equal(a.probabilities("backward"), b.probabilities("backward"))
+    assert np.array_equal(a.updated_states()[1], b.updated_states()[1])
+
+
+def test_pack_unpack_records_round_trip():
+    recs = [_record("forward", 2, 5), _record("backward", 9, 3, terminated=False)]
+    back = unpack_records(pack_records(recs))
+    assert [(r.direction, r.start_frame, r.terminated, r.length) for r in back] == [
+        ("forward", 2, True, 5), ("backward", 9, False, 3)]
+    assert np.array_equal(back[1].frames, [9, 8, 7, 6]) and np.array_equal(back[0].qpos, recs[0].qpos)
+
+
+def test_plot_writes_a_png(tmp_path):
+    buf = AdaptiveBuffer(20, BufferConfig(min_rollout_steps=1, skip_first_steps=0))
+    buf.report([_record("forward", 3, 10, terminated=False)])
+    path = buf.plot(str(tmp_path / "buf.png"))
+    assert open(path, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
