@@ -1,0 +1,35 @@
+# Refinement presets for `repho refine --preset NAME` and the tracker node.
+# Each preset: refine -> repho_ros.train.config.RefineConfig, env -> repho_ros.sim.config.EnvConfig.
+# Unset fields take the dataclass defaults (documented there).
+cpu:
+  refine:
+    num_envs: 64
+    num_steps_per_env: 32
+    dual: two
+    max_seconds: 1200.0
+    eval_interval_iterations: 10
+    checkpoint_interval_iterations: 50
+  env: {}
+test:
+  refine:
+    num_envs: 4
+    num_steps_per_env: 8
+    dual: two
+    max_seconds: 0.0
+    max_samples: 128
+    eval_interval_iterations: 2
+    checkpoint_interval_iterations: 2
+    target_refresh_iterations: 1
+    ppo:
+      actor_hidden_dims: [32, 32]
+      critic_hidden_dims: [32, 32]
+      num_mini_batches: 2
+      num_learning_epochs: 1
+    buffer:
+      traverse_passes: 1
+      ramp_rollouts: 20
+      min_rollout_steps: 3
+      skip_first_steps: 1
+      skip_last_steps: 1
+      min_update_score: 0.05
+  env: {}

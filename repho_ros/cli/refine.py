@@ -1,0 +1,100 @@
+"""``repho refine INPUT --out OUT``: train the tracking policies on one sequence and write the result."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from repho_ros.errors import InputError
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("refine", help="refine a noisy reconstruction by RL tracking in MuJoCo",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("input", help="sequence file (project .npz, VisTracker .pkl, BEHAVE/InterCap dir)")
+    p.add_argument("--out", required=True, help="refined sequence (.npz, project format)")
+    p.add_argument("--preset", default="cpu", help="preset in config/refine.yaml (cpu, test)")
+    p.add_argument("--config", default=None, help="another refine.yaml")
+    p.add_argument("--ablation", default="full", help="Table 3 row: naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full")
+    budget = p.add_mutually_exclusive_group()
+    budget.add_argument("--minutes", type=float, default=None, help="wall-clock budget")
+    budget.add_argument("--samples", type=int, default=None, help="sample budget (all directions); exact with --resume")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
+    p.add_argument("--run-dir", default=None, help="checkpoints, curves, buffer plot (default OUT.run/)")
+    p.add_argument("--policy", default=None, help="checkpoint: skip training, refine by inference only")
+    p.add_argument("--init-policy", default=None, help="checkpoint to start the policies from (fine-tuning)")
+    p.add_argument("--object-dir", default=None, help="object templates for real formats (BEHAVE layout)")
+    p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
+    p.set_defaults(func=run)
+
+
+def format_progress(stats: dict) -> str:
+    """One progress line: iteration, samples, rate, episode length, eval SR-F, coverage, ETA."""
+    eta = stats.get("eta_s", float("nan"))
+    eta_txt = "--:--" if eta != eta else f"{int(eta) // 60:d}:{int(eta) % 60:02d}"
+    srf = stats.get("eval_sr_f", float("nan"))
+    return (f"it {stats['iteration']:5d} | {stats['samples'] / 1000:8.1f}k samples | {stats['samples_per_s']:6.0f} samples/s"
+            f" | ep len {stats['mean_rollout_len']:6.1f} | SR-F {'  -  ' if srf != srf else f'{srf:.2f}'}"
+            f" | updated {100 * stats['coverage']:3.0f}% | ETA {eta_txt}")
+
+
+def load_input(path: str, object_dir: str | None = None):
+    """Read any supported sequence format."""
+    try:
+        from repho_ros.formats import load_any
+    except ImportError:  # pragma: no cover - formats always ship; keeps the CLI usable on project files
+        from repho_ros.data.io_repho import load_sequence
+
+        return load_sequence(path)
+    return load_any(path, object_dir=object_dir)
+
+
+def run(args) -> int:
+    from repho_ros.data.io_repho import save_sequence
+    from repho_ros.train.config import load_refine_config
+    from repho_ros.train.refiner import Refiner
+
+    seq = load_input(args.input, args.object_dir)
+    overrides: dict = {"refine": {}}
+    if args.minutes is not None:
+        overrides["refine"].update(max_seconds=60.0 * args.minutes, max_samples=0)
+    if args.samples is not None:
+        overrides["refine"].update(max_samples=args.samples, max_seconds=0.0)
+    if args.policy:
+        overrides["refine"].update(max_samples=0, max_seconds=0.0)
+    cfg, env_cfg = load_refine_config(args.preset, args.config, args.ablation, overrides)
+    out = Path(args.out)
+    run_dir = Path(args.run_dir) if args.run_dir else out.with_name(out.stem + ".run")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    ckpt = run_dir / "checkpoint.pt"
+    refiner = Refiner(seq, cfg, env_cfg, seed=args.seed)
+    log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
+    if args.policy:
+        refiner.load_state(args.policy, weights_only=True)
+    else:
+        if args.resume:
+            if not ckpt.exists():
+                raise InputError(ckpt, "no checkpoint to resume from")
+            refiner.load_state(ckpt)
+            log(f"resumed at iteration {refiner.iteration} ({refiner.samples} samples)")
+        elif args.init_policy:
+            refiner.load_state(args.init_policy, weights_only=True)
+        log(f"refining {seq.name}: {seq.num_frames} frames, directions {refiner.directions}, "
+            f"{cfg.num_envs} worlds x {cfg.num_steps_per_env} steps, budget "
+            + (f"{cfg.max_samples} samples" if cfg.max_samples else f"{cfg.max_seconds / 60:.1f} min"))
+        try:
+            refiner.run(progress=lambda st: log(format_progress(st)), checkpoint_path=ckpt)
+        except KeyboardInterrupt:
+            refiner.save(ckpt)
+            print(f"interrupted; checkpoint in {ckpt} (continue with --resume)", file=sys.stderr)
+            return 130
+        refiner.curves.write_csv(run_dir / "curves.csv")
+        refiner.curves.write_png(run_dir / "curves.png", title=f"{seq.name} ({args.ablation})")
+        refiner.buffer.plot(str(run_dir / "buffer.png"), seq.fps)
+    refined, result = refiner.refine_sequence()
+    save_sequence(refined, out)
+    print(f"wrote {out}: SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, "
+          f"{100 * result['valid_fraction']:.0f}% frames refined; run files in {run_dir}", flush=True)
+    return 0

@@ -1,0 +1,108 @@
+"""Refinement settings: PPO, the adaptive buffer, dual propagation, budgets. Presets in config/refine.yaml."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from repho_ros.buffer.adaptive import BufferConfig
+from repho_ros.config import CONFIG_DIR, doc_field, from_dict, load_config
+
+DUAL_MODES = ("off", "shared", "two")
+
+
+@dataclass
+class PPOConfig:
+    """rsl_rl PPO and actor/critic settings (one set per direction)."""
+
+    actor_hidden_dims: list = doc_field([512, 256, 128], "actor MLP hidden layer sizes")
+    critic_hidden_dims: list = doc_field([512, 256, 128], "critic MLP hidden layer sizes")
+    activation: str = doc_field("elu", "MLP activation")
+    obs_normalization: bool = doc_field(True, "empirical observation normalisation in actor and critic")
+    init_std: float = doc_field(0.3, "initial action std (actions are scaled residuals)")
+    std_min: float = doc_field(0.05, "lower clamp of the action std")
+    learn_std: bool = doc_field(True, "learn the action std (False: fixed at init_std)")
+    learning_rate: float = doc_field(3e-4, "Adam learning rate (start value for the adaptive schedule)")
+    schedule: str = doc_field("adaptive", "fixed | adaptive (KL-based learning-rate schedule)")
+    desired_kl: float = doc_field(0.01, "target KL for the adaptive schedule")
+    num_learning_epochs: int = doc_field(5, "PPO epochs per iteration")
+    num_mini_batches: int = doc_field(4, "mini-batches per epoch")
+    clip_param: float = doc_field(0.2, "PPO ratio clip")
+    gamma: float = doc_field(0.99, "discount")
+    lam: float = doc_field(0.95, "GAE lambda")
+    value_loss_coef: float = doc_field(1.0, "value loss weight")
+    entropy_coef: float = doc_field(0.0, "entropy bonus weight")
+    max_grad_norm: float = doc_field(1.0, "gradient clip norm")
+
+
+@dataclass
+class RefineConfig:
+    """Everything ``repho refine`` and the tracker node need besides the environment."""
+
+    num_envs: int = doc_field(64, "parallel worlds per direction")
+    num_steps_per_env: int = doc_field(32, "control steps per world per PPO iteration")
+    dual: str = doc_field("two", "dual propagation: off (forward only) | shared (one policy, both directions) | two")
+    target_refresh_iterations: int = doc_field(10, "rebuild the tracked reference from updated frames every N iterations")
+    eval_interval_iterations: int = doc_field(10, "deterministic SR-F evaluation every N iterations")
+    checkpoint_interval_iterations: int = doc_field(50, "checkpoint (and truncate all episodes) every N iterations")
+    max_seconds: float = doc_field(1200.0, "wall-clock training budget [s] (0 = unlimited)")
+    max_samples: int = doc_field(0, "sample budget, all directions together (0 = unlimited)")
+    torch_threads: int = doc_field(1, "torch threads (1 leaves the cores to the physics threads)")
+    restart_after_failure: bool = doc_field(True, "refined output: restart the rollout after a failure to cover the clip")
+    invalid_tail_steps: int = doc_field(10, "refined output: frames before a failure marked invalid")
+    buffer: BufferConfig = doc_field(BufferConfig, "adaptive buffer and kinematic updates")
+    ppo: PPOConfig = doc_field(PPOConfig, "PPO hyper-parameters")
+
+    def directions(self) -> tuple[str, ...]:
+        """Directions trained under the dual mode."""
+        if self.dual not in DUAL_MODES:
+            raise ValueError(f"dual must be one of {DUAL_MODES}, got {self.dual!r}")
+        return ("forward",) if self.dual == "off" else ("forward", "backward")
+
+
+#: Table 3 rows of the paper as overrides of the full method.
+ABLATIONS = {
+    "naive": {"dual": "off", "buffer": {"adaptive_sampling": False, "kinematic_updates": "off"}},
+    "adaptive": {"dual": "off", "buffer": {"adaptive_sampling": True, "kinematic_updates": "off"}},
+    "adaptive_updates": {"dual": "off", "buffer": {"kinematic_updates": "init_target"}},
+    "dual_init_only": {"dual": "two", "buffer": {"kinematic_updates": "init"}},
+    "dual_shared": {"dual": "shared", "buffer": {"kinematic_updates": "init_target"}},
+    "full": {},
+}
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out.get(k, {}), v) if isinstance(v, dict) else v
+    return out
+
+
+def load_refine_config(preset: str = "cpu", path: str | None = None, ablation: str = "full",
+                       overrides: dict | None = None):
+    """Load ``(RefineConfig, EnvConfig)`` for a preset from ``config/refine.yaml`` (or ``path``).
+
+    The YAML maps preset names to ``{refine: {...}, env: {...}}``; ``ablation`` applies a Table 3
+    row from :data:`ABLATIONS`; ``overrides`` (nested dict) is applied last.
+    """
+    import yaml
+
+    from repho_ros.errors import InputError
+    from repho_ros.sim.config import EnvConfig
+
+    cfg_path = path or (CONFIG_DIR / "refine.yaml")
+    data = yaml.safe_load(open(cfg_path)) or {}
+    if preset not in data:
+        raise InputError(cfg_path, f"unknown preset {preset!r}; known: {sorted(data)}")
+    if ablation not in ABLATIONS:
+        raise InputError("--ablation", f"unknown ablation {ablation!r}; known: {sorted(ABLATIONS)}")
+    block = data[preset] or {}
+    refine_dict = _merge(block.get("refine", {}) or {}, ABLATIONS[ablation])
+    env_dict = dict(block.get("env", {}) or {})
+    if overrides:
+        refine_dict = _merge(refine_dict, overrides.get("refine", {}))
+        env_dict = _merge(env_dict, overrides.get("env", {}))
+    return from_dict(RefineConfig, refine_dict, f"{cfg_path}:{preset}.refine"), \
+        from_dict(EnvConfig, env_dict, f"{cfg_path}:{preset}.env")
+
+
+__all__ = ["PPOConfig", "RefineConfig", "ABLATIONS", "DUAL_MODES", "load_refine_config", "load_config"]
