@@ -4,7 +4,7 @@
   <name>repho_ros</name>
   <version>0.1.0</version>
   <description>RePHO: physically plausible human-object interactions from noisy monocular reconstructions, by RL tracking in MuJoCo, as ROS 2 nodes.</description>
-  <maintainer email="repho@localhost">RePHO-ROS developers</maintainer>
+  <maintainer email="repho@example.com">RePHO-ROS developers</maintainer>
   <license>MIT</license>
 
   <exec_depend>rclpy</exec_depend>

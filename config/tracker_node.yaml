@@ -1,0 +1,40 @@
+# Default parameters of tracker_node (generated from repho_ros.nodes.configs.TrackerNodeConfig;
+# a test checks this file against the dataclass).
+/tracker_node:
+  ros__parameters:
+    # forward | backward
+    direction: "forward"
+    # sequence file or bag to refine; empty = collect it from the input namespace
+    source: ""
+    # namespace the kinematic sequence arrives on
+    input_namespace: "/repho/kinematic"
+    # namespace the refined sequence is published under
+    output_namespace: "/repho/refined"
+    # publish the refined sequence when done (forward direction only)
+    publish_refined: true
+    # checkpoint: skip training, refine by inference only
+    policy: ""
+    # checkpoint to start the policy from (fine-tuning)
+    init_policy: ""
+    # preset in the refine config (cpu, test)
+    refine_preset: "cpu"
+    # refine YAML (default: the package's config/refine.yaml)
+    refine_config: ""
+    # training budget [s]; < 0 = the preset's
+    max_seconds: -1.0
+    # sample budget of this direction; < 0 = the preset's
+    max_samples: -1
+    # seed of the environments, sampling and torch
+    seed: 0
+    # exchange rollout reports and updates with the buffer node
+    use_buffer_node: true
+    # wait at most this long for the buffer's update after each report [s]
+    buffer_wait_s: 2.0
+    # fail when the sequence stops arriving for this long [s]
+    frame_timeout_s: 10.0
+    # write the trained policy here when done; empty = none
+    checkpoint: ""
+    # exit after publishing (otherwise serve republish requests)
+    exit_when_done: false
+    # period of the /diagnostics status [s]
+    diagnostics_period_s: 1.0

@@ -1,0 +1,151 @@
+"""``repho bag info|export|import|make-samples``: MCAP bags <-> sequence files (no ROS needed).
+
+- ``info BAG``: topics, types, message counts, the sequences in it.
+- ``export BAG --out SEQ.npz [--namespace NS]``: rebuild one sequence (default: the refined one if
+  present, else the kinematic one) and write it in the project format.
+- ``import SEQ --out BAG.mcap [--namespace NS] [--gt GT]``: write a sequence file (any supported
+  format) as a bag of reconstructions the publisher can replay, optionally with the ground truth
+  under ``/repho/ground_truth``.
+- ``make-samples --out DIR``: the bundled sample bags: synthetic noisy reconstructions (+ ground
+  truth) of a few interaction kinds, seeded, each < 2 MB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from repho_ros.errors import InputError
+
+NS_PREFERENCE = ("/repho/refined", "/repho/kinematic")
+#: (file stem, synth kind, seed, seconds) of the bundled samples; the first is the publisher's default.
+SAMPLES = (("lift_box", "lift_box", 0, 4.0), ("push_box", "push_box", 1, 4.0), ("carry_box", "carry_box", 2, 4.0))
+MAX_SAMPLE_BYTES = 2 * 1024 * 1024
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("bag", help="inspect MCAP bags, convert between bags and sequence files")
+    cmds = p.add_subparsers(dest="bag_command", required=True)
+    info = cmds.add_parser("info", help="topics, types, counts and sequences of a bag")
+    info.add_argument("bag")
+    info.add_argument("--json", action="store_true", help="machine-readable output")
+    exp = cmds.add_parser("export", help="bag -> sequence file (.npz, project format)")
+    exp.add_argument("bag")
+    exp.add_argument("--out", required=True)
+    exp.add_argument("--namespace", default=None, help="sequence namespace (default: refined, else kinematic)")
+    imp = cmds.add_parser("import", help="sequence file -> bag of reconstructions")
+    imp.add_argument("input", help="sequence file (project .npz, VisTracker .pkl, BEHAVE/InterCap dir)")
+    imp.add_argument("--out", required=True, help="output .mcap")
+    imp.add_argument("--namespace", default="/repho/kinematic")
+    imp.add_argument("--gt", default=None, help="ground-truth sequence to add under /repho/ground_truth")
+    imp.add_argument("--object-dir", default=None, help="object templates for real formats")
+    imp.add_argument("--start-stamp-s", type=float, default=0.0, help="stamp of the first frame [s]")
+    imp.add_argument("--markers", action="store_true", help="also store the MarkerArray per frame (larger)")
+    mk = cmds.add_parser("make-samples", help="write the bundled synthetic sample bags")
+    mk.add_argument("--out", default="bags")
+    mk.add_argument("--only", nargs="*", default=None, help="sample names to write (default all)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    return {"info": cmd_info, "export": cmd_export, "import": cmd_import, "make-samples": cmd_make_samples}[
+        args.bag_command](args)
+
+
+def cmd_info(args) -> int:
+    from msg_adapters.bagfile import bag_info, read_sequences
+
+    info = bag_info(args.bag)
+    seqs = read_sequences(args.bag) if info["sequences"] else {}
+    info["sequence_summary"] = {ns: {"name": s.name, "frames": s.num_frames, "fps": s.fps, "object": s.obj.name,
+                                     "valid_frames": int(s.valid.sum())} for ns, s in seqs.items()}
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    dur = 0.0 if info["start_ns"] is None else (info["end_ns"] - info["start_ns"]) / 1e9
+    print(f"{info['path']}: {info['messages']} messages, {dur:.2f} s")
+    width = max([len(t) for t in info["topics"]] + [5])
+    for t, v in info["topics"].items():
+        print(f"  {t:<{width}}  {v['type']:<40} {v['count']:6d}")
+    for ns, s in info["sequence_summary"].items():
+        print(f"  sequence {ns}: {s['name']}, {s['frames']} frames at {s['fps']:g} fps, object {s['object']}, "
+              f"{s['valid_frames']} valid")
+    return 0
+
+
+def pick_namespace(available: list[str], wanted: str | None, source: str) -> str:
+    """The namespace to export: ``wanted`` or the first of refined / kinematic that is present."""
+    if wanted is not None:
+        if wanted not in available:
+            raise InputError(source, f"no sequence under {wanted}; the bag has {available}", "--namespace")
+        return wanted
+    for ns in NS_PREFERENCE:
+        if ns in available:
+            return ns
+    if len(available) == 1:
+        return available[0]
+    raise InputError(source, f"several sequences {available}; choose one with --namespace", "--namespace")
+
+
+def cmd_export(args) -> int:
+    from msg_adapters.bagfile import bag_info, read_sequences
+    from repho_ros.data.io_repho import save_sequence
+
+    ns = pick_namespace(bag_info(args.bag)["sequences"], args.namespace, args.bag)
+    seq = read_sequences(args.bag, [ns])[ns]
+    out = save_sequence(seq, args.out)
+    print(f"wrote {out}: {seq.name} ({ns}), {seq.num_frames} frames")
+    return 0
+
+
+def load_input(path: str, object_dir: str | None = None):
+    """Read any supported sequence format (the project's own format until the real loaders exist)."""
+    try:
+        from repho_ros.formats import load_any
+    except ImportError:
+        from repho_ros.data.io_repho import load_sequence
+
+        return load_sequence(path)
+    return load_any(path, object_dir=object_dir)
+
+
+def cmd_import(args) -> int:
+    from msg_adapters.bagfile import write_sequence_bag
+
+    seqs = {args.namespace: load_input(args.input, args.object_dir)}
+    if args.gt:
+        seqs["/repho/ground_truth"] = load_input(args.gt, args.object_dir)
+    out = write_sequence_bag(args.out, seqs, int(round(args.start_stamp_s * 1e9)), with_markers=args.markers)
+    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB): " + ", ".join(f"{ns} {s.name}" for ns, s in seqs.items()))
+    return 0
+
+
+def make_sample(kind: str, seed: int, seconds: float):
+    """``(gt, noisy)`` synthetic sequences of ``kind`` (seeded)."""
+    import numpy as np
+
+    from repho_ros.synth import NoiseConfig, apply_noise, generate
+
+    gt = generate(kind, seed)
+    n = min(gt.num_frames, int(round(seconds * gt.fps)))
+    if n < gt.num_frames:
+        gt = gt.slice(0, n)
+    noisy = apply_noise(gt, NoiseConfig(), np.random.default_rng(seed))
+    return gt, noisy
+
+
+def cmd_make_samples(args) -> int:
+    from msg_adapters.bagfile import write_sequence_bag
+
+    out_dir = Path(args.out)
+    for stem, kind, seed, seconds in SAMPLES:
+        if args.only and stem not in args.only:
+            continue
+        gt, noisy = make_sample(kind, seed, seconds)
+        path = write_sequence_bag(out_dir / f"{stem}.mcap", {"/repho/kinematic": noisy, "/repho/ground_truth": gt}, 0)
+        size = path.stat().st_size
+        if size > MAX_SAMPLE_BYTES:
+            raise InputError(path, f"sample bag is {size / 1e6:.1f} MB, over the 2 MB limit")
+        print(f"wrote {path} ({size / 1024:.0f} KiB): {kind} seed {seed}, {noisy.num_frames} frames")
+    return 0

@@ -1,0 +1,201 @@
+"""``recorder_node``: records chosen topics to MCAP the way rosbag2 does.
+
+Behaviour:
+
+- Topics: every topic whose name equals or lies under one of ``topics`` (names or namespaces), found
+  by polling the graph every ``discovery_period_s``; new topics are picked up while recording.
+- Subscriptions are raw (the CDR bytes as they came off the wire are written, no re-serialisation),
+  RELIABLE + KEEP_ALL, and TRANSIENT_LOCAL when every publisher offers it (so latched data and
+  already-sent frames of transient-local publishers are recorded), the way rosbag2 adapts to offers.
+- The file: ``<output>.part`` while recording, renamed to ``output`` when finished (SIGINT, SIGTERM,
+  the stop topic, or shutdown), so a finished bag is always complete; chunks are flushed at least
+  every ``flush_period_s`` so a crash loses at most that much.
+- Bad input: an existing output without ``overwrite`` -> one error line, exit code 2, the existing
+  file untouched. A publisher of another type on a recorded topic -> one error line naming the
+  topic and both types; recording goes on with the first type (those messages cannot reach a
+  subscription of the recorded type anyway).
+- ``stop_on_topic``: after a message on that end-of-sequence topic, wait until every per-frame topic
+  of its namespace holds ``num_frames`` messages (or ``stop_grace_s``), then finish and exit 0.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from repho_ros.errors import InputError
+from repho_ros.nodes.common import RephoNode, declare_config, message_class, run_node
+from repho_ros.nodes.configs import RecorderConfig
+from msg_adapters.bagfile import BagWriter, qos_profile_dict
+from msg_adapters.scene import end_from_msg
+from msg_adapters.schemas import decode
+from msg_adapters.topics import FRAMES, SEQUENCE_TOPICS, matches, split_topic
+
+
+def _qos_dict(profile) -> dict:
+    """rclpy QoSProfile of an endpoint -> the rosbag2 YAML dict."""
+    def enum_name(value) -> str:
+        return getattr(value, "name", str(value)).lower()
+
+    return qos_profile_dict(reliability=enum_name(profile.reliability), durability=enum_name(profile.durability),
+                            history=enum_name(profile.history), depth=int(profile.depth))
+
+
+def resolve_output(output: str) -> Path:
+    """The output path (``.mcap`` appended if missing; a date name when empty)."""
+    if not output:
+        output = time.strftime("repho_%Y%m%d_%H%M%S.mcap")
+    path = Path(output).expanduser()
+    return path if path.suffix == ".mcap" else path.with_name(path.name + ".mcap")
+
+
+class RecorderNode(RephoNode):
+    """Records matching topics; see the module doc."""
+
+    def __init__(self, **kwargs):
+        super().__init__("recorder_node", **kwargs)
+        self.cfg = declare_config(self, RecorderConfig)
+        self.output = resolve_output(self.cfg.output)
+        if self.output.exists() and not self.cfg.overwrite:
+            raise InputError(self.output, "output bag already exists (set overwrite:=true to replace it)")
+        self.output.parent.mkdir(parents=True, exist_ok=True)
+        self.part = self.output.with_name(self.output.name + ".part")
+        self.writer = BagWriter(self.part, chunk_size=max(1, self.cfg.chunk_size_kb) * 1024)
+        self.subs: dict[str, tuple[object, str]] = {}
+        self.counts: Counter = Counter()
+        self._warned: set[tuple[str, str]] = set()
+        self._stop_deadline: float | None = None
+        self._stop_frames: tuple[str, int] | None = None
+        self._finished = False
+        self._last_flush = time.monotonic()
+        self.create_timer(self.cfg.discovery_period_s, self._discover)
+        self.create_timer(0.05, self._housekeeping)
+        self.get_logger().info(f"recording {self.cfg.topics} to {self.output}")
+        self._discover()
+
+    # ------------------------------------------------------------------ discovery
+    def _discover(self) -> None:
+        for name, types in self.get_topic_names_and_types():
+            if not matches(name, self.cfg.topics):
+                continue
+            if name in self.subs:
+                recorded = self.subs[name][1]
+                for typ in types:
+                    if typ != recorded and (name, typ) not in self._warned:
+                        self._warned.add((name, typ))
+                        self.get_logger().error(f"{name}: a publisher offers type {typ}, but the topic is recorded as "
+                                                f"{recorded}; its messages are not recorded")
+                continue
+            pubs = self.get_publishers_info_by_topic(name)
+            if not pubs:
+                continue
+            typ = pubs[0].topic_type
+            others = sorted({p.topic_type for p in pubs} - {typ})
+            for other in others:
+                self._warned.add((name, other))
+                self.get_logger().error(f"{name}: publishers of several types {[typ] + others}; recording {typ}")
+            same = [p for p in pubs if p.topic_type == typ]
+            self._subscribe(name, typ, same)
+
+    def _subscribe(self, name: str, typ: str, pubs: list) -> None:
+        try:
+            cls = message_class(typ)
+        except InputError as exc:
+            if (name, typ) not in self._warned:
+                self._warned.add((name, typ))
+                self.get_logger().error(f"{name}: cannot record: {exc}")
+            return
+        reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
+        latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
+        qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL,
+                         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        if not reliable:
+            self.get_logger().warning(f"{name}: not every publisher is reliable; recording best effort")
+        self.writer.add_topic(name, typ, [_qos_dict(p.qos_profile) for p in pubs])
+        sub = self.create_subscription(cls, name, lambda data, info, n=name: self._on_message(n, data, info), qos,
+                                       raw=True)
+        self.subs[name] = (sub, typ)
+        self.get_logger().info(f"recording {name} [{typ}]")
+
+    # ------------------------------------------------------------------ writing
+    def _on_message(self, topic: str, data: bytes, info) -> None:
+        self._write(topic, data, info)
+        sub = self.subs[topic][0]
+        # Drain what else is waiting on this subscription: one executor round trip per message is
+        # the bottleneck of a Python recorder in a burst.
+        for _ in range(10000):
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+            except Exception:  # noqa: BLE001 - destroyed handle during shutdown
+                return
+            if taken is None:
+                return
+            self._write(topic, taken[0], taken[1])
+
+    def _write(self, topic: str, data: bytes, info) -> None:
+        if self._finished:
+            return
+        received = int(info.get("received_timestamp", 0)) if isinstance(info, dict) else 0
+        sent = int(info.get("source_timestamp", 0)) if isinstance(info, dict) else 0
+        received = received or time.time_ns()
+        self.writer.write(topic, data, received, sent or received, self.counts[topic])
+        self.counts[topic] += 1
+        split = split_topic(topic)
+        if self.cfg.stop_on_topic and topic == self.cfg.stop_on_topic and self._stop_deadline is None:
+            self._stop_deadline = time.monotonic() + self.cfg.stop_grace_s
+            try:
+                num_frames = int(end_from_msg(decode(self.subs[topic][1], data, topic), topic)["num_frames"])
+            except (InputError, KeyError, TypeError, ValueError):
+                num_frames = 0
+            if split is not None:
+                self._stop_frames = (split[0], num_frames)
+
+    def _frames_complete(self) -> bool:
+        if self._stop_frames is None:
+            return False
+        ns, num_frames = self._stop_frames
+        frame_topics = [t for t in self.subs if (s := split_topic(t)) and s[0] == ns and SEQUENCE_TOPICS[s[1]][1] == FRAMES]
+        return bool(num_frames) and all(self.counts[t] >= num_frames for t in frame_topics)
+
+    def _housekeeping(self) -> None:
+        now = time.monotonic()
+        if now - self._last_flush >= self.cfg.flush_period_s and not self._finished:
+            self.writer.flush()
+            self._last_flush = now
+        if self._stop_deadline is not None and (self._frames_complete() or now >= self._stop_deadline):
+            if not self._frames_complete():
+                self.get_logger().warning(f"stop topic seen but frames are missing after {self.cfg.stop_grace_s} s: "
+                                          f"{dict(self.counts)}")
+            self.get_logger().info("stop topic recorded; finishing")
+            self.request_shutdown(0)
+
+    def finish(self) -> Path | None:
+        """Finish the MCAP and move it to the output path (idempotent)."""
+        if self._finished:
+            return None
+        self._finished = True
+        for sub, _ in self.subs.values():
+            self.destroy_subscription(sub)
+        self.writer.finish()
+        os.replace(self.part, self.output)
+        total = sum(self.counts.values())
+        print(f"[recorder_node] wrote {self.output}: {total} messages on {len(self.counts)} topics", flush=True)
+        return self.output
+
+    def on_shutdown(self) -> None:
+        self.finish()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(RecorderNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
