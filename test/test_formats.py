@@ -170,6 +170,8 @@ def test_loader_uses_procedural_template_when_none_is_written(tmp_path, rng):
     back = load_any(path, world_from_source=invert_rigid(cam))
     assert back.meta["template_source"] == "procedural"
     _assert_same(back, seq)
+    with pytest.warns(FormatWarning, match="no template for 'boxmedium'"):
+        load_any(path, object_dir=tmp_path / "elsewhere", world_from_source=invert_rigid(cam))
 
 
 def test_load_any_reads_project_files_unchanged(tmp_path, box_sequence):

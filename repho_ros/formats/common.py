@@ -84,7 +84,10 @@ def resolve_template(name: str, object_dir, data_path: Path, source) -> tuple[tr
     for d in search:
         if find_template(name, d) is not None:
             return load_template(name, d, source)
-    return load_template(name, object_dir, source)
+    mesh, where = load_template(name, object_dir, source)
+    if object_dir is not None:
+        warn(source, "object", f"no template for {name!r} under {object_dir}; using the procedural one")
+    return mesh, where
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> Path:
