@@ -24,7 +24,7 @@ import numpy as np
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.sequence import HOISequence, HumanMotion, ObjectMotion
 from repho_ros.errors import InputError
-from repho_ros.formats.checks import (as_float, check_shape, frame_grid, frame_name, gender_value, hold_missing,
+from repho_ros.formats.checks import (as_float, check_finite, check_shape, frame_grid, frame_name, gender_value, hold_missing,
                                       parse_frame_times, repair_rotations, require, text_value, warn)
 from repho_ros.formats.common import (CAMERA_CONVENTION, atomic_write, centred_object, resolve_template,
                                       shared_betas, smplh_poses, usable_rows, write_template)
@@ -115,6 +115,7 @@ def read_vistracker(path: str | os.PathLike, object_dir: str | os.PathLike | Non
     meta: dict = {"source_format": "vistracker", "source_path": src, "start_time_s": float(times[0])}
     if "root_joints" in data:
         roots = check_shape(as_float(data["root_joints"], "root_joints", src), (3,), "root_joints", src, t, "poses")
+        check_finite(roots, "root_joints", src, use)
         offset = roots[use] - trans[use] - skel.pelvis_rest_m
         if len(offset):
             mid = np.median(offset, axis=0)
