@@ -99,7 +99,8 @@ def wrong_type_publishers(node: Node, topic: str, expected: str) -> list[str]:
                    if info.topic_type != expected})
 
 
-def run_node(make_node: Callable[[], Node], args: list[str] | None = None, executor_threads: int = 1) -> int:
+def run_node(make_node: Callable[[], Node], args: list[str] | None = None, executor_threads: int = 1,
+             name: str = "repho") -> int:
     """Init rclpy, build the node, spin until shutdown / SIGINT / SIGTERM, clean up.
 
     The node may set ``node.exit_code`` and call ``node.request_shutdown()`` (see :class:`RephoNode`).
@@ -125,7 +126,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None, execu
             executor.spin_once(timeout_sec=0.05)
         code = int(getattr(node, "exit_code", 0) or 0)
     except RephoError as exc:
-        name = node.get_name() if node is not None else "repho"
+        name = node.get_name() if node is not None else name
         print(f"[{name}] error: {exc}", file=sys.stderr, flush=True)
         code = 2
     finally:

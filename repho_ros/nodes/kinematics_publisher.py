@@ -154,7 +154,7 @@ class KinematicsPublisher(RephoNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(KinematicsPublisher, args)
+    return run_node(KinematicsPublisher, args, name="kinematics_publisher")
 
 
 if __name__ == "__main__":

@@ -72,6 +72,7 @@ class RecorderNode(RephoNode):
         self._stop_deadline: float | None = None
         self._stop_frames: tuple[str, int] | None = None
         self._finished = False
+        self._last_subscribe = time.monotonic()
         self._last_flush = time.monotonic()
         self.create_timer(self.cfg.discovery_period_s, self._discover)
         self.create_timer(0.05, self._housekeeping)
@@ -121,6 +122,7 @@ class RecorderNode(RephoNode):
         sub = self.create_subscription(cls, name, lambda data, info, n=name: self._on_message(n, data, info), qos,
                                        raw=True)
         self.subs[name] = (sub, typ)
+        self._last_subscribe = time.monotonic()
         self.get_logger().info(f"recording {name} [{typ}]")
 
     # ------------------------------------------------------------------ writing
@@ -161,8 +163,11 @@ class RecorderNode(RephoNode):
         if self._stop_frames is None:
             return False
         ns, num_frames = self._stop_frames
-        frame_topics = [t for t in self.subs if (s := split_topic(t)) and s[0] == ns and SEQUENCE_TOPICS[s[1]][1] == FRAMES]
-        return bool(num_frames) and all(self.counts[t] >= num_frames for t in frame_topics)
+        ours = [t for t in self.subs if (s := split_topic(t)) and s[0] == ns]
+        frame_topics = [t for t in ours if SEQUENCE_TOPICS[split_topic(t)[1]][1] == FRAMES]
+        settled = time.monotonic() - self._last_subscribe > 0.3  # latched history of new subscriptions arrives
+        return (bool(num_frames) and settled and all(self.counts[t] >= num_frames for t in frame_topics)
+                and all(self.counts[t] > 0 for t in ours))
 
     def _housekeeping(self) -> None:
         now = time.monotonic()
@@ -194,7 +199,7 @@ class RecorderNode(RephoNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(RecorderNode, args)
+    return run_node(RecorderNode, args, name="recorder_node")
 
 
 if __name__ == "__main__":
