@@ -10,6 +10,7 @@ import importlib
 import signal
 import sys
 import threading
+import time
 from typing import Any, Callable, TypeVar
 
 import rclpy
@@ -123,7 +124,8 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None, execu
         executor = MultiThreadedExecutor(executor_threads) if executor_threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05 if node.idle() else 0.0)
+            node.step()
         code = int(getattr(node, "exit_code", 0) or 0)
     except RephoError as exc:
         name = node.get_name() if node is not None else name
@@ -165,6 +167,22 @@ class RephoNode(Node):
 
     def on_shutdown(self) -> None:
         """Finish files etc. (override)."""
+
+    def idle(self) -> bool:
+        """True when :meth:`step` has nothing to do (the spin loop then waits for events)."""
+        return True
+
+    def step(self) -> None:
+        """Long-running work between executor rounds (e.g. one training iteration; override)."""
+
+    def spin_for(self, seconds: float, until: Callable[[], bool] | None = None) -> bool:
+        """Process callbacks for up to ``seconds`` or until ``until()``; returns ``until()``'s last value."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not (self.stop_event is not None and self.stop_event.is_set()):
+            if until is not None and until():
+                return True
+            self.executor.spin_once(timeout_sec=min(0.02, max(0.0, end - time.monotonic())))
+        return bool(until()) if until is not None else False
 
 
 def dataclass_fields(cls: type) -> list[str]:

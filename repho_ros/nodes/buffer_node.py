@@ -1,0 +1,158 @@
+"""``buffer_node``: the adaptive buffer shared by the forward and backward tracker nodes.
+
+It owns one :class:`~repho_ros.buffer.adaptive.AdaptiveBuffer` (frame count from ``num_frames`` or
+the latched sequence info), folds in the rollout reports the trackers send once per training
+iteration (``/repho/buffer/reports``), and after each report publishes the buffer state
+(``/repho/buffer/updates``: statistics, updated kinematic frames as simulator states) and the
+start distributions (``/repho/buffer/probabilities``), both latched. Message layouts:
+``msg_adapters.buffer``. ``state_in`` / ``state_out`` load and save the state (``.npz``, written
+atomically every ``save_period_s`` and on exit).
+
+Bad input: a report that does not decode or refers to frames outside the sequence -> one error
+line naming the topic; the report is dropped and the node goes on. A ``state_in`` that does not fit
+-> error, exit code 2.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from repho_ros.buffer.adaptive import AdaptiveBuffer, BufferConfig
+from repho_ros.config import CONFIG_DIR, from_dict
+from repho_ros.buffer.records import DIRECTIONS
+from repho_ros.errors import InputError
+from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, run_node
+from repho_ros.nodes.configs import BufferNodeConfig
+from msg_adapters import buffer as bufmsg
+from msg_adapters import schemas
+from msg_adapters.scene import info_from_msg
+from msg_adapters.topics import BUFFER_TOPICS, NS_BUFFER
+
+REPORTS, UPDATES, PROBS = f"{NS_BUFFER}/reports", f"{NS_BUFFER}/updates", f"{NS_BUFFER}/probabilities"
+
+
+def load_buffer_config(preset: str, path: str = "") -> BufferConfig:
+    """The buffer settings (``refine.buffer``) of a preset in ``config/refine.yaml`` (or ``path``)."""
+    cfg_path = Path(path) if path else CONFIG_DIR / "refine.yaml"
+    try:
+        data = yaml.safe_load(cfg_path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(cfg_path, f"cannot read refine config: {exc}") from None
+    if preset not in data:
+        raise InputError(cfg_path, f"unknown preset {preset!r}; known: {sorted(data)}", "refine_preset")
+    block = ((data[preset] or {}).get("refine") or {}).get("buffer") or {}
+    return from_dict(BufferConfig, block, f"{cfg_path}:{preset}.refine.buffer")
+
+
+def save_state(buffer: AdaptiveBuffer, path: str | os.PathLike) -> Path:
+    """Write ``buffer.state_dict()`` to ``path`` atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **buffer.state_dict())
+    os.replace(tmp, path)
+    return path
+
+
+def load_state(buffer: AdaptiveBuffer, path: str | os.PathLike) -> None:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            state = {k: z[k] for k in z.files}
+        buffer.load_state_dict(state)
+    except (OSError, ValueError, KeyError) as exc:
+        raise InputError(path, f"cannot load buffer state: {exc}") from None
+
+
+class BufferNode(RephoNode):
+    """See the module doc."""
+
+    def __init__(self, **kwargs):
+        super().__init__("buffer_node", **kwargs)
+        self.cfg = cfg = declare_config(self, BufferNodeConfig)
+        self.buffer_cfg = load_buffer_config(cfg.refine_preset, cfg.refine_config)
+        self.buffer: AdaptiveBuffer | None = None
+        self.version = 0
+        self.acks: dict[str, int] = {}
+        self._last_save = time.monotonic()
+        self.pub_updates = self.create_publisher(message_class(BUFFER_TOPICS[UPDATES][0]), UPDATES, LATCHED_QOS)
+        self.pub_probs = self.create_publisher(message_class(BUFFER_TOPICS[PROBS][0]), PROBS, LATCHED_QOS)
+        self.create_subscription(message_class(BUFFER_TOPICS[REPORTS][0]), REPORTS, self._on_report, STREAM_QOS,
+                                 raw=True)
+        if cfg.num_frames > 0:
+            self._make_buffer(cfg.num_frames)
+        else:
+            self._info_sub = self.create_subscription(message_class("std_msgs/msg/String"), cfg.info_topic,
+                                                      self._on_info, LATCHED_QOS, raw=True)
+            self.get_logger().info(f"waiting for the frame count on {cfg.info_topic}")
+        self.create_timer(1.0, self._periodic)
+
+    def _make_buffer(self, num_frames: int) -> None:
+        self.buffer = AdaptiveBuffer(num_frames, self.buffer_cfg, directions=DIRECTIONS)
+        if self.cfg.state_in:
+            load_state(self.buffer, self.cfg.state_in)
+            self.get_logger().info(f"loaded buffer state from {self.cfg.state_in}")
+        self.get_logger().info(f"buffer for {num_frames} frames ready")
+        self._publish()
+
+    def _on_info(self, data: bytes) -> None:
+        if self.buffer is not None:
+            return
+        try:
+            info = info_from_msg(schemas.decode("std_msgs/msg/String", data, self.cfg.info_topic), self.cfg.info_topic)
+        except InputError as exc:
+            self.get_logger().error(str(exc))
+            return
+        self._make_buffer(int(info["num_frames"]))
+
+    def _on_report(self, data: bytes) -> None:
+        if self.buffer is None:
+            self.get_logger().error(f"{REPORTS}: report before the frame count is known; dropped")
+            return
+        try:
+            msg = schemas.decode(BUFFER_TOPICS[REPORTS][0], data, REPORTS)
+            sender, iteration, records, sampling = bufmsg.report_from_msg(msg, self.buffer.num_frames, REPORTS)
+            self.buffer.report(records)
+        except (InputError, ValueError) as exc:
+            self.get_logger().error(f"{REPORTS}: report dropped: {exc}")
+            return
+        if sampling:  # the sender's own sampling progress (only it draws start frames)
+            self.buffer.load_state_dict(bufmsg.merge_shared_state(self.buffer.state_dict(), sampling, sender))
+        self.acks[sender] = iteration
+        self._publish()
+
+    def _publish(self) -> None:
+        self.version += 1
+        self.pub_updates.publish(schemas.encode(BUFFER_TOPICS[UPDATES][0], bufmsg.state_msg(
+            self.buffer.state_dict(), self.version, self.acks)))
+        probs = {d: self.buffer.probabilities(d) for d in self.buffer.directions}
+        self.pub_probs.publish(schemas.encode(BUFFER_TOPICS[PROBS][0], bufmsg.probabilities_msg(probs)))
+
+    def _periodic(self) -> None:
+        if self.buffer is None or not self.cfg.state_out:
+            return
+        if time.monotonic() - self._last_save >= self.cfg.save_period_s:
+            save_state(self.buffer, self.cfg.state_out)
+            self._last_save = time.monotonic()
+
+    def on_shutdown(self) -> None:
+        if self.buffer is None:
+            return
+        if self.cfg.state_out:
+            save_state(self.buffer, self.cfg.state_out)
+            print(f"[buffer_node] saved buffer state to {self.cfg.state_out}", flush=True)
+        if self.cfg.plot:
+            self.buffer.plot(self.cfg.plot)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(BufferNode, args, name="buffer_node")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

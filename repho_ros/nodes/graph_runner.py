@@ -1,0 +1,199 @@
+"""``repho_graph``: the whole RePHO graph as separate processes, for pip installs without ros2 launch.
+
+Starts ``kinematics_publisher``, ``buffer_node``, ``tracker_forward`` and ``tracker_backward``
+(``tracker_node`` with ``direction`` forward/backward, one core each) and ``recorder_node`` with the
+parameters of ``config/graph.yaml`` (plus the command-line overrides), waits until the recorder has
+the refined sequence (or a node fails), then stops every node with SIGINT (SIGKILL after a timeout)
+and, when the source bag holds a ground truth, prints the before/after metric table.
+``launch/repho_graph.launch.py`` starts the same graph for full ROS installs.
+
+Exit code: 0 on success, the failing node's code (2 = bad input) otherwise, 130 on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from repho_ros.config import CONFIG_DIR
+
+GRAPH_YAML = CONFIG_DIR / "graph.yaml"
+
+
+@dataclass
+class NodeSpec:
+    """One process of the graph: module under repho_ros.nodes, node name, parameter overrides."""
+
+    module: str
+    name: str
+    params: dict = field(default_factory=dict)
+
+
+def ros_value(value) -> str:
+    """A ``-p name:=value`` value in the ROS YAML syntax."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(f"'{v}'" if isinstance(v, str) else ros_value(v) for v in value) + "]"
+    return str(value)
+
+
+def node_command(spec: NodeSpec, params_file: Path) -> list[str]:
+    cmd = [sys.executable, "-m", f"repho_ros.nodes.{spec.module}", "--ros-args", "-r", f"__node:={spec.name}",
+           "--params-file", str(params_file)]
+    for key, val in spec.params.items():
+        cmd += ["-p", f"{key}:={ros_value(val)}"]
+    return cmd
+
+
+def graph_specs(args) -> list[NodeSpec]:
+    """The graph's processes in start order (the recorder first so it sees everything)."""
+    budget = {}
+    if args.max_seconds is not None:
+        budget["max_seconds"] = float(args.max_seconds)
+    if args.max_samples is not None:
+        budget["max_samples"] = int(args.max_samples)
+    common = dict(budget, **({"refine_preset": args.preset} if args.preset else {}))
+    if args.seed is not None:
+        common["seed"] = int(args.seed)
+    pub = {"source": args.source} if args.source else {}
+    if args.rate is not None:
+        pub["rate"] = float(args.rate)
+    specs = [NodeSpec("recorder_node", "recorder_node", {"output": str(args.output), "overwrite": True}),
+             NodeSpec("buffer_node", "buffer_node", {"refine_preset": args.preset} if args.preset else {}),
+             NodeSpec("tracker_node", "tracker_forward", dict(common, direction="forward"))]
+    if not args.no_backward:
+        specs.append(NodeSpec("tracker_node", "tracker_backward", dict(common, direction="backward")))
+    specs.append(NodeSpec("kinematics_publisher", "kinematics_publisher", pub))
+    if args.policy:
+        specs[2].params["policy"] = args.policy
+    return specs
+
+
+def stop_all(procs: dict[str, subprocess.Popen], timeout_s: float = 20.0) -> None:
+    """SIGINT every running process (newest first), wait, SIGKILL what hangs."""
+    for proc in reversed(list(procs.values())):
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    end = time.monotonic() + timeout_s
+    for name, proc in procs.items():
+        try:
+            proc.wait(max(0.1, end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            print(f"[repho_graph] {name} did not stop; killing it", file=sys.stderr, flush=True)
+            proc.kill()
+            proc.wait(5)
+
+
+def run_graph(args) -> int:
+    """Start the graph, wait for the recorded result, stop everything; returns the exit code."""
+    params_file = Path(args.params_file or GRAPH_YAML)
+    out = Path(args.output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    procs: dict[str, subprocess.Popen] = {}
+    interrupted = False
+
+    def on_signal(signum, _frame):
+        nonlocal interrupted
+        interrupted = True
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    t0 = time.monotonic()
+    code = 0
+    try:
+        for spec in graph_specs(args):
+            procs[spec.name] = subprocess.Popen(node_command(spec, params_file), env=dict(os.environ),
+                                                start_new_session=True)  # Ctrl-C reaches us, we forward it
+        print(f"[repho_graph] started {', '.join(procs)}; recording the refined sequence to {out}", flush=True)
+        deadline = t0 + args.timeout_s if args.timeout_s else None
+        while not interrupted:
+            rec = procs["recorder_node"].poll()
+            if rec is not None:
+                code = rec
+                break
+            failed = [(n, p.returncode) for n, p in procs.items() if p.poll() not in (None, 0)]
+            if failed:
+                name, code = failed[0]
+                print(f"[repho_graph] {name} exited with code {code}; stopping the graph", file=sys.stderr, flush=True)
+                break
+            if deadline is not None and time.monotonic() > deadline:
+                print(f"[repho_graph] timed out after {args.timeout_s:g} s; stopping the graph", file=sys.stderr,
+                      flush=True)
+                code = 124
+                break
+            time.sleep(0.2)
+    finally:
+        stop_all(procs)
+        for s, h in old.items():
+            signal.signal(s, h)
+    if interrupted:
+        return 130
+    wall = time.monotonic() - t0
+    if code == 0:
+        print(f"[repho_graph] done in {wall:.1f} s: {out}", flush=True)
+        if not args.no_metrics:
+            print_metrics(args.source, out)
+    return code
+
+
+def print_metrics(source: str | None, recorded: Path) -> None:
+    """Before/after metric table when the source bag carries the ground truth."""
+    from msg_adapters.bagfile import bag_info, read_sequences
+    from repho_ros.nodes.kinematics_publisher import default_source
+
+    src = Path(source) if source else default_source()
+    if src.suffix != ".mcap" or "/repho/ground_truth" not in bag_info(src)["sequences"]:
+        print("[repho_graph] no ground truth in the source; metric table skipped", flush=True)
+        return
+    try:
+        from repho_ros.metrics import evaluate
+    except ImportError:
+        print("[repho_graph] metrics module not available; metric table skipped", flush=True)
+        return
+    seqs = read_sequences(src, ["/repho/kinematic", "/repho/ground_truth"])
+    refined = read_sequences(recorded, ["/repho/refined"])["/repho/refined"]
+    gt, noisy = seqs["/repho/ground_truth"], seqs["/repho/kinematic"]
+    rows = {"kinematic": evaluate(gt, noisy), "refined": evaluate(gt, refined)}
+    keys = [k for k in rows["kinematic"] if isinstance(rows["kinematic"][k], (int, float))]
+    print(f"{'':10s}" + "".join(f"{k:>11s}" for k in keys))
+    for name, vals in rows.items():
+        print(f"{name:10s}" + "".join(f"{float(vals[k]):11.3f}" for k in keys), flush=True)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="repho_graph", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--source", default=None, help="sequence file or bag to refine (default: the bundled sample bag)")
+    p.add_argument("--output", default="refined.mcap", help="the recorded bag")
+    p.add_argument("--params-file", default=None, help=f"parameters of all nodes (default {GRAPH_YAML})")
+    p.add_argument("--preset", default=None, help="refine preset of the trackers and the buffer (cpu, test)")
+    p.add_argument("--max-seconds", type=float, default=None, help="training budget per tracker [s]")
+    p.add_argument("--max-samples", type=int, default=None, help="sample budget per tracker")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--rate", type=float, default=None, help="publisher real-time factor (0 = as fast as possible)")
+    p.add_argument("--policy", default=None, help="checkpoint: forward tracker refines by inference only")
+    p.add_argument("--no-backward", action="store_true", help="forward tracker only (no dual propagation)")
+    p.add_argument("--no-metrics", action="store_true", help="skip the before/after metric table")
+    p.add_argument("--timeout-s", type=float, default=0.0, help="stop the graph after this long (0 = no limit)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from repho_ros.errors import RephoError
+
+    try:
+        return run_graph(args)
+    except RephoError as exc:
+        print(f"repho_graph: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,222 @@
+"""``tracker_node``: trains one direction's tracking policy on a sequence and publishes the result.
+
+Phases: *collecting* (the sequence from ``input_namespace``, or ``source`` = a file/bag) ->
+*training* (one :meth:`Refiner.iterate` per step, ``directions=(direction,)``; after each iteration
+the finished rollouts go to the buffer node as one report and the node waits up to ``buffer_wait_s``
+for the buffer update that folds it in, then adopts the shared buffer state — keeping its own
+start-sampling progress) -> *refining* (forward only: deterministic rollout, the refined sequence
+published under ``output_namespace`` with the input's stamps) -> *done* (serves the ``~/republish``
+``std_srvs/Trigger`` service; exits if ``exit_when_done``). ``policy:=<checkpoint>`` skips training.
+Progress goes to ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``, status
+``repho/tracker/<direction>``) and to the log.
+
+Bad input: a sequence that stops arriving (``frame_timeout_s``), an undecodable message, a bad
+``source`` or checkpoint: one error line naming the topic/file, exit code 2. A publisher of the wrong
+type on an input topic: one error line, the node goes on waiting for the right data.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from repho_ros.buffer.records import DIRECTIONS
+from repho_ros.errors import InputError
+from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, run_node
+from repho_ros.nodes.configs import TrackerNodeConfig
+from repho_ros.nodes.sequence_io import SequencePublisher, SequenceSubscriber
+from msg_adapters import buffer as bufmsg
+from msg_adapters import schemas
+from msg_adapters.human import header
+from msg_adapters.topics import BUFFER_TOPICS, DIAGNOSTICS_TOPIC, NS_BUFFER, REPUBLISH_SERVICE
+
+REPORTS, UPDATES = f"{NS_BUFFER}/reports", f"{NS_BUFFER}/updates"
+_STAT_KEYS = ("iteration", "samples", "samples_per_s", "mean_rollout_len", "eval_sr_f", "coverage", "elapsed_s", "eta_s")
+
+
+def progress_line(direction: str, stats: dict) -> str:
+    """One log line of training progress."""
+    eta = stats.get("eta_s", float("nan"))
+    eta_txt = "--:--" if eta != eta else f"{int(eta) // 60:d}:{int(eta) % 60:02d}"
+    srf = stats.get("eval_sr_f", float("nan"))
+    return (f"{direction} it {stats['iteration']:4d} | {stats['samples'] / 1000:7.1f}k samples | "
+            f"{stats['samples_per_s']:5.0f}/s | ep len {stats['mean_rollout_len']:5.1f} | SR-F "
+            f"{'  -  ' if srf != srf else f'{srf:.2f}'} | updated {100 * stats.get('coverage', 0.0):3.0f}% | ETA {eta_txt}")
+
+
+class TrackerNode(RephoNode):
+    """See the module doc."""
+
+    def __init__(self, **kwargs):
+        super().__init__("tracker_node", **kwargs)
+        self.cfg = cfg = declare_config(self, TrackerNodeConfig)
+        if cfg.direction not in DIRECTIONS:
+            raise InputError("direction", f"must be one of {DIRECTIONS}, got {cfg.direction!r}")
+        self.phase = "collecting"
+        self.refiner = None
+        self.seq = None
+        self.start_stamp_ns = 0
+        self.stats: dict = {}
+        self.result: dict = {}
+        self.refined = None
+        self.buffer_version = 0
+        self._pending_update = None
+        self._acked = -1
+        self._last_diag = 0.0
+        self.output: SequencePublisher | None = None
+        self.pub_diag = self.create_publisher(message_class(DIAGNOSTICS_TOPIC[1]), DIAGNOSTICS_TOPIC[0], 10)
+        if cfg.use_buffer_node and not cfg.policy:
+            self.pub_reports = self.create_publisher(message_class(BUFFER_TOPICS[REPORTS][0]), REPORTS, STREAM_QOS)
+            self.create_subscription(message_class(BUFFER_TOPICS[UPDATES][0]), UPDATES, self._on_update, LATCHED_QOS,
+                                     raw=True)
+        self.create_service(_trigger_type(), f"~/{REPUBLISH_SERVICE}", self._on_republish)
+        self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics)
+        if cfg.source:
+            from repho_ros.nodes.kinematics_publisher import load_source
+
+            self._on_sequence(load_source(cfg.source), None)
+        else:
+            self.input = SequenceSubscriber(self, cfg.input_namespace, self._on_sequence, cfg.frame_timeout_s)
+
+    # ------------------------------------------------------------------ setup
+    def _on_sequence(self, seq, info) -> None:
+        from repho_ros.train.config import load_refine_config
+        from repho_ros.train.refiner import Refiner
+
+        cfg = self.cfg
+        self.seq = seq
+        self.start_stamp_ns = int(info["start_stamp_ns"]) if info else self.get_clock().now().nanoseconds
+        over: dict = {}  # budgets: whichever is spent first; < 0 keeps the preset's
+        if cfg.max_seconds >= 0:
+            over["max_seconds"] = float(cfg.max_seconds)
+        if cfg.max_samples >= 0:
+            over["max_samples"] = int(cfg.max_samples)
+        if cfg.direction == "backward":
+            over["eval_interval_iterations"] = 0  # evaluation rolls the forward policy out
+        refine_cfg, env_cfg = load_refine_config(cfg.refine_preset, cfg.refine_config or None, "full",
+                                                 {"refine": over})
+        seed = cfg.seed + DIRECTIONS.index(cfg.direction)
+        self.refiner = Refiner(seq, refine_cfg, env_cfg, seed=seed, directions=(cfg.direction,))
+        if cfg.policy:
+            self.refiner.load_state(cfg.policy, weights_only=True)
+        elif cfg.init_policy:
+            self.refiner.load_state(cfg.init_policy, weights_only=True)
+        if cfg.direction == "forward" and cfg.publish_refined:
+            self.output = SequencePublisher(self, cfg.output_namespace, seq.num_frames)
+        self.phase = "refining" if cfg.policy else "training"
+        self.get_logger().info(f"{cfg.direction} tracker on {seq.name}: {seq.num_frames} frames, "
+                               f"{refine_cfg.num_envs} worlds, budget "
+                               + (f"{refine_cfg.max_samples} samples" if refine_cfg.max_samples
+                                  else f"{refine_cfg.max_seconds:g} s"))
+
+    # ------------------------------------------------------------------ buffer exchange
+    def _on_update(self, data: bytes) -> None:
+        try:
+            state, version, acks = bufmsg.state_from_msg(schemas.decode(BUFFER_TOPICS[UPDATES][0], data, UPDATES),
+                                                         UPDATES)
+        except InputError as exc:
+            self.get_logger().error(f"{UPDATES}: update ignored: {exc}")
+            return
+        self._pending_update = state
+        self.buffer_version = version
+        self._acked = acks.get(self.cfg.direction, -1)
+
+    def _apply_update(self) -> None:
+        if self._pending_update is None or self.refiner is None:
+            return
+        state, self._pending_update = self._pending_update, None
+        if int(state["num_frames"]) != self.seq.num_frames:
+            self.get_logger().error(f"{UPDATES}: buffer has {int(state['num_frames'])} frames, sequence "
+                                    f"{self.seq.num_frames}; ignored")
+            return
+        local = self.refiner.buffer.state_dict()
+        self.refiner.apply_buffer_state(bufmsg.merge_shared_state(state, local, self.cfg.direction))
+
+    def _exchange(self) -> None:
+        records = self.refiner.take_reports()
+        if not (self.cfg.use_buffer_node and not self.cfg.policy):
+            return
+        it = self.refiner.iteration
+        msg = bufmsg.report_msg(records, self.cfg.direction, it, self.refiner.buffer.state_dict())
+        self.pub_reports.publish(schemas.encode(BUFFER_TOPICS[REPORTS][0], msg))
+        if self.pub_reports.get_subscription_count() > 0:
+            self.spin_for(self.cfg.buffer_wait_s, lambda: self._acked >= it)
+        self._apply_update()
+
+    # ------------------------------------------------------------------ main loop
+    def idle(self) -> bool:
+        return self.phase not in ("training", "refining")
+
+    def step(self) -> None:
+        if self.phase == "training":
+            if self.refiner.finished:
+                self.phase = "refining"
+                return
+            self.stats = self.refiner.iterate()
+            self._exchange()
+            self.get_logger().info(progress_line(self.cfg.direction, self.stats))
+            self._publish_diagnostics(force=True)
+        elif self.phase == "refining":
+            self._finish()
+
+    def _finish(self) -> None:
+        cfg = self.cfg
+        self._apply_update()
+        if cfg.checkpoint and not cfg.policy:
+            self.refiner.save(cfg.checkpoint)
+            self.get_logger().info(f"policy checkpoint written to {cfg.checkpoint}")
+        if self.output is not None:
+            self.refined, self.result = self.refiner.refine_sequence()
+            self.refined.meta.update({k: float(v) for k, v in self.result.items() if isinstance(v, (int, float))})
+            n = self.output.publish_sequence(self.refined, self.start_stamp_ns)
+            self.get_logger().info(f"published the refined sequence ({n} messages) under {cfg.output_namespace}: "
+                                   f"SR-B {self.result.get('SR-B', float('nan')):.0f}, "
+                                   f"SR-F {self.result.get('SR-F', float('nan')):.2f}")
+        self.phase = "done"
+        self._publish_diagnostics(force=True)
+        if cfg.exit_when_done:
+            if self.output is not None and not self.output.wait_for_delivery(10.0):
+                self.get_logger().warning("not every subscriber acknowledged the refined sequence")
+            self.request_shutdown(0)
+
+    def _on_republish(self, request, response):
+        if self.refined is None or self.output is None:
+            response.success, response.message = False, f"nothing to republish (phase {self.phase})"
+        else:
+            n = self.output.publish_sequence(self.refined, self.start_stamp_ns)
+            response.success, response.message = True, f"republished {n} messages"
+        return response
+
+    # ------------------------------------------------------------------ diagnostics
+    def _publish_diagnostics(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last_diag < self.cfg.diagnostics_period_s:
+            return
+        self._last_diag = now
+        values = [{"key": "phase", "value": self.phase}, {"key": "buffer_version", "value": str(self.buffer_version)}]
+        for key in _STAT_KEYS:
+            if key in self.stats:
+                values.append({"key": key, "value": repr(float(self.stats[key]))})
+        for key, val in self.result.items():
+            if isinstance(val, (int, float, np.floating)):
+                values.append({"key": f"result/{key}", "value": repr(float(val))})
+        msg = {"header": header(self.get_clock().now().nanoseconds, ""), "status": [{
+            "level": 0, "name": f"repho/tracker/{self.cfg.direction}", "message": self.phase,
+            "hardware_id": self.seq.name if self.seq is not None else "", "values": values}]}
+        self.pub_diag.publish(schemas.encode(DIAGNOSTICS_TOPIC[1], msg))
+
+
+def _trigger_type():
+    from std_srvs.srv import Trigger
+
+    return Trigger
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(TrackerNode, args, name="tracker_node")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""Node parameter files agree with the dataclasses; the launch file and the runner start the same graph."""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+from pathlib import Path
+
+import pytest
+import yaml
+
+from repho_ros.config import CONFIG_DIR, flatten, from_flat
+from repho_ros.errors import InputError
+from repho_ros.nodes.configs import NODE_CONFIGS, PublisherConfig, TrackerNodeConfig, node_yaml
+from repho_ros.nodes.graph_runner import build_parser, graph_specs, node_command, ros_value
+
+ROOT = Path(__file__).resolve().parent.parent
+GRAPH_NODES = {"kinematics_publisher": "kinematics_publisher", "buffer_node": "buffer_node",
+               "tracker_forward": "tracker_node", "tracker_backward": "tracker_node", "recorder_node": "recorder_node"}
+
+
+@pytest.mark.parametrize("node", sorted(NODE_CONFIGS))
+def test_node_yaml_equals_dataclass_defaults(node):
+    cls, fname = NODE_CONFIGS[node]
+    path = CONFIG_DIR / fname
+    data = yaml.safe_load(path.read_text())
+    assert list(data) == [f"/{node}"]
+    assert data[f"/{node}"]["ros__parameters"] == flatten(cls())
+    assert path.read_text() == node_yaml(node, cls), f"regenerate with repho_ros.nodes.configs.write_node_yamls"
+
+
+def test_graph_yaml_sets_only_known_parameters():
+    data = yaml.safe_load((CONFIG_DIR / "graph.yaml").read_text())
+    assert sorted(k.lstrip("/") for k in data) == sorted(GRAPH_NODES)
+    for key, block in data.items():
+        exe = GRAPH_NODES[key.lstrip("/")]
+        cls = NODE_CONFIGS[exe][0]
+        cfg = from_flat(cls, block["ros__parameters"], f"graph.yaml {key}")
+        assert dataclasses.is_dataclass(cfg)
+    assert data["/tracker_backward"]["ros__parameters"]["direction"] == "backward"
+
+
+def test_launch_file_starts_the_runner_graph():
+    tree = ast.parse((ROOT / "launch" / "repho_graph.launch.py").read_text())
+    nodes = {}
+    for call in ast.walk(tree):
+        if isinstance(call, ast.Call) and getattr(call.func, "id", None) == "Node":
+            kw = {k.arg: k.value.value for k in call.keywords if isinstance(k.value, ast.Constant)}
+            nodes[kw["name"]] = kw["executable"]
+    assert nodes == GRAPH_NODES
+    setup = (ROOT / "setup.py").read_text()
+    for exe in set(nodes.values()):
+        assert f'"{exe}": "repho_ros.nodes.' in setup
+    args = build_parser().parse_args(["--preset", "test", "--max-samples", "64"])
+    specs = graph_specs(args)
+    assert {s.name: f"{s.module}" for s in specs} == GRAPH_NODES
+
+
+def test_runner_command_lines():
+    assert ros_value(True) == "true" and ros_value(["/a", "/b"]) == "['/a','/b']" and ros_value(0.5) == "0.5"
+    args = build_parser().parse_args(["--preset", "test", "--max-samples", "64", "--no-backward", "--output", "o.mcap"])
+    specs = {s.name: s for s in graph_specs(args)}
+    assert "tracker_backward" not in specs
+    cmd = node_command(specs["tracker_forward"], CONFIG_DIR / "graph.yaml")
+    assert cmd[1:3] == ["-m", "repho_ros.nodes.tracker_node"] and "__node:=tracker_forward" in cmd
+    assert "max_samples:=64" in cmd and "refine_preset:=test" in cmd and "direction:=forward" in cmd
+    assert "output:=o.mcap" in node_command(specs["recorder_node"], CONFIG_DIR / "graph.yaml")
+
+
+def test_declared_parameters_are_coerced_and_checked():
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from repho_ros.nodes.common import declare_config
+
+    rclpy.init()
+    try:
+        node = rclpy.create_node("cfg_test", parameter_overrides=[Parameter("rate", value=2), Parameter("loop", value=True)])
+        cfg = declare_config(node, PublisherConfig)
+        assert cfg.rate == 2.0 and isinstance(cfg.rate, float) and cfg.loop is True
+        desc = node.describe_parameter("rate").description
+        assert "real-time factor" in desc
+        bad = rclpy.create_node("cfg_bad", parameter_overrides=[Parameter("seed", value="seven")])
+        with pytest.raises(InputError, match=r"cfg_bad parameters.seed: expected int, got str"):
+            declare_config(bad, TrackerNodeConfig)
+    finally:
+        rclpy.shutdown()
