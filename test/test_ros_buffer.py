@@ -10,7 +10,7 @@ from msg_adapters import schemas
 from repho_ros.buffer.adaptive import AdaptiveBuffer, BufferConfig
 from repho_ros.buffer.records import RolloutRecord
 from repho_ros.errors import InputError
-from test.test_ros_nodes import error_lines, log_text, start_node, stop, wait_until
+from test.test_ros_nodes import _stop_leftover_nodes, error_lines, log_text, start_node, stop, wait_until  # noqa: F401
 
 NQ, NV = 4, 3
 

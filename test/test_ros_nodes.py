@@ -23,6 +23,17 @@ from repho_ros.data.io_repho import save_sequence
 from test.fixtures import standing_box_sequence
 
 ROOT = Path(__file__).resolve().parent.parent
+_STARTED: list[subprocess.Popen] = []
+
+
+@pytest.fixture(autouse=True)
+def _stop_leftover_nodes():
+    """Whatever a test leaves running (a failed assertion before its stop()) is stopped here."""
+    yield
+    while _STARTED:
+        proc = _STARTED.pop()
+        if proc.poll() is None:
+            stop(proc, 10.0)
 
 
 def write_params(path: Path, node: str, params: dict) -> Path:
@@ -39,6 +50,7 @@ def start_node(module: str, node: str, params: dict, tmp_path: Path, tag: str = 
                              str(pfile)], cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
                             env=dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1"))
     proc.log_path = tmp_path / f"{tag}.log"
+    _STARTED.append(proc)
     return proc
 
 
