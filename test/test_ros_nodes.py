@@ -229,3 +229,28 @@ def test_publisher_bad_sources_exit_2_with_one_line(tmp_path):
         errors = error_lines(log_text(proc))
         assert len(errors) == 1 and src.name in errors[0] and problem in errors[0], errors
         assert errors[0].startswith("[kinematics_publisher] error: ")
+
+
+def test_publisher_replays_a_bag_in_real_time(tmp_path):
+    from mcap.reader import make_reader
+
+    from msg_adapters.bagfile import write_sequence_bag
+
+    seq = standing_box_sequence(16)  # 0.5 s at 30 fps
+    src = write_sequence_bag(tmp_path / "src.mcap", {"/repho/kinematic": seq, "/repho/ground_truth": seq}, 0)
+    out = tmp_path / "replay.mcap"
+    rec = start_node("recorder_node", "recorder_node", {
+        "output": str(out), "topics": ["/repho/kinematic"], "stop_on_topic": "/repho/kinematic/end_of_sequence"},
+        tmp_path)
+    pub = start_node("kinematics_publisher", "kinematics_publisher", {
+        "source": str(src), "rate": 1.0, "wait_for_subscribers": 1, "markers": False}, tmp_path)
+    try:
+        assert rec.wait(60) == 0, log_text(rec)
+    finally:
+        assert stop(pub) == 0, log_text(pub)
+    with open(out, "rb") as f:
+        times = [m.log_time for _, c, m in make_reader(f).iter_messages() if c.topic.endswith("/human/joints")]
+    assert len(times) == 16
+    spread_s = (max(times) - min(times)) / 1e9
+    assert 0.4 < spread_s < 2.0  # 15 frame intervals of 1/30 s at real time (0.5 s), not a burst
+    assert "/repho/kinematic/markers" not in bag_info(out)["topics"]
