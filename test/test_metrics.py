@@ -143,3 +143,24 @@ def test_same_input_same_numbers():
     pred = gt.copy()
     pred.human.trans_m += np.random.default_rng(3).normal(size=pred.human.trans_m.shape) * 0.02
     assert evaluate(gt, pred, FAST) == evaluate(gt, pred, FAST)
+
+
+def test_template_scale_is_honoured():
+    # The same box as a half-size template at scale 2: identical numbers.
+    gt, pred = palm_box(4), palm_box(4, drop_m=0.02)
+    half = trimesh.Trimesh(pred.obj.mesh.vertices * 0.5, pred.obj.mesh.faces, process=False)
+    scaled = pred.copy()
+    scaled.obj.mesh, scaled.obj.scale = half, 2.0
+    a, b = evaluate(gt, pred, TOUCH), evaluate(gt, scaled, TOUCH)
+    for key in ("ContDist-h", "ContRate-h", "Pen", "ObjFloat", "ObjJerk"):
+        assert a[key] == pytest.approx(b[key], abs=1e-6)
+    assert b["ContDist-h"] == pytest.approx(2.0, abs=1e-6)
+
+
+def test_different_template_still_evaluates():
+    gt = palm_box(6)
+    pred = gt.copy()
+    pred.obj.mesh = trimesh.creation.box(extents=(0.07, 0.045, 0.10))  # 1 cm longer: body-only alignment
+    res = evaluate(gt, pred, FAST)
+    assert res["CD-H"] == pytest.approx(0, abs=1e-6)  # bodies identical, aligned on the body alone
+    assert 0.1 < res["CD-O"] < 2.0

@@ -8,7 +8,8 @@ the SMPL-H vertices), posed by forward kinematics; the object is its template me
   (Umeyama) transform fitted on the combined human + object points of frames ``t .. t+w-1``
   (``w = window_frames = 10``, truncated at the end of a run of valid frames); then the Chamfer
   distance (sum of both directional mean nearest-neighbour distances) of the body points and of the
-  object samples; averaged over frames.
+  object samples; averaged over frames. Each directional mean is estimated from
+  ``chamfer_queries`` evenly spread points (neighbours searched among all points; 0 = all).
 * **ContRate-h**: over GT frames with a hand point within 1 cm of the object, the fraction where the
   reconstruction also has one.
 * **ContDist-h / -w** [cm]: for the GT points within 1 cm of the object, the mean distance of the

@@ -24,6 +24,9 @@ class MetricsConfig:
         10000, "points sampled on the body shapes: the human 'vertices' of all metrics (VisTracker: 10k)")
     object_points: int = doc_field(
         10000, "points sampled on the object template for CD-O and the alignment (VisTracker: 10k)")
+    chamfer_queries: int = doc_field(
+        2000, "points per set whose nearest-neighbour distances estimate each Chamfer mean (evenly spread over "
+        "the part/face-ordered samples; neighbours are searched among all points); 0 = all points")
     body_seed: int = doc_field(0, "seed of the body surface sampling")
     object_seed: int = doc_field(0, "seed of the object surface sampling")
     jerk_max_vertices: int = doc_field(

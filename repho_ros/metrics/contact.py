@@ -22,7 +22,7 @@ import numpy as np
 from repho_ros.data.sequence import HOISequence
 from repho_ros.metrics.config import MetricsConfig
 from repho_ros.metrics.geometry import ObjectModel
-from repho_ros.metrics.sdf import world_signed_distance
+from repho_ros.metrics.sdf import to_template
 
 
 @dataclass
@@ -44,8 +44,8 @@ class ContactFrames:
     human_touch_pred: np.ndarray
 
 
-def _posed_sdf(model: ObjectModel, seq: HOISequence, frames: slice, pts: np.ndarray, limit: float) -> np.ndarray:
-    return world_signed_distance(model.sdf, pts, seq.obj.rot[frames], seq.obj.trans_m[frames], seq.obj.scale, limit)
+def _local(seq: HOISequence, frames: slice, pts: np.ndarray) -> np.ndarray:
+    return to_template(pts, seq.obj.rot[frames], seq.obj.trans_m[frames], seq.obj.scale)
 
 
 def contact_frames(gt: HOISequence, pred: HOISequence, frames: slice, body_gt: np.ndarray, body_pred: np.ndarray,
@@ -53,31 +53,28 @@ def contact_frames(gt: HOISequence, pred: HOISequence, frames: slice, body_gt: n
                    cfg: MetricsConfig) -> ContactFrames:
     """Contact/penetration terms of frames ``frames``; body_gt, body_pred: (T', P, 3) posed points [m]."""
     thr = float(cfg.contact_thresh_m)
-    sd_gt = _posed_sdf(model_gt, gt, frames, body_gt, thr)
-    sd_pred = _posed_sdf(model_pred, pred, frames, body_pred, thr)
-    touch_gt = sd_gt < thr
-    touch_pred = sd_pred < thr
+    t, p = body_gt.shape[:2]
+    local_gt, local_pred = _local(gt, frames, body_gt), _local(pred, frames, body_pred)
+    touch_gt = model_gt.sdf.below(local_gt.reshape(-1, 3), thr / gt.obj.scale).reshape(t, p)
+    approx_pred = model_pred.sdf.interpolate(local_pred.reshape(-1, 3))
+    touch_pred = model_pred.sdf.below(local_pred.reshape(-1, 3), thr / pred.obj.scale, approx_pred).reshape(t, p)
+    depth_m = -pred.obj.scale * model_pred.sdf.frame_min(local_pred, approx_pred)
     # ContDist needs the exact reconstruction distance of every GT-contact point, near or far.
-    dist_pred = np.full(sd_pred.shape, np.nan)
+    dist_pred = np.zeros((t, p))
     if touch_gt.any():
-        rows, cols = np.nonzero(touch_gt)
-        rot = pred.obj.rot[frames][rows]
-        trans = pred.obj.trans_m[frames][rows]
-        pts = body_pred[rows, cols][:, None, :]
-        dist_pred[rows, cols] = np.abs(world_signed_distance(
-            model_pred.sdf, pts, rot, trans, pred.obj.scale)[:, 0])
+        dist_pred[touch_gt] = pred.obj.scale * np.abs(model_pred.sdf.signed_distance(local_pred[touch_gt]))
 
     def mean_cm(sel: np.ndarray) -> np.ndarray:
         cnt = sel.sum(axis=1)
         tot = np.where(sel, dist_pred, 0.0).sum(axis=1)
         return np.where(cnt > 0, 100.0 * tot / np.maximum(cnt, 1), np.nan)
 
-    hand = np.asarray(is_hand, bool)[None, :]
+    hand = np.asarray(is_hand, bool)
     return ContactFrames(
-        hand_contact_gt=touch_gt[:, hand[0]].any(axis=1),
-        hand_contact_pred=touch_pred[:, hand[0]].any(axis=1),
-        contdist_h_cm=mean_cm(touch_gt & hand),
+        hand_contact_gt=touch_gt[:, hand].any(axis=1),
+        hand_contact_pred=touch_pred[:, hand].any(axis=1),
+        contdist_h_cm=mean_cm(touch_gt & hand[None, :]),
         contdist_w_cm=mean_cm(touch_gt),
-        pen_cm=100.0 * np.maximum(0.0, -sd_pred.min(axis=1)),
+        pen_cm=100.0 * depth_m,
         human_touch_pred=touch_pred.any(axis=1),
     )

@@ -15,7 +15,7 @@ import numpy as np
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
 from repho_ros.metrics.alignment import PointStats, similarity_from_stats, window_bounds
-from repho_ros.metrics.chamfer import chamfer_cm, posed_chamfer_cm
+from repho_ros.metrics.chamfer import chamfer_cm, posed_chamfer_cm, query_subset
 from repho_ros.metrics.config import MetricsConfig
 from repho_ros.metrics.contact import contact_frames
 from repho_ros.metrics.geometry import body_points, object_lowest_z, object_model, object_points_world
@@ -116,14 +116,16 @@ def _chamfer_pass(gt, pred, body, m_gt, m_pred, align, alignable, out: FrameMetr
     scale, rot, trans = align
     frames = np.flatnonzero(alignable)
     chunk = max(int(cfg.chunk_frames), 1)
+    qb = query_subset(body.num_points, cfg.chamfer_queries)
+    qg, qp = (query_subset(len(m.points), cfg.chamfer_queries) for m in (m_gt, m_pred))
 
     def one(args):
         t, bg, bp = args
         s, r, tr = scale[t], rot[t], trans[t]
-        cd_h = chamfer_cm(bg, s * bp @ r.T + tr)
+        cd_h = chamfer_cm(bg, s * bp @ r.T + tr, qb, qb)
         pose_g = (gt.obj.scale, gt.obj.rot[t], gt.obj.trans_m[t])
         pose_p = (s * pred.obj.scale, r @ pred.obj.rot[t], s * r @ pred.obj.trans_m[t] + tr)
-        cd_o = posed_chamfer_cm(m_gt.points, m_gt.tree, pose_g, m_pred.points, m_pred.tree, pose_p)
+        cd_o = posed_chamfer_cm(m_gt.points, m_gt.tree, pose_g, m_pred.points, m_pred.tree, pose_p, qg, qp)
         return t, cd_h, cd_o
 
     with ThreadPoolExecutor(max(int(cfg.num_threads), 1)) as pool:

@@ -62,7 +62,7 @@ class ObjectModel:
 
     Attributes:
         sdf: signed distance field of the template.
-        points: (No, 3) surface samples in the template frame; tree: their KD-tree.
+        points: (No, 3) surface samples in the template frame, ordered by face; tree: their KD-tree.
         low_vertices: (Vl, 3) template vertices whose lowest world z is the object's lowest point
             (convex-hull vertices for large meshes).
         jerk_vertices: (Vj, 3) template vertices used by ObjJerk.
@@ -94,7 +94,8 @@ def object_model(mesh: trimesh.Trimesh, cfg: MetricsConfig, source: str = "<mesh
     if key in _object_cache:
         return _object_cache[key]
     sdf = ObjectSDF(mesh, cfg, source)
-    pts, _ = trimesh.sample.sample_surface(mesh, int(cfg.object_points), seed=int(cfg.object_seed))
+    pts, fid = trimesh.sample.sample_surface(mesh, int(cfg.object_points), seed=int(cfg.object_seed))
+    pts = np.asarray(pts)[np.argsort(fid, kind="stable")]  # face order: even subsets are stratified
     verts = np.asarray(mesh.vertices, np.float64)
     low = verts
     if len(verts) > 2000:

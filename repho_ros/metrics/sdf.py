@@ -13,7 +13,7 @@ How a value is obtained:
   meshes. The distance is exact whenever the closest triangle is among the candidates (always for a
   point over a face that carries samples; otherwise off by at most the sample spacing).
 * **Filter** (:meth:`ObjectSDF.signed_distance`): a coarse grid of exact values, trilinearly
-  interpolated. The SDF is 1-Lipschitz, so the interpolated value is within ``sqrt(3) * voxel`` of the
+  interpolated. The SDF is 1-Lipschitz, so the interpolated value is within ``sqrt(3)/2 * voxel`` of the
   truth; only points that may lie below the caller's ``limit`` go through the exact path. Points
   outside the grid are at least ``margin`` from the surface.
 """
@@ -103,7 +103,8 @@ class ObjectSDF:
         nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
         self.grid = self.exact(nodes).reshape(tuple(shape))
         self.grid_lo, self.voxel, self.grid_shape = lo, h, shape
-        self.grid_error_bound = float(np.sqrt(3.0) * h)
+        # trilinear weights times corner distances peak at the cell centre: sqrt(3)/2 * h
+        self.grid_error_bound = float(0.5 * np.sqrt(3.0) * h)
 
     def exact(self, points: np.ndarray) -> np.ndarray:
         """Signed distance (N,) of points (N, 3), exact path (see the module docstring)."""
@@ -139,6 +140,16 @@ class ObjectSDF:
         side = np.einsum("ni,ni->n", p - c, normal)
         return np.where(side < 0, -dist, dist)
 
+    def interpolate(self, points: np.ndarray) -> np.ndarray:
+        """Trilinear grid value (N,) of points (N, 3); +inf outside the grid. Off by <= ``grid_error_bound``."""
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        out = np.full(len(pts), np.inf)
+        rel = (pts - self.grid_lo) / self.voxel
+        in_grid = np.all((rel >= 0) & (rel <= self.grid_shape - 1), axis=1)
+        if in_grid.any():
+            out[in_grid] = map_coordinates(self.grid, rel[in_grid].T, order=1, mode="nearest")
+        return out
+
     def signed_distance(self, points: np.ndarray, limit: float = np.inf) -> np.ndarray:
         """Signed distance (N,) of points (N, 3) [template units].
 
@@ -146,17 +157,54 @@ class ObjectSDF:
         guaranteed to be >= ``limit`` (an interpolated value, or +inf outside the grid).
         """
         pts = np.asarray(points, np.float64).reshape(-1, 3)
-        out = np.full(len(pts), np.inf)
-        rel = (pts - self.grid_lo) / self.voxel
-        in_grid = np.all((rel >= 0) & (rel <= self.grid_shape - 1), axis=1)
-        if in_grid.any():
-            out[in_grid] = map_coordinates(self.grid, rel[in_grid].T, order=1, mode="nearest")
+        out = self.interpolate(pts)
         need = out - self.grid_error_bound < limit
         if limit > self.margin:
-            need |= ~in_grid
+            need |= ~np.isfinite(out)
         if need.any():
             out[need] = self.exact(pts[need])
         return out
+
+    def below(self, points: np.ndarray, thr: float, approx: np.ndarray | None = None) -> np.ndarray:
+        """Exact test ``sdf(p) < thr`` (N,) bool; only points within the grid error of ``thr`` go exact.
+
+        ``approx``: :meth:`interpolate` of the same points, if already computed.
+        """
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        v = self.interpolate(pts) if approx is None else np.asarray(approx).reshape(-1)
+        out = v < thr - self.grid_error_bound
+        amb = ~out & (v < thr + self.grid_error_bound)
+        if thr > self.margin:
+            amb |= ~np.isfinite(v)
+        if amb.any():
+            out[amb] = self.exact(pts[amb]) < thr
+        return out
+
+    def frame_min(self, points: np.ndarray, approx: np.ndarray | None = None) -> np.ndarray:
+        """Exact per-frame minimum of the SDF over points (T, P, 3) when it is negative, else 0.
+
+        Returns (T,) ``min(0, min_p sdf(p))``: only the points whose grid value is within twice the
+        grid error of the frame's lowest grid value can hold the minimum, and only they go exact.
+        """
+        pts = np.asarray(points, np.float64)
+        t, p = pts.shape[:2]
+        v = (self.interpolate(pts.reshape(-1, 3)) if approx is None else np.asarray(approx)).reshape(t, p)
+        vmin = v.min(axis=1)
+        out = np.zeros(t)
+        frames = np.flatnonzero(vmin - self.grid_error_bound < 0)
+        if len(frames):
+            cand = v[frames] < (vmin[frames] + 2 * self.grid_error_bound)[:, None]
+            rows, cols = np.nonzero(cand)
+            exact = self.exact(pts[frames[rows], cols])
+            low = np.full(len(frames), np.inf)
+            np.minimum.at(low, rows, exact)
+            out[frames] = np.minimum(low, 0.0)
+        return out
+
+
+def to_template(points_m: np.ndarray, rot: np.ndarray, trans_m: np.ndarray, scale: float) -> np.ndarray:
+    """World points (T, P, 3) into the template frame of an object posed by rot (T, 3, 3), trans (T, 3)."""
+    return np.matmul(points_m - trans_m[:, None, :], rot) / scale  # row-vector form of R^T (p - t)
 
 
 def world_signed_distance(sdf: ObjectSDF, points_m: np.ndarray, rot: np.ndarray, trans_m: np.ndarray,
@@ -172,7 +220,7 @@ def world_signed_distance(sdf: ObjectSDF, points_m: np.ndarray, rot: np.ndarray,
     Returns:
         (T, P) signed distances [m].
     """
-    local = np.matmul(points_m - trans_m[:, None, :], rot) / scale  # row-vector form of R^T (p - t)
+    local = to_template(points_m, rot, trans_m, scale)
     d = sdf.signed_distance(local.reshape(-1, 3), limit_m / scale)
     return scale * d.reshape(points_m.shape[:2])
 
