@@ -1,0 +1,126 @@
+"""The tracked reference: per-frame targets precomputed from a sequence (or from simulated states).
+
+Rows are in the tracking direction's time order. A forward reference has ``frames = 0..T-1``; its
+:meth:`Reference.reversed` view has the rows in reverse order (``frames = T-1..0``) with every
+velocity negated, which is what the backward policy tracks. ``frames`` always holds forward-time
+sequence indices.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+
+from repho_ros.errors import InputError
+from repho_ros.sim.kinematics import (BodyState, SurfaceQuery, finite_difference_qvel, hand_distances,
+                                      state_from_qpos)
+from repho_ros.sim.retarget import seq_to_qpos
+
+_VELOCITIES = ("qvel", "body_linvel", "body_angvel", "obj_linvel", "obj_angvel")
+
+
+@dataclass
+class Reference:
+    """Per-frame reference quantities, T rows in tracking order.
+
+    Attributes:
+        fps: frame rate [Hz]. direction: ``"forward"`` or ``"backward"``.
+        frames: (T,) forward-time sequence index of each row.
+        qpos: (T, nq), qvel: (T, nv) (velocities in this reference's time direction).
+        body_pos (T, 52, 3) [m], body_rot (T, 52, 3, 3), body_linvel (T, 52, 3) [m/s],
+        body_angvel (T, 52, 3) [rad/s]; obj_pos (T, 3), obj_rot (T, 3, 3), obj_linvel (T, 3),
+        obj_angvel (T, 3): world frame.
+        d: (T, 52, 3) vector from each joint to the nearest object surface point [m].
+        c: (T, 2) hand contact markers (left, right) in {0, 1}.
+        hand_dist: (T, 2) closest hand-joint distance to the object surface [m] (over the hand joints
+            in ``hoi.obs_joints``); ``c = hand_dist < hoi.cfg.ref_contact_m``.
+    """
+
+    fps: float
+    direction: str
+    frames: np.ndarray
+    qpos: np.ndarray
+    qvel: np.ndarray
+    body_pos: np.ndarray
+    body_rot: np.ndarray
+    body_linvel: np.ndarray
+    body_angvel: np.ndarray
+    obj_pos: np.ndarray
+    obj_rot: np.ndarray
+    obj_linvel: np.ndarray
+    obj_angvel: np.ndarray
+    d: np.ndarray
+    c: np.ndarray
+    hand_dist: np.ndarray
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.frames.shape[0])
+
+    @staticmethod
+    def from_sequence(seq, hoi) -> "Reference":
+        """Forward reference of a sequence (qvel by central differences at ``seq.fps``)."""
+        seq.validate(seq.name)
+        return Reference.from_qpos(hoi, seq_to_qpos(seq, hoi), None, seq.fps)
+
+    @staticmethod
+    def from_qpos(hoi, qpos: np.ndarray, qvel: np.ndarray | None, fps: float) -> "Reference":
+        """Forward reference from states (T, nq) and forward-time velocities (T, nv) (None: differences)."""
+        qpos = np.array(qpos, dtype=np.float64)
+        if qpos.ndim != 2 or qpos.shape[1] != hoi.nq or qpos.shape[0] < 2:
+            raise InputError("Reference.from_qpos", f"expected qpos (T >= 2, {hoi.nq}), got {qpos.shape}", "qpos")
+        if qvel is None:
+            qvel = finite_difference_qvel(hoi, qpos, fps)
+        qvel = np.array(qvel, dtype=np.float64)
+        if qvel.shape != (qpos.shape[0], hoi.nv):
+            raise InputError("Reference.from_qpos", f"expected qvel {(qpos.shape[0], hoi.nv)}, got {qvel.shape}", "qvel")
+        for key, arr in (("qpos", qpos), ("qvel", qvel)):
+            if not np.all(np.isfinite(arr)):
+                raise InputError("Reference.from_qpos", "non-finite values", key)
+        for s in (slice(3, 7), slice(hoi.obj_qpos.start + 3, hoi.obj_qpos.stop)):
+            qpos[:, s] /= np.linalg.norm(qpos[:, s], axis=1, keepdims=True)
+        st: BodyState = state_from_qpos(hoi, qpos, qvel)
+        query = SurfaceQuery(hoi.obj.points_m)
+        d = query.vectors(st.body_pos, st.obj_pos, st.obj_rot)
+        hand = hand_distances(d[:, list(hoi.obs_joints)], hoi.obs_joints)
+        t = qpos.shape[0]
+        return Reference(float(fps), "forward", np.arange(t), qpos, qvel, st.body_pos, st.body_rot, st.body_linvel,
+                         st.body_angvel, st.obj_pos, st.obj_rot, st.obj_linvel, st.obj_angvel, d,
+                         (hand < hoi.cfg.ref_contact_m).astype(np.float64), hand)
+
+    def reversed(self) -> "Reference":
+        """The time-reversed view: rows in reverse order, velocities negated, direction flipped."""
+        kw = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                v = v[::-1].copy()
+                if f.name in _VELOCITIES:
+                    v = -v
+            kw[f.name] = v
+        kw["direction"] = "backward" if self.direction == "forward" else "forward"
+        return Reference(**kw)
+
+    def forward(self) -> "Reference":
+        """This reference in forward time order."""
+        return self if self.direction == "forward" else self.reversed()
+
+    def row_of_frame(self, frames: np.ndarray) -> np.ndarray:
+        """Row index of forward-time frames (n,) in this reference."""
+        frames = np.asarray(frames, np.int64)
+        return frames if self.direction == "forward" else self.num_frames - 1 - frames
+
+    def with_states(self, hoi, rows: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> "Reference":
+        """A copy whose given rows are replaced by states (qpos, qvel in this reference's time direction)."""
+        fwd = self.forward()
+        q, v = fwd.qpos.copy(), fwd.qvel.copy()
+        frames = self.frames[np.asarray(rows, np.int64)]
+        q[frames] = qpos
+        v[frames] = qvel if self.direction == "forward" else -np.asarray(qvel)
+        out = Reference.from_qpos(hoi, q, v, self.fps)
+        return out if self.direction == "forward" else out.reversed()
+
+    def copy(self) -> "Reference":
+        return replace(self, **{f.name: getattr(self, f.name).copy() for f in fields(self)
+                                if isinstance(getattr(self, f.name), np.ndarray)})
