@@ -1,0 +1,334 @@
+"""The vectorised HOI tracking environment (rsl_rl ``VecEnv``).
+
+One control step (``1 / control_hz``) = ``substeps`` physics steps in every world. Actions are
+exp-map PD targets per hinged joint (N, 3 J): with ``residual_actions`` (default) the target of
+joint j is ``R_ref,j(t+1) @ exp(action_scale * a_j)``, converted to the three hinge angles
+(``ctrl = q_ref + wrap(euler(R_ref exp(.)) - euler(R_ref))``, so a zero action is exactly the
+reference pose); otherwise ``exp(action_scale * a_j)`` alone. The observation is described in
+``observations.py``; the reward is ``r_h r_o r_c r_d r_e`` (``rewards.py``); terminations are in
+``termination.py``. A world whose simulation goes unstable (MuJoCo warning, non-finite or huge
+velocities) ends its episode as a failure and is reset alone; ``extras['log']['/sim/unstable_total']``
+counts them.
+
+Directions: a ``backward`` environment tracks the reversed reference (it sees past frames as its
+goals); frames and states it reports or accepts are forward-time (velocities negated on the way in
+and out).
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from repho_ros.body.skeleton import KEY_BODIES
+from repho_ros.buffer.records import DIRECTIONS, RolloutRecord
+from repho_ros.data.rotations import axis_angle_to_matrix
+from repho_ros.errors import InputError
+from repho_ros.sim import rewards, termination
+from repho_ros.sim.config import EnvConfig
+from repho_ros.sim.kinematics import SurfaceQuery, hand_columns, object_points_world
+from repho_ros.sim.observations import ObsState, encode_d, observation
+from repho_ros.sim.recorder import EpisodeRecorder
+from repho_ros.sim.reference import Reference
+from repho_ros.sim.sensing import Sensed, sense
+from repho_ros.sim.worlds import Worlds
+
+#: Object surface points used for the object-error termination (the first of the fixed sample).
+NUM_TERMINATION_POINTS = 64
+#: Privileged critic features appended to the policy observation.
+NUM_CRITIC_EXTRA = 6
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+class TrackingEnv(VecEnv):
+    """N worlds tracking one reference.
+
+    Args:
+        hoi_model: the HOIModel (its SimConfig sets the timing).
+        reference: the reference (either direction; it is reversed to match ``direction``).
+        cfg: EnvConfig.
+        num_envs: N worlds.
+        seed: seeds the start-frame sampling (same seed, same trajectories).
+        direction: ``"forward"`` or ``"backward"``.
+    """
+
+    def __init__(self, hoi_model, reference: Reference, cfg: EnvConfig | None = None, num_envs: int = 64,
+                 seed: int = 0, direction: str = "forward"):
+        if direction not in DIRECTIONS:
+            raise InputError("TrackingEnv", f"direction must be one of {DIRECTIONS}, got {direction!r}", "direction")
+        if num_envs < 1:
+            raise InputError("TrackingEnv", f"num_envs must be >= 1, got {num_envs}", "num_envs")
+        self.hoi, self.cfg, self.direction = hoi_model, cfg or EnvConfig(), direction
+        self.num_envs, self.num_actions, self.device = int(num_envs), int(hoi_model.nu), "cpu"
+        self.max_episode_length = int(self.cfg.max_episode_steps)
+        self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(seed)
+        self.worlds = Worlds(hoi_model, self.num_envs, self.cfg.num_threads, self.cfg.max_abs_qvel)
+        self._obs_j = np.array(hoi_model.obs_joints, np.int64)
+        self._hands = hand_columns(hoi_model.obs_joints)
+        assert tuple(hoi_model.obs_joints[:len(KEY_BODIES)]) == tuple(KEY_BODIES)
+        self._key = slice(0, len(KEY_BODIES))  # key bodies lead the observed joints
+        self._query = SurfaceQuery(hoi_model.obj.points_m)
+        self._term_pts = hoi_model.obj.points_m[:NUM_TERMINATION_POINTS]
+        self._offsets = np.array(self.cfg.goal_offsets, np.int64)
+        self._sampler = None
+        self._eval_env: TrackingEnv | None = None
+        n = self.num_envs
+        self.row = np.zeros(n, np.int64)
+        self._lost = np.zeros(n, np.int64)
+        self._unstable_total = 0
+        self._bad_actions_total = 0
+        self._set_reference(reference)
+        self.recorder = EpisodeRecorder(n, self.max_episode_length + 1, hoi_model.nq, hoi_model.nv, direction,
+                                        self.cfg.max_pending_states)
+        self._sensed: Sensed | None = None
+        self._prev_hinge_qvel = np.zeros((n, hoi_model.hinge_qvel.stop - hoi_model.hinge_qvel.start))
+        frames, states = self._sample_starts(n)
+        self.reset_to(np.arange(n), frames, states)
+
+    # ----------------------------------------------------------------- reference
+    @property
+    def reference(self) -> Reference:
+        """The tracked reference, in this environment's direction."""
+        return self._ref
+
+    def _set_reference(self, reference: Reference) -> None:
+        if reference.direction != self.direction:
+            reference = reference.reversed()
+        if abs(reference.fps - self.hoi.cfg.control_hz) > 1e-6:
+            raise InputError("TrackingEnv", f"reference fps {reference.fps} != control rate {self.hoi.cfg.control_hz}; "
+                             "resample the sequence or set SimConfig.control_hz", "reference.fps")
+        if hasattr(self, "_ref") and reference.num_frames != self._ref.num_frames:
+            raise InputError("TrackingEnv.set_reference",
+                             f"{reference.num_frames} frames, the environment tracks {self._ref.num_frames}", "reference")
+        r, hoi, oj = reference, self.hoi, self._obs_j
+        self._ref = r
+        self.T = r.num_frames
+        hinge = r.qpos[:, hoi.hinge_qpos]
+        self._r_hinge = hinge
+        self._r_local = hoi.hinge_map.hinges_to_matrices(hinge)
+        self._r_euler = hoi.hinge_map.matrices_to_hinges(self._r_local)
+        self._r_d = r.d[:, oj]
+        kj = list(KEY_BODIES)
+        self._r_key = (r.body_pos[:, kj], r.body_rot[:, kj], r.body_linvel[:, kj], r.body_angvel[:, kj])
+        self._r_obs = ObsState(r.body_pos[:, oj], r.body_rot[:, oj], r.obj_pos, r.obj_rot,
+                               encode_d(self._r_d, self.cfg.d_encoding_decay), r.c)
+        self._r_obj_pts = object_points_world(self._term_pts, r.obj_pos, r.obj_rot)
+
+    def set_reference(self, reference: Reference) -> None:
+        """Track ``reference`` (same frame count, either direction) from the next step on."""
+        self._set_reference(reference)
+        self._obs = self._compute_obs()
+
+    # ----------------------------------------------------------------- resets
+    def set_start_sampler(self, fn) -> None:
+        """``fn(n, rng) -> (frames (n,) forward-time, (qpos, qvel forward-time) or None)``; None = uniform."""
+        self._sampler = fn
+
+    def _sample_starts(self, n: int):
+        if self._sampler is not None:
+            return self._sampler(n, self.rng)
+        lo = 0 if self.direction == "forward" else 1
+        return self.rng.integers(lo, lo + self.T - 1, size=n), None
+
+    def reset_to(self, env_ids, frames, states=None) -> None:
+        """Reset worlds ``env_ids`` to forward-time ``frames`` (clamped so one step is left), at the
+        reference state or at ``states = (qpos (n, nq), qvel (n, nv) forward-time)``.
+
+        Episodes in progress there end as non-failures (their records are kept).
+        """
+        ids = np.asarray(env_ids, np.int64).reshape(-1)
+        frames = np.asarray(frames, np.int64).reshape(-1)
+        if ids.size == 0:
+            return
+        if frames.shape != ids.shape:
+            raise InputError("TrackingEnv.reset_to", f"{frames.size} frames for {ids.size} worlds", "frames")
+        rows = np.clip(self._ref.row_of_frame(np.clip(frames, 0, self.T - 1)), 0, self.T - 2)
+        if states is None:
+            qpos, qvel = self._ref.qpos[rows].copy(), self._ref.qvel[rows].copy()
+        else:
+            qpos, qvel = np.array(states[0], np.float64), np.array(states[1], np.float64)
+            if qpos.shape != (ids.size, self.hoi.nq) or qvel.shape != (ids.size, self.hoi.nv):
+                raise InputError("TrackingEnv.reset_to", f"states must be ({ids.size}, {self.hoi.nq}) and "
+                                 f"({ids.size}, {self.hoi.nv}), got {qpos.shape} and {qvel.shape}", "states")
+            if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+                raise InputError("TrackingEnv.reset_to", "non-finite start states", "states")
+            if self.direction == "backward":
+                qvel = -qvel
+        self.recorder.finish(ids[self.recorder.length[ids] > 1], np.zeros(ids.size, bool))
+        self._reset_worlds(ids, rows, qpos, qvel)
+        if self._sensed is not None:
+            self._obs = self._compute_obs()
+
+    def _reset_worlds(self, ids, rows, qpos, qvel) -> None:
+        for s in (slice(3, 7), slice(self.hoi.obj_qpos.start + 3, self.hoi.obj_qpos.stop)):
+            qpos[:, s] /= np.linalg.norm(qpos[:, s], axis=1, keepdims=True)
+        self.worlds.set_state(ids, qpos, qvel, qpos[:, self.hoi.hinge_qpos])
+        self.row[ids] = rows
+        self.episode_length_buf[torch.from_numpy(ids)] = 0
+        self._lost[ids] = 0
+        self._prev_hinge_qvel[ids] = qvel[:, self.hoi.hinge_qvel]
+        fwd_v = qvel if self.direction == "forward" else -qvel
+        if self.cfg.record_rollouts:
+            self.recorder.start(ids, self._ref.frames[rows], qpos, fwd_v)
+        fresh = sense(self, ids)
+        if self._sensed is None:
+            self._sensed = fresh
+        else:
+            self._sensed.assign(ids, fresh)
+
+    def reset(self):
+        """Reset every world to sampled starts; returns ``(observations, extras)``."""
+        frames, states = self._sample_starts(self.num_envs)
+        self.reset_to(np.arange(self.num_envs), frames, states)
+        return self.get_observations(), {}
+
+    # ----------------------------------------------------------------- stepping
+    def _targets(self, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        hm = self.hoi.hinge_map
+        delta = axis_angle_to_matrix(actions.reshape(actions.shape[0], -1, 3) * self.cfg.action_scale)
+        if not self.cfg.residual_actions:
+            return hm.matrices_to_hinges(delta)
+        euler = hm.matrices_to_hinges(self._r_local[rows] @ delta)
+        return self._r_hinge[rows] + _wrap(euler - self._r_euler[rows])
+
+    def step(self, actions: torch.Tensor):
+        """Advance all worlds one control step. Returns ``(obs, rewards (N,), dones (N,), extras)``."""
+        a = np.asarray(torch.as_tensor(actions).detach().cpu(), np.float64).reshape(self.num_envs, self.num_actions)
+        bad_a = ~np.isfinite(a).all(1)
+        if bad_a.any():
+            a = np.where(np.isfinite(a), a, 0.0)
+            self._bad_actions_total += int(bad_a.sum())
+        nxt = np.minimum(self.row + 1, self.T - 1)
+        ctrl = np.clip(self._targets(nxt, a), self.hoi.ctrl_range[:, 0], self.hoi.ctrl_range[:, 1])
+        unstable = self.worlds.step(ctrl, self.hoi.substeps)
+        self.row = nxt
+        self.episode_length_buf += 1
+        prev = self._sensed
+        s = sense(self, None)
+        rew, terms = self._reward(s, prev, nxt)
+        self._lost = termination.update_contact_loss(self._lost, s.c, self._ref.c[nxt])
+        flags = termination.evaluate(
+            self.cfg.termination, s.body_pos[:, 0, 2], s.body_pos[:, self._key], self._r_key[0][nxt],
+            object_points_world(self._term_pts, s.obj_pos, s.obj_rot), self._r_obj_pts[nxt], s.d, self._r_d[nxt],
+            self._lost, self.cfg.reward.interaction_min_sq_m2)
+        failed = np.zeros(self.num_envs, bool)
+        for f in flags.values():
+            failed |= f
+        failed |= unstable
+        ep_len = self.episode_length_buf.numpy()
+        time_out = ~failed & ((ep_len >= self.max_episode_length) | (nxt >= self.T - 1))
+        done = failed | time_out
+        rew = np.where(unstable | ~np.isfinite(rew), 0.0, rew)
+        self._unstable_total += int(unstable.sum())
+        ok = np.flatnonzero(~unstable)
+        if self.cfg.record_rollouts and ok.size:
+            qv = self.worlds.qvel[ok]
+            self.recorder.append(ok, self._ref.frames[nxt[ok]], self.worlds.qpos[ok],
+                                 qv if self.direction == "forward" else -qv, rew[ok])
+        self._prev_hinge_qvel = np.array(self.worlds.qvel[:, self.hoi.hinge_qvel])
+        self._sensed = s
+        done_ids = np.flatnonzero(done)
+        if done_ids.size:
+            if self.cfg.record_rollouts:
+                self.recorder.finish(done_ids, failed[done_ids])
+            frames, states = self._sample_starts(done_ids.size)
+            self.reset_to(done_ids, frames, states)  # recomputes the observation
+        else:
+            self._obs = self._compute_obs()
+        log = {f"/reward/{k}": float(v.mean()) for k, v in terms.items()}
+        log.update({f"/termination/{k}": float(v.mean()) for k, v in flags.items()})
+        log.update({"/termination/time_out": float(time_out.mean()), "/sim/unstable": float(unstable.sum()),
+                    "/sim/unstable_total": float(self._unstable_total),
+                    "/sim/bad_actions_total": float(self._bad_actions_total)})
+        extras = {"time_outs": torch.from_numpy(time_out.copy()), "log": log}
+        return self._obs, torch.from_numpy(rew.astype(np.float32)), torch.from_numpy(done.astype(np.int64)), extras
+
+    def _reward(self, s: Sensed, prev: Sensed, rows: np.ndarray):
+        r, c, k = self._ref, self.cfg.reward, self._key
+        fps = self.hoi.cfg.control_hz
+        kp, kr, kv, kw = (a[rows] for a in self._r_key)
+        terms = {
+            "body": rewards.body_reward(s.body_pos[:, k], kp, s.body_rot[:, k], kr, s.body_linvel[:, k], kv,
+                                        s.body_angvel[:, k], kw, c),
+            "object": rewards.object_reward(s.obj_pos, r.obj_pos[rows], s.obj_rot, r.obj_rot[rows], s.obj_linvel,
+                                            r.obj_linvel[rows], s.obj_angvel, r.obj_angvel[rows], c),
+            "contact": rewards.contact_reward(s.c, r.c[rows], s.hand_dist, r.hand_dist[rows], c),
+            "interaction": rewards.interaction_reward(s.d, self._r_d[rows], c),
+            "energy": rewards.energy_reward(
+                (self.worlds.qvel[:, self.hoi.hinge_qvel] - self._prev_hinge_qvel) * fps,
+                (s.obj_linvel - prev.obj_linvel) * fps, (s.obj_angvel - prev.obj_angvel) * fps, s.force_sum_n, c),
+        }
+        total = terms["body"] * terms["object"] * terms["contact"] * terms["interaction"] * terms["energy"]
+        terms["total"] = total
+        return total, terms
+
+    # ----------------------------------------------------------------- observations
+    def _compute_obs(self) -> TensorDict:
+        s, n = self._sensed, self.num_envs
+        sim = ObsState(s.body_pos, s.body_rot, s.obj_pos, s.obj_rot, encode_d(s.d, self.cfg.d_encoding_decay), s.c,
+                       s.body_linvel, s.body_angvel, s.obj_linvel, s.obj_angvel)
+        goals = []
+        for k in self._offsets:
+            rows = np.minimum(self.row + k, self.T - 1)
+            g = self._r_obs
+            goals.append(ObsState(g.body_pos[rows], g.body_rot[rows], g.obj_pos[rows], g.obj_rot[rows],
+                                  g.d_enc[rows], g.c[rows]))
+        pol = observation(sim, goals)
+        ep = self.episode_length_buf.numpy()
+        extra = np.stack([s.hand_force_n[:, 0] / 100.0, s.hand_force_n[:, 1] / 100.0, s.force_sum_n / 100.0,
+                          s.obj_on_floor, ep / max(self.max_episode_length, 1),
+                          (self.T - 1 - self.row) / max(self.T - 1, 1)], axis=1)
+        clip = self.cfg.obs_clip
+        if not np.isfinite(pol).all():
+            pol = np.nan_to_num(pol, nan=0.0, posinf=clip, neginf=-clip)
+        pol = np.clip(pol, -clip, clip, out=pol).astype(np.float32)
+        extra = np.clip(np.nan_to_num(extra), -clip, clip).astype(np.float32)
+        return TensorDict({"policy": torch.from_numpy(pol),
+                           "critic": torch.from_numpy(np.concatenate([pol, extra], axis=1))}, batch_size=[n])
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    # ----------------------------------------------------------------- buffer / evaluation hooks
+    def pop_finished_rollouts(self) -> list[RolloutRecord]:
+        """Finished episodes since the last call (forward-time frames and velocities)."""
+        return self.recorder.pop()
+
+    def evaluate_rollout(self, policy_fn, start_frame: int | None = None):
+        """Deterministic single-world rollout from ``start_frame`` (forward-time; default: the first frame
+        in this direction) until failure or the clip end (no time-out).
+
+        Args:
+            policy_fn: ``obs TensorDict (1 world) -> actions (1, num_actions)``.
+        Returns:
+            ``(qpos (L, nq), frames (L,), terminated)``: visited states in visiting order (reset state
+            first) and their forward-time frames.
+        """
+        if self._eval_env is None:
+            cfg = copy.deepcopy(self.cfg)
+            cfg.max_episode_steps = self.T + 1
+            cfg.num_threads = 1
+            cfg.record_rollouts = True
+            self._eval_env = TrackingEnv(self.hoi, self._ref, cfg, 1, 0, self.direction)
+        env = self._eval_env
+        env.set_reference(self._ref)
+        if start_frame is None:
+            start_frame = 0 if self.direction == "forward" else self.T - 1
+        env.reset_to(np.zeros(1, np.int64), np.array([start_frame]))
+        env.recorder.pop()
+        obs = env.get_observations()
+        for _ in range(self.T):
+            obs, _, done, _ = env.step(policy_fn(obs))
+            if bool(done[0]):
+                break
+        rec = env.recorder.pop()[0]
+        return rec.qpos, rec.frames, rec.terminated
