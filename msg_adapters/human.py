@@ -6,8 +6,11 @@ order) in the world: position = the joint's world position [m], orientation = it
 rounding): local rotation ``R_j = G_parent^T G_j``, global orient ``G_0``, translation
 ``p_0 - pelvis_rest``.
 
-JointState: names ``<joint>_x``, ``<joint>_y``, ``<joint>_z`` for the 52 joints (pelvis = the global
-orientation), position = the SMPL-H axis-angle components [rad]; velocity/effort empty.
+JointState: the simulated humanoid's joint angles: three hinges per joint for joints 1..51 (the
+pelvis is a free joint and has none), named ``<joint>_<axis>`` in each joint's hinge order
+(``repho_ros.sim.hinges``, e.g. ``left_hip_x``, ``left_hip_z``, ``left_hip_y``), position = hinge
+angles [rad], 153 values; velocity/effort empty. With the global orientation from the PoseArray it
+gives the SMPL-H pose as well (exact away from the hinges' gimbal lock).
 
 Messages are plain nested dicts when built and attribute objects when decoded
 (``msg_adapters.schemas``).
@@ -22,9 +25,12 @@ import numpy as np
 from repho_ros.body.skeleton import JOINT_NAMES, NUM_JOINTS, Skeleton
 from repho_ros.data.rotations import matrix_to_axis_angle, matrix_to_quat, quat_to_matrix
 from repho_ros.errors import InputError
+from repho_ros.sim.hinges import HingeMap, joint_order
 
 WORLD_FRAME = "world"
-JOINT_STATE_NAMES: tuple[str, ...] = tuple(f"{name}_{axis}" for name in JOINT_NAMES for axis in "xyz")
+HINGE_JOINTS = tuple(range(1, NUM_JOINTS))
+JOINT_STATE_NAMES: tuple[str, ...] = tuple(f"{JOINT_NAMES[j]}_{axis}" for j in HINGE_JOINTS for axis in joint_order(j))
+_HINGES = HingeMap(HINGE_JOINTS)
 
 
 def header(stamp_ns: int, frame_id: str = WORLD_FRAME) -> dict:
@@ -68,9 +74,10 @@ def joints_msg(pose_aa: np.ndarray, trans_m: np.ndarray, stamp_ns: int, skeleton
 
 
 def joint_states_msg(pose_aa: np.ndarray, stamp_ns: int) -> dict:
-    """One frame's ``sensor_msgs/JointState``: the 156 SMPL-H axis-angle components [rad]."""
-    return {"header": header(stamp_ns), "name": list(JOINT_STATE_NAMES),
-            "position": [float(v) for v in np.asarray(pose_aa, float).reshape(-1)], "velocity": [], "effort": []}
+    """One frame's ``sensor_msgs/JointState``: the 153 hinge angles [rad] of joints 1..51."""
+    hinges = _HINGES.aa_to_hinges(np.asarray(pose_aa, float)[1:])
+    return {"header": header(stamp_ns), "name": list(JOINT_STATE_NAMES), "position": [float(v) for v in hinges],
+            "velocity": [], "effort": []}
 
 
 def joint_frames_from_msg(msg: Any, source: str = "human/joints") -> tuple[np.ndarray, np.ndarray]:
@@ -107,8 +114,8 @@ def smplh_from_joint_frames(pos_m: np.ndarray, rot: np.ndarray, skeleton: Skelet
     return matrix_to_axis_angle(local), pos_m[..., 0, :] - skel.pelvis_rest_m
 
 
-def pose_aa_from_joint_states(msg: Any, source: str = "human/joint_states") -> np.ndarray:
-    """Decoded JointState -> pose_aa (52, 3) [rad], matching joints by name."""
+def hinges_from_joint_states(msg: Any, source: str = "human/joint_states") -> np.ndarray:
+    """Decoded JointState -> the 153 hinge angles [rad] in :data:`JOINT_STATE_NAMES` order (matched by name)."""
     names = list(msg.name)
     values = np.asarray(list(msg.position), float)
     if len(names) != len(values):
@@ -123,4 +130,12 @@ def pose_aa_from_joint_states(msg: Any, source: str = "human/joint_states") -> n
         out = values[[index[n] for n in JOINT_STATE_NAMES]]
     if not np.all(np.isfinite(out)):
         raise InputError(source, "non-finite joint angle", "position")
-    return out.reshape(NUM_JOINTS, 3)
+    return out
+
+
+def pose_aa_from_joint_states(msg: Any, global_orient_aa: np.ndarray, source: str = "human/joint_states") -> np.ndarray:
+    """Decoded JointState + the global orientation (3,) -> pose_aa (52, 3) [rad]."""
+    out = np.empty((NUM_JOINTS, 3))
+    out[0] = global_orient_aa
+    out[1:] = _HINGES.hinges_to_aa(hinges_from_joint_states(msg, source))
+    return out

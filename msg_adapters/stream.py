@@ -109,7 +109,6 @@ class SequenceEncoder:
 class _Frame:
     pose_aa: np.ndarray | None = None
     trans_m: np.ndarray | None = None
-    joint_state_aa: np.ndarray | None = None
     obj: tuple | None = None
     status: dict | None = None
 
@@ -151,7 +150,7 @@ class SequenceAssembler:
                 pos, rot = human.joint_frames_from_msg(msg, topic_name)
                 frame.pose_aa, frame.trans_m = human.smplh_from_joint_frames(pos, rot)
             elif sub == "human/joint_states":
-                frame.joint_state_aa = human.pose_aa_from_joint_states(msg, topic_name)
+                human.hinges_from_joint_states(msg, topic_name)  # checked; the pose comes from the joints
             elif sub == "object/pose":
                 frame.obj = scene.object_pose_from_msg(msg, topic_name)
             else:
@@ -204,10 +203,7 @@ class SequenceAssembler:
             raise InputError(topic(self.namespace, sub), what)
         info = self.info
         frames = [self._by_stamp[int(s)] for s in self.frame_stamps_ns()]
-        if all(f.joint_state_aa is not None for f in frames):
-            pose_aa = np.stack([f.joint_state_aa for f in frames])
-        else:
-            pose_aa = np.stack([f.pose_aa for f in frames])
+        pose_aa = np.stack([f.pose_aa for f in frames])
         seq = HOISequence(
             name=str(info["name"]), fps=float(info["fps"]), frame_times_s=np.asarray(info["frame_times_s"], float),
             valid=np.array([f.status["valid"] for f in frames], bool),

@@ -9,7 +9,7 @@ sub-topic          type                                  QoS      content
 sequence_info      std_msgs/msg/String                   latched  JSON ``repho-sequence-info-1``
 object_mesh        shape_msgs/msg/Mesh                   latched  object template (mean-centred, m)
 human/joints       geometry_msgs/msg/PoseArray           frames   52 SMPL-H joint frames in world
-human/joint_states sensor_msgs/msg/JointState            frames   SMPL-H axis-angle, 156 values [rad]
+human/joint_states sensor_msgs/msg/JointState            frames   153 hinge angles of joints 1..51 [rad]
 object/pose        geometry_msgs/msg/PoseStamped         frames   object centre + rotation in world
 frame_status       diagnostic_msgs/msg/DiagnosticArray   frames   frame index, validity, hand contacts
 markers            visualization_msgs/msg/MarkerArray    frames   skeleton lines + object mesh

@@ -41,19 +41,26 @@ def test_joint_frames_recover_smplh_params(rng):
     assert np.abs(pos2 - pos).max() < 1e-9 and np.abs(rot2 - rot).max() < 1e-9
 
 
-def test_joint_states_are_exact_axis_angle(rng):
+def test_joint_states_are_the_hinge_angles(rng):
     pose = random_pose(rng, max_angle=3.0)[0]
     msg = schemas.decode("sensor_msgs/msg/JointState", schemas.encode("sensor_msgs/msg/JointState",
                                                                         human.joint_states_msg(pose, START_NS)))
-    assert list(msg.name[:4]) == ["pelvis_x", "pelvis_y", "pelvis_z", "left_hip_x"] and len(msg.name) == 156
-    np.testing.assert_array_equal(human.pose_aa_from_joint_states(msg), pose)
+    assert list(msg.name[:4]) == ["left_hip_x", "left_hip_z", "left_hip_y", "right_hip_x"] and len(msg.name) == 153
+    back = human.pose_aa_from_joint_states(msg, pose[0])
+    angle = rotation_angle_between(axis_angle_to_matrix(back), axis_angle_to_matrix(pose))
+    assert angle.max() < 1e-6
+    # hand-checkable: 0.4 rad about the left knee's x axis is hinge (0.4, 0, 0) (joint 4 = 4th hinge triple)
+    pose[4] = [0.4, 0.0, 0.0]
+    knee = human.hinges_from_joint_states(schemas.decode("sensor_msgs/msg/JointState", schemas.encode(
+        "sensor_msgs/msg/JointState", human.joint_states_msg(pose, START_NS))))[9:12]
+    assert np.abs(knee - [0.4, 0.0, 0.0]).max() < 1e-12
 
 
 def test_joint_states_missing_joint_is_named():
     msg = schemas.decode("sensor_msgs/msg/JointState", schemas.encode(
         "sensor_msgs/msg/JointState", {"name": ["pelvis_x"], "position": [0.0]}))
     with pytest.raises(InputError, match=r"joint_states \[name\]: missing joint names"):
-        human.pose_aa_from_joint_states(msg, "joint_states")
+        human.hinges_from_joint_states(msg, "joint_states")
 
 
 def test_pose_array_wrong_count_and_bad_quaternion_are_errors():
@@ -128,7 +135,7 @@ def test_sequence_stream_round_trip_any_order(rng):
         asm.add(msgs[i].topic, msgs[i].data)
     assert asm.complete and asm.end["num_frames"] == 12
     out = asm.to_sequence()
-    np.testing.assert_array_equal(out.human.pose_aa, seq.human.pose_aa)
+    assert np.abs(out.human.pose_aa - seq.human.pose_aa).max() < 1e-9  # via the joint frames (quaternions)
     assert np.abs(out.human.trans_m - seq.human.trans_m).max() < 1e-12
     assert np.abs(out.obj.rot - seq.obj.rot).max() < 1e-12
     np.testing.assert_array_equal(out.obj.trans_m, seq.obj.trans_m)

@@ -28,7 +28,7 @@ def test_sequence_bag_round_trip_and_layout(bag):
     path, seq, gt = bag
     out = read_sequences(path)
     assert sorted(out) == ["/repho/ground_truth", "/repho/kinematic"]
-    np.testing.assert_array_equal(out["/repho/kinematic"].human.pose_aa, seq.human.pose_aa)
+    assert np.abs(out["/repho/kinematic"].human.pose_aa - seq.human.pose_aa).max() < 1e-9  # via the joint frames (quaternions)
     assert np.abs(out["/repho/kinematic"].human.trans_m - seq.human.trans_m).max() < 1e-12
     info = bag_info(path)
     # per namespace: info + mesh + end, and 4 per-frame topics x 10 frames (markers off in bags)
@@ -114,7 +114,7 @@ def test_cli_import_info_export(tmp_path, capsys):
     assert "/repho/kinematic/human/joints" in text and "8 frames at 30 fps" in text
     assert repho_main(["bag", "export", str(out_bag), "--out", str(tmp_path / "back.npz")]) == 0
     back = load_sequence(tmp_path / "back.npz")
-    np.testing.assert_array_equal(back.human.pose_aa, seq.human.pose_aa)
+    assert np.abs(back.human.pose_aa - seq.human.pose_aa).max() < 1e-9  # via the joint frames (quaternions)
     assert repho_main(["bag", "export", str(out_bag), "--out", str(tmp_path / "x.npz"),
                        "--namespace", "/repho/refined"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

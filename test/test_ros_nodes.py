@@ -128,7 +128,7 @@ def test_publisher_to_recorder(tmp_path):
     for sub in ("human/joints", "human/joint_states", "object/pose", "frame_status", "markers"):
         assert info["topics"][f"/repho/kinematic/{sub}"]["count"] == 30, sub
     back = read_sequences(out)["/repho/kinematic"]
-    np.testing.assert_array_equal(back.human.pose_aa, seq.human.pose_aa)
+    assert np.abs(back.human.pose_aa - seq.human.pose_aa).max() < 1e-9  # via the joint frames (quaternions)
     assert np.abs(back.human.trans_m - seq.human.trans_m).max() < 1e-12
     np.testing.assert_array_equal(back.valid, seq.valid)
     assert assert_both_readers_open(out) == info["messages"]
