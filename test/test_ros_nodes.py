@@ -46,8 +46,8 @@ def start_node(module: str, node: str, params: dict, tmp_path: Path, tag: str = 
     tag = tag or node
     pfile = write_params(tmp_path / f"{tag}.params.yaml", node, params)
     log = open(tmp_path / f"{tag}.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", f"repho_ros.nodes.{module}", "--ros-args", "--params-file",
-                             str(pfile)], cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
+    proc = subprocess.Popen([sys.executable, "-m", f"repho_ros.nodes.{module}", "--ros-args", "-r", f"__node:={node}",
+                             "--params-file", str(pfile)], cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
                             env=dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1"))
     proc.log_path = tmp_path / f"{tag}.log"
     _STARTED.append(proc)
@@ -77,6 +77,20 @@ def wait_until(predicate, timeout: float, period: float = 0.05) -> bool:
             return True
         time.sleep(period)
     return predicate()
+
+
+def wait_exit(proc, timeout: float, watch: dict | None = None) -> int:
+    """Wait for ``proc`` to exit; fail early (with the logs) if a watched process exits non-zero first."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if proc.poll() is not None:
+            return proc.returncode
+        for name, other in (watch or {}).items():
+            if other.poll() not in (None, 0):
+                raise AssertionError(f"{name} exited with {other.returncode}:\n{log_text(other)[-4000:]}")
+        time.sleep(0.1)
+    raise AssertionError(f"timed out after {timeout} s:\n" + "\n".join(
+        f"== {n}\n{log_text(p)[-2000:]}" for n, p in dict(watch or {}, main=proc).items()))
 
 
 def error_lines(text: str) -> list[str]:
