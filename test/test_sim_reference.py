@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from repho_ros.data.rotations import rot_z
+from repho_ros.data.rotations import axis_angle_to_matrix, rot_z
 from repho_ros.errors import InputError
 from repho_ros.sim import Reference, SimConfig, build_model_for, seq_to_qpos
 from repho_ros.sim.scenes import holding_box_sequence
@@ -17,12 +17,13 @@ FPS = 30.0
 
 @pytest.fixture(scope="module")
 def moving():
-    """Body and box sliding at 0.6 m/s along +x; the box also spins at 1 rad/s about z; the left knee bends."""
+    """Body and box sliding at 0.6 m/s along +x; the box (tipped on its side) also spins at 1 rad/s about
+    world z; the left knee bends."""
     seq = standing_box_sequence(10)
     t = np.arange(10) / FPS
     seq.human.trans_m[:, 0] += 0.6 * t
     seq.obj.trans_m[:, 0] += 0.6 * t
-    seq.obj.rot[:] = rot_z(1.0 * t)
+    seq.obj.rot[:] = rot_z(1.0 * t) @ axis_angle_to_matrix(np.array([np.pi / 2, 0.0, 0.0]))
     seq.human.pose_aa[:, 4] = np.stack([0.5 * t, 0 * t, 0 * t], 1)  # left knee about x at 0.5 rad/s
     return seq
 
@@ -37,7 +38,8 @@ def test_velocities_by_hand(moving, hoi):
     np.testing.assert_allclose(ref.qvel[:, 0:3], np.tile([0.6, 0, 0], (10, 1)), atol=1e-9)
     np.testing.assert_allclose(ref.obj_linvel, np.tile([0.6, 0, 0], (10, 1)), atol=1e-9)
     np.testing.assert_allclose(ref.obj_angvel, np.tile([0, 0, 1.0], (10, 1)), atol=1e-9)
-    np.testing.assert_allclose(ref.qvel[:, hoi.obj_qvel][:, 3:6], np.tile([0, 0, 1.0], (10, 1)), atol=1e-9)
+    # MuJoCo's free joint takes the angular velocity in the body frame: R^T (0, 0, 1) = (0, 1, 0) here
+    np.testing.assert_allclose(ref.qvel[:, hoi.obj_qvel][:, 3:6], np.tile([0, 1.0, 0], (10, 1)), atol=1e-9)
     knee = list(hoi.hinge_joints).index(4)
     np.testing.assert_allclose(ref.qvel[:, 6 + 3 * knee], 0.5, atol=1e-9)  # first hinge of the knee is x
     # the pelvis, spine and head translate rigidly; the left ankle also swings about the knee

@@ -108,3 +108,12 @@ def test_qpos_to_seq_rejects_bad_input():
         qpos_to_seq(q[:2], seq, hoi)
     part = qpos_to_seq(q[:2], seq, hoi, frames=np.array([2, 0]))
     np.testing.assert_allclose(part.frame_times_s, [2 / 30, 0.0])
+
+
+def test_exp_map_matches_rodrigues():
+    from repho_ros.sim.hinges import exp_map
+
+    v = np.random.default_rng(5).normal(size=(50, 3))
+    v[0], v[1] = 0.0, [1e-9, 0, 0]
+    np.testing.assert_allclose(exp_map(v), axis_angle_to_matrix(v), atol=1e-12)
+    np.testing.assert_allclose(exp_map(np.array([0, 0, np.pi / 2])) @ [1, 0, 0], [0, 1, 0], atol=1e-12)

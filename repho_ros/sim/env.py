@@ -26,10 +26,10 @@ from tensordict import TensorDict
 
 from repho_ros.body.skeleton import KEY_BODIES
 from repho_ros.buffer.records import DIRECTIONS, RolloutRecord
-from repho_ros.data.rotations import axis_angle_to_matrix
 from repho_ros.errors import InputError
 from repho_ros.sim import rewards, termination
 from repho_ros.sim.config import EnvConfig
+from repho_ros.sim.hinges import exp_map
 from repho_ros.sim.kinematics import SurfaceQuery, hand_columns, object_points_world
 from repho_ros.sim.observations import ObsState, encode_d, observation
 from repho_ros.sim.recorder import EpisodeRecorder
@@ -38,7 +38,7 @@ from repho_ros.sim.sensing import Sensed, sense
 from repho_ros.sim.worlds import Worlds
 
 #: Object surface points used for the object-error termination (the first of the fixed sample).
-NUM_TERMINATION_POINTS = 64
+NUM_TERMINATION_POINTS = 32
 #: Privileged critic features appended to the policy observation.
 NUM_CRITIC_EXTRA = 6
 
@@ -194,7 +194,7 @@ class TrackingEnv(VecEnv):
     # ----------------------------------------------------------------- stepping
     def _targets(self, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
         hm = self.hoi.hinge_map
-        delta = axis_angle_to_matrix(actions.reshape(actions.shape[0], -1, 3) * self.cfg.action_scale)
+        delta = exp_map(actions.reshape(actions.shape[0], -1, 3) * self.cfg.action_scale)
         if not self.cfg.residual_actions:
             return hm.matrices_to_hinges(delta)
         euler = hm.matrices_to_hinges(self._r_local[rows] @ delta)

@@ -64,6 +64,25 @@ def matrix_to_angles(rot: np.ndarray, order: str) -> np.ndarray:
     return np.stack([first, mid, last], axis=-1)
 
 
+def exp_map(v: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of exponential-map vectors (..., 3) [rad] (Rodrigues, written out)."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    th2 = x * x + y * y + z * z
+    small = th2 < 1e-12
+    th = np.sqrt(np.where(small, 1.0, th2))
+    a = np.where(small, 1.0 - th2 / 6.0, np.sin(th) / th)
+    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(th)) / (th * th))
+    out = np.empty(v.shape[:-1] + (3, 3))
+    bxy, bxz, byz = b * x * y, b * x * z, b * y * z
+    out[..., 0, 0] = 1.0 - b * (y * y + z * z)
+    out[..., 1, 1] = 1.0 - b * (x * x + z * z)
+    out[..., 2, 2] = 1.0 - b * (x * x + y * y)
+    out[..., 0, 1], out[..., 1, 0] = bxy - a * z, bxy + a * z
+    out[..., 0, 2], out[..., 2, 0] = bxz + a * y, bxz - a * y
+    out[..., 1, 2], out[..., 2, 1] = byz - a * x, byz + a * x
+    return out
+
+
 class HingeMap:
     """Axis-angle <-> hinge-angle conversion for a list of SMPL-H joints (vectorised per order).
 

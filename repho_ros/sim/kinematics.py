@@ -153,4 +153,4 @@ def hand_distances(d: np.ndarray, joints: tuple) -> np.ndarray:
 
 def object_points_world(points_m: np.ndarray, obj_pos: np.ndarray, obj_rot: np.ndarray) -> np.ndarray:
     """Template-frame points (P, 3) posed by (N, 3), (N, 3, 3) -> (N, P, 3)."""
-    return np.einsum("nij,pj->npi", obj_rot, points_m) + obj_pos[:, None, :]
+    return points_m @ np.swapaxes(obj_rot, 1, 2) + obj_pos[:, None, :]
