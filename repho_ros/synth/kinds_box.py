@@ -1,0 +1,249 @@
+"""Kinds that handle a box on the floor: ``lift_box``, ``carry_box``, ``push_box``.
+
+Every motion is written in the person's frame (see ``scene.py``) as min-jerk keyframes between a
+few postures; the hands blend between relaxed arms, a pre-grasp 7 cm off the surface and the grasp,
+and while they hold, the grasp is fixed in the object frame so the hands move with the box.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from repho_ros.body.skeleton import Skeleton
+from repho_ros.synth.grasp import shoulder_offset, solve_grasp
+from repho_ros.synth.posture import SHOULDER_HALF_WIDTH_M, choose_posture, local_coords as _local
+from repho_ros.synth.scene import (ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, Script, attached,
+                                   body_targets, elbow_poles, free_hands)
+from repho_ros.synth.timing import blend_anchors, track, walk
+
+#: Wanted shoulder-to-wrist distance while holding [m] (the arm reaches 0.52 m).
+ARM_REACH_M = 0.44
+#: Pre-grasp: how far the wrist backs off the surface [m].
+PRE_GRASP_M = 0.07
+#: Share of the release phase the hands take to back off to the pre-grasp (the body rises after).
+RELEASE_SHARE = 0.3
+#: Elbow bend directions (forward, out, up) while holding a box at its sides / pushing its near face.
+HELD_POLE = (-0.5, 1.0, -0.6)
+#: Side grasps tip the fingers into the face so the forearm clears the box [rad].
+SIDE_TILT_RAD = 0.12
+#: Legs-first lifting: halfway through, the pelvis has risen and backed off this much [m] with the
+#: trunk still bent, and the box has risen this much relative to the shoulders [m].
+LIFT_RISE_M = 0.15
+LIFT_BACK_M = 0.05
+LIFT_RAISE_M = 0.08
+#: Variants tried in turn until the sequence passes its checks: extra box distance [m], and
+#: whether the knees spread (wider stance, knees pointing out).
+NEAR_EXTRA_M = (0.0, 0.06, 0.12)
+PUSH_EXTRA_M = (0.0, -0.06, 0.06)
+#: Boxes at least this tall are pushed at their near face, lower ones on their top [m].
+TALL_PUSH_M = 0.6
+#: While pushing, the legs swing forward: the crouch keeps the body this far from the box [m].
+PUSH_CLEARANCE_M = 0.08
+PUSH_POLE = (-0.3, 1.0, -0.7)
+
+
+def _schedule(names_durations: list[tuple[str, float]], max_total_s: float) -> dict[str, tuple[float, float]]:
+    """Phase name -> (start, end) [s], compressed uniformly if the total exceeds ``max_total_s``."""
+    total = sum(d for _, d in names_durations)
+    k = min(1.0, max_total_s / total)
+    out, t = {}, 0.0
+    for name, d in names_durations:
+        out[name] = (t, t + d * k)
+        t += d * k
+    return out
+
+
+def _grasp_pair(shape: ObjectShape, contacts, inward, fingers, tilt_rad: float = 0.0):
+    """Left/right (grasp, pre-grasp) wrist poses in the object frame."""
+    out = []
+    for side in (0, 1):
+        pos, rot = solve_grasp(shape.sdf, side, np.asarray(contacts[side]), np.asarray(inward[side]),
+                               np.asarray(fingers[side]), tilt_rad=tilt_rad)
+        pre = pos - PRE_GRASP_M * np.asarray(inward[side], float) / np.linalg.norm(inward[side]) + [0, 0, 0.02]
+        out.append(((pos, rot), (pre, rot)))
+    return out
+
+
+def _shoulders(frame: PersonFrame, pelvis_fz: np.ndarray, bend: np.ndarray) -> np.ndarray:
+    """World shoulder midpoints (T, 3) of trunk postures."""
+    off = np.array([shoulder_offset(b) for b in np.atleast_1d(bend)])
+    return frame.world(pelvis_fz[:, 0] + off[:, 0], 0.0, pelvis_fz[:, 1] + off[:, 1])
+
+
+def _hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors_lr, keys, held_pole):
+    free = free_hands(skel, frame, pelvis_fz, bend)
+    hands = []
+    for side in (0, 1):
+        (grasp, pre) = anchors_lr[side]
+        anchors = {"free": free[side], "pre": pre, "grasp": grasp}
+        hands.append(blend_anchors(keys, anchors, t_s, _shoulders(frame, pelvis_fz, bend), ("free",)))
+    w = track([(t, 0.0 if name == "free" else 1.0) for t, name in keys], t_s)
+    return hands, elbow_poles(frame, w, held_pole)
+
+
+def _hand_keys(ph: dict, start: str, grasp_at: str, release: str) -> list[tuple[float, str]]:
+    """Hands leave late on the way in (the trunk leads) and early on the way out (the hands lead)."""
+    r0, r1 = ph[start]
+    g = ph[grasp_at][1]
+    q0, q1 = ph[release]
+    return [(0.0, "free"), (r0 + 0.2 * (r1 - r0), "free"), (r1, "pre"), (g, "grasp"), (q0, "grasp"),
+            (q0 + RELEASE_SHARE * (q1 - q0), "pre"), (q0 + 0.8 * (q1 - q0), "free")]
+
+
+def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
+                  tempo: float, max_s: float, carry: bool, variant: int = 0) -> Script:
+    """Lift a box from the floor and put it back (``carry`` = walk ~2 m with it in between).
+
+    ``variant`` (0..5) places the box farther (``NEAR_EXTRA_M``) and, from 3 on, spreads the knees.
+    """
+    hx, hy, hz = shape.half_m
+    delta = rng.uniform(0.35, 0.6)  # fingers point forward and this much down [rad]
+    yc, zc = 0.15 * hy, max(0.0, hz - 0.05)
+    fingers = np.array([0.0, -np.cos(delta), -np.sin(delta)])
+    grasps = _grasp_pair(shape, [(hx, yc, zc), (-hx, yc, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers],
+                         tilt_rad=SIDE_TILT_RAD)
+    half_width = rng.uniform(0.09, 0.13)
+    near = rng.uniform(0.27, 0.33)
+    yaw = rng.uniform(-0.12, 0.12)
+    lat = rng.uniform(-0.03, 0.03)
+    bend_c = rng.uniform(0.05, 0.2)
+    near += NEAR_EXTRA_M[variant % 3]
+    knee_out = 0.25 if variant < 3 else 0.9
+    half_width += 0.0 if variant < 3 else 0.05
+    distance = rng.uniform(1.8, 2.2) if carry else 0.0
+    steps = int(np.ceil(distance / 0.34)) + 1 if carry else 0
+    slot = rng.uniform(0.48, 0.56)
+    d = lambda a, b: tempo * rng.uniform(a, b)  # noqa: E731
+    phases = [("idle0", d(0.3, 0.6)), ("reach", d(1.0, 1.3)), ("settle", d(0.15, 0.3)), ("lift", d(1.0, 1.3)),
+              ("hold", d(0.5, 1.0) if not carry else d(0.2, 0.35)), ("walk", steps * slot * tempo),
+              ("hold2", d(0.2, 0.35) if carry else 0.0), ("lower", d(1.0, 1.3)), ("settle2", d(0.15, 0.3)),
+              ("release", d(0.9, 1.2)), ("idle1", d(0.3, 0.6))]
+    ph = _schedule(phases, max_s)
+    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    t_s = np.arange(n) / fps
+    rot_obj = frame.yaw(yaw)
+
+    # Postures (local f, z of the pelvis, trunk bend).
+    g_local = [rot_obj @ grasps[s][0][0] for s in (0, 1)]  # wrist offsets from the object centre, world axes
+    floor_a = frame.world(near + hy, lat, shape.bottom_m)
+    wrists_floor = [(floor_a + g_local[s], rot_obj @ grasps[s][0][1]) for s in (0, 1)]
+    squat, _ = choose_posture(skel, frame, shape, rot_obj, floor_a, wrists_floor, np.full(2, -ANKLE_BACK_M),
+                              half_width, HELD_POLE, knee_out=knee_out)
+    stand = np.array([0.0, STAND_PELVIS_Z, rng.uniform(0.0, 0.06)])
+    carry_pose = np.array([0.0, STAND_PELVIS_Z - (0.03 if carry else 0.0), bend_c])
+    s_c = carry_pose[:2] + shoulder_offset(bend_c)
+    w_floor = _local(frame, floor_a + 0.5 * (g_local[0] + g_local[1]))
+    lateral = 0.5 * abs(_local(frame, floor_a + g_local[0])[1] - _local(frame, floor_a + g_local[1])[1])
+    y_w = (near + hy) - w_floor[0]  # wrists this far behind the object centre
+    w_f = max(0.17 + hy - y_w, s_c[0] + 0.12)
+    r2 = ARM_REACH_M**2 - (lateral - SHOULDER_HALF_WIDTH_M) ** 2 - (w_f - s_c[0]) ** 2
+    w_z = s_c[1] - np.sqrt(max(r2, 0.01))
+    z_w = w_floor[2] - shape.bottom_m  # wrist height above the object centre
+    carry_off = np.array([w_f + y_w - carry_pose[0], w_z - z_w - carry_pose[1]])  # object centre vs pelvis (f, z)
+
+    # Walk (carry only): pelvis progress and feet.
+    if carry:
+        progress, st = walk(t_s, ph["walk"][0], ph["walk"][1] - ph["walk"][0], distance, steps, -ANKLE_BACK_M,
+                            int(rng.integers(2)))
+        ankle_f, lift = st.ankle_f_m, st.ankle_lift_m
+    else:
+        progress = np.zeros(n)
+        ankle_f, lift = np.full((n, 2), -ANKLE_BACK_M), np.zeros((n, 2))
+    # Lifting goes legs first: the pelvis rises and backs off with the trunk still bent while the box
+    # rises straight up in front of the knees, then the trunk straightens and the box comes in.
+    (l0, l1), (d0, d1) = ph["lift"], ph["lower"]
+    l_mid, d_mid = l0 + 0.45 * (l1 - l0), d0 + 0.55 * (d1 - d0)
+    mid_body = squat + np.array([-LIFT_BACK_M, LIFT_RISE_M, 0.0])
+    rise0 = ph["release"][0] + RELEASE_SHARE * (ph["release"][1] - ph["release"][0])
+    body = track([(0.0, stand), (ph["reach"][0], stand), (ph["reach"][1], squat), (l0, squat), (l_mid, mid_body),
+                  (l1, carry_pose), (d0, carry_pose), (d_mid, mid_body), (d1, squat), (rise0, squat),
+                  (ph["release"][1], stand)], t_s)
+    if carry:  # crouch a little lower while walking
+        dip = track([(ph["walk"][0], 0.0), (ph["walk"][0] + slot, 0.03), (ph["walk"][1] - slot, 0.03),
+                     (ph["walk"][1], 0.0)], t_s)
+        body[:, 1] -= dip
+    pelvis_fz = np.stack([body[:, 0] + progress, body[:, 1]], -1)
+    bend = body[:, 2]
+
+    # Object: on the floor, or carried along with the shoulders. Relative to the shoulder midpoint it
+    # goes from where it sat at the squat, a little up, to the carry pose; every key is within reach, so
+    # is every blend of two (the reach is a ball), and the hands hold on throughout.
+    c_squat = floor_a - _shoulders(frame, squat[None, :2], squat[None, 2])[0]
+    c_carry = frame.world(carry_pose[0] + carry_off[0], lat, carry_pose[1] + carry_off[1]) \
+        - _shoulders(frame, carry_pose[None, :2], carry_pose[None, 2])[0]
+    c_mid = c_squat + np.array([0.0, 0.0, LIFT_RAISE_M])
+    c_rel = track([(l0, c_squat), (l_mid, c_mid), (l1, c_carry), (d0, c_carry), (d_mid, c_mid), (d1, c_squat)], t_s)
+    carried = _shoulders(frame, pelvis_fz, bend) + c_rel
+    floor = floor_a + np.outer(progress, frame.forward)
+    in_hands = (t_s > l0) & (t_s < d1)
+    obj_trans = np.where(in_hands[:, None], carried, floor)
+    obj_rot = np.broadcast_to(rot_obj, (n, 3, 3)).copy()
+
+    anchors = [tuple(attached(obj_rot, obj_trans, p, r) for p, r in grasps[s]) for s in (0, 1)]
+    keys = _hand_keys(ph, "reach", "settle", "release")
+    hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors, keys, HELD_POLE)
+    targets = body_targets(skel, frame, t_s, pelvis_fz, bend, ankle_f, lift, half_width, hands, poles, knee_out)
+    holding = (t_s >= ph["settle"][1]) & (t_s <= ph["release"][0])
+    supported = ~in_hands
+    extra = {"walk_distance_m": float(distance), "object_yaw_rad": float(yaw)}
+    return Script(t_s, shape, obj_rot, obj_trans, targets, holding, supported, extra)
+
+
+def push(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
+         tempo: float, max_s: float, variant: int = 0) -> Script:
+    """Bend down, put both hands on the near face of a box and push it ~1 m along the floor.
+
+    ``variant`` (0..2) leaves the crouched pelvis ``PUSH_EXTRA_M`` ahead of the feet (box farther).
+    """
+    hx, hy, hz = shape.half_m
+    a = min(0.17, hx - 0.05)
+    edge = rng.uniform(0.06, 0.1)
+    tilt = rng.uniform(0.1, 0.35)
+    if 2 * hz >= TALL_PUSH_M:  # palms on the near face, fingers up
+        contacts = [(a, hy, hz - edge), (-a, hy, hz - edge)]
+        fingers, inward = [(-tilt, 0.0, 1.0), (tilt, 0.0, 1.0)], [(0, -1, 0), (0, -1, 0)]
+    else:  # a low box: palms on the top face behind the near edge, fingers forward
+        contacts = [(a, hy - edge, hz), (-a, hy - edge, hz)]
+        fingers, inward = [(-tilt, -1.0, 0.0), (tilt, -1.0, 0.0)], [(0, 0, -1), (0, 0, -1)]
+    grasps = _grasp_pair(shape, contacts, inward, fingers)
+    half_width = rng.uniform(0.1, 0.14)
+    yaw = rng.uniform(-0.1, 0.1)
+    distance = rng.uniform(0.8, 1.4)
+    steps = int(np.ceil(distance / 0.28)) + 1
+    slot = rng.uniform(0.5, 0.6)
+    d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
+    ph = _schedule([("idle0", d(0.3, 0.6)), ("reach", d(1.1, 1.4)), ("settle", d(0.15, 0.3)),
+                    ("walk", steps * slot * tempo), ("settle2", d(0.15, 0.3)), ("release", d(1.0, 1.3)),
+                    ("idle1", d(0.3, 0.6))], max_s)
+    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    t_s = np.arange(n) / fps
+    rot_obj = frame.yaw(yaw)
+
+    # The box stands ahead; the crouch is searched for its grasp.
+    box_f = rng.uniform(0.5, 0.62) + hy
+    box0 = frame.world(box_f, 0.0, shape.bottom_m)
+    wrists = [(box0 + rot_obj @ grasps[s][0][0], rot_obj @ grasps[s][0][1]) for s in (0, 1)]
+    crouch, _ = choose_posture(skel, frame, shape, rot_obj, box0, wrists, np.full(2, -ANKLE_BACK_M), half_width,
+                               PUSH_POLE, elevations=(1.2, 0.95, 0.7, 0.45, 0.2), z_range=(0.6, 0.86),
+                               clearance_m=PUSH_CLEARANCE_M, feet_follow=True)
+    # Move the box so the crouched pelvis sits over the feet (plus the variant's extra distance).
+    box0 = box0 - (crouch[0] - PUSH_EXTRA_M[variant]) * frame.forward
+    crouch[0] = PUSH_EXTRA_M[variant]
+    stand = np.array([0.0, STAND_PELVIS_Z, rng.uniform(0.0, 0.06)])
+
+    progress, st = walk(t_s, ph["walk"][0], ph["walk"][1] - ph["walk"][0], distance, steps, -ANKLE_BACK_M,
+                        int(rng.integers(2)), lift_m=0.06)
+    rise0 = ph["release"][0] + RELEASE_SHARE * (ph["release"][1] - ph["release"][0])
+    body = track([(0.0, stand), (ph["reach"][0], stand), (ph["reach"][1], crouch), (rise0, crouch),
+                  (ph["release"][1], stand)], t_s)
+    pelvis_fz = np.stack([body[:, 0] + progress, body[:, 1]], -1)
+    obj_trans = box0 + np.outer(progress, frame.forward)
+    obj_rot = np.broadcast_to(rot_obj, (n, 3, 3)).copy()
+    anchors = [tuple(attached(obj_rot, obj_trans, p, r) for p, r in grasps[s]) for s in (0, 1)]
+    keys = _hand_keys(ph, "reach", "settle", "release")
+    hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, body[:, 2], anchors, keys, PUSH_POLE)
+    targets = body_targets(skel, frame, t_s, pelvis_fz, body[:, 2], st.ankle_f_m, st.ankle_lift_m, half_width,
+                           hands, poles)
+    holding = (t_s >= ph["settle"][1]) & (t_s <= ph["release"][0])
+    extra = {"push_distance_m": float(distance), "object_yaw_rad": float(yaw)}
+    return Script(t_s, shape, obj_rot, obj_trans, targets, holding, np.ones(n, bool), extra)

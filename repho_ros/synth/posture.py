@@ -1,0 +1,104 @@
+"""Choosing a trunk posture for a grasp: a small batched search scored by IK reach and penetration.
+
+For wrists fixed on an object, candidate postures put the shoulder midpoint at a few distances and
+elevations from the wrists and try every trunk bend; the pelvis follows from the bend. All candidates
+are solved in one batched IK call and scored against the object's signed distance; the most upright,
+least crouched candidate, with the pelvis nearest above the feet, that reaches and does not sink into
+the object wins.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from repho_ros.body.skeleton import Skeleton
+from repho_ros.synth.contacts import default_surface
+from repho_ros.synth.grasp import shoulder_table
+from repho_ros.synth.pose import solve_pose
+from repho_ros.synth.scene import ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, body_targets, elbow_poles
+
+#: Lateral position of the shoulders [m].
+SHOULDER_HALF_WIDTH_M = 0.195
+#: Upper arms and forearms (shoulder, elbow and wrist bodies), which must come near a held object.
+ARM_JOINTS = (16, 17, 18, 19, 20, 21)
+#: Body surface points used to score candidates (fewer than the metrics use, for speed).
+SEARCH_POINTS = 1500
+
+
+def local_coords(frame: PersonFrame, p: np.ndarray) -> np.ndarray:
+    """Person-frame (forward, left, up) coordinates (..., 3) of world points (..., 3) [m]."""
+    d = np.asarray(p) - np.array([frame.origin_xy[0], frame.origin_xy[1], 0.0])
+    return np.stack([d @ frame.forward, d @ frame.left, d[..., 2]], -1)
+
+
+def penetration_of(skel: Skeleton, frame: PersonFrame, shape: ObjectShape, obj_rot: np.ndarray,
+                   obj_trans: np.ndarray, pelvis_fz: np.ndarray, bend: np.ndarray, ankle_f: np.ndarray,
+                   half_width: float, hands, pole_held, clearance_m: float = 0.0,
+                   knee_out: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
+    """Per candidate (N,): deepest body point inside the object or the floor [m] and the largest IK
+    reach error [m].
+
+    With ``clearance_m`` > 0 the object counts as that much bigger for every point off the arms and
+    hands (so the legs, trunk and head keep a margin).
+
+    Args:
+        obj_rot (3, 3), obj_trans (3,): the object pose (the same for every candidate).
+        pelvis_fz (N, 2), bend (N,), ankle_f (N, 2): candidate postures in the person's frame.
+        hands: ((pos (N, 3), rot (N, 3, 3)) left, (...) right) wrist targets.
+        pole_held: elbow bend direction (forward, out, up).
+    """
+    n = len(bend)
+    tg = body_targets(skel, frame, np.zeros(n), pelvis_fz, bend, ankle_f, np.zeros((n, 2)), half_width, hands,
+                      elbow_poles(frame, np.ones(n), pole_held), knee_out)
+    pose, trans, info = solve_pose(skel, tg)
+    pos, rot = skel.forward_kinematics(pose, trans)
+    surf = default_surface(SEARCH_POINTS)
+    pts = surf.world(pos, rot)[0]
+    on_arms = surf.is_hand | np.isin(surf.joint, ARM_JOINTS)
+    sdf = shape.sdf((pts - obj_trans) @ obj_rot) - np.where(on_arms, 0.0, clearance_m)
+    below_floor = -pts[..., 2].min(axis=1)
+    depth = np.maximum(0.0, np.maximum(-sdf.min(axis=1), below_floor))
+    err = np.maximum(info["wrist_err_m"].max(axis=1), info["ankle_err_m"].max(axis=1))
+    return depth, err
+
+
+def choose_posture(skel: Skeleton, frame: PersonFrame, shape: ObjectShape, obj_rot: np.ndarray,
+                   obj_trans: np.ndarray, wrists, ankle_f: np.ndarray, half_width: float, pole_held,
+                   reaches=(0.40, 0.44, 0.48, 0.5), elevations=(1.45, 1.25, 1.05, 0.85),
+                   z_range=(0.38, STAND_PELVIS_Z),
+                   max_pen_m: float = 0.004, clearance_m: float = 0.03, knee_out: float = 0.25,
+                   feet_follow: bool = False) -> tuple[np.ndarray, dict]:
+    """Best ``(pelvis f, pelvis z, bend)`` for wrists held at ``wrists`` ((pos (3,), rot (3, 3)) x 2).
+
+    Body points off the arms must keep ``clearance_m`` from the object; arms and hands may sink
+    ``max_pen_m``. With ``feet_follow`` the feet keep their place relative to the pelvis (for a caller
+    that then moves the object so the pelvis lands where it wants).
+    Returns the posture (3,) and ``{"penetration_m", "reach_error_m", "feasible"}`` of the winner.
+    """
+    w_loc = [local_coords(frame, wrists[s][0]) for s in (0, 1)]
+    mid = 0.5 * (w_loc[0] + w_loc[1])
+    lateral = 0.5 * abs(w_loc[0][1] - w_loc[1][1])
+    bends, table = shoulder_table()
+    cands = []
+    for r in reaches:
+        r_fz = np.sqrt(max(r**2 - (lateral - SHOULDER_HALF_WIDTH_M) ** 2, 0.04))
+        for elev in elevations:
+            s = mid[[0, 2]] + r_fz * np.array([-np.cos(elev), np.sin(elev)])
+            pel = s[None, :] - table
+            ok = (bends >= -0.05) & (pel[:, 1] >= z_range[0]) & (pel[:, 1] <= z_range[1])
+            for k in np.nonzero(ok)[0][::4]:
+                cands.append((pel[k, 0], pel[k, 1], bends[k]))
+    if not cands:
+        cands = [(0.0, STAND_PELVIS_Z, 0.3)]
+    c = np.array(cands)
+    n = len(c)
+    hands = tuple((np.broadcast_to(wrists[s][0], (n, 3)), np.broadcast_to(wrists[s][1], (n, 3, 3))) for s in (0, 1))
+    over_feet = np.mean(ankle_f) + ANKLE_BACK_M  # where the pelvis sits when standing
+    feet = np.broadcast_to(ankle_f, (n, 2)) + (c[:, :1] - over_feet if feet_follow else 0.0)
+    depth, err = penetration_of(skel, frame, shape, obj_rot, obj_trans, c[:, :2], c[:, 2], feet, half_width,
+                                hands, pole_held, clearance_m, knee_out)
+    effort = c[:, 2] + 1.5 * (STAND_PELVIS_Z - c[:, 1]) + (0.0 if feet_follow else 2.0) * np.abs(c[:, 0] - over_feet)
+    feasible = (depth <= max_pen_m) & (err < 1e-6)
+    score = np.where(feasible, effort, 1e3 + 100 * depth + 100 * err + effort)
+    k = int(np.argmin(score))
+    return c[k], {"penetration_m": float(depth[k]), "reach_error_m": float(err[k]), "feasible": bool(feasible[k])}

@@ -1,0 +1,175 @@
+"""Shared pieces of the generator's kinds: the person's frame, the object's shape, the script.
+
+A kind describes its motion in the person's frame ``(forward f, left l, up z)`` [m] with the origin
+on the floor; :class:`PersonFrame` maps that into the world. The script a kind returns holds the
+object trajectory and the :class:`~repho_ros.synth.pose.BodyTargets` the IK solves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from repho_ros.body.geometry import build_shapes
+from repho_ros.body.skeleton import Skeleton
+from repho_ros.data.rotations import rot_z
+from repho_ros.synth.objects import template, template_sdf
+from repho_ros.synth.pose import BodyTargets, free_wrists
+
+#: Pelvis height when standing with slightly bent knees [m].
+STAND_PELVIS_Z = 0.965
+#: Ankles sit this far behind the pelvis when standing [m].
+ANKLE_BACK_M = 0.05
+
+
+def sole_depth_m(skel: Skeleton) -> float:
+    """Distance [m] from the ankle joint down to the lowest foot shape point with a flat foot."""
+    off = skel.offsets_m
+    lows = []
+    for s in build_shapes(skel):
+        if s.kind == "box" and s.body in (7, 8):
+            lows.append(s.p0[1] - s.size[1])
+        elif s.kind == "box" and s.body in (10, 11):
+            lows.append(off[s.body][1] + s.p0[1] - s.size[1])
+    return float(-min(lows))
+
+
+@dataclass(frozen=True)
+class PersonFrame:
+    """Ground frame of the person: origin (x, y) on the floor [m] and heading [rad] (0 faces -Y)."""
+
+    origin_xy: tuple
+    heading_rad: float
+
+    @property
+    def forward(self) -> np.ndarray:
+        return rot_z(self.heading_rad) @ np.array([0.0, -1.0, 0.0])
+
+    @property
+    def left(self) -> np.ndarray:
+        return rot_z(self.heading_rad) @ np.array([1.0, 0.0, 0.0])
+
+    def world(self, f, l, z) -> np.ndarray:
+        """World points (..., 3) of local coordinates (broadcast arrays) [m]."""
+        f, l, z = np.broadcast_arrays(np.asarray(f, float), np.asarray(l, float), np.asarray(z, float))
+        o = np.array([self.origin_xy[0], self.origin_xy[1], 0.0])
+        return o + f[..., None] * self.forward + l[..., None] * self.left + z[..., None] * np.array([0.0, 0.0, 1.0])
+
+    def direction(self, f, l, z) -> np.ndarray:
+        """World direction (3,) of a local direction."""
+        return f * self.forward + l * self.left + z * np.array([0.0, 0.0, 1.0])
+
+    def yaw(self, extra_rad: float = 0.0) -> np.ndarray:
+        """Rotation (3, 3) of an object turned with the person: template +x along ``left``, +y backwards."""
+        return rot_z(self.heading_rad + extra_rad)
+
+
+@dataclass(frozen=True)
+class ObjectShape:
+    """A procedural object at a uniform scale; ``half_m`` is its scaled half bounding box [m]."""
+
+    name: str
+    scale: float
+
+    @property
+    def half_m(self) -> np.ndarray:
+        return 0.5 * self.scale * template(self.name).extents_m
+
+    @property
+    def bottom_m(self) -> float:
+        """Height of the template centre above its lowest point, scaled [m]."""
+        return float(-self.scale * np.asarray(template(self.name).mesh.vertices)[:, 2].min())
+
+    def sdf(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance [m] of object-frame points (..., 3) (metres, scale applied)."""
+        return self.scale * template_sdf(self.name, np.asarray(points) / self.scale)
+
+
+@dataclass
+class Script:
+    """What a kind produces before IK.
+
+    Attributes:
+        t_s: (T,) frame times [s].
+        shape: the object and its scale.
+        obj_rot: (T, 3, 3), obj_trans_m: (T, 3) object pose in the world.
+        targets: body targets for :func:`repho_ros.synth.pose.solve_pose`.
+        holding: (T,) bool, frames where the hands are at their grasp on the object.
+        supported: (T,) bool, frames where the object rests on the floor.
+        extra: JSON-friendly facts for the sequence meta.
+    """
+
+    t_s: np.ndarray
+    shape: ObjectShape
+    obj_rot: np.ndarray
+    obj_trans_m: np.ndarray
+    targets: BodyTargets
+    holding: np.ndarray
+    supported: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+
+def attached(obj_rot: np.ndarray, obj_trans_m: np.ndarray, pos_local: np.ndarray,
+             rot_local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World pose per frame of a pose fixed in the object frame: (T, 3) and (T, 3, 3)."""
+    return obj_rot @ pos_local + obj_trans_m, obj_rot @ rot_local
+
+
+def segments(mask: np.ndarray) -> list[list[int]]:
+    """``[[start, stop), ...]`` runs of True in a (T,) bool mask."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    edges = np.nonzero(np.diff(m.astype(int)))[0]
+    return [[int(a), int(b)] for a, b in zip(edges[::2], edges[1::2])]
+
+
+def body_targets(skel: Skeleton, frame: PersonFrame, t_s: np.ndarray, pelvis_fz: np.ndarray, bend: np.ndarray,
+                 ankle_f: np.ndarray, ankle_lift: np.ndarray, half_width_m: float,
+                 hands: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+                 elbow_pole: np.ndarray, knee_out: float = 0.25) -> BodyTargets:
+    """Assemble :class:`BodyTargets` from local tracks.
+
+    Args:
+        pelvis_fz: (T, 2) pelvis forward and up coordinates [m] (pelvis stays at l = 0).
+        bend: (T,) trunk flexion [rad].
+        ankle_f, ankle_lift: (T, 2) ankle forward coordinate and lift above standing [m].
+        half_width_m: lateral ankle offset [m].
+        hands: ((pos (T, 3), rot (T, 3, 3)) left, (...) right) world wrist targets.
+        elbow_pole: (T, 2, 3) world elbow bend directions.
+    """
+    n = len(t_s)
+    ankle_z = sole_depth_m(skel)
+    ankles = np.stack([frame.world(ankle_f[:, s], (1 - 2 * s) * half_width_m, ankle_z + ankle_lift[:, s])
+                       for s in (0, 1)], 1)
+    knee = np.stack([frame.direction(1.0, (1 - 2 * s) * knee_out, 0.0) for s in (0, 1)])
+    return BodyTargets(
+        pelvis_m=frame.world(pelvis_fz[:, 0], 0.0, pelvis_fz[:, 1]),
+        heading_rad=np.full(n, frame.heading_rad), trunk_bend_rad=np.asarray(bend, float),
+        ankle_m=ankles, foot_yaw_rad=np.full((n, 2), frame.heading_rad),
+        wrist_m=np.stack([hands[0][0], hands[1][0]], 1), wrist_rot=np.stack([hands[0][1], hands[1][1]], 1),
+        knee_pole=np.broadcast_to(knee, (n, 2, 3)).copy(), elbow_pole=np.asarray(elbow_pole, float),
+    )
+
+
+def free_hands(skel: Skeleton, frame: PersonFrame, pelvis_fz: np.ndarray, bend: np.ndarray,
+               elbow_flex_rad: np.ndarray | float = 0.25, forward_rad: np.ndarray | float = 0.12,
+               down_rad: np.ndarray | float = 1.33) -> tuple[tuple, tuple]:
+    """World wrist poses of relaxed arms on the given trunk, as ((pos, rot) left, (pos, rot) right)."""
+    n = len(bend)
+    pel = frame.world(pelvis_fz[:, 0], 0.0, pelvis_fz[:, 1])
+    full = lambda v: np.broadcast_to(np.asarray(v, float), (n,)).copy()  # noqa: E731
+    pos, rot = free_wrists(skel, pel, np.full(n, frame.heading_rad), bend, full(down_rad), full(forward_rad),
+                           full(elbow_flex_rad))
+    return (pos[:, 0], rot[:, 0]), (pos[:, 1], rot[:, 1])
+
+
+def elbow_poles(frame: PersonFrame, weights: np.ndarray, held: tuple[float, float, float],
+                free: tuple[float, float, float] = (-1.0, 0.3, -0.2)) -> np.ndarray:
+    """(T, 2, 3) elbow bend directions blended from ``free`` to ``held`` (each (forward, out, up))."""
+    out = []
+    for s in (0, 1):
+        sign = 1.0 if s == 0 else -1.0
+        a = frame.direction(free[0], sign * free[1], free[2])
+        b = frame.direction(held[0], sign * held[1], held[2])
+        out.append((1 - weights)[:, None] * a + weights[:, None] * b)
+    return np.stack(out, 1)
