@@ -1,0 +1,94 @@
+"""``repho synth``: write a synthetic ground-truth interaction and a noisy reconstruction of it.
+
+``repho synth --kind KIND --seed N --out DIR [--format repho|vistracker|behave] [--noise-config YAML]``
+writes ``DIR/gt.npz`` and ``DIR/noisy.npz`` (project format), or with ``--format vistracker`` /
+``behave`` the real formats in the sequence's camera frame under ``DIR/gt/`` and ``DIR/noisy/``
+(pickle or npz files plus the object template), so loaders are exercised on real-format files.
+``repho synth --list`` names the kinds and their objects.
+
+The noise YAML is a mapping of :class:`repho_ros.synth.NoiseConfig` fields (optionally under
+``ros__parameters``, or ``/synth: {ros__parameters: {noise: {...}}}``); unknown keys are an error.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from repho_ros.errors import InputError
+
+FORMATS = ("repho", "vistracker", "behave")
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("synth", help="generate a synthetic GT interaction and a noisy reconstruction of it")
+    p.add_argument("--list", action="store_true", help="name the interaction kinds and exit")
+    p.add_argument("--kind", help="interaction kind (see --list)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the interaction (object, placement, timing)")
+    p.add_argument("--noise-seed", type=int, default=None, help="seed of the noise (default: --seed)")
+    p.add_argument("--out", help="output folder")
+    p.add_argument("--format", choices=FORMATS, default="repho", help="file format (default: repho .npz)")
+    p.add_argument("--noise-config", default=None, help="YAML with NoiseConfig fields (default magnitudes otherwise)")
+    p.set_defaults(func=run)
+
+
+def load_noise_config(path: str | None):
+    """:class:`NoiseConfig` from a YAML file (flat, ``ros__parameters`` or ``/synth`` -> ``noise``)."""
+    from repho_ros.config import from_dict
+    from repho_ros.synth import NoiseConfig
+
+    if path is None:
+        return NoiseConfig()
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(p, f"cannot read YAML noise config: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError(p, f"expected a mapping of NoiseConfig fields, got {type(data).__name__}")
+    for key in ("/synth", "synth"):
+        if isinstance(data.get(key), dict):
+            data = data[key]
+    data = data.get("ros__parameters", data)
+    data = data.get("noise", data) if isinstance(data.get("noise"), dict) else data
+    return from_dict(NoiseConfig, data, str(p))
+
+
+def run(args) -> int:
+    from repho_ros.synth import KIND_OBJECTS, KINDS, apply_noise, generate
+
+    if args.list:
+        for kind in KINDS:
+            print(f"{kind}: {', '.join(KIND_OBJECTS[kind])}")
+        return 0
+    if not args.kind:
+        raise InputError("repho synth", "give --kind KIND (or --list)", "--kind")
+    if args.kind not in KINDS:
+        raise InputError("repho synth", f"unknown kind {args.kind!r}; known: {', '.join(KINDS)}", "--kind")
+    if not args.out:
+        raise InputError("repho synth", "give --out DIR", "--out")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(out, "exists and is not a folder", "--out")
+    noise_cfg = load_noise_config(args.noise_config)
+    gt = generate(args.kind, args.seed)
+    noise_seed = args.seed if args.noise_seed is None else args.noise_seed
+    noisy = apply_noise(gt, noise_cfg, np.random.default_rng([noise_seed, 20260]))
+    cam = np.asarray(gt.meta["camera_from_world"], float)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.format == "repho":
+        from repho_ros.data.io_repho import save_sequence
+
+        paths = [save_sequence(gt, out / "gt.npz"), save_sequence(noisy, out / "noisy.npz")]
+    else:
+        from repho_ros import formats
+
+        write = formats.write_vistracker if args.format == "vistracker" else formats.write_behave
+        paths = [write(gt, out / "gt", cam), write(noisy, out / "noisy", cam)]
+    print(f"{args.kind} seed {args.seed}: {gt.obj.name} x{gt.obj.scale:.2f}, {gt.num_frames} frames "
+          f"({gt.num_frames / gt.fps:.1f} s), {int((~noisy.valid).sum())} dropped in the noisy copy")
+    for label, path in zip(("gt", "noisy"), paths):
+        print(f"  {label}: {path}")
+    return 0
