@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -13,6 +15,7 @@ from repho_ros.errors import InputError
 from test.fixtures import standing_box_sequence
 
 START_NS = 1_000_000_000
+ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture
@@ -127,3 +130,24 @@ def test_cli_info_on_corrupt_bag_exits_2(tmp_path, capsys):
     assert repho_main(["bag", "info", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.mcap" in err[0]
+
+
+def test_bundled_sample_bags():
+    from repho_ros.cli.bag import MAX_SAMPLE_BYTES, SAMPLES
+    from repho_ros.nodes.kinematics_publisher import default_source
+
+    bags = sorted((ROOT / "bags").glob("*.mcap"))
+    assert [b.stem for b in bags] == sorted(s[0] for s in SAMPLES)
+    assert default_source() == ROOT / "bags" / f"{SAMPLES[0][0]}.mcap"
+    for path in bags:
+        assert path.stat().st_size < MAX_SAMPLE_BYTES
+        seqs = read_sequences(path)
+        noisy, gt = seqs["/repho/kinematic"], seqs["/repho/ground_truth"]
+        assert noisy.num_frames == gt.num_frames >= 90 and noisy.obj.name == gt.obj.name
+        assert not noisy.valid.all() and gt.valid.all()  # the noise drops frames; the ground truth has none
+
+
+def test_make_samples_writes_a_readable_bag(tmp_path, capsys):
+    assert repho_main(["bag", "make-samples", "--out", str(tmp_path), "--only", "sit_stool"]) == 0
+    assert "sit_stool.mcap" in capsys.readouterr().out
+    assert sorted(read_sequences(tmp_path / "sit_stool.mcap")) == ["/repho/ground_truth", "/repho/kinematic"]

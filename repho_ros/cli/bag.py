@@ -19,8 +19,9 @@ from pathlib import Path
 from repho_ros.errors import InputError
 
 NS_PREFERENCE = ("/repho/refined", "/repho/kinematic")
-#: (file stem, synth kind, seed, seconds) of the bundled samples; the first is the publisher's default.
-SAMPLES = (("lift_box", "lift_box", 0, 4.0), ("push_box", "push_box", 1, 4.0), ("carry_box", "carry_box", 2, 4.0))
+#: (file stem, synth kind, seed, seconds or None for the whole clip) of the bundled samples; the
+#: first is the publisher's default.
+SAMPLES = (("lift_box", "lift_box", 0, None), ("push_box", "push_box", 1, None), ("sit_stool", "sit_stool", 2, None))
 MAX_SAMPLE_BYTES = 2 * 1024 * 1024
 
 
@@ -121,16 +122,15 @@ def cmd_import(args) -> int:
     return 0
 
 
-def make_sample(kind: str, seed: int, seconds: float):
+def make_sample(kind: str, seed: int, seconds: float | None = None):
     """``(gt, noisy)`` synthetic sequences of ``kind`` (seeded)."""
     import numpy as np
 
     from repho_ros.synth import NoiseConfig, apply_noise, generate
 
     gt = generate(kind, seed)
-    n = min(gt.num_frames, int(round(seconds * gt.fps)))
-    if n < gt.num_frames:
-        gt = gt.slice(0, n)
+    if seconds is not None and int(round(seconds * gt.fps)) < gt.num_frames:
+        gt = gt.slice(0, int(round(seconds * gt.fps)))
     noisy = apply_noise(gt, NoiseConfig(), np.random.default_rng(seed))
     return gt, noisy
 
