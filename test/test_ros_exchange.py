@@ -1,0 +1,54 @@
+"""Forward + backward tracker processes and the buffer node exchange reports and updates (tiny run)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from msg_adapters import buffer as bufmsg
+from msg_adapters import schemas
+from msg_adapters.bagfile import read_messages
+from repho_ros.data.io_repho import save_sequence
+from test.fixtures import standing_box_sequence
+from test.test_ros_nodes import _stop_leftover_nodes, log_text, start_node, stop, wait_exit  # noqa: F401
+
+NUM_FRAMES = 20
+#: refine preset ``test`` (4 worlds x 8 steps per iteration): 64 samples = 2 iterations per tracker.
+TRACKER = {"refine_preset": "test", "max_samples": 64, "max_seconds": 0.0, "buffer_wait_s": 5.0}
+
+
+def buffer_traffic(bag) -> tuple[set, dict]:
+    """Senders of the recorded reports and the acks of the last recorded update."""
+    senders, acks = set(), {}
+    for msg in read_messages(bag, ["/repho/buffer/reports", "/repho/buffer/updates"]):
+        decoded = schemas.decode(msg.type, msg.data)
+        if msg.topic.endswith("reports"):
+            senders.add(bufmsg.report_from_msg(decoded, NUM_FRAMES)[0])
+        else:
+            acks = bufmsg.state_from_msg(decoded)[2]
+    return senders, acks
+
+
+def test_forward_and_backward_trackers_share_the_buffer_node(tmp_path):
+    src = save_sequence(standing_box_sequence(NUM_FRAMES), tmp_path / "noisy.npz")
+    out = tmp_path / "buffer.mcap"
+    state = tmp_path / "buffer_state.npz"
+    rec = start_node("recorder_node", "recorder_node", {"output": str(out), "topics": ["/repho/buffer"]}, tmp_path)
+    buf = start_node("buffer_node", "buffer_node", {"refine_preset": "test", "num_frames": NUM_FRAMES,
+                                                    "state_out": str(state)}, tmp_path)
+    trackers = {d: start_node("tracker_node", f"tracker_{d}", dict(
+        TRACKER, direction=d, source=str(src), publish_refined=False, exit_when_done=True), tmp_path)
+        for d in ("forward", "backward")}
+    try:
+        for d, proc in trackers.items():
+            assert wait_exit(proc, 120, dict(trackers, buffer=buf)) == 0, log_text(proc)
+    finally:
+        assert stop(buf) == 0, log_text(buf)
+        assert stop(rec) == 0, log_text(rec)
+    senders, acks = buffer_traffic(out)
+    assert senders == {"forward", "backward"}
+    assert acks["forward"] >= 2 and acks["backward"] >= 2  # 64 samples = 2 iterations of 4 worlds x 8 steps each
+    for d, proc in trackers.items():
+        assert f"{d} it    2" in log_text(proc)
+    with np.load(state) as z:
+        counts = {d: int(z[f"{d}/report_counts"].sum()) for d in ("forward", "backward")}
+    assert counts["forward"] > 0 and counts["backward"] > 0
