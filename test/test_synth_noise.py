@@ -92,7 +92,8 @@ def test_joint_jitter_is_temporally_correlated_and_of_the_set_size():
     lag1 = np.sum(e[1:] * e[:-1]) / np.sum(e * e)
     assert lag1 > 0.8  # 2 Hz cutoff at 30 fps: neighbouring frames nearly agree
     assert np.array_equal(noisy.human.pose_aa[:, 22:], gt().human.pose_aa[:, 22:])  # fingers untouched
-    assert np.array_equal(noisy.human.trans_m, gt().human.trans_m) and np.array_equal(noisy.obj.trans_m, gt().obj.trans_m)
+    assert np.array_equal(noisy.human.trans_m, gt().human.trans_m)
+    assert np.array_equal(noisy.obj.trans_m, gt().obj.trans_m)
 
 
 def test_root_and_object_jitter_change_only_their_targets():

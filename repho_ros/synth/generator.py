@@ -27,8 +27,8 @@ from repho_ros.config import doc_field
 from repho_ros.data.sequence import HOISequence, HumanMotion, ObjectMotion
 from repho_ros.errors import InputError
 from repho_ros.synth.camera import CameraConfig, make_camera
-from repho_ros.synth.kinds_body import sit, turn_ball
 from repho_ros.synth.invariants import badness, measure, passes
+from repho_ros.synth.kinds_body import sit, turn_ball
 from repho_ros.synth.kinds_box import lift_or_carry, push
 from repho_ros.synth.objects import make_object
 from repho_ros.synth.pose import solve_pose

@@ -8,12 +8,11 @@ from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.rotations import axis_angle_to_matrix
 from repho_ros.synth.contacts import default_surface
 from repho_ros.synth.grasp import GRASP_PEN_M, shoulder_offset, solve_grasp
-from repho_ros.synth.kinds_box import ARM_REACH_M, _schedule
-from repho_ros.synth.posture import SHOULDER_HALF_WIDTH_M
+from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M
 from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.scene import (ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, Script, attached,
                                    body_targets, elbow_poles, free_hands)
-from repho_ros.synth.timing import track
+from repho_ros.synth.timing import schedule_phases, track
 
 
 def _seated_height(skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_width, arm) -> float:
@@ -49,8 +48,8 @@ def sit(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: Obj
     stool_f = -(max(hx, hy) + rng.uniform(0.17, 0.22))
     half_width = rng.uniform(0.1, 0.14)
     d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = _schedule([("idle0", d(0.4, 0.8)), ("down", d(1.3, 1.7)), ("seated", d(0.8, 1.6)), ("up", d(1.3, 1.7)),
-                    ("idle1", d(0.4, 0.8))], max_s)
+    ph = schedule_phases([("idle0", d(0.4, 0.8)), ("down", d(1.3, 1.7)), ("seated", d(0.8, 1.6)),
+                          ("up", d(1.3, 1.7)), ("idle1", d(0.4, 0.8))], max_s)
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     obj_rot = np.broadcast_to(frame.yaw(yaw), (n, 3, 3)).copy()
@@ -108,8 +107,9 @@ def turn_ball(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     half_width = rng.uniform(0.09, 0.13)
     bend = rng.uniform(0.04, 0.14)
     d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = _schedule([("idle0", d(0.3, 0.6)), ("turn1", d(0.9, 1.3)), ("pause1", d(0.2, 0.4)), ("turn2", d(1.5, 2.1)),
-                    ("pause2", d(0.2, 0.4)), ("turn3", d(0.9, 1.3)), ("idle1", d(0.3, 0.6))], max_s)
+    ph = schedule_phases([("idle0", d(0.3, 0.6)), ("turn1", d(0.9, 1.3)), ("pause1", d(0.2, 0.4)),
+                          ("turn2", d(1.5, 2.1)), ("pause2", d(0.2, 0.4)), ("turn3", d(0.9, 1.3)),
+                          ("idle1", d(0.3, 0.6))], max_s)
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     # Ball placement: in front of the chest, wrists at a comfortable distance from the shoulders.

@@ -11,13 +11,12 @@ import numpy as np
 
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.grasp import shoulder_offset, solve_grasp
-from repho_ros.synth.posture import SHOULDER_HALF_WIDTH_M, choose_posture, local_coords as _local
+from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
+from repho_ros.synth.posture import local_coords as _local
 from repho_ros.synth.scene import (ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, Script, attached,
                                    body_targets, elbow_poles, free_hands)
-from repho_ros.synth.timing import blend_anchors, track, walk
+from repho_ros.synth.timing import blend_anchors, schedule_phases, track, walk
 
-#: Wanted shoulder-to-wrist distance while holding [m] (the arm reaches 0.52 m).
-ARM_REACH_M = 0.44
 #: Pre-grasp: how far the wrist backs off the surface [m].
 PRE_GRASP_M = 0.07
 #: Share of the release phase the hands take to back off to the pre-grasp (the body rises after).
@@ -40,17 +39,6 @@ TALL_PUSH_M = 0.6
 #: While pushing, the legs swing forward: the crouch keeps the body this far from the box [m].
 PUSH_CLEARANCE_M = 0.08
 PUSH_POLE = (-0.3, 1.0, -0.7)
-
-
-def _schedule(names_durations: list[tuple[str, float]], max_total_s: float) -> dict[str, tuple[float, float]]:
-    """Phase name -> (start, end) [s], compressed uniformly if the total exceeds ``max_total_s``."""
-    total = sum(d for _, d in names_durations)
-    k = min(1.0, max_total_s / total)
-    out, t = {}, 0.0
-    for name, d in names_durations:
-        out[name] = (t, t + d * k)
-        t += d * k
-    return out
 
 
 def _grasp_pair(shape: ObjectShape, contacts, inward, fingers, tilt_rad: float = 0.0):
@@ -118,7 +106,7 @@ def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
               ("hold", d(0.5, 1.0) if not carry else d(0.2, 0.35)), ("walk", steps * slot * tempo),
               ("hold2", d(0.2, 0.35) if carry else 0.0), ("lower", d(1.0, 1.3)), ("settle2", d(0.15, 0.3)),
               ("release", d(0.9, 1.2)), ("idle1", d(0.3, 0.6))]
-    ph = _schedule(phases, max_s)
+    ph = schedule_phases(phases, max_s)
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     rot_obj = frame.yaw(yaw)
@@ -212,9 +200,9 @@ def push(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: Ob
     steps = int(np.ceil(distance / 0.28)) + 1
     slot = rng.uniform(0.5, 0.6)
     d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = _schedule([("idle0", d(0.3, 0.6)), ("reach", d(1.1, 1.4)), ("settle", d(0.15, 0.3)),
-                    ("walk", steps * slot * tempo), ("settle2", d(0.15, 0.3)), ("release", d(1.0, 1.3)),
-                    ("idle1", d(0.3, 0.6))], max_s)
+    ph = schedule_phases([("idle0", d(0.3, 0.6)), ("reach", d(1.1, 1.4)), ("settle", d(0.15, 0.3)),
+                          ("walk", steps * slot * tempo), ("settle2", d(0.15, 0.3)), ("release", d(1.0, 1.3)),
+                          ("idle1", d(0.3, 0.6))], max_s)
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     rot_obj = frame.yaw(yaw)

@@ -216,8 +216,8 @@ def _build(name: str, parts: list[Part]) -> Template:
 def _template_cached(name: str) -> Template:
     specs = _specs()
     if name not in specs:
-        raise UnknownObjectError("repho_ros.synth.objects", f"unknown object {name!r}; known: {', '.join(OBJECT_NAMES)}",
-                                 "object")
+        raise UnknownObjectError("repho_ros.synth.objects",
+                                 f"unknown object {name!r}; known: {', '.join(OBJECT_NAMES)}", "object")
     return _build(name, specs[name])
 
 

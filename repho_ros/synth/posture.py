@@ -19,6 +19,8 @@ from repho_ros.synth.scene import ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, Per
 
 #: Lateral position of the shoulders [m].
 SHOULDER_HALF_WIDTH_M = 0.195
+#: Wanted shoulder-to-wrist distance while holding [m] (the arm reaches 0.52 m).
+ARM_REACH_M = 0.44
 #: Upper arms and forearms (shoulder, elbow and wrist bodies), which must come near a held object.
 ARM_JOINTS = (16, 17, 18, 19, 20, 21)
 #: Body surface points used to score candidates (fewer than the metrics use, for speed).

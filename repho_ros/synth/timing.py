@@ -178,3 +178,14 @@ def walk(t_s: np.ndarray, start_s: float, duration_s: float, distance_m: float, 
         stance[during, foot] = False
         last[foot] = land
     return progress(t_s), Steps(ankle, lift, stance)
+
+
+def schedule_phases(names_durations: list[tuple[str, float]], max_total_s: float) -> dict[str, tuple[float, float]]:
+    """Phase name -> (start, end) [s], compressed uniformly if the total exceeds ``max_total_s``."""
+    total = sum(d for _, d in names_durations)
+    k = min(1.0, max_total_s / total)
+    out, t = {}, 0.0
+    for name, d in names_durations:
+        out[name] = (t, t + d * k)
+        t += d * k
+    return out
