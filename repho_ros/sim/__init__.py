@@ -14,10 +14,14 @@ Implements the "Simulation contract" of ``docs/ARCHITECTURE.md``:
 Actions are residual exp-map PD targets around the next reference pose by default
 (``EnvConfig.residual_actions``); see ``env.py``.
 
-Additions to the contract (nothing removed or renamed): ``qpos_to_seq(..., frames=None)`` takes
-the template frame of each row; ``TrackingEnv.reset()`` resets all worlds; ``Reference.forward()``,
-``Reference.row_of_frame()`` and ``Reference.with_states()`` help callers that update frames;
-``evaluate_rollout`` returns states in visiting order with their forward-time frames.
+Additions to the contract (nothing removed or renamed): ``build_model(..., obj_name=...)`` and
+``build_model_for(seq, cfg)``; ``HOIModel.obs_joints`` (observed joints: 52 for ``full``, the 22 key
+bodies + 10 fingertips for ``body``); ``qpos_to_seq(..., frames=None)`` takes the template frame of
+each row; ``TrackingEnv.reset()`` resets all worlds and ``TrackingEnv.rng`` is the start-sampling
+generator; ``Reference.forward()``, ``Reference.row_of_frame()`` and ``Reference.with_states()`` help
+callers that update frames; ``evaluate_rollout`` returns the states in visiting order with their
+forward-time frames (as a RolloutRecord does). ``scenes.py`` builds small check scenes (a box held
+between the palms).
 """
 
 from __future__ import annotations
