@@ -112,7 +112,8 @@ def test_upright_at_the_start_and_smooth(kind):
     seq = seq_of(kind, SEEDS[0])
     pos, rot = skel.forward_kinematics(seq.human.pose_aa, seq.human.trans_m)
     up = rot[0, 0] @ np.array([0.0, 1.0, 0.0])  # the canonical up axis of the pelvis
-    assert np.degrees(np.arccos(np.clip(up[2], -1, 1))) < 2.0
+    tilt = np.degrees(np.arccos(np.clip(up[2], -1, 1)))
+    assert tilt < (1.5 if kind == "turn_ball" else 1e-4)  # standing still: heading x CANONICAL_TO_ZUP
     speed = np.linalg.norm(np.diff(pos[:, :22], axis=0), axis=-1) * seq.fps
     assert speed.max() < 5.0  # m/s: no jumps (a 17 cm jump in one frame would be 5 m/s)
     obj_speed = np.linalg.norm(np.diff(seq.obj.trans_m, axis=0), axis=-1) * seq.fps

@@ -58,7 +58,7 @@ def sit(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: Obj
     sit_bend = rng.uniform(0.1, 0.25)
     seated_arm = (1.0, 0.35, 1.25)  # elbow flex, forward swing, lowering: hands over the thighs
     sit_z = _seated_height(skel, frame, shape, obj_rot[0], obj_trans[0], sit_f, sit_bend, half_width, seated_arm)
-    stand = np.array([0.0, STAND_PELVIS_Z, rng.uniform(0.0, 0.06)])
+    stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
     seated = np.array([sit_f, sit_z, sit_bend])
     lean = rng.uniform(0.6, 0.8)
     mid = np.array([0.45 * sit_f, 0.5 * (STAND_PELVIS_Z + sit_z) + 0.04, lean])
@@ -105,7 +105,7 @@ def turn_ball(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     fingers = np.array([0.0, -1.0, 0.25])
     grasps = [solve_grasp(shape.sdf, s, contacts[s], inward[s], fingers, tilt_rad=0.2) for s in (0, 1)]
     half_width = rng.uniform(0.09, 0.13)
-    bend = rng.uniform(0.04, 0.14)
+    bend = rng.uniform(0.0, 0.08)
     d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
     ph = schedule_phases([("idle0", d(0.3, 0.6)), ("turn1", d(0.9, 1.3)), ("pause1", d(0.2, 0.4)),
                           ("turn2", d(1.5, 2.1)), ("pause2", d(0.2, 0.4)), ("turn3", d(0.9, 1.3)),

@@ -117,7 +117,7 @@ def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
     wrists_floor = [(floor_a + g_local[s], rot_obj @ grasps[s][0][1]) for s in (0, 1)]
     squat, _ = choose_posture(skel, frame, shape, rot_obj, floor_a, wrists_floor, np.full(2, -ANKLE_BACK_M),
                               half_width, HELD_POLE, knee_out=knee_out)
-    stand = np.array([0.0, STAND_PELVIS_Z, rng.uniform(0.0, 0.06)])
+    stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
     carry_pose = np.array([0.0, STAND_PELVIS_Z - (0.03 if carry else 0.0), bend_c])
     s_c = carry_pose[:2] + shoulder_offset(bend_c)
     w_floor = _local(frame, floor_a + 0.5 * (g_local[0] + g_local[1]))
@@ -217,7 +217,7 @@ def push(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: Ob
     # Move the box so the crouched pelvis sits over the feet (plus the variant's extra distance).
     box0 = box0 - (crouch[0] - PUSH_EXTRA_M[variant]) * frame.forward
     crouch[0] = PUSH_EXTRA_M[variant]
-    stand = np.array([0.0, STAND_PELVIS_Z, rng.uniform(0.0, 0.06)])
+    stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
 
     progress, st = walk(t_s, ph["walk"][0], ph["walk"][1] - ph["walk"][0], distance, steps, -ANKLE_BACK_M,
                         int(rng.integers(2)), lift_m=0.06)
