@@ -303,12 +303,14 @@ class TrackingEnv(VecEnv):
         """Finished episodes since the last call (forward-time frames and velocities)."""
         return self.recorder.pop()
 
-    def evaluate_rollout(self, policy_fn, start_frame: int | None = None):
+    def evaluate_rollout(self, policy_fn, start_frame: int | None = None, state=None):
         """Deterministic single-world rollout from ``start_frame`` (forward-time; default: the first frame
         in this direction) until failure or the clip end (no time-out).
 
         Args:
             policy_fn: ``obs TensorDict (1 world) -> actions (1, num_actions)``.
+            state: optional start state ``(qpos (nq,), qvel (nv,))`` with forward-time velocities
+                (e.g. an updated buffer frame); default the reference state at ``start_frame``.
         Returns:
             ``(qpos (L, nq), frames (L,), terminated)``: visited states in visiting order (reset state
             first) and their forward-time frames.
@@ -323,7 +325,8 @@ class TrackingEnv(VecEnv):
         env.set_reference(self._ref)
         if start_frame is None:
             start_frame = 0 if self.direction == "forward" else self.T - 1
-        env.reset_to(np.zeros(1, np.int64), np.array([start_frame]))
+        states = None if state is None else (np.asarray(state[0])[None], np.asarray(state[1])[None])
+        env.reset_to(np.zeros(1, np.int64), np.array([start_frame]), states)
         env.recorder.pop()
         obs = env.get_observations()
         for _ in range(self.T):

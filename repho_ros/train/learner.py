@@ -69,7 +69,7 @@ def collect_and_update(alg, env, obs, num_steps: int) -> tuple[object, dict]:
     std = alg.get_policy().output_std
     return obs, {"mean_reward": float(np.mean(rewards)), "collect_s": t1 - t0, "learn_s": t2 - t1,
                  "losses": {k: float(v) for k, v in losses.items() if v is not None},
-                 "action_std": float(torch.as_tensor(std).mean())}
+                 "action_std": float(torch.as_tensor(std).detach().mean())}
 
 
 def deterministic_policy(alg):

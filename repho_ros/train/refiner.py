@@ -45,14 +45,15 @@ class Refiner:
 
     def __init__(self, seq: HOISequence, cfg: RefineConfig | None = None, env_cfg=None, seed: int = 0,
                  directions: tuple[str, ...] | None = None, buffer: AdaptiveBuffer | None = None):
-        from repho_ros.sim import EnvConfig, Reference, TrackingEnv, build_model
+        from repho_ros.sim import EnvConfig, Reference, TrackingEnv, build_model_for
 
         self.seq, self.cfg, self.seed = seq, cfg or RefineConfig(), int(seed)
         self.env_cfg = env_cfg or EnvConfig()
         self.directions = tuple(directions or self.cfg.directions())
         torch.set_num_threads(max(1, self.cfg.torch_threads))
-        torch.manual_seed(self.seed)
-        self.hoi_model = build_model(seq, self.env_cfg)
+        saved_rng = torch.get_rng_state()
+        torch.manual_seed(self.seed)  # network initialisation
+        self.hoi_model = build_model_for(seq, self.env_cfg.sim)
         self.base_reference = Reference.from_sequence(seq, self.hoi_model)
         self.reference = self.base_reference
         self.buffer = buffer or AdaptiveBuffer(seq.num_frames, self.cfg.buffer,
@@ -70,6 +71,9 @@ class Refiner:
         self.curves = LearningCurves()
         self._reports: list[RolloutRecord] = []
         self._updates_since_refresh = 0
+        # This refiner's own torch RNG stream (action sampling), so two refiners never interfere.
+        self._torch_rng = torch.get_rng_state()
+        torch.set_rng_state(saved_rng)
         self._reset_all_worlds()
 
     # ------------------------------------------------------------------ wiring
@@ -119,6 +123,8 @@ class Refiner:
         t0 = time.perf_counter()
         stats: dict = {"iteration": self.iteration + 1}
         lengths = []
+        outer_rng = torch.get_rng_state()
+        torch.set_rng_state(self._torch_rng)
         for d in self.directions:
             env = self.envs[d]
             self.obs[d], st = collect_and_update(self.algs[d], env, self.obs[d], self.cfg.num_steps_per_env)
@@ -130,6 +136,8 @@ class Refiner:
             stats[f"{d}/action_std"] = st["action_std"]
             stats[f"{d}/episodes"] = len(records)
             self.samples += env.num_envs * self.cfg.num_steps_per_env
+        self._torch_rng = torch.get_rng_state()
+        torch.set_rng_state(outer_rng)
         self.iteration += 1
         if self.buffer.cfg.kinematic_updates == "init_target" and self.iteration % self.cfg.target_refresh_iterations == 0:
             self.refresh_reference()
@@ -161,18 +169,23 @@ class Refiner:
         """Iterate until the budget is spent or ``stop_event`` is set.
 
         ``progress(stats)`` is called after every iteration. With ``checkpoint_path`` a checkpoint is
-        written every ``checkpoint_interval_iterations`` and at the end.
+        written every ``checkpoint_interval_iterations`` and at the end. At those boundaries every world
+        is restarted, so resuming from a periodic checkpoint reproduces the uninterrupted run exactly
+        (fixed seed, sample budget, same thread count); a final off-boundary checkpoint resumes with
+        one extra restart.
         """
+        every = self.cfg.checkpoint_interval_iterations
+        at_boundary = False
         while not self.finished and not (stop_event is not None and stop_event.is_set()):
             stats = self.iterate()
             if progress is not None:
                 progress(stats)
-            every = self.cfg.checkpoint_interval_iterations
-            if every and self.iteration % every == 0:
+            at_boundary = bool(every) and self.iteration % every == 0
+            if at_boundary:
                 if checkpoint_path is not None:
                     self.save(checkpoint_path)
                 self._reset_all_worlds()
-        if checkpoint_path is not None:
+        if checkpoint_path is not None and not at_boundary:
             self.save(checkpoint_path)
 
     def refresh_reference(self) -> bool:
@@ -240,7 +253,7 @@ class Refiner:
             "directions": self.directions, "iteration": self.iteration, "samples": self.samples,
             "elapsed_s": self.elapsed_s, "seed": self.seed,
             "policies": {n: self._alg_by_name(n).save() for n in self._policy_names()},
-            "buffer": self.buffer.state_dict(), "torch_rng": torch.get_rng_state(),
+            "buffer": self.buffer.state_dict(), "torch_rng": self._torch_rng,
             "env_rng": {d: env.rng.bit_generator.state for d, env in self.envs.items()},
             "reference_qpos": self.reference.qpos, "reference_qvel": self.reference.qvel,
             "curves": self.curves.rows, "last_eval": self.last_eval,
@@ -275,7 +288,7 @@ class Refiner:
             raise InputError(path, f"checkpoint has {state['num_frames']} frames, sequence has {self.seq.num_frames}")
         self.iteration, self.samples, self.elapsed_s = state["iteration"], state["samples"], state["elapsed_s"]
         self.buffer.load_state_dict(state["buffer"])
-        torch.set_rng_state(state["torch_rng"])
+        self._torch_rng = state["torch_rng"].clone()
         self.curves.rows = list(state["curves"])
         self.last_eval = dict(state["last_eval"])
         if not np.array_equal(state["reference_qpos"], self.reference.qpos):

@@ -1,0 +1,109 @@
+"""The refiner: rsl_rl PPO wiring, ablation switches, exact resume, refined output (tiny budgets)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from repho_ros.train.config import ABLATIONS, load_refine_config
+from repho_ros.train.refiner import Refiner
+from test.fixtures import standing_box_sequence
+
+
+def _cfgs(ablation="full", **refine):
+    cfg, env_cfg = load_refine_config("test", ablation=ablation, overrides={"refine": refine})
+    env_cfg.sim.preset = "body"
+    env_cfg.num_threads = 1
+    return cfg, env_cfg
+
+
+@pytest.fixture(scope="module")
+def seq():
+    return standing_box_sequence(40)
+
+
+def _weights(refiner):
+    return {n: {k: v.clone() for k, v in refiner._alg_by_name(n).get_policy().state_dict().items()}
+            for n in refiner._policy_names()}
+
+
+def test_iteration_collects_the_configured_samples_and_reports_to_the_buffer(seq):
+    cfg, env_cfg = _cfgs()
+    r = Refiner(seq, cfg, env_cfg, seed=0)
+    st = r.iterate()
+    # test preset: 4 worlds x 8 steps per direction, two directions
+    assert st["samples"] == 2 * 4 * 8 and r.samples == 64
+    assert sum(r.buffer.start_counts["forward"]) >= 4 and sum(r.buffer.start_counts["backward"]) >= 4
+    assert r.directions == ("forward", "backward") and r.algs["forward"] is not r.algs["backward"]
+
+
+def test_ablation_switches_change_what_is_trained(seq):
+    naive = Refiner(seq, *_cfgs("naive"), seed=0)
+    assert naive.directions == ("forward",)
+    assert naive.buffer.cfg.adaptive_sampling is False and naive.buffer.cfg.kinematic_updates == "off"
+    shared = Refiner(seq, *_cfgs("dual_shared"), seed=0)
+    assert shared.algs["forward"] is shared.algs["backward"] and shared._policy_names() == ["shared"]
+    init_only = Refiner(seq, *_cfgs("dual_init_only"), seed=0)
+    for _ in range(3):
+        init_only.iterate()
+    assert init_only.buffer.coverage() > 0  # states are stored (and used as starts) ...
+    assert init_only.reference is init_only.base_reference  # ... but never tracked as targets
+    full = Refiner(seq, *_cfgs("full"), seed=0)
+    for _ in range(3):
+        full.iterate()
+    assert full.buffer.coverage() > 0 and full.reference is not full.base_reference
+    assert set(ABLATIONS) == {"naive", "adaptive", "adaptive_updates", "dual_init_only", "dual_shared", "full"}
+
+
+def test_training_changes_the_policy_and_is_seeded(seq):
+    cfg, env_cfg = _cfgs(max_samples=128)
+    a, b = Refiner(seq, cfg, env_cfg, seed=3), Refiner(seq, cfg, env_cfg, seed=3)
+    w0 = _weights(a)
+    a.run()
+    b.run()
+    wa, wb = _weights(a), _weights(b)
+    changed = any(not torch.equal(w0["forward"][k], wa["forward"][k]) for k in w0["forward"])
+    assert changed
+    assert all(torch.equal(wa[n][k], wb[n][k]) for n in wa for k in wa[n])
+
+
+def test_resume_equals_uninterrupted(seq, tmp_path):
+    cfg, env_cfg = _cfgs(max_samples=4 * 64, checkpoint_interval_iterations=2)
+    full = Refiner(seq, cfg, env_cfg, seed=5)
+    full.run(checkpoint_path=tmp_path / "full.pt")
+    half_cfg, _ = _cfgs(max_samples=2 * 64, checkpoint_interval_iterations=2)
+    first = Refiner(seq, half_cfg, env_cfg, seed=5)
+    first.run(checkpoint_path=tmp_path / "half.pt")  # "killed" after the iteration-2 checkpoint
+    resumed = Refiner(seq, cfg, env_cfg, seed=5)
+    resumed.load_state(tmp_path / "half.pt")
+    assert resumed.iteration == 2
+    resumed.run()
+    assert resumed.iteration == full.iteration == 4
+    wf, wr = _weights(full), _weights(resumed)
+    assert all(torch.equal(wf[n][k], wr[n][k]) for n in wf for k in wf[n])
+    sf, sr = full.buffer.state_dict(), resumed.buffer.state_dict()
+    assert all(np.array_equal(sf[k], sr[k]) for k in sf)
+
+
+def test_refined_sequence_has_validity_and_success_rates(seq):
+    r = Refiner(seq, *_cfgs(), seed=0)
+    r.iterate()
+    out, res = r.refine_sequence()
+    assert out.num_frames == seq.num_frames and out.valid.dtype == bool
+    assert res["SR-B"] in (0.0, 1.0) and 0.0 <= res["SR-F"] <= 1.0
+    assert out.meta["SR-F"] == res["SR-F"] and out.obj.name == seq.obj.name
+    if res["SR-B"] == 1.0:
+        assert out.valid.all()
+    # a standing reference with an untrained residual policy keeps most frames
+    assert out.valid.mean() > 0.5
+
+
+def test_bad_checkpoint_is_one_clear_error(seq, tmp_path):
+    from repho_ros.errors import InputError
+
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    r = Refiner(seq, *_cfgs(), seed=0)
+    with pytest.raises(InputError, match="bad.pt"):
+        r.load_state(bad)
