@@ -1,0 +1,80 @@
+"""The whole graph on a tiny run: publisher -> forward + backward trackers + buffer -> recorder.
+
+Every node is its own process (as ``repho_graph`` starts them). The refine preset ``test`` and a
+budget of 64 samples per tracker keep it to a few training iterations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from msg_adapters.bagfile import bag_info, read_sequences
+from repho_ros.data.io_repho import save_sequence
+from test.fixtures import standing_box_sequence
+from test.test_ros_exchange import NUM_FRAMES, TRACKER, buffer_traffic
+from test.test_ros_nodes import (_stop_leftover_nodes, assert_both_readers_open, log_text,  # noqa: F401
+                                 start_node, stop, wait_exit)
+
+
+def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):
+    seq = standing_box_sequence(NUM_FRAMES)
+    src = save_sequence(seq, tmp_path / "noisy.npz")
+    out = tmp_path / "refined.mcap"
+    ckpt = tmp_path / "forward.pt"
+    procs = {
+        "rec": start_node("recorder_node", "recorder_node", {
+            "output": str(out), "topics": ["/repho/refined", "/repho/buffer", "/repho/kinematic/sequence_info"],
+            "stop_on_topic": "/repho/refined/end_of_sequence"}, tmp_path),
+        "buf": start_node("buffer_node", "buffer_node", {"refine_preset": "test"}, tmp_path),
+        "fwd": start_node("tracker_node", "tracker_forward", dict(TRACKER, direction="forward",
+                                                                  checkpoint=str(ckpt)), tmp_path),
+        "bwd": start_node("tracker_node", "tracker_backward", dict(TRACKER, direction="backward",
+                                                                   publish_refined=False), tmp_path),
+        "pub": start_node("kinematics_publisher", "kinematics_publisher", {"source": str(src), "rate": 0.0},
+                          tmp_path),
+    }
+    try:
+        assert wait_exit(procs["rec"], 150, procs) == 0, log_text(procs["rec"])
+    finally:
+        codes = {name: stop(proc) for name, proc in procs.items()}
+    assert all(c == 0 for c in codes.values()), codes
+    # one refined message per frame per per-frame topic, the latched ones once
+    topics = bag_info(out)["topics"]
+    for sub in ("human/joints", "human/joint_states", "object/pose", "frame_status", "markers"):
+        assert topics[f"/repho/refined/{sub}"]["count"] == NUM_FRAMES, sub
+    for sub in ("sequence_info", "object_mesh", "end_of_sequence"):
+        assert topics[f"/repho/refined/{sub}"]["count"] == 1, sub
+    n = assert_both_readers_open(out)
+    assert n == bag_info(out)["messages"]
+    refined = read_sequences(out, ["/repho/refined"])["/repho/refined"]
+    assert refined.num_frames == NUM_FRAMES and "SR-F" in refined.meta
+    np.testing.assert_array_equal(refined.frame_times_s, seq.frame_times_s)
+    senders, acks = buffer_traffic(out)
+    assert senders == {"forward", "backward"} and acks.get("forward", 0) >= 1 and acks.get("backward", 0) >= 1
+    assert "backward it" in log_text(procs["bwd"]) and "forward it" in log_text(procs["fwd"])
+    assert ckpt.is_file()
+
+
+def test_inference_only_tracker_from_a_file(tmp_path):
+    """policy:=<checkpoint> skips training; source:= reads the sequence from a file."""
+    from repho_ros.train.config import load_refine_config
+    from repho_ros.train.refiner import Refiner
+
+    seq = standing_box_sequence(NUM_FRAMES)
+    src = save_sequence(seq, tmp_path / "noisy.npz")
+    cfg, env_cfg = load_refine_config("test")
+    ckpt = Refiner(seq, cfg, env_cfg, seed=0, directions=("forward",)).save(tmp_path / "policy.pt")
+    out = tmp_path / "inference.mcap"
+    rec = start_node("recorder_node", "recorder_node", {
+        "output": str(out), "topics": ["/repho/refined"], "stop_on_topic": "/repho/refined/end_of_sequence"}, tmp_path)
+    trk = start_node("tracker_node", "tracker_node", {"source": str(src), "policy": str(ckpt), "refine_preset": "test",
+                                                      "exit_when_done": True}, tmp_path)
+    try:
+        assert wait_exit(rec, 120, {"tracker": trk}) == 0, log_text(rec)
+        assert trk.wait(60) == 0, log_text(trk)
+    finally:
+        stop(rec)
+        stop(trk)
+    assert "forward it" not in log_text(trk)  # no training iteration
+    refined = read_sequences(out, ["/repho/refined"])["/repho/refined"]
+    assert refined.num_frames == NUM_FRAMES
