@@ -24,8 +24,10 @@
     max_seconds: -1.0
     # sample budget of this direction; < 0 = the preset's
     max_samples: -1
-    # seed of the environments, sampling and torch
+    # seed of the environments, sampling and torch (the backward tracker adds 1)
     seed: 0
+    # physics threads of this tracker (0 = all cores); 1 = forward and backward trackers take one core each
+    physics_threads: 1
     # exchange rollout reports and updates with the buffer node
     use_buffer_node: true
     # wait at most this long for the buffer's update after each report [s]

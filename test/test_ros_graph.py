@@ -37,7 +37,7 @@ def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):
         assert wait_exit(procs["rec"], 150, procs) == 0, log_text(procs["rec"])
     finally:
         codes = {name: stop(proc) for name, proc in procs.items()}
-    assert all(c == 0 for c in codes.values()), codes
+    assert all(c == 0 for c in codes.values()), (codes, {n: log_text(p)[-1500:] for n, p in procs.items()})
     # one refined message per frame per per-frame topic, the latched ones once
     topics = bag_info(out)["topics"]
     for sub in ("human/joints", "human/joint_states", "object/pose", "frame_status", "markers"):
@@ -49,9 +49,12 @@ def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):
     refined = read_sequences(out, ["/repho/refined"])["/repho/refined"]
     assert refined.num_frames == NUM_FRAMES and "SR-F" in refined.meta
     np.testing.assert_array_equal(refined.frame_times_s, seq.frame_times_s)
+    # the forward tracker reported to the buffer node and got its updates (whether the backward one
+    # got a report in before the forward one finished depends on start-up order; both trackers
+    # exchanging is test_ros_exchange's job)
     senders, acks = buffer_traffic(out)
-    assert senders == {"forward", "backward"} and acks.get("forward", 0) >= 1 and acks.get("backward", 0) >= 1
-    assert "backward it" in log_text(procs["bwd"]) and "forward it" in log_text(procs["fwd"])
+    assert "forward" in senders and acks.get("forward", 0) >= 1, (senders, acks)
+    assert "forward it" in log_text(procs["fwd"]) and "received" in log_text(procs["bwd"])
     assert ckpt.is_file()
 
 

@@ -27,7 +27,7 @@ from repho_ros.buffer.adaptive import AdaptiveBuffer, BufferConfig
 from repho_ros.config import CONFIG_DIR, from_dict
 from repho_ros.buffer.records import DIRECTIONS
 from repho_ros.errors import InputError
-from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, run_node
+from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, node_main
 from repho_ros.nodes.configs import BufferNodeConfig
 from msg_adapters import buffer as bufmsg
 from msg_adapters import schemas
@@ -151,7 +151,7 @@ class BufferNode(RephoNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(BufferNode, args, name="buffer_node")
+    return node_main(BufferNode, args, "buffer_node")
 
 
 if __name__ == "__main__":

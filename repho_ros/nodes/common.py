@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -143,6 +144,24 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None, execu
             signal.signal(s, h)
         if rclpy.ok():
             rclpy.shutdown()
+    return code
+
+
+def exit_process(code: int) -> None:
+    """Flush stdio and end the process now, skipping the interpreter teardown (torch, MuJoCo thread
+    pools: ~1 s per node). Called by the nodes' ``main()`` when run as programs, after every file
+    was finished and rclpy shut down."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(int(code))
+
+
+def node_main(make_node: Callable[[], Node], args: list[str] | None, name: str) -> int:
+    """Entry point of a node program: with ``args`` None (a console script) it exits the process
+    fast when done; with explicit ``args`` it returns the exit code."""
+    code = run_node(make_node, args, name=name)
+    if args is None:
+        exit_process(code)
     return code
 
 

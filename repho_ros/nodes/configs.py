@@ -74,7 +74,9 @@ class TrackerNodeConfig:
     refine_config: str = doc_field("", "refine YAML (default: the package's config/refine.yaml)")
     max_seconds: float = doc_field(-1.0, "training budget [s]; < 0 = the preset's")
     max_samples: int = doc_field(-1, "sample budget of this direction; < 0 = the preset's")
-    seed: int = doc_field(0, "seed of the environments, sampling and torch")
+    seed: int = doc_field(0, "seed of the environments, sampling and torch (the backward tracker adds 1)")
+    physics_threads: int = doc_field(1, "physics threads of this tracker (0 = all cores); 1 = forward and backward "
+                                        "trackers take one core each")
     use_buffer_node: bool = doc_field(True, "exchange rollout reports and updates with the buffer node")
     buffer_wait_s: float = doc_field(2.0, "wait at most this long for the buffer's update after each report [s]")
     frame_timeout_s: float = doc_field(10.0, "fail when the sequence stops arriving for this long [s]")

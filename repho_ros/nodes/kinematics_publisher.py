@@ -22,7 +22,7 @@ from pathlib import Path
 from repho_ros.config import CONFIG_DIR
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
-from repho_ros.nodes.common import RephoNode, declare_config, message_class, qos_for, run_node
+from repho_ros.nodes.common import RephoNode, declare_config, message_class, qos_for, node_main
 from repho_ros.nodes.configs import PublisherConfig
 from msg_adapters.stream import SequenceEncoder
 from msg_adapters.topics import SEQUENCE_TOPICS, topic
@@ -154,7 +154,7 @@ class KinematicsPublisher(RephoNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(KinematicsPublisher, args, name="kinematics_publisher")
+    return node_main(KinematicsPublisher, args, "kinematics_publisher")
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ from pathlib import Path
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from repho_ros.errors import InputError
-from repho_ros.nodes.common import RephoNode, declare_config, message_class, run_node
+from repho_ros.nodes.common import RephoNode, declare_config, message_class, node_main
 from repho_ros.nodes.configs import RecorderConfig
 from msg_adapters.bagfile import BagWriter, qos_profile_dict
 from msg_adapters.scene import end_from_msg
@@ -199,7 +199,7 @@ class RecorderNode(RephoNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(RecorderNode, args, name="recorder_node")
+    return node_main(RecorderNode, args, "recorder_node")
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ import numpy as np
 
 from repho_ros.buffer.records import DIRECTIONS
 from repho_ros.errors import InputError
-from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, run_node
+from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, node_main
 from repho_ros.nodes.configs import TrackerNodeConfig
 from repho_ros.nodes.sequence_io import SequencePublisher, SequenceSubscriber
 from msg_adapters import buffer as bufmsg
@@ -41,7 +41,7 @@ def progress_line(direction: str, stats: dict) -> str:
     eta = stats.get("eta_s", float("nan"))
     eta_txt = "--:--" if eta != eta else f"{int(eta) // 60:d}:{int(eta) % 60:02d}"
     srf = stats.get("eval_sr_f", float("nan"))
-    return (f"{direction} it {stats['iteration']:4d} | {stats['samples'] / 1000:7.1f}k samples | "
+    return (f"{direction} it {stats['iteration']:4d} | {int(stats['samples']):8d} samples | "
             f"{stats['samples_per_s']:5.0f}/s | ep len {stats['mean_rollout_len']:5.1f} | SR-F "
             f"{'  -  ' if srf != srf else f'{srf:.2f}'} | updated {100 * stats.get('coverage', 0.0):3.0f}% | ETA {eta_txt}")
 
@@ -96,7 +96,7 @@ class TrackerNode(RephoNode):
         if cfg.direction == "backward":
             over["eval_interval_iterations"] = 0  # evaluation rolls the forward policy out
         refine_cfg, env_cfg = load_refine_config(cfg.refine_preset, cfg.refine_config or None, "full",
-                                                 {"refine": over})
+                                                 {"refine": over, "env": {"num_threads": int(cfg.physics_threads)}})
         seed = cfg.seed + DIRECTIONS.index(cfg.direction)
         self.refiner = Refiner(seq, refine_cfg, env_cfg, seed=seed, directions=(cfg.direction,))
         if cfg.policy:
@@ -215,7 +215,7 @@ def _trigger_type():
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(TrackerNode, args, name="tracker_node")
+    return node_main(TrackerNode, args, "tracker_node")
 
 
 if __name__ == "__main__":
