@@ -35,7 +35,8 @@ class LearningCurves:
         samples = [r.get("samples", 0) for r in self.rows]
         minutes = [r.get("elapsed_s", 0) / 60 for r in self.rows]
         for ax, x, xlabel in ((axes[0], samples, "samples"), (axes[1], minutes, "wall time [min]")):
-            ev = [(xi, r["eval_sr_f"]) for xi, r in zip(x, self.rows) if not math.isnan(r.get("eval_sr_f", math.nan))]
+            ev = [(xi, r["eval_sr_f"]) for xi, r in zip(x, self.rows)
+                  if r.get("evaluated", 1) and not math.isnan(r.get("eval_sr_f", math.nan))]
             if ev:
                 ax.plot(*zip(*ev), "o-", color="C0", label="SR-F (deterministic eval)")
             ax.set_ylim(-0.02, 1.02)

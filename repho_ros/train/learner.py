@@ -47,13 +47,18 @@ def build_ppo(env, ppo: PPOConfig, num_steps_per_env: int):
     return alg
 
 
-def collect_and_update(alg, env, obs, num_steps: int) -> tuple[object, dict]:
+def collect_and_update(alg, env, obs, num_steps: int, update_threads: int = 2) -> tuple[object, dict]:
     """One PPO iteration on ``env`` starting from observations ``obs``.
+
+    Collection runs torch on one thread (the physics threads need the cores); the update uses
+    ``update_threads``.
 
     Returns the last observations and stats: ``mean_reward`` (per step), ``collect_s``, ``learn_s``,
     ``losses`` (rsl_rl's dict), ``action_std``.
     """
     t0 = time.perf_counter()
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
     alg.train_mode()
     rewards = []
     with torch.inference_mode():
@@ -64,12 +69,14 @@ def collect_and_update(alg, env, obs, num_steps: int) -> tuple[object, dict]:
             rewards.append(float(rew.mean()))
         alg.compute_returns(obs)
     t1 = time.perf_counter()
+    torch.set_num_threads(max(1, update_threads))
     losses = alg.update()
+    torch.set_num_threads(threads)
     t2 = time.perf_counter()
     std = alg.get_policy().output_std
     return obs, {"mean_reward": float(np.mean(rewards)), "collect_s": t1 - t0, "learn_s": t2 - t1,
                  "losses": {k: float(v) for k, v in losses.items() if v is not None},
-                 "action_std": float(torch.as_tensor(std).detach().mean())}
+                 "action_std": float(torch.as_tensor(std).detach().mean()), "learning_rate": float(alg.learning_rate)}
 
 
 def deterministic_policy(alg):

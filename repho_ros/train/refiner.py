@@ -127,13 +127,16 @@ class Refiner:
         torch.set_rng_state(self._torch_rng)
         for d in self.directions:
             env = self.envs[d]
-            self.obs[d], st = collect_and_update(self.algs[d], env, self.obs[d], self.cfg.num_steps_per_env)
+            self.obs[d], st = collect_and_update(self.algs[d], env, self.obs[d], self.cfg.num_steps_per_env,
+                                                 self.cfg.update_threads)
             records = env.pop_finished_rollouts()
             self._reports.extend(records)
             self._updates_since_refresh += self.buffer.report(records)
             lengths += [r.length for r in records]
             stats[f"{d}/mean_reward"] = st["mean_reward"]
             stats[f"{d}/action_std"] = st["action_std"]
+            stats[f"{d}/learning_rate"] = st["learning_rate"]
+            stats[f"{d}/collect_s"], stats[f"{d}/learn_s"] = st["collect_s"], st["learn_s"]
             stats[f"{d}/episodes"] = len(records)
             self.samples += env.num_envs * self.cfg.num_steps_per_env
         self._torch_rng = torch.get_rng_state()
@@ -141,7 +144,8 @@ class Refiner:
         self.iteration += 1
         if self.buffer.cfg.kinematic_updates == "init_target" and self.iteration % self.cfg.target_refresh_iterations == 0:
             self.refresh_reference()
-        if self.cfg.eval_interval_iterations and self.iteration % self.cfg.eval_interval_iterations == 0:
+        evaluated = bool(self.cfg.eval_interval_iterations) and self.iteration % self.cfg.eval_interval_iterations == 0
+        if evaluated:
             self.last_eval = self.evaluate()
         dt = time.perf_counter() - t0
         self.elapsed_s += dt
@@ -150,7 +154,7 @@ class Refiner:
             "samples_per_s": len(self.directions) * self.cfg.num_envs * self.cfg.num_steps_per_env / max(dt, 1e-9),
             "mean_rollout_len": float(np.mean(lengths)) if lengths else float("nan"),
             "coverage": self.buffer.coverage(), "eval_sr_f": self.last_eval.get("SR-F", float("nan")),
-            "eval_sr_b": self.last_eval.get("SR-B", float("nan")), "eta_s": self._eta(),
+            "eval_sr_b": self.last_eval.get("SR-B", float("nan")), "eta_s": self._eta(), "evaluated": int(evaluated),
         })
         self.curves.add(stats)
         return stats
