@@ -1,0 +1,41 @@
+"""Same budget, same seed: full RePHO vs naive training (uniform RSI, no updates, forward only).
+Prints both SR-F values and the samples each needed to reach the naive run's final SR-F.
+
+    .venv/bin/python bench/refine_ablation.py [--minutes 20] [--rows naive,full]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from refine_common import bundled_clip, samples_to_reach, timed_refine  # noqa: E402
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--minutes", type=float, default=20.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rows", default="naive,full", help="ablation rows (repho_ros.train.config.ABLATIONS)")
+    args = ap.parse_args()
+    _, noisy = bundled_clip("lift_box", 0)
+    runs = {}
+    for row in args.rows.split(","):
+        refiner, _, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=row, tag=row)
+        runs[row] = (refiner, result, wall)
+    base = runs.get("naive", next(iter(runs.values())))[1]["SR-F"]
+    print(f"\n| ablation | SR-B | SR-F | samples | wall [min] | samples to reach SR-F {base:.2f} (naive final) |")
+    print("|---|---|---|---|---|---|")
+    for row, (refiner, result, wall) in runs.items():
+        need = samples_to_reach(refiner.curves.rows, base) if base > 0 else 0
+        print(f"| {row} | {result['SR-B']:.0f} | {result['SR-F']:.2f} | {refiner.samples} | {wall / 60:.1f} | "
+              f"{'never' if need is None else need} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,60 @@
+"""Shared pieces of the refinement benchmarks: the bundled clip, a timed run, the metric rows."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from repho_ros.cli.refine import format_progress
+from repho_ros.metrics import evaluate
+from repho_ros.synth import apply_noise, generate
+from repho_ros.train.config import load_refine_config
+from repho_ros.train.refiner import Refiner
+
+IMPROVE_KEYS = ("ContRate-h", "ContDist-h", "Pen", "ObjFloat", "ObjJerk")
+HIGHER_IS_BETTER = {"ContRate-h", "SR-B", "SR-F"}
+
+
+def bundled_clip(kind: str = "lift_box", seed: int = 0):
+    """(gt, noisy) of the synthetic clip with the default noise (what bags/lift_box.mcap holds)."""
+    gt = generate(kind, seed)
+    return gt, apply_noise(gt, None, seed)
+
+
+def timed_refine(noisy, minutes: float, seed: int, ablation: str = "full", samples: int = 0, tag: str = ""):
+    """Train with the cpu preset; returns (refiner, refined sequence, result, wall seconds)."""
+    over = {"refine": {"max_seconds": 60.0 * minutes if not samples else 0.0, "max_samples": samples}}
+    cfg, env_cfg = load_refine_config("cpu", ablation=ablation, overrides=over)
+    refiner = Refiner(noisy, cfg, env_cfg, seed=seed)
+    t0 = time.perf_counter()
+    last = [0.0]
+
+    def progress(stats):
+        if stats["evaluated"] or time.perf_counter() - last[0] > 30:
+            last[0] = time.perf_counter()
+            print(f"[{tag}] " + format_progress(stats), flush=True)
+
+    refiner.run(progress=progress)
+    refined, result = refiner.refine_sequence()
+    return refiner, refined, result, time.perf_counter() - t0
+
+
+def samples_to_reach(curves_rows: list[dict], target: float) -> int | None:
+    """Samples at the first evaluation with SR-F >= target (None if never)."""
+    for row in curves_rows:
+        if row.get("evaluated") and not np.isnan(row.get("eval_sr_f", np.nan)) and row["eval_sr_f"] >= target - 1e-9:
+            return int(row["samples"])
+    return None
+
+
+def metric_table(gt, rows: dict) -> str:
+    """Markdown of Table 1 metrics for {name: sequence}, each on its own valid frames."""
+    keys = ("CD-H", "CD-O", "ContRate-h", "ContDist-h", "ContDist-w", "Pen", "ObjFloat", "ObjJerk", "SR-B", "SR-F")
+    out = ["| method | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
+    values = {}
+    for name, seq in rows.items():
+        m = evaluate(gt, seq)
+        values[name] = m
+        out.append(f"| {name} | " + " | ".join("-" if m[k] is None else f"{m[k]:.2f}" for k in keys) + " |")
+    return "\n".join(out), values
