@@ -9,7 +9,9 @@ cpu:
     max_seconds: 1200.0
     eval_interval_iterations: 10
     checkpoint_interval_iterations: 50
-  env: {}
+  env:
+    sim:
+      preset: body
 test:
   refine:
     num_envs: 4
@@ -32,4 +34,6 @@ test:
       skip_first_steps: 1
       skip_last_steps: 1
       min_update_score: 0.05
-  env: {}
+  env:
+    sim:
+      preset: body
