@@ -22,7 +22,7 @@ class PPOConfig:
     std_min: float = doc_field(0.05, "lower clamp of the action std")
     learn_std: bool = doc_field(True, "learn the action std (False: fixed at init_std)")
     learning_rate: float = doc_field(3e-4, "Adam learning rate (start value for the adaptive schedule)")
-    schedule: str = doc_field("adaptive", "fixed | adaptive (KL-based learning-rate schedule)")
+    schedule: str = doc_field("fixed", "fixed | adaptive (KL-based; with 63+ action dims it pins the rate at 1e-5)")
     desired_kl: float = doc_field(0.01, "target KL for the adaptive schedule")
     num_learning_epochs: int = doc_field(5, "PPO epochs per iteration")
     num_mini_batches: int = doc_field(4, "mini-batches per epoch")
