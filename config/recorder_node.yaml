@@ -9,7 +9,7 @@
     # replace an existing output file (otherwise exit with an error)
     overwrite: false
     # how often to look for new matching topics [s]
-    discovery_period_s: 0.1
+    discovery_period_s: 0.25
     # finish and exit once this end-of-sequence topic was recorded; empty = run until SIGINT
     stop_on_topic: ""
     # after the stop topic, wait at most this long for the remaining frames [s]

@@ -125,7 +125,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None, execu
         executor = MultiThreadedExecutor(executor_threads) if executor_threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05 if node.idle() else 0.0)
+            executor.spin_once(timeout_sec=0.1 if node.idle() else 0.0)
             node.step()
         code = int(getattr(node, "exit_code", 0) or 0)
     except RephoError as exc:

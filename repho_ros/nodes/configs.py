@@ -38,7 +38,7 @@ class RecorderConfig:
     topics: list = doc_field(["/repho/refined", "/repho/kinematic/sequence_info"],
                              "topic names or namespaces to record")
     overwrite: bool = doc_field(False, "replace an existing output file (otherwise exit with an error)")
-    discovery_period_s: float = doc_field(0.1, "how often to look for new matching topics [s]")
+    discovery_period_s: float = doc_field(0.25, "how often to look for new matching topics [s]")
     stop_on_topic: str = doc_field("", "finish and exit once this end-of-sequence topic was recorded; empty = run until SIGINT")
     stop_grace_s: float = doc_field(5.0, "after the stop topic, wait at most this long for the remaining frames [s]")
     chunk_size_kb: int = doc_field(256, "MCAP chunk size [KiB] (data is compressed and written chunk by chunk)")

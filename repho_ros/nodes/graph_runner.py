@@ -76,6 +76,18 @@ def graph_specs(args) -> list[NodeSpec]:
     return specs
 
 
+#: Thread settings of the node processes (unless set by the user): the trackers share the cores,
+#: one each, so BLAS/OpenMP pools must not spin next to the physics threads.
+THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_WAIT_POLICY": "PASSIVE"}
+
+
+def node_env() -> dict:
+    env = dict(os.environ)
+    for key, val in THREAD_ENV.items():
+        env.setdefault(key, val)
+    return env
+
+
 def stop_all(procs: dict[str, subprocess.Popen], timeout_s: float = 20.0) -> None:
     """SIGINT every running process (newest first), wait, SIGKILL what hangs."""
     for proc in reversed(list(procs.values())):
@@ -107,8 +119,9 @@ def run_graph(args) -> int:
     t0 = time.monotonic()
     code = 0
     try:
+        env = node_env()
         for spec in graph_specs(args):
-            procs[spec.name] = subprocess.Popen(node_command(spec, params_file), env=dict(os.environ),
+            procs[spec.name] = subprocess.Popen(node_command(spec, params_file), env=env,
                                                 start_new_session=True)  # Ctrl-C reaches us, we forward it
         print(f"[repho_graph] started {', '.join(procs)}; recording the refined sequence to {out}", flush=True)
         deadline = t0 + args.timeout_s if args.timeout_s else None

@@ -94,7 +94,21 @@ class KinematicsPublisher(RephoNode):
         self._t0 = 0.0
         self._done_at: float | None = None
         self._wait_started = time.monotonic()
-        self._timer = self.create_timer(0.005, self._tick)
+        # publishing: fine ticks (real-time pacing); waiting and done: coarse ones (an idle node
+        # must not take CPU from the trackers)
+        self._fine_period_s = 0.005 if cfg.rate == 0 else min(0.01, 0.25 / (self.seq.fps * cfg.rate))
+        self._period_s = 0.0
+        self._timer = None
+        self._set_period(0.05 if cfg.wait_for_subscribers > 0 else self._fine_period_s)
+
+    def _set_period(self, period_s: float) -> None:
+        if period_s == self._period_s:
+            return
+        self._period_s = period_s
+        if self._timer is None:
+            self._timer = self.create_timer(period_s, self._tick)
+        else:
+            self._timer.timer_period_ns = int(period_s * 1e9)
 
     def _start_loop(self) -> None:
         cfg = self.cfg
@@ -131,6 +145,7 @@ class KinematicsPublisher(RephoNode):
             if not self._subscribers_ready():
                 return
             self._start_loop()
+            self._set_period(self._fine_period_s)
         enc, seq = self._encoder, self.seq
         sent = 0
         while self._next < seq.num_frames and sent < _FRAMES_PER_TICK:
@@ -151,6 +166,7 @@ class KinematicsPublisher(RephoNode):
                 self._encoder = None
             else:
                 self._done_at = time.monotonic()
+                self._set_period(0.25)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -75,7 +75,7 @@ class RecorderNode(RephoNode):
         self._last_subscribe = time.monotonic()
         self._last_flush = time.monotonic()
         self.create_timer(self.cfg.discovery_period_s, self._discover)
-        self.create_timer(0.05, self._housekeeping)
+        self.create_timer(0.1, self._housekeeping)
         self.get_logger().info(f"recording {self.cfg.topics} to {self.output}")
         self._discover()
 

@@ -33,7 +33,8 @@ from msg_adapters.human import header
 from msg_adapters.topics import BUFFER_TOPICS, DIAGNOSTICS_TOPIC, NS_BUFFER, REPUBLISH_SERVICE
 
 REPORTS, UPDATES = f"{NS_BUFFER}/reports", f"{NS_BUFFER}/updates"
-_STAT_KEYS = ("iteration", "samples", "samples_per_s", "mean_rollout_len", "eval_sr_f", "coverage", "elapsed_s", "eta_s")
+_STAT_KEYS = ("iteration", "samples", "samples_per_s", "mean_rollout_len", "eval_sr_f", "coverage", "elapsed_s", "eta_s",
+              "exchange_s")
 
 
 def progress_line(direction: str, stats: dict) -> str:
@@ -43,7 +44,8 @@ def progress_line(direction: str, stats: dict) -> str:
     srf = stats.get("eval_sr_f", float("nan"))
     return (f"{direction} it {stats['iteration']:4d} | {int(stats['samples']):8d} samples | "
             f"{stats['samples_per_s']:5.0f}/s | ep len {stats['mean_rollout_len']:5.1f} | SR-F "
-            f"{'  -  ' if srf != srf else f'{srf:.2f}'} | updated {100 * stats.get('coverage', 0.0):3.0f}% | ETA {eta_txt}")
+            f"{'  -  ' if srf != srf else f'{srf:.2f}'} | updated {100 * stats.get('coverage', 0.0):3.0f}% | "
+            f"buffer {stats.get('exchange_s', 0.0):4.2f} s | ETA {eta_txt}")
 
 
 class TrackerNode(RephoNode):
@@ -155,7 +157,9 @@ class TrackerNode(RephoNode):
                 self.phase = "refining"
                 return
             self.stats = self.refiner.iterate()
+            t0 = time.perf_counter()
             self._exchange()
+            self.stats["exchange_s"] = time.perf_counter() - t0
             self.get_logger().info(progress_line(self.cfg.direction, self.stats))
             self._publish_diagnostics(force=True)
         elif self.phase == "refining":
