@@ -14,6 +14,8 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 PACKAGE = "repho_ros"
+#: Same as repho_graph: the trackers take one core each, so BLAS/OpenMP pools must not spin.
+THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_WAIT_POLICY": "PASSIVE"}
 
 
 def generate_launch_description():
@@ -32,9 +34,9 @@ def generate_launch_description():
         Node(package=PACKAGE, executable="buffer_node", name="buffer_node", output="screen",
              parameters=[params, {"refine_preset": preset}]),
         Node(package=PACKAGE, executable="tracker_node", name="tracker_forward", output="screen",
-             parameters=[params, {"direction": "forward", "refine_preset": preset}]),
+             additional_env=THREAD_ENV, parameters=[params, {"direction": "forward", "refine_preset": preset}]),
         Node(package=PACKAGE, executable="tracker_node", name="tracker_backward", output="screen",
-             parameters=[params, {"direction": "backward", "refine_preset": preset}]),
+             additional_env=THREAD_ENV, parameters=[params, {"direction": "backward", "refine_preset": preset}]),
         Node(package=PACKAGE, executable="kinematics_publisher", name="kinematics_publisher", output="screen",
              parameters=[params, {"source": LaunchConfiguration("source")}]),
     ]

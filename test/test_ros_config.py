@@ -85,3 +85,11 @@ def test_declared_parameters_are_coerced_and_checked():
             declare_config(bad, TrackerNodeConfig)
     finally:
         rclpy.shutdown()
+
+
+def test_launch_file_and_runner_use_the_same_thread_settings():
+    from repho_ros.nodes.graph_runner import THREAD_ENV
+
+    tree = ast.parse((ROOT / "launch" / "repho_graph.launch.py").read_text())
+    assigned = [n for n in ast.walk(tree) if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "THREAD_ENV"]
+    assert ast.literal_eval(assigned[0].value) == THREAD_ENV
