@@ -12,6 +12,7 @@
   ros__parameters:
     direction: "forward"
     refine_preset: "cpu"
+    max_seconds: 660.0         # training budget: the whole run stays within 15 min on 2 cores
     publish_refined: true
     exit_when_done: false      # keeps serving ~/republish until the graph is stopped
     seed: 0
@@ -19,6 +20,7 @@
   ros__parameters:
     direction: "backward"
     refine_preset: "cpu"
+    max_seconds: 660.0
     publish_refined: false     # the refined output comes from the forward policy
     seed: 0
 /recorder_node:
