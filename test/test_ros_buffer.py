@@ -119,3 +119,20 @@ def test_buffer_node_folds_reports_of_both_senders(tmp_path):
     with np.load(state_out) as z:
         saved.load_state_dict({k: z[k] for k in z.files})
     assert saved.report_counts["backward"][15] == 1
+    # a new buffer node resumes from the saved state and publishes it
+    resumed = start_node("buffer_node", "buffer_node", {"num_frames": 20, "refine_preset": "test",
+                                                        "state_in": str(state_out)}, tmp_path, "resumed")
+    rclpy.init()
+    node = rclpy.create_node("resume_check")
+    got = []
+    node.create_subscription(UInt8MultiArray, "/repho/buffer/updates",
+                             lambda d: got.append(bufmsg.state_from_msg(schemas.decode(
+                                 "std_msgs/msg/UInt8MultiArray", d))[0]), LATCHED_QOS, raw=True)
+    try:
+        assert wait_until(lambda: (rclpy.spin_once(node, timeout_sec=0.02), bool(got))[1], 30, 0.0), \
+            log_text(resumed)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+        assert stop(resumed) == 0
+    assert got[0]["backward/report_counts"][15] == 1 and int(got[0]["num_reports"]) == 2

@@ -45,6 +45,10 @@ def test_forward_and_backward_trackers_share_the_buffer_node(tmp_path):
         assert stop(buf) == 0, log_text(buf)
         assert stop(rec) == 0, log_text(rec)
     senders, acks = buffer_traffic(out)
+    probs = [bufmsg.probabilities_from_msg(schemas.decode(m.type, m.data))
+             for m in read_messages(out, ["/repho/buffer/probabilities"])]
+    assert probs and all(abs(p[d].sum() - 1.0) < 1e-9 for p in probs for d in ("forward", "backward"))
+    assert probs[-1]["forward"][-1] == 0.0 and probs[-1]["backward"][0] == 0.0  # no step left from there
     assert senders == {"forward", "backward"}
     assert acks["forward"] >= 2 and acks["backward"] >= 2  # 64 samples = 2 iterations of 4 worlds x 8 steps each
     for d, proc in trackers.items():

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from msg_adapters.bagfile import bag_info, read_sequences
+from msg_adapters import schemas
+from msg_adapters.bagfile import bag_info, read_messages, read_sequences
 from repho_ros.data.io_repho import save_sequence
 from test.fixtures import standing_box_sequence
 from test.test_ros_exchange import NUM_FRAMES, TRACKER, buffer_traffic
@@ -23,7 +24,8 @@ def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):
     ckpt = tmp_path / "forward.pt"
     procs = {
         "rec": start_node("recorder_node", "recorder_node", {
-            "output": str(out), "topics": ["/repho/refined", "/repho/buffer", "/repho/kinematic/sequence_info"],
+            "output": str(out), "topics": ["/repho/refined", "/repho/buffer", "/repho/kinematic/sequence_info",
+                                           "/diagnostics"],
             "stop_on_topic": "/repho/refined/end_of_sequence"}, tmp_path),
         "buf": start_node("buffer_node", "buffer_node", {"refine_preset": "test"}, tmp_path),
         "fwd": start_node("tracker_node", "tracker_forward", dict(TRACKER, direction="forward",
@@ -35,8 +37,10 @@ def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):
     }
     try:
         assert wait_exit(procs["rec"], 150, procs) == 0, log_text(procs["rec"])
+        republish = call_trigger("/tracker_forward/republish")
     finally:
         codes = {name: stop(proc) for name, proc in procs.items()}
+    assert republish.success and republish.message == f"republished {2 + 5 * NUM_FRAMES + 1} messages"
     assert all(c == 0 for c in codes.values()), (codes, {n: log_text(p)[-1500:] for n, p in procs.items()})
     # one refined message per frame per per-frame topic, the latched ones once
     topics = bag_info(out)["topics"]
@@ -56,6 +60,29 @@ def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):
     assert "forward" in senders and acks.get("forward", 0) >= 1, (senders, acks)
     assert "forward it" in log_text(procs["fwd"]) and "received" in log_text(procs["bwd"])
     assert ckpt.is_file()
+    # progress on /diagnostics: the forward tracker's status while training, with its statistics
+    statuses = [st for m in read_messages(out, ["/diagnostics"]) for st in schemas.decode(m.type, m.data).status]
+    forward = [st for st in statuses if st.name == "repho/tracker/forward"]
+    training = [st for st in forward if st.message == "training" and any(kv.key == "samples" for kv in st.values)]
+    assert training and {kv.key for kv in training[-1].values} >= {"iteration", "samples", "samples_per_s", "phase"}
+
+
+def call_trigger(service: str, timeout_s: float = 30.0):
+    """Call a std_srvs/Trigger service from a throw-away node; returns the response."""
+    import rclpy
+    from std_srvs.srv import Trigger
+
+    rclpy.init()
+    try:
+        node = rclpy.create_node("trigger_client")
+        client = node.create_client(Trigger, service)
+        assert client.wait_for_service(timeout_sec=timeout_s), f"{service} not available"
+        future = client.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout_s)
+        assert future.done(), f"{service} did not answer"
+        return future.result()
+    finally:
+        rclpy.shutdown()
 
 
 def test_inference_only_tracker_from_a_file(tmp_path):

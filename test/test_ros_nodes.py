@@ -162,6 +162,7 @@ def test_recorder_loses_none_of_a_10000_message_burst(tmp_path, ros_node):
             pub.publish(String(data=str(i)))
         # reliable + keep-all: wait for the recorder to acknowledge everything, then stop it
         assert pub.wait_for_all_acked(__import__("rclpy").duration.Duration(seconds=60))
+        rec.send_signal(signal.SIGTERM)  # SIGTERM finishes the file like SIGINT
     finally:
         code = stop(rec)
     assert code == 0, log_text(rec)
@@ -268,3 +269,30 @@ def test_publisher_replays_a_bag_in_real_time(tmp_path):
     spread_s = (max(times) - min(times)) / 1e9
     assert 0.4 < spread_s < 2.0  # 15 frame intervals of 1/30 s at real time (0.5 s), not a burst
     assert "/repho/kinematic/markers" not in bag_info(out)["topics"]
+
+
+def test_publisher_loop_restarts_with_new_stamps(tmp_path):
+    from msg_adapters.scene import end_from_msg, info_from_msg
+    from msg_adapters.schemas import decode
+    from msg_adapters.bagfile import read_messages
+
+    src = save_sequence(standing_box_sequence(4), tmp_path / "short.npz")
+    out = tmp_path / "loop.mcap"
+    rec = start_node("recorder_node", "recorder_node", {
+        "output": str(out), "topics": ["/repho/kinematic/end_of_sequence", "/repho/kinematic/sequence_info"]},
+        tmp_path)
+    pub = start_node("kinematics_publisher", "kinematics_publisher", {
+        "source": str(src), "rate": 4.0, "loop": True, "markers": False, "wait_for_subscribers": 0}, tmp_path)
+    try:
+        # 4 frames at 30 fps x4 real time: a loop every ~25 ms; wait for a few
+        assert wait_until(lambda: log_text(pub).count("published 4 frames") >= 4, 30), log_text(pub)
+        time.sleep(1.0)
+    finally:
+        assert stop(pub) == 0
+        assert stop(rec) == 0, log_text(rec)
+    ends = [end_from_msg(decode(m.type, m.data)) for m in read_messages(out, ["/repho/kinematic/end_of_sequence"])]
+    infos = [info_from_msg(decode(m.type, m.data)) for m in read_messages(out, ["/repho/kinematic/sequence_info"])]
+    loops = [e["loop"] for e in ends]
+    assert loops == sorted(loops) and len(set(loops)) >= 2 and all(e["frames_published"] == 4 for e in ends)
+    starts = [i["start_stamp_ns"] for i in infos]
+    assert len(set(starts)) == len(starts) >= 2  # each loop announces its own start stamp
