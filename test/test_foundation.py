@@ -115,3 +115,17 @@ def test_config_nested_flat_round_trip():
     assert field_docs(_Outer)["inner.gain"] == "a gain"
     with pytest.raises(InputError, match="unknown config keys"):
         from_dict(_Outer, {"stepz": 1})
+
+
+def test_smplh_model_files_wrong_path_is_one_clear_error(tmp_path):
+    from repho_ros.body.smplh_model import find_model_file, load_smplh
+
+    with pytest.raises(InputError, match="SMPL-H model directory not found"):
+        load_smplh(tmp_path / "nowhere", "male")
+    (tmp_path / "smplh").mkdir()
+    with pytest.raises(InputError, match="no SMPLH_MALE.pkl or .npz"):
+        load_smplh(tmp_path, "male")
+    with pytest.raises(InputError, match="unknown gender"):
+        find_model_file(tmp_path, "robot")
+    (tmp_path / "smplh" / "SMPLH_FEMALE.npz").write_bytes(b"")
+    assert find_model_file(tmp_path, "female").name == "SMPLH_FEMALE.npz"
