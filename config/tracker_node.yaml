@@ -36,7 +36,7 @@
     frame_timeout_s: 10.0
     # write the trained policy here when done; empty = none
     checkpoint: ""
-    # exit after publishing (otherwise serve republish requests)
+    # exit after publishing, once every refined topic has a subscriber that acknowledged it (at most 10 s); otherwise serve republish requests
     exit_when_done: false
     # period of the /diagnostics status [s]
     diagnostics_period_s: 1.0

@@ -81,7 +81,8 @@ class TrackerNodeConfig:
     buffer_wait_s: float = doc_field(2.0, "wait at most this long for the buffer's update after each report [s]")
     frame_timeout_s: float = doc_field(10.0, "fail when the sequence stops arriving for this long [s]")
     checkpoint: str = doc_field("", "write the trained policy here when done; empty = none")
-    exit_when_done: bool = doc_field(False, "exit after publishing (otherwise serve republish requests)")
+    exit_when_done: bool = doc_field(False, "exit after publishing, once every refined topic has a subscriber that "
+                                            "acknowledged it (at most 10 s); otherwise serve republish requests")
     diagnostics_period_s: float = doc_field(1.0, "period of the /diagnostics status [s]")
 
 

@@ -116,10 +116,14 @@ class SequencePublisher:
         return n
 
     def wait_for_delivery(self, timeout_s: float) -> bool:
-        """Wait until every reliable subscriber acknowledged what was sent (before exiting)."""
+        """Before exiting: wait until every topic has a subscriber and every reliable subscriber
+        acknowledged what was sent (transient-local data dies with the publisher, so a subscriber
+        that is still being discovered would otherwise miss it). False if ``timeout_s`` ran out."""
         end = time.monotonic() + timeout_s
+        while time.monotonic() < end and any(p.get_subscription_count() == 0 for p in self.pubs.values()):
+            time.sleep(0.05)
         ok = True
         for pub in self.pubs.values():
             left = max(0.0, end - time.monotonic())
-            ok = pub.wait_for_all_acked(Duration(seconds=left)) and ok
+            ok = pub.get_subscription_count() > 0 and pub.wait_for_all_acked(Duration(seconds=left)) and ok
         return ok

@@ -182,7 +182,8 @@ class TrackerNode(RephoNode):
         self._publish_diagnostics(force=True)
         if cfg.exit_when_done:
             if self.output is not None and not self.output.wait_for_delivery(10.0):
-                self.get_logger().warning("not every subscriber acknowledged the refined sequence")
+                self.get_logger().warning("exiting although not every refined topic has a subscriber that "
+                                          "acknowledged the sequence (10 s)")
             self.request_shutdown(0)
 
     def _on_republish(self, request, response):
