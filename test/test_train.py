@@ -107,3 +107,10 @@ def test_bad_checkpoint_is_one_clear_error(seq, tmp_path):
     r = Refiner(seq, *_cfgs(), seed=0)
     with pytest.raises(InputError, match="bad.pt"):
         r.load_state(bad)
+
+
+def test_a_backward_only_refiner_evaluates_its_own_direction(seq):
+    cfg, env_cfg = _cfgs(eval_interval_iterations=1)
+    r = Refiner(seq, cfg, env_cfg, seed=0, directions=("backward",))
+    st = r.iterate()
+    assert st["evaluated"] == 1 and 0.0 <= st["eval_sr_f"] <= 1.0

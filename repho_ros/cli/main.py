@@ -9,7 +9,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+
+# Before numpy/torch load: BLAS single-threaded and OpenMP workers that sleep instead of spinning,
+# so they do not starve the MuJoCo physics threads (the trainer sets torch's own thread counts).
+for _var, _val in (("OPENBLAS_NUM_THREADS", "1"), ("MKL_NUM_THREADS", "1"), ("OMP_WAIT_POLICY", "PASSIVE")):
+    os.environ.setdefault(_var, _val)
 
 from repho_ros.errors import RephoError
 

@@ -225,10 +225,12 @@ class Refiner:
         self._updates_since_refresh += int(self.buffer.coverage() != before) or int(self.buffer.updated.any())
 
     # ------------------------------------------------------------------ output
-    def evaluate(self, direction: str = "forward") -> dict:
-        """Deterministic rollout of ``direction``'s policy from its first frame: SR-B, SR-F, length."""
+    def evaluate(self, direction: str | None = None) -> dict:
+        """Deterministic rollout of ``direction``'s policy (default: forward if trained here, else the
+        first trained direction) from its first frame: SR-B, SR-F, length."""
         from repho_ros.metrics import success_rates
 
+        direction = direction or ("forward" if "forward" in self.envs else self.directions[0])
         env = self.envs[direction]
         policy = deterministic_policy(self.algs[direction])
         qpos, frames, terminated = env.evaluate_rollout(policy, start_frame=None)
