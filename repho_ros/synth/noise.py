@@ -111,6 +111,11 @@ def _occlusions(seq: HOISequence, cfg: NoiseConfig, rng: np.random.Generator) ->
         freeze = bool(rng.random() < cfg.occlusion_freeze_prob)
         direction = rng.standard_normal(3)
         direction /= np.linalg.norm(direction)
+        # "Drifts away": into the half-space away from the person (horizontally, root -> object) and
+        # never down into the floor, so the drifting object floats and loses contact.
+        if direction[:2] @ (seq.obj.trans_m[start, :2] - seq.human.trans_m[start, :2]) < 0:
+            direction[:2] = -direction[:2]
+        direction[2] = abs(direction[2])
         axis = rng.standard_normal(3)
         axis /= np.linalg.norm(axis)
         recover = min(t, stop + int(round(cfg.occlusion_recover_s * fps)))
