@@ -37,28 +37,32 @@ NOISE_TAG = "repho-noise-1"
 
 @dataclass
 class NoiseConfig:
-    """Magnitudes of the noise effects (0 switches an effect off)."""
+    """Magnitudes of the noise effects (0 switches an effect off).
 
-    joint_rot_std_rad: float = doc_field(0.05, "std of the correlated body-joint rotation jitter [rad]")
+    The defaults are calibrated against VisTracker's row of the paper's Table 1 over the synthetic
+    suite (``bench/calibrate_noise.py``; the same values are in ``config/noise.yaml``).
+    """
+
+    joint_rot_std_rad: float = doc_field(0.03, "std of the correlated body-joint rotation jitter [rad]")
     finger_rot_std_rad: float = doc_field(0.1, "std of the correlated finger-joint rotation jitter [rad]")
     global_orient_std_rad: float = doc_field(0.03, "std of the correlated global-orientation jitter [rad]")
     rot_cutoff_hz: float = doc_field(2.0, "low-pass cutoff of the rotation jitter [Hz]")
-    root_jitter_m: float = doc_field(0.015, "std of the correlated root translation jitter [m]")
+    root_jitter_m: float = doc_field(0.008, "std of the correlated root translation jitter [m]")
     root_cutoff_hz: float = doc_field(3.0, "low-pass cutoff of the root jitter [Hz]")
-    depth_drift_m: float = doc_field(0.08, "std of the scene's depth drift along the camera ray [m]")
-    obj_depth_drift_m: float = doc_field(0.04, "std of the object's extra depth drift along its camera ray [m]")
-    depth_cutoff_hz: float = doc_field(0.3, "low-pass cutoff of the depth drifts [Hz]")
-    obj_trans_jitter_m: float = doc_field(0.01, "std of the correlated object translation jitter [m]")
-    obj_rot_jitter_rad: float = doc_field(0.05, "std of the correlated object rotation jitter [rad]")
+    depth_drift_m: float = doc_field(0.02, "std of the scene's depth drift along the camera ray [m]")
+    obj_depth_drift_m: float = doc_field(0.12, "std of the object's extra depth drift along its camera ray [m]")
+    depth_cutoff_hz: float = doc_field(0.5, "low-pass cutoff of the depth drifts [Hz]")
+    obj_trans_jitter_m: float = doc_field(0.012, "std of the correlated object translation jitter [m]")
+    obj_rot_jitter_rad: float = doc_field(0.12, "std of the correlated object rotation jitter [rad]")
     obj_cutoff_hz: float = doc_field(4.0, "low-pass cutoff of the object jitter [Hz]")
-    occlusion_rate_hz: float = doc_field(0.15, "expected occlusion segments per second [1/s]")
-    occlusion_duration_s: tuple = doc_field((0.3, 1.0), "range of an occlusion's length [s]")
-    occlusion_freeze_prob: float = doc_field(0.5, "chance an occluded object freezes (else it drifts)")
-    occlusion_drift_mps: float = doc_field(0.25, "speed of an occluded object's drift [m/s]")
+    occlusion_rate_hz: float = doc_field(0.8, "expected occlusion segments per second [1/s]")
+    occlusion_duration_s: tuple = doc_field((0.4, 1.0), "range of an occlusion's length [s]")
+    occlusion_freeze_prob: float = doc_field(0.4, "chance an occluded object freezes (else it drifts)")
+    occlusion_drift_mps: float = doc_field(0.6, "speed of an occluded object's drift [m/s]")
     occlusion_spin_radps: float = doc_field(0.8, "spin rate of an occluded object's drift [rad/s]")
     occlusion_recover_s: float = doc_field(0.2, "time to blend back to tracking after an occlusion [s]")
-    hand_offset_m: float = doc_field(0.03, "std of the object's offset from the hands while they touch it [m]")
-    hand_offset_cutoff_hz: float = doc_field(0.5, "low-pass cutoff of the hand-object offset [Hz]")
+    hand_offset_m: float = doc_field(0.07, "std of the object's offset from the hands while they touch it [m]")
+    hand_offset_cutoff_hz: float = doc_field(2.0, "low-pass cutoff of the hand-object offset [Hz]")
     floor_offset_m: float = doc_field(0.02, "std of the resting object's sinking/floating against the floor [m]")
     floor_cutoff_hz: float = doc_field(0.3, "low-pass cutoff of the floor offset [Hz]")
     dropout_rate: float = doc_field(0.03, "chance per frame that a run of dropped frames starts")

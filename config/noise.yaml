@@ -1,0 +1,38 @@
+# Calibrated defaults of the VisTracker-like noise model (repho_ros.synth.NoiseConfig), for
+#   repho synth --kind KIND --seed N --out DIR --noise-config config/noise.yaml
+# These equal NoiseConfig()'s defaults (test/test_calibration.py checks it); copy and edit to vary
+# the noise. Regenerate the calibration table with: .venv/bin/python bench/calibrate_noise.py
+/synth:
+  ros__parameters:
+    noise:
+      # human: correlated joint / global-orientation rotation jitter and root jitter
+      joint_rot_std_rad: 0.03
+      finger_rot_std_rad: 0.1
+      global_orient_std_rad: 0.03
+      rot_cutoff_hz: 2.0
+      root_jitter_m: 0.008
+      root_cutoff_hz: 3.0
+      # monocular depth ambiguity along the camera rays: whole scene, plus the object alone
+      depth_drift_m: 0.02
+      obj_depth_drift_m: 0.12
+      depth_cutoff_hz: 0.5
+      # object pose jitter
+      obj_trans_jitter_m: 0.012
+      obj_rot_jitter_rad: 0.12
+      obj_cutoff_hz: 4.0
+      # occlusions: the object freezes or drifts away from the person, then recovers
+      occlusion_rate_hz: 0.8
+      occlusion_duration_s: [0.4, 1.0]
+      occlusion_freeze_prob: 0.4
+      occlusion_drift_mps: 0.6
+      occlusion_spin_radps: 0.8
+      occlusion_recover_s: 0.2
+      # hand-object offsets while the hands touch the object in the ground truth
+      hand_offset_m: 0.07
+      hand_offset_cutoff_hz: 2.0
+      # resting object sinking into / floating above the floor
+      floor_offset_m: 0.02
+      floor_cutoff_hz: 0.3
+      # dropped frames (marked invalid, holding the last valid values)
+      dropout_rate: 0.03
+      dropout_mean_frames: 3.0
