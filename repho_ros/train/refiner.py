@@ -220,9 +220,9 @@ class Refiner:
 
     def apply_buffer_state(self, state: dict) -> None:
         """Adopt a shared buffer's state (from the buffer node); the next refresh tracks its frames."""
-        before = self.buffer.coverage()
         self.buffer.load_state_dict(state)
-        self._updates_since_refresh += int(self.buffer.coverage() != before) or int(self.buffer.updated.any())
+        if self.buffer.updated.any():
+            self._updates_since_refresh += 1
 
     # ------------------------------------------------------------------ output
     def evaluate(self, direction: str | None = None) -> dict:
