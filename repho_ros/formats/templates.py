@@ -19,16 +19,10 @@ import trimesh
 
 from repho_ros.errors import InputError, UnknownObjectError
 
-BEHAVE_OBJECTS: tuple[str, ...] = (
-    "backpack", "basketball", "boxlarge", "boxlong", "boxmedium", "boxsmall", "boxtiny", "chairblack",
-    "chairwood", "keyboard", "monitor", "plasticcontainer", "stool", "suitcase", "tablesmall",
-    "tablesquare", "toolbox", "trashbin", "yogaball", "yogamat",
-)
-#: InterCap objects in the order of their ``objNN`` index (obj01 = suitcase).
-INTERCAP_OBJECTS: tuple[str, ...] = (
-    "suitcase", "skateboard", "soccerball", "umbrella", "racket", "toolbox", "chair", "fantabottle",
-    "cup", "stool",
-)
+# The dataset object names live in one place (the procedural templates' module, which has no heavy imports).
+from repho_ros.synth.objects import BEHAVE_OBJECT_NAMES as BEHAVE_OBJECTS
+from repho_ros.synth.objects import INTERCAP_OBJECT_NAMES as INTERCAP_OBJECTS
+
 _SPECIAL_FILES = {
     "chairblack": "chairblack_f2500.ply", "chairwood": "chairwood_f2500.ply",
     "tablesquare": "tablesquare_f2000.ply", "monitor": "monitor_closed_f1000.ply",
