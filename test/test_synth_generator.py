@@ -157,3 +157,18 @@ def test_config_picks_the_object_and_rejects_bad_choices():
         generate("turn_ball", 0, SynthConfig(object="stool"))
     with pytest.raises(InputError, match="unknown kind 'juggle'"):
         generate("juggle", 0)
+
+
+def test_side_grasp_height_ignores_the_suitcase_handle():
+    """The side grasp sits below the top of the side face, not below the bounding box (handle) top."""
+    from repho_ros.synth.kinds_box import side_top_z
+    from repho_ros.synth.scene import ObjectShape
+
+    box = ObjectShape("boxsmall", 1.0)
+    hx, hy, hz = box.half_m
+    assert abs(side_top_z(box, hx, 0.15 * hy) - hz) <= 0.005  # a plain box: its top face
+    case = ObjectShape("suitcase", 1.0)
+    hx, hy, hz = case.half_m
+    top = side_top_z(case, hx, 0.15 * hy)
+    assert hz - top > 0.1  # the handle (0.14 m tall) raises the bounding box, not the side face
+    assert abs(case.sdf(np.array([hx - 0.01, 0.15 * hy, top - 0.01]))) < 0.02  # just inside the side face's top

@@ -17,6 +17,8 @@ from repho_ros.synth.scene import (ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, Pe
                                    body_targets, elbow_poles, free_hands)
 from repho_ros.synth.timing import blend_anchors, schedule_phases, track, walk
 
+#: Side grasps: the palm centre sits this far below the top of the side face [m].
+GRASP_BELOW_TOP_M = 0.05
 #: Pre-grasp: how far the wrist backs off the surface [m].
 PRE_GRASP_M = 0.07
 #: Share of the release phase the hands take to back off to the pre-grasp (the body rises after).
@@ -39,6 +41,19 @@ TALL_PUSH_M = 0.6
 #: While pushing, the legs swing forward: the crouch keeps the body this far from the box [m].
 PUSH_CLEARANCE_M = 0.08
 PUSH_POLE = (-0.3, 1.0, -0.7)
+
+
+def side_top_z(shape: ObjectShape, hx: float, y: float, step_m: float = 0.005) -> float:
+    """Height [m, object frame] of the top of the side face at x = +-``hx``, depth ``y``.
+
+    The bounding box is not enough: a handle (suitcase) or a lid raises it above the faces the hands
+    hold. Scans down the column just inside the face (1 cm in) for the first solid point.
+    """
+    hz = float(shape.half_m[2])
+    z = np.arange(hz + 0.2, -hz - 0.2, -step_m)
+    pts = np.stack([np.full_like(z, hx - 0.01), np.full_like(z, y), z], -1)
+    inside = np.flatnonzero(np.minimum(shape.sdf(pts), shape.sdf(pts * [-1, 1, 1])) < 0)
+    return float(z[inside[0]]) if inside.size else hz
 
 
 def _grasp_pair(shape: ObjectShape, contacts, inward, fingers, tilt_rad: float = 0.0):
@@ -86,7 +101,8 @@ def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
     """
     hx, hy, hz = shape.half_m
     delta = rng.uniform(0.35, 0.6)  # fingers point forward and this much down [rad]
-    yc, zc = 0.15 * hy, max(0.0, hz - 0.05)
+    yc = 0.15 * hy
+    zc = max(0.0, side_top_z(shape, hx, yc) - GRASP_BELOW_TOP_M)
     fingers = np.array([0.0, -np.cos(delta), -np.sin(delta)])
     grasps = _grasp_pair(shape, [(hx, yc, zc), (-hx, yc, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers],
                          tilt_rad=SIDE_TILT_RAD)
