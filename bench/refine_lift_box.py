@@ -3,6 +3,10 @@
 Pen, ObjFloat and ObjJerk. Prints those numbers and the time taken.
 
     .venv/bin/python bench/refine_lift_box.py [--minutes 20] [--seed 0] [--out out/bench_lift_box]
+                                              [--kind lift_box] [--gt-input]
+
+``--kind`` runs the same measurement on another synthetic kind (seed 0, default noise) and
+``--gt-input`` refines the clean ground truth instead of its noisy copy (to separate learning from noise).
 """
 
 from __future__ import annotations
@@ -24,19 +28,24 @@ def main() -> int:
     ap.add_argument("--minutes", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="out/bench_lift_box")
+    ap.add_argument("--kind", default="lift_box", help="synthetic kind (repho_ros.synth.KINDS)")
+    ap.add_argument("--gt-input", action="store_true", help="refine the clean ground truth, not the noisy copy")
     args = ap.parse_args()
-    gt, noisy = bundled_clip("lift_box", 0)
+    gt, noisy = bundled_clip(args.kind, 0)
+    if args.gt_input:
+        noisy = gt
     refiner, refined, result, wall = timed_refine(noisy, args.minutes, args.seed, tag="full")
     os.makedirs(args.out, exist_ok=True)
     save_sequence(refined, os.path.join(args.out, "refined.npz"))
     refiner.curves.write_csv(os.path.join(args.out, "curves.csv"))
-    refiner.curves.write_png(os.path.join(args.out, "curves.png"), title="lift_box, cpu preset")
+    refiner.curves.write_png(os.path.join(args.out, "curves.png"), title=f"{args.kind}, cpu preset")
     refiner.buffer.plot(os.path.join(args.out, "buffer.png"))
-    table, values = metric_table(gt, {"noisy input": noisy, "RePHO (refined)": refined})
+    table, values = metric_table(gt, {"GT input" if args.gt_input else "noisy input": noisy,
+                                        "RePHO (refined)": refined})
     print(table)
     print(f"\nwall {wall / 60:.1f} min, {refiner.samples} samples, SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}"
           f" (target >= 0.8: {'met' if result['SR-F'] >= 0.8 else 'NOT met'})")
-    a, b = values["noisy input"], values["RePHO (refined)"]
+    a, b = values["GT input" if args.gt_input else "noisy input"], values["RePHO (refined)"]
     for k in IMPROVE_KEYS:
         if a[k] is None or b[k] is None:
             print(f"  {k}: undefined")
