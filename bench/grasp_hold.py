@@ -6,13 +6,15 @@ Two experiments, each printing how far the object falls (relative to what holds 
    the bundled lift_box suitcase at density 200) with a constant force each, at the environment's
    120 Hz physics rate. With soft contacts, friction does not stick: the box creeps down at a rate
    that falls with the squeeze force, and elliptic cones + impratio or the noslip solver remove it.
-2. ``humanoid``: the bundled lift_box ground truth (``generate("lift_box", 0)``) at a held frame, the
-   humanoid root pinned, PD targets = the reference pose with each arm's hinges moved so the wrist
-   goes ``squeeze`` metres toward the other wrist (damped least squares on the wrist Jacobian),
-   under the same contact options. Prints the object's drop, the wrist's drop and the total
-   hand-object normal force.
+2. ``humanoid``: the bundled lift_box ground truth (``generate("lift_box", 0)``) from just before the
+   lift to the end of the hold, the humanoid root moved along the reference (no balance needed),
+   the hinges PD-tracking the reference, optionally with each arm's hinges moved so the wrist goes
+   ``squeeze`` metres toward the other wrist (damped least squares on the wrist Jacobian), an
+   adhesion "grip" actuator on each palm, thumbs excluded from object contacts, noslip. Prints how
+   far the object is from its reference after the lift and mid-hold, the wrists' lag, and the hand
+   normal force: whether zero-residual tracking could carry the object at all.
 
-    .venv/bin/python bench/grasp_hold.py [--frame 97] [--preset body]
+    .venv/bin/python bench/grasp_hold.py [--preset body]
 """
 
 from __future__ import annotations
@@ -80,39 +82,87 @@ def squeeze_offsets(hoi, qpos: np.ndarray, squeeze_m: float, damping_m: float = 
     return out
 
 
-def humanoid(frame: int, preset: str, squeeze_m: float, cone: str, impratio: float, noslip: int):
-    """(object drop, left-wrist drop [m], mean hand-object normal force [N]) over 2 s, root pinned."""
+def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip: int, density: float,
+             first: int = 45, last: int = 170) -> dict:
+    """Carry test: the lift_box ground truth from frame ``first`` (object on the floor, hands arriving) to
+    ``last``, the humanoid root moved kinematically along the reference, the hinges PD-tracking the
+    reference plus the squeeze offsets while the reference hand touches the object.
+
+    Args:
+        squeeze_m: wrist displacement toward the other wrist while gripping [m].
+        grip_n: gain of an ``adhesion`` actuator on each palm (0 = none), driven by the reference
+            contact flag [N].
+        thumbs: whether the (rigid, protruding) thumb and finger geoms collide with the object.
+        noslip: MuJoCo noslip solver iterations (0 = off).
+        density: object density [kg/m^3].
+    Returns:
+        object position error [cm] at the end of the lift (frame 80) and mid-hold (frame 110), the
+        largest wrist lag behind its reference up to frame 110 [cm], and the mean palm/finger normal force [N].
+    """
     from repho_ros.sim import Reference, SimConfig, build_model_for
     from repho_ros.synth import generate
 
     gt = generate("lift_box", 0)
-    hoi = build_model_for(gt, SimConfig(preset=preset))
-    m = hoi.model
-    m.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
-    m.opt.impratio, m.opt.noslip_iterations = impratio, noslip
+    hoi = build_model_for(gt, SimConfig(preset=preset, object_density_kg_m3=density))
+    xml = hoi.xml.replace("</actuator>", "".join(
+        f'<adhesion name="grip{s}" body="{b}" ctrlrange="0 1" gain="{grip_n}"/>\n'
+        for s, b in enumerate(("left_wrist", "right_wrist"))) + "</actuator>")
+    m = mujoco.MjModel.from_xml_string(xml)
+    m.opt.noslip_iterations = noslip
+    if not thumbs:
+        for g in list(hoi.hand_geom_ids[0]) + list(hoi.hand_geom_ids[1]):
+            if "wrist" not in m.body(m.geom_bodyid[g]).name:
+                m.geom_contype[g] = m.geom_conaffinity[g] = 0
     ref = Reference.from_sequence(gt, hoi)
-    d = mujoco.MjData(m)
-    d.qpos[:] = ref.qpos[frame]
-    d.ctrl[:] = ref.qpos[frame, hoi.hinge_qpos] + squeeze_offsets(hoi, ref.qpos[frame], squeeze_m)
-    mujoco.mj_kinematics(m, d)
-    oz0, wz0 = float(d.xpos[hoi.obj_body_id][2]), float(d.xpos[hoi.body_ids[20]][2])
+    d, d_ref = mujoco.MjData(m), mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = ref.qpos[first], ref.qvel[first]
+    oq, nh, sub = hoi.obj_qpos.start, hoi.nu, hoi.substeps
+    wrists = [int(hoi.body_ids[j]) for j in (20, 21)]
+    out = {"lag": 0.0}
     forces, f6 = [], np.zeros(6)
-    for _ in range(int(2 * hoi.cfg.physics_hz)):
-        mujoco.mj_step(m, d)
-        d.qpos[:7], d.qvel[:6] = ref.qpos[frame, :7], 0.0  # pin the root
+    for t in range(first, last):
+        grip = ref.c[t + 1]
+        d.ctrl[:nh] = ref.qpos[t + 1, hoi.hinge_qpos]
+        if grip.all() and squeeze_m > 0:
+            d.ctrl[:nh] += squeeze_offsets(hoi, ref.qpos[t + 1], squeeze_m)
+        d.ctrl[nh:] = grip
+        for k in range(sub):
+            a = (k + 1) / sub
+            mujoco.mj_step(m, d)
+            d.qpos[:7] = (1 - a) * ref.qpos[t, :7] + a * ref.qpos[t + 1, :7]
+            d.qvel[:6] = ref.qvel[t + 1, :6]
+        mujoco.mj_kinematics(m, d)
+        d_ref.qpos[:] = ref.qpos[t + 1]
+        mujoco.mj_kinematics(m, d_ref)
+        if t + 1 <= 110:
+            out["lag"] = max(out["lag"], 100 * max(np.linalg.norm(d.xpos[w] - d_ref.xpos[w]) for w in wrists))
         total = 0.0
         for i in range(d.ncon):
             b1, b2 = m.geom_bodyid[d.contact[i].geom1], m.geom_bodyid[d.contact[i].geom2]
-            if hoi.obj_body_id in (b1, b2) and 0 not in (b1, b2):
+            other = b2 if b1 == hoi.obj_body_id else b1 if b2 == hoi.obj_body_id else -1
+            if other in wrists or (other > 0 and "wrist" not in m.body(other).name and other in hoi.body_ids[22:]):
                 mujoco.mj_contactForce(m, d, i, f6)
                 total += f6[0]
         forces.append(total)
-    return oz0 - float(d.xpos[hoi.obj_body_id][2]), wz0 - float(d.xpos[hoi.body_ids[20]][2]), float(np.mean(forces))
+        if t + 1 in (80, 110):
+            out[t + 1] = 100 * float(np.linalg.norm(d.qpos[oq:oq + 3] - ref.qpos[t + 1, oq:oq + 3]))
+    out["force"] = float(np.mean(forces))
+    return out
+
+
+#: Carry-test cases: (label, squeeze m, adhesion grip N, thumbs collide, noslip iterations, density).
+CARRY_CASES = (
+    ("PD on the reference", 0.0, 0.0, True, 0, 200.0),
+    ("squeeze 5 cm", 0.05, 0.0, True, 0, 200.0),
+    ("squeeze 10 cm + noslip", 0.10, 0.0, True, 10, 200.0),
+    ("palms only, squeeze 3 cm, grip 200 N, noslip", 0.03, 200.0, False, 10, 200.0),
+    ("palms only, squeeze 3 cm, grip 400 N, noslip", 0.03, 400.0, False, 10, 200.0),
+    ("palms only, squeeze 3 cm, grip 200 N, noslip, density 80", 0.03, 200.0, False, 10, 80.0),
+)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--frame", type=int, default=97, help="held frame of the lift_box ground truth")
     ap.add_argument("--preset", default="body", help="sim preset (body | full)")
     args = ap.parse_args(argv)
     print("## 1. paddles: drop [cm] of a squeezed free box after 2 s at 120 Hz (friction 0.6)\n")
@@ -120,12 +170,12 @@ def main(argv=None) -> int:
     for name, (cone, imp, ns) in OPTIONS.items():
         for mass, force in ((10.9, 100.0), (10.9, 200.0), (10.9, 400.0), (4.0, 200.0)):
             print(f"| {name} | {mass} | {force:.0f} | {100 * paddles(force, mass, cone, imp, ns):.2f} |", flush=True)
-    print(f"\n## 2. humanoid ({args.preset} preset), lift_box GT frame {args.frame}, root pinned, 2 s\n")
-    print("| contact options | squeeze cm | object drop cm | wrist drop cm | mean normal force N |\n|---|---|---|---|---|")
-    for name, (cone, imp, ns) in OPTIONS.items():
-        for squeeze in (0.0, 0.05, 0.1):
-            obj, wrist, force = humanoid(args.frame, args.preset, squeeze, cone, imp, ns)
-            print(f"| {name} | {100 * squeeze:.0f} | {100 * obj:.1f} | {100 * wrist:.1f} | {force:.0f} |", flush=True)
+    print(f"\n## 2. humanoid ({args.preset} preset): lift_box GT frames 45-170, root moved along the reference\n")
+    print("| case | object error cm, frame 80 | frame 110 | max wrist lag cm (to 110) | mean hand normal force N |\n"
+          "|---|---|---|---|---|")
+    for label, squeeze, grip, thumbs, noslip, density in CARRY_CASES:
+        r = humanoid(args.preset, squeeze, grip, thumbs, noslip, density)
+        print(f"| {label} | {r[80]:.0f} | {r[110]:.0f} | {r['lag']:.1f} | {r['force']:.0f} |", flush=True)
     return 0
 
 
