@@ -1,7 +1,9 @@
 """Same budget, same seed: full RePHO vs naive training (uniform RSI, no updates, forward only).
 Prints both SR-F values and the samples each needed to reach the naive run's final SR-F.
 
-    .venv/bin/python bench/refine_ablation.py [--minutes 20] [--rows naive,full]
+    .venv/bin/python bench/refine_ablation.py [--minutes 20] [--rows naive,full] [--kind lift_box]
+
+``--kind`` picks another synthetic kind (seed 0, default noise), e.g. one without a lifted object.
 """
 
 from __future__ import annotations
@@ -21,8 +23,10 @@ def main() -> int:
     ap.add_argument("--minutes", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rows", default="naive,full", help="ablation rows (repho_ros.train.config.ABLATIONS)")
+    ap.add_argument("--kind", default="lift_box", help="synthetic kind (repho_ros.synth.KINDS)")
     args = ap.parse_args()
-    _, noisy = bundled_clip("lift_box", 0)
+    _, noisy = bundled_clip(args.kind, 0)
+    print(f"clip: {args.kind} seed 0, default noise; {args.minutes} min per row", flush=True)
     runs = {}
     for row in args.rows.split(","):
         refiner, _, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=row, tag=row)
