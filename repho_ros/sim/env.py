@@ -31,7 +31,7 @@ from repho_ros.sim import rewards, termination
 from repho_ros.sim.config import EnvConfig
 from repho_ros.sim.hinges import exp_map
 from repho_ros.sim.kinematics import SurfaceQuery, hand_columns, object_points_world
-from repho_ros.sim.observations import ObsState, encode_d, observation
+from repho_ros.sim.observations import ObsState, encode_d, goal_size, observation, physical_size
 from repho_ros.sim.recorder import EpisodeRecorder
 from repho_ros.sim.reference import Reference
 from repho_ros.sim.sensing import Sensed, sense
@@ -272,28 +272,42 @@ class TrackingEnv(VecEnv):
         return total, terms
 
     # ----------------------------------------------------------------- observations
+    def _goal_table(self) -> ObsState:
+        """The reference rows the goals read (T rows), rotations as their first two columns (T, J, 3, 2)
+        / (T, 3, 2); rebuilt once per reference (when ``self._r_obs`` is replaced)."""
+        g = self._r_obs
+        if getattr(self, "_goal_src", None) is not g:
+            self._goal_tab = ObsState(g.body_pos, np.ascontiguousarray(g.body_rot[..., :2]), g.obj_pos,
+                                      np.ascontiguousarray(g.obj_rot[..., :2]), g.d_enc, g.c)
+            self._goal_src = g
+        return self._goal_tab
+
     def _compute_obs(self) -> TensorDict:
         s, n = self._sensed, self.num_envs
         sim = ObsState(s.body_pos, s.body_rot, s.obj_pos, s.obj_rot, encode_d(s.d, self.cfg.d_encoding_decay), s.c,
                        s.body_linvel, s.body_angvel, s.obj_linvel, s.obj_angvel)
+        tab = self._goal_table()
         goals = []
         for k in self._offsets:
             rows = np.minimum(self.row + k, self.T - 1)
-            g = self._r_obs
-            goals.append(ObsState(g.body_pos[rows], g.body_rot[rows], g.obj_pos[rows], g.obj_rot[rows],
-                                  g.d_enc[rows], g.c[rows]))
-        pol = observation(sim, goals)
-        ep = self.episode_length_buf.numpy()
-        extra = np.stack([s.hand_force_n[:, 0] / 100.0, s.hand_force_n[:, 1] / 100.0, s.force_sum_n / 100.0,
-                          s.obj_on_floor, ep / max(self.max_episode_length, 1),
-                          (self.T - 1 - self.row) / max(self.T - 1, 1)], axis=1)
+            goals.append(ObsState(tab.body_pos[rows], tab.body_rot[rows], tab.obj_pos[rows], tab.obj_rot[rows],
+                                  tab.d_enc[rows], tab.c[rows]))
+        dim = physical_size(s.body_pos.shape[1]) + len(goals) * goal_size(s.body_pos.shape[1])
+        crit = np.empty((n, dim + NUM_CRITIC_EXTRA), np.float32)  # policy observation, then the extras
+        with np.errstate(over="ignore"):  # float64 -> float32 on assignment; huge values are clipped below
+            observation(sim, goals, crit)
+            extra = crit[:, dim:]
+            extra[:, 0:2] = s.hand_force_n / 100.0
+            extra[:, 2] = s.force_sum_n / 100.0
+            extra[:, 3] = s.obj_on_floor
+            extra[:, 4] = self.episode_length_buf.numpy() / max(self.max_episode_length, 1)
+            extra[:, 5] = (self.T - 1 - self.row) / max(self.T - 1, 1)
         clip = self.cfg.obs_clip
-        if not np.isfinite(pol).all():
-            pol = np.nan_to_num(pol, nan=0.0, posinf=clip, neginf=-clip)
-        pol = np.clip(pol, -clip, clip, out=pol).astype(np.float32)
-        extra = np.clip(np.nan_to_num(extra), -clip, clip).astype(np.float32)
-        return TensorDict({"policy": torch.from_numpy(pol),
-                           "critic": torch.from_numpy(np.concatenate([pol, extra], axis=1))}, batch_size=[n])
+        if not np.isfinite(crit).all():
+            np.nan_to_num(crit, copy=False, nan=0.0, posinf=clip, neginf=-clip)
+        np.clip(crit, -clip, clip, out=crit)
+        return TensorDict({"policy": torch.from_numpy(crit[:, :dim].copy()), "critic": torch.from_numpy(crit)},
+                          batch_size=[n])
 
     def get_observations(self) -> TensorDict:
         return self._obs
