@@ -80,3 +80,18 @@ def test_heading_inverse_turns_the_facing_direction_onto_x():
 def test_encode_d():
     d = np.array([[0.0, 0.0, 0.0], [0.0, 0.2, 0.0]])
     np.testing.assert_allclose(encode_d(d, 5.0), [[0, 0, 0], [0, np.exp(-1.0), 0]])
+
+
+def test_goal_rotations_as_two_columns_and_float32_out():
+    # the environment passes goal rotations as their first two columns and writes into a float32
+    # array with extra columns: same numbers, the extra columns untouched
+    rng = np.random.default_rng(2)
+    sim, goals = _state(rng), [_state(rng, with_vel=False), _state(rng, with_vel=False)]
+    full = observation(sim, goals)
+    cols = [ObsState(g.body_pos, g.body_rot[..., :2].copy(), g.obj_pos, g.obj_rot[..., :2].copy(), g.d_enc, g.c)
+            for g in goals]
+    np.testing.assert_array_equal(observation(sim, cols), full)
+    out = np.full((3, full.shape[1] + 2), 7.0, np.float32)
+    assert observation(sim, cols, out) is out
+    np.testing.assert_array_equal(out[:, :-2], full.astype(np.float32))
+    np.testing.assert_array_equal(out[:, -2:], 7.0)

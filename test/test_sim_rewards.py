@@ -47,6 +47,10 @@ def test_interaction_reward_by_hand():
     e = 0.5 * (w_sim + w_ref) * 0.01
     assert rewards.interaction_reward(d, d_ref, CFG)[0] == pytest.approx(E(-5 * e))
     assert rewards.interaction_reward(d_ref, d_ref, CFG)[0] == 1.0
+    # precomputed reference weights (what the environment passes) give the same reward
+    w = rewards.interaction_weights(d_ref, CFG.interaction_min_sq_m2)
+    np.testing.assert_allclose(w, [[100 / 101, 1 / 101]])
+    assert rewards.interaction_reward(d, d_ref, CFG, w)[0] == rewards.interaction_reward(d, d_ref, CFG)[0]
 
 
 def test_contact_reward_by_hand():
@@ -102,8 +106,16 @@ def test_interaction_rule():
     ratio = termination.interaction_ratio(d, d_ref, 0.01, 0.1)
     w0 = 100 / 101
     assert ratio[1] == pytest.approx(w0 * 0.23 / 0.1)
+    # the reference side alone: weights 100/101, 1/101; weighted |d_ref| = (100 * 0.02 + 1) / 101 = 3/101 m
+    w, den = termination.reference_terms(d_ref, 0.01)
+    np.testing.assert_allclose(w[0], [100 / 101, 1 / 101])
+    np.testing.assert_allclose(den, 3 / 101)
+    np.testing.assert_array_equal(termination.interaction_ratio(d, d_ref, 0.01, 0.1, w, den), ratio)
     flags = termination.evaluate(TC, np.ones(3), np.zeros((3, 1, 3)), np.zeros((3, 1, 3)), np.zeros((3, 1, 3)),
                                  np.zeros((3, 1, 3)), d, d_ref, np.zeros(3))
+    np.testing.assert_array_equal(flags["interaction"], [False, True, False])
+    flags = termination.evaluate(TC, np.ones(3), np.zeros((3, 1, 3)), np.zeros((3, 1, 3)), np.zeros((3, 1, 3)),
+                                 np.zeros((3, 1, 3)), d, d_ref, np.zeros(3), d_ref_terms=(w, den))
     np.testing.assert_array_equal(flags["interaction"], [False, True, False])
 
 

@@ -219,7 +219,8 @@ class TrackingEnv(VecEnv):
         flags = termination.evaluate(
             self.cfg.termination, s.body_pos[:, 0, 2], s.body_pos[:, self._key], self._r_key[0][nxt],
             object_points_world(self._term_pts, s.obj_pos, s.obj_rot), self._r_obj_pts[nxt], s.d, self._r_d[nxt],
-            self._lost, self.cfg.reward.interaction_min_sq_m2)
+            self._lost, self.cfg.reward.interaction_min_sq_m2,
+            tuple(a[nxt] for a in self._tables()["d_ref_terms"]))
         failed = np.zeros(self.num_envs, bool)
         for f in flags.values():
             failed |= f
@@ -262,7 +263,7 @@ class TrackingEnv(VecEnv):
             "object": rewards.object_reward(s.obj_pos, r.obj_pos[rows], s.obj_rot, r.obj_rot[rows], s.obj_linvel,
                                             r.obj_linvel[rows], s.obj_angvel, r.obj_angvel[rows], c),
             "contact": rewards.contact_reward(s.c, r.c[rows], s.hand_dist, r.hand_dist[rows], c),
-            "interaction": rewards.interaction_reward(s.d, self._r_d[rows], c),
+            "interaction": rewards.interaction_reward(s.d, self._r_d[rows], c, self._tables()["w_ref"][rows]),
             "energy": rewards.energy_reward(
                 (self.worlds.qvel[:, self.hoi.hinge_qvel] - self._prev_hinge_qvel) * fps,
                 (s.obj_linvel - prev.obj_linvel) * fps, (s.obj_angvel - prev.obj_angvel) * fps, s.force_sum_n, c),
@@ -272,21 +273,30 @@ class TrackingEnv(VecEnv):
         return total, terms
 
     # ----------------------------------------------------------------- observations
-    def _goal_table(self) -> ObsState:
-        """The reference rows the goals read (T rows), rotations as their first two columns (T, J, 3, 2)
-        / (T, 3, 2); rebuilt once per reference (when ``self._r_obs`` is replaced)."""
+    def _tables(self) -> dict:
+        """Reference-side quantities computed once per reference (rebuilt when ``self._r_obs`` is replaced):
+
+        ``goal``: the rows the goals read (T), rotations as their first two columns (T, J, 3, 2) / (T, 3, 2);
+        ``w_ref``: (T, J) interaction weights of d_ref; ``d_ref_terms``: (T, J) weights and (T,)
+        weighted |d_ref| of the interaction termination rule.
+        """
         g = self._r_obs
-        if getattr(self, "_goal_src", None) is not g:
-            self._goal_tab = ObsState(g.body_pos, np.ascontiguousarray(g.body_rot[..., :2]), g.obj_pos,
-                                      np.ascontiguousarray(g.obj_rot[..., :2]), g.d_enc, g.c)
-            self._goal_src = g
-        return self._goal_tab
+        if getattr(self, "_tables_src", None) is not g:
+            min_sq = self.cfg.reward.interaction_min_sq_m2
+            self._tables_cache = {
+                "goal": ObsState(g.body_pos, np.ascontiguousarray(g.body_rot[..., :2]), g.obj_pos,
+                                 np.ascontiguousarray(g.obj_rot[..., :2]), g.d_enc, g.c),
+                "w_ref": rewards.interaction_weights(self._r_d, min_sq),
+                "d_ref_terms": termination.reference_terms(self._r_d, min_sq),
+            }
+            self._tables_src = g
+        return self._tables_cache
 
     def _compute_obs(self) -> TensorDict:
         s, n = self._sensed, self.num_envs
         sim = ObsState(s.body_pos, s.body_rot, s.obj_pos, s.obj_rot, encode_d(s.d, self.cfg.d_encoding_decay), s.c,
                        s.body_linvel, s.body_angvel, s.obj_linvel, s.obj_angvel)
-        tab = self._goal_table()
+        tab = self._tables()["goal"]
         goals = []
         for k in self._offsets:
             rows = np.minimum(self.row + k, self.T - 1)

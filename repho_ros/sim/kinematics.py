@@ -56,16 +56,15 @@ def state_from_fields(hoi, xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray,
         joints: SMPL-H joints to return (default all 52), in that order.
     """
     ids = hoi.body_ids if joints is None else hoi.body_ids[np.asarray(joints, np.int64)]
-    n = xpos.shape[0]
+    n, j = xpos.shape[0], len(ids)
     root_h, root_o = int(hoi.body_ids[0]), hoi.obj_body_id
-    pos = xpos[:, ids]
-    w = cvel[:, ids, 0:3]
-    lin = cvel[:, ids, 3:6] + cross(w, pos - subtree_com[:, root_h:root_h + 1])
-    opos = xpos[:, root_o]
-    ow = cvel[:, root_o, 0:3]
-    olin = cvel[:, root_o, 3:6] + cross(ow, opos - subtree_com[:, root_o])
-    return BodyState(pos, xmat[:, ids].reshape(n, -1, 3, 3), lin, w, opos.copy(),
-                     xmat[:, root_o].reshape(n, 3, 3).copy(), olin, ow.copy())
+    # one gather per field for the joints and the object (copies: the inputs may be live MjData views)
+    sel = np.append(ids, root_o)
+    pos, rot, cv = xpos[:, sel], xmat[:, sel].reshape(n, j + 1, 3, 3), cvel[:, sel]
+    com = subtree_com[:, [root_h] * j + [root_o]]  # the com each body's cvel refers to
+    w = cv[..., 0:3]
+    lin = cv[..., 3:6] + cross(w, pos - com)
+    return BodyState(pos[:, :j], rot[:, :j], lin[:, :j], w[:, :j], pos[:, j], rot[:, j], lin[:, j], w[:, j])
 
 
 def state_from_qpos(hoi, qpos: np.ndarray, qvel: np.ndarray) -> BodyState:

@@ -45,15 +45,18 @@ def interaction_weights(d: np.ndarray, min_sq_m2: float) -> np.ndarray:
     return w / w.sum(-1, keepdims=True)
 
 
-def interaction_reward(d: np.ndarray, d_ref: np.ndarray, cfg: RewardConfig) -> np.ndarray:
+def interaction_reward(d: np.ndarray, d_ref: np.ndarray, cfg: RewardConfig, w_ref: np.ndarray | None = None) -> np.ndarray:
     """r_d: joint-to-object vectors d (N, J, 3) vs d_ref -> (N,).
 
     E = 0.5 * (sum_j w_j(d) e_j + sum_j w_j(d_ref) e_j) with e_j = |d_j - d_ref_j|^2: joints close to
-    the object (in the simulation or the reference) dominate.
+    the object (in the simulation or the reference) dominate. ``w_ref``: the reference weights
+    ``interaction_weights(d_ref, cfg.interaction_min_sq_m2)`` (N, J) if already known (they depend on
+    the reference alone).
     """
     err = _sq(d - d_ref)
-    e = 0.5 * ((interaction_weights(d, cfg.interaction_min_sq_m2) * err).sum(-1)
-               + (interaction_weights(d_ref, cfg.interaction_min_sq_m2) * err).sum(-1))
+    if w_ref is None:
+        w_ref = interaction_weights(d_ref, cfg.interaction_min_sq_m2)
+    e = 0.5 * ((interaction_weights(d, cfg.interaction_min_sq_m2) * err).sum(-1) + (w_ref * err).sum(-1))
     return np.exp(-cfg.interaction * e)
 
 
