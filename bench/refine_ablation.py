@@ -1,9 +1,10 @@
 """Same budget, same seed: full RePHO vs naive training (uniform RSI, no updates, forward only).
 Prints both SR-F values and the samples each needed to reach the naive run's final SR-F.
 
-    .venv/bin/python bench/refine_ablation.py [--minutes 20] [--rows naive,full] [--kind lift_box]
+    .venv/bin/python bench/refine_ablation.py [--minutes 20] [--rows naive,full] [--kind lift_box] [--samples N]
 
-``--kind`` picks another synthetic kind (seed 0, default noise), e.g. one without a lifted object.
+``--kind`` picks another synthetic kind (seed 0, default noise), e.g. one without a lifted object;
+``--samples`` gives every row the same sample budget instead of the same wall time (fair on a shared CPU).
 """
 
 from __future__ import annotations
@@ -24,12 +25,15 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rows", default="naive,full", help="ablation rows (repho_ros.train.config.ABLATIONS)")
     ap.add_argument("--kind", default="lift_box", help="synthetic kind (repho_ros.synth.KINDS)")
+    ap.add_argument("--samples", type=int, default=0, help="sample budget per row (0 = use --minutes)")
     args = ap.parse_args()
     _, noisy = bundled_clip(args.kind, 0)
-    print(f"clip: {args.kind} seed 0, default noise; {args.minutes} min per row", flush=True)
+    budget = f"{args.samples} samples" if args.samples else f"{args.minutes} min"
+    print(f"clip: {args.kind} seed 0, default noise; {budget} per row", flush=True)
     runs = {}
     for row in args.rows.split(","):
-        refiner, _, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=row, tag=row)
+        refiner, _, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=row, samples=args.samples,
+                                                  tag=row)
         runs[row] = (refiner, result, wall)
     base = runs.get("naive", next(iter(runs.values())))[1]["SR-F"]
     print(f"\n| ablation | SR-B | SR-F | samples | wall [min] | samples to reach SR-F {base:.2f} (naive final) |")
