@@ -114,3 +114,55 @@ def test_a_backward_only_refiner_evaluates_its_own_direction(seq):
     r = Refiner(seq, cfg, env_cfg, seed=0, directions=("backward",))
     st = r.iterate()
     assert st["evaluated"] == 1 and 0.0 <= st["eval_sr_f"] <= 1.0
+
+
+def test_choose_refined_prefers_higher_sr_f_then_coverage_then_the_last_policy():
+    from repho_ros.train.snapshot import choose_refined
+
+    last = ("last", "seq_last", {"SR-F": 0.4, "valid_fraction": 0.9})
+    best = ("best@70", "seq_best", {"SR-F": 0.81, "valid_fraction": 0.85})
+    assert choose_refined([last, best])[0] == "best@70"
+    tie = ("best@70", "seq_best", {"SR-F": 0.4, "valid_fraction": 0.9})
+    assert choose_refined([last, tie])[0] == "last"
+    wider = ("best@70", "seq_best", {"SR-F": 0.4, "valid_fraction": 0.95})
+    assert choose_refined([last, wider])[0] == "best@70"
+
+
+def test_best_evaluated_policy_is_kept_checkpointed_and_used(seq, tmp_path):
+    cfg, env_cfg = _cfgs(max_samples=64 * 4, eval_interval_iterations=1)
+    r = Refiner(seq, cfg, env_cfg, seed=0)
+    r.run()
+    assert r.best is not None and 1 <= r.best.iteration <= r.iteration
+    evals = [row for row in r.curves.rows if row["evaluated"]]
+    assert r.best.sr_f == max(row["eval_sr_f"] for row in evals)
+    # A snapshot that covered the whole clip in its evaluation beats a broken last policy.
+    r.best.sr_f, r.best.frames, r.best.iteration = 1.0, seq.num_frames, 1
+    with torch.no_grad():
+        for p in r.algs["forward"].get_policy().parameters():
+            p.add_(torch.randn(p.shape, generator=torch.Generator().manual_seed(0)) * 5.0)
+    live = _weights(r)["forward"]
+    snap_state = r.best.actor_state
+    seen = []
+
+    def fake_assemble(refiner, env, policy):  # SR-F 1 only for the rollout run with the snapshot's weights
+        state = refiner.algs["forward"].get_policy().state_dict()
+        seen.append(all(torch.equal(v, state[k]) for k, v in snap_state.items()))
+        return seq.copy(), {"SR-F": float(seen[-1]), "valid_fraction": 1.0}
+
+    import repho_ros.train.refiner as refiner_mod
+    real = refiner_mod.assemble_refined
+    refiner_mod.assemble_refined = fake_assemble
+    try:
+        out, result = r.refine_sequence()
+    finally:
+        refiner_mod.assemble_refined = real
+    assert seen == [False, True] and result["policy"] == "best@1" and out.meta["policy"] == "best@1"
+    assert all(torch.equal(v, _weights(r)["forward"][k]) for k, v in live.items())  # live weights restored
+    r.save(tmp_path / "ck.pt")
+    r2 = Refiner(seq, cfg, env_cfg, seed=0)
+    r2.load_state(tmp_path / "ck.pt")
+    assert r2.best.iteration == 1 and r2.best.sr_f == 1.0
+    for k, v in r.best.actor_state.items():
+        assert torch.equal(v, r2.best.actor_state[k])
+    cfg_last, _ = _cfgs(final_policy="last")
+    assert Refiner(seq, cfg_last, env_cfg, seed=0).refine_sequence()[1]["policy"] == "last"

@@ -8,6 +8,7 @@ from repho_ros.buffer.adaptive import BufferConfig
 from repho_ros.config import CONFIG_DIR, doc_field, from_dict, load_config
 
 DUAL_MODES = ("off", "shared", "two")
+FINAL_POLICIES = ("best", "last")
 
 
 @dataclass
@@ -50,6 +51,8 @@ class RefineConfig:
     update_threads: int = doc_field(2, "torch threads for the PPO update (no physics runs then)")
     restart_after_failure: bool = doc_field(True, "refined output: restart the rollout after a failure to cover the clip")
     invalid_tail_steps: int = doc_field(10, "refined output: frames before a failure marked invalid")
+    final_policy: str = doc_field("best", "refined output from: best = the better of the last forward policy and "
+                                  "the best-evaluated one (by the output's SR-F) | last = the last one only")
     buffer: BufferConfig = doc_field(BufferConfig, "adaptive buffer and kinematic updates")
     ppo: PPOConfig = doc_field(PPOConfig, "PPO hyper-parameters")
 

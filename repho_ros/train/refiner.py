@@ -22,10 +22,11 @@ import torch
 from repho_ros.buffer.adaptive import AdaptiveBuffer
 from repho_ros.buffer.records import RolloutRecord
 from repho_ros.data.sequence import HOISequence
-from repho_ros.train.config import RefineConfig
+from repho_ros.train.config import FINAL_POLICIES, RefineConfig
 from repho_ros.train.curves import LearningCurves
 from repho_ros.train.learner import build_ppo, collect_and_update, deterministic_policy
 from repho_ros.train.output import assemble_refined
+from repho_ros.train.snapshot import PolicySnapshot, choose_refined, take_snapshot
 
 CHECKPOINT_FORMAT = "repho-refiner-1"
 
@@ -68,6 +69,9 @@ class Refiner:
         self.obs = {d: None for d in self.directions}
         self.iteration, self.samples, self.elapsed_s = 0, 0, 0.0
         self.last_eval: dict = {}
+        if self.cfg.final_policy not in FINAL_POLICIES:
+            raise ValueError(f"final_policy must be one of {FINAL_POLICIES}, got {self.cfg.final_policy!r}")
+        self.best: PolicySnapshot | None = None  # the best-evaluated forward policy (snapshot.py)
         self.curves = LearningCurves()
         self._reports: list[RolloutRecord] = []
         self._updates_since_refresh = 0
@@ -147,6 +151,7 @@ class Refiner:
         evaluated = bool(self.cfg.eval_interval_iterations) and self.iteration % self.cfg.eval_interval_iterations == 0
         if evaluated:
             self.last_eval = self.evaluate()
+            self._consider_snapshot(self.last_eval)
         dt = time.perf_counter() - t0
         self.elapsed_s += dt
         stats.update({
@@ -240,12 +245,47 @@ class Refiner:
         return {"SR-B": float(rates["SR-B"]), "SR-F": float(rates["SR-F"]), "frames": int(len(frames)),
                 "terminated": bool(terminated)}
 
+    def _consider_snapshot(self, evaluation: dict) -> None:
+        """Keep the forward actor if this evaluation of it is the best so far (``final_policy = best``)."""
+        if self.cfg.final_policy != "best" or "forward" not in self.envs:
+            return
+        if self.best is None or self.best.not_better_than(evaluation):
+            self.best = take_snapshot(self.algs["forward"], self.iteration, self.samples, evaluation, self.reference)
+
     def refine_sequence(self) -> tuple[HOISequence, dict]:
-        """Roll the forward policy out deterministically; returns the refined sequence and SR-B/SR-F."""
+        """Roll the forward policy out deterministically; returns the refined sequence and SR-B/SR-F.
+
+        With ``final_policy = best`` the best-evaluated snapshot is rolled out too (tracking the reference
+        of its time) and the output with the higher SR-F is returned; ``result["policy"]`` (and the
+        sequence's ``meta["policy"]``) names the one used: ``last`` or ``best@<iteration>``.
+        """
         if "forward" not in self.envs:
             raise RuntimeError("refine_sequence needs the forward policy")
-        policy = deterministic_policy(self.algs["forward"])
-        return assemble_refined(self, self.envs["forward"], policy)
+        env = self.envs["forward"]
+        candidates = [("last", *assemble_refined(self, env, deterministic_policy(self.algs["forward"])))]
+        snap = self.best
+        if self.cfg.final_policy == "best" and snap is not None and snap.iteration != self.iteration:
+            from repho_ros.sim import Reference
+
+            current = self.reference
+            same = np.array_equal(snap.reference_qpos, current.qpos)
+            actor = self.algs["forward"].get_policy()
+            live = {k: v.detach().clone() for k, v in actor.state_dict().items()}
+            try:
+                if not same:
+                    self.set_reference(Reference.from_qpos(self.hoi_model, snap.reference_qpos, snap.reference_qvel,
+                                                           self.seq.fps))
+                actor.load_state_dict(snap.actor_state)
+                candidates.append((f"best@{snap.iteration}",
+                                   *assemble_refined(self, env, deterministic_policy(self.algs["forward"]))))
+            finally:
+                actor.load_state_dict(live)
+                if not same:
+                    self.set_reference(current)
+        name, seq, result = choose_refined(candidates)
+        result["policy"] = name
+        seq.meta["policy"] = name
+        return seq, result
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike) -> Path:
@@ -263,6 +303,7 @@ class Refiner:
             "env_rng": {d: env.rng.bit_generator.state for d, env in self.envs.items()},
             "reference_qpos": self.reference.qpos, "reference_qvel": self.reference.qvel,
             "curves": self.curves.rows, "last_eval": self.last_eval,
+            "best": None if self.best is None else self.best.to_dict(),
         }
         tmp = path.with_name(path.name + ".tmp")
         torch.save(state, tmp)
@@ -297,6 +338,7 @@ class Refiner:
         self._torch_rng = state["torch_rng"].clone()
         self.curves.rows = list(state["curves"])
         self.last_eval = dict(state["last_eval"])
+        self.best = PolicySnapshot.from_dict(state.get("best"))
         if not np.array_equal(state["reference_qpos"], self.reference.qpos):
             self.set_reference(Reference.from_qpos(self.hoi_model, state["reference_qpos"],
                                                    state["reference_qvel"], self.seq.fps))
