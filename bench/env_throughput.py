@@ -5,8 +5,13 @@ For each preset and world count it times, in one run on the same model and world
        thread count, controls fixed at the reference pose;
   env: ``TrackingEnv.step`` with zero actions (residual = reference pose), observations and rewards.
 and prints both with their ratio (target >= 0.8), the median of the per-block ratios, and the
-environment's own cost per world and control step. Usage:
+environment's own cost per world and control step. ``--python-only`` instead times the environment's
+own work alone: ``TrackingEnv.step`` with the physics call skipped (worlds frozen at their reset
+states; resets still happen at the clip end), as main-thread CPU time (``time.thread_time``, median
+per step). Other load on a shared machine still moves it by 10-20 %: compare runs made back to back.
+Usage:
   python bench/env_throughput.py [--envs 64,256] [--steps 30] [--blocks 8] [--threads 0] [--presets full,body]
+  python bench/env_throughput.py --python-only [--envs 64,128] [--presets body,full]
 """
 
 from __future__ import annotations
@@ -75,6 +80,21 @@ def measure(hoi, ref, n: int, steps: int, threads: int, blocks: int) -> tuple[fl
     return max(r), max(e), float(np.median(np.array(e) / np.array(r)))
 
 
+def python_only(hoi, ref, n: int, threads: int, steps: int = 300) -> float:
+    """Median main-thread CPU time [us] per world and control step of TrackingEnv.step without physics."""
+    env = _Env(hoi, ref, n, threads)
+    env.run(3)
+    env.env.worlds.batch.step = lambda nstep, stage: None  # physics skipped; everything else runs
+    times = []
+    for i in range(steps):
+        t0 = time.thread_time()
+        env.env.step(env.a)
+        times.append(time.thread_time() - t0)
+        if i % 50 == 49:
+            env.env.pop_finished_rollouts()
+    return 1e6 * float(np.median(times)) / n
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", default="64", help="comma-separated world counts")
@@ -83,10 +103,19 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=0, help="physics threads (0 = all cores)")
     ap.add_argument("--presets", default="full,body")
     ap.add_argument("--frames", type=int, default=120, help="reference length (standing fixture)")
+    ap.add_argument("--python-only", action="store_true", help="time the environment's own work (no physics)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     seq = standing_box_sequence(args.frames)
     threads = args.threads or os.cpu_count()
+    if args.python_only:
+        print(f"{'preset':<6} {'worlds':>6} {'env CPU us/world-step (no physics)':>35}")
+        for n in (int(x) for x in args.envs.split(",")):
+            for preset in args.presets.split(","):
+                hoi = build_model_for(seq, SimConfig(preset=preset))
+                ref = Reference.from_sequence(seq, hoi)
+                print(f"{preset:<6} {n:>6d} {python_only(hoi, ref, n, args.threads):>35.1f}", flush=True)
+        return
     print(f"cores={os.cpu_count()} physics_threads={threads} steps/block={args.steps} blocks={args.blocks} "
           f"(control steps/s = worlds x control steps per second; 1 control step = 4 x mj_step)")
     print(f"{'preset':<6} {'actuators':>9} {'worlds':>6} {'raw steps/s':>12} {'env steps/s':>12} {'ratio':>6} "
