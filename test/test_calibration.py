@@ -3,9 +3,9 @@
 The full calibration (every kind, several seeds, the paper's sample counts) is
 ``bench/calibrate_noise.py``; here two lift_box sequences (seeds 0 and 2, with the noise seeds
 ``repho synth`` uses), pooled like ``repho eval``, are evaluated with fewer metric points against the
-calibration targets, widened to allow for two sequences and the coarser sampling. In these the hands
-lose contact about as often as VisTracker's do; pooled over the whole suite ContRate-h and ObjFloat
-stay outside their targets (see the bench's table). Zero noise must fail the same check.
+calibration targets, widened to allow for two sequences and the coarser sampling (pooled over the
+whole suite every value lands inside the unwidened targets; see the bench's table). Zero noise must
+fail the same check.
 """
 
 from dataclasses import asdict, replace

@@ -6,10 +6,13 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
+from repho_ros.body.skeleton import LEFT_HAND, RIGHT_HAND, Skeleton
 from repho_ros.data.rotations import axis_angle_to_matrix, rotation_angle_between
 from repho_ros.errors import InputError
 from repho_ros.synth import NoiseConfig, apply_noise, generate
 from repho_ros.synth.camera import camera_centre, viewing_axis
+from repho_ros.synth.contacts import hand_object_distance
+from repho_ros.synth.noise import outward_normal
 
 
 @lru_cache(maxsize=None)
@@ -163,3 +166,51 @@ def test_a_sequence_without_a_camera_gets_one(box_sequence):
 def test_negative_magnitude_is_an_input_error():
     with pytest.raises(InputError, match="depth_drift_m"):
         apply_noise(gt(), only(depth_drift_m=-0.1), 0)
+
+
+def _held_both_hands(margin: int = 15) -> np.ndarray:
+    """(T,) bool: both hands touch in the GT for ``margin`` frames either side (the faded masks are 1)."""
+    touch = (hand_object_distance(gt()) < 0.01).all(axis=1)
+    kernel = np.ones(2 * margin + 1)
+    return np.convolve(touch.astype(float), kernel, mode="same") == len(kernel)
+
+
+def test_arm_miss_moves_each_touching_hand_out_along_the_surface_normal_by_the_set_distance():
+    noisy = apply_noise(gt(), only(arm_miss_m=0.05), 0)
+    held = _held_both_hands()
+    assert held.sum() > 20
+    skel = Skeleton.mean_shape()
+    pos_gt, _ = skel.forward_kinematics(gt().human.pose_aa, gt().human.trans_m)
+    pos, _ = skel.forward_kinematics(noisy.human.pose_aa, noisy.human.trans_m)
+    for hand in (LEFT_HAND, RIGHT_HAND):
+        c_gt, c = pos_gt[:, list(hand)].mean(axis=1), pos[:, list(hand)].mean(axis=1)
+        step = (c - c_gt)[held]
+        assert np.allclose(np.linalg.norm(step, axis=1), 0.05, atol=1e-6)  # 5 cm, no noisy part configured
+        normal = outward_normal(gt().obj, c_gt[held], np.flatnonzero(held))
+        assert np.allclose(np.sum(step * normal, axis=1), 0.05, atol=1e-6)
+    assert (hand_object_distance(noisy)[held] > 0.02).all()  # both hands off the box
+    # only the shoulders and elbows (16..19) turn; body, object and the frames apart stay as they were
+    rest = np.setdiff1d(np.arange(52), [16, 17, 18, 19])
+    assert np.array_equal(noisy.human.pose_aa[:, rest], gt().human.pose_aa[:, rest])
+    assert np.array_equal(noisy.human.pose_aa[:5], gt().human.pose_aa[:5])  # standing apart at the start
+    assert np.array_equal(noisy.obj.trans_m, gt().obj.trans_m) and np.array_equal(noisy.obj.rot, gt().obj.rot)
+
+
+def test_held_object_depth_drift_is_scaled_by_the_touch_factor():
+    full, half, none = (apply_noise(gt(), only(obj_depth_drift_m=0.1, obj_depth_touch_factor=f), 4)
+                        for f in (1.0, 0.5, 0.0))
+    off = [s.obj.trans_m - gt().obj.trans_m for s in (full, half, none)]
+    held = _held_both_hands()
+    assert np.abs(off[0][held]).max() > 0.01
+    assert np.allclose(off[1][held], 0.5 * off[0][held], atol=1e-9) and np.allclose(off[2][held], 0.0, atol=1e-9)
+    assert np.allclose(off[2][:5], off[0][:5])  # not touching at the start: the full drift
+    with pytest.raises(InputError, match="obj_depth_touch_factor"):
+        apply_noise(gt(), only(obj_depth_touch_factor=1.5), 0)
+
+
+def test_object_orientation_drift_is_slow_and_leaves_the_position():
+    noisy = apply_noise(gt(), only(obj_rot_drift_rad=0.3, obj_rot_drift_cutoff_hz=0.5), 6)
+    ang = rotation_angle_between(noisy.obj.rot, gt().obj.rot)
+    assert 0.1 < np.sqrt(np.mean(ang**2)) < 0.6 and np.array_equal(noisy.obj.trans_m, gt().obj.trans_m)
+    a = ang - ang.mean()
+    assert np.sum(a[1:] * a[:-1]) / np.sum(a * a) > 0.98  # 0.5 Hz at 30 fps: neighbouring frames agree

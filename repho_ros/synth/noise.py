@@ -6,11 +6,20 @@ values unchanged):
 - temporally correlated jitter of the joint rotations (body, fingers, global orientation) and of
   the root translation (low-pass filtered Gaussian noise);
 - a low-frequency depth drift of the whole scene along the camera ray (monocular depth ambiguity),
-  plus an extra one for the object alone;
-- object pose jitter;
-- occlusion segments where the object freezes or drifts away (it floats, contact is lost), then
-  recovers;
-- hand-object offsets while the hands touch the object in the ground truth (they float off or sink in);
+  plus an extra one for the object alone, damped while a hand holds the object in the ground truth
+  (contact terms of a method like VisTracker tie a held object's depth to the hands);
+- object pose jitter, plus a slow orientation drift about the object's centre (monocular object
+  orientation is ambiguous, worst for near-symmetric shapes and under hand occlusion);
+- occlusion segments where the object freezes or drifts and spins away (it floats, contact is
+  lost), then recovers;
+- hand-object offsets: the object moves off the hands while they touch it in the ground truth (off
+  by default: with both hands on the sides of a box, a rigid object offset pushes one hand in as it
+  pulls the other off, so contact is hardly ever lost);
+- arm reach error while a hand touches the object in the ground truth: elbow and shoulder re-aim the
+  arm so the hand misses the object's surface, mostly outward along the surface normal (monocular
+  methods misjudge the wrists' depth and the arms' spread; VisTracker's hands touch in only about
+  half of the GT contact frames); a correlated part shared by both hands sometimes sends the hands
+  into the object instead;
 - the object sinking into / floating above the floor while it rests there;
 - dropped frames: marked invalid, holding the last valid values.
 
@@ -25,12 +34,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from repho_ros.body.skeleton import LEFT_HAND, RIGHT_HAND, PARENTS, Skeleton
 from repho_ros.config import doc_field
 from repho_ros.data.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from repho_ros.data.sequence import HOISequence, hold_invalid_frames
 from repho_ros.errors import InputError
 from repho_ros.synth.camera import CameraConfig, camera_centre, make_camera
-from repho_ros.synth.contacts import hand_object_distance, object_lowest_z
+from repho_ros.synth.contacts import CONTACT_THRESHOLD_M, hand_object_distance, object_lowest_z, object_sdf
 
 NOISE_TAG = "repho-noise-1"
 
@@ -43,26 +53,36 @@ class NoiseConfig:
     suite (``bench/calibrate_noise.py``; the same values are in ``config/noise.yaml``).
     """
 
-    joint_rot_std_rad: float = doc_field(0.03, "std of the correlated body-joint rotation jitter [rad]")
+    joint_rot_std_rad: float = doc_field(0.025, "std of the correlated body-joint rotation jitter [rad]")
     finger_rot_std_rad: float = doc_field(0.1, "std of the correlated finger-joint rotation jitter [rad]")
     global_orient_std_rad: float = doc_field(0.03, "std of the correlated global-orientation jitter [rad]")
     rot_cutoff_hz: float = doc_field(2.0, "low-pass cutoff of the rotation jitter [Hz]")
     root_jitter_m: float = doc_field(0.008, "std of the correlated root translation jitter [m]")
     root_cutoff_hz: float = doc_field(3.0, "low-pass cutoff of the root jitter [Hz]")
     depth_drift_m: float = doc_field(0.02, "std of the scene's depth drift along the camera ray [m]")
-    obj_depth_drift_m: float = doc_field(0.12, "std of the object's extra depth drift along its camera ray [m]")
+    obj_depth_drift_m: float = doc_field(0.14, "std of the object's extra depth drift along its camera ray [m]")
     depth_cutoff_hz: float = doc_field(0.5, "low-pass cutoff of the depth drifts [Hz]")
-    obj_trans_jitter_m: float = doc_field(0.012, "std of the correlated object translation jitter [m]")
+    obj_depth_touch_factor: float = doc_field(
+        0.5, "fraction of the object's extra depth drift left while a hand touches it in the ground truth "
+        "(contact terms tie a held object's depth to the hands) [-]")
+    obj_trans_jitter_m: float = doc_field(0.008, "std of the correlated object translation jitter [m]")
     obj_rot_jitter_rad: float = doc_field(0.12, "std of the correlated object rotation jitter [rad]")
     obj_cutoff_hz: float = doc_field(4.0, "low-pass cutoff of the object jitter [Hz]")
+    obj_rot_drift_rad: float = doc_field(0.5, "std of the slow object orientation drift about its centre [rad]")
+    obj_rot_drift_cutoff_hz: float = doc_field(0.5, "low-pass cutoff of the object orientation drift [Hz]")
     occlusion_rate_hz: float = doc_field(0.8, "expected occlusion segments per second [1/s]")
     occlusion_duration_s: tuple = doc_field((0.4, 1.0), "range of an occlusion's length [s]")
     occlusion_freeze_prob: float = doc_field(0.4, "chance an occluded object freezes (else it drifts)")
-    occlusion_drift_mps: float = doc_field(0.6, "speed of an occluded object's drift [m/s]")
-    occlusion_spin_radps: float = doc_field(0.8, "spin rate of an occluded object's drift [rad/s]")
+    occlusion_drift_mps: float = doc_field(0.3, "speed of an occluded object's drift [m/s]")
+    occlusion_spin_radps: float = doc_field(1.6, "spin rate of an occluded object's drift [rad/s]")
     occlusion_recover_s: float = doc_field(0.2, "time to blend back to tracking after an occlusion [s]")
-    hand_offset_m: float = doc_field(0.07, "std of the object's offset from the hands while they touch it [m]")
+    hand_offset_m: float = doc_field(0.0, "std of the object's offset from the hands while they touch it [m]")
     hand_offset_cutoff_hz: float = doc_field(2.0, "low-pass cutoff of the hand-object offset [Hz]")
+    arm_miss_m: float = doc_field(0.055, "mean distance a touching hand is moved off the object's surface, "
+                                  "outward along its normal, by re-aiming the arm (elbow + shoulder) [m]")
+    arm_miss_std_m: float = doc_field(0.025, "std of the correlated part of the arm miss, shared by both hands "
+                                      "(negative totals push the hand into the object) [m]")
+    arm_miss_cutoff_hz: float = doc_field(1.0, "low-pass cutoff of the arm miss [Hz]")
     floor_offset_m: float = doc_field(0.02, "std of the resting object's sinking/floating against the floor [m]")
     floor_cutoff_hz: float = doc_field(0.3, "low-pass cutoff of the floor offset [Hz]")
     dropout_rate: float = doc_field(0.03, "chance per frame that a run of dropped frames starts")
@@ -77,8 +97,8 @@ class NoiseConfig:
 
 #: The magnitude fields (what :meth:`NoiseConfig.zero` sets to 0).
 ZERO_FIELDS = ("joint_rot_std_rad", "finger_rot_std_rad", "global_orient_std_rad", "root_jitter_m", "depth_drift_m",
-               "obj_depth_drift_m", "obj_trans_jitter_m", "obj_rot_jitter_rad", "occlusion_rate_hz",
-               "hand_offset_m", "floor_offset_m", "dropout_rate")
+               "obj_depth_drift_m", "obj_trans_jitter_m", "obj_rot_jitter_rad", "obj_rot_drift_rad",
+               "occlusion_rate_hz", "hand_offset_m", "arm_miss_m", "arm_miss_std_m", "floor_offset_m", "dropout_rate")
 
 
 def smooth_noise(rng: np.random.Generator, shape: tuple, std: float, cutoff_hz: float, fps: float) -> np.ndarray:
@@ -144,6 +164,75 @@ def _occlusions(seq: HOISequence, cfg: NoiseConfig, rng: np.random.Generator) ->
     return done
 
 
+#: (hand joints, shoulder joint) of the left and right arm.
+ARMS = ((LEFT_HAND, 16), (RIGHT_HAND, 17))
+
+
+def outward_normal(obj, points_m: np.ndarray, frames: np.ndarray | None = None, eps_m: float = 0.005) -> np.ndarray:
+    """Unit gradients (F, 3) of the object's signed distance at one world point per frame (F, 3)
+    (the object at ``frames`` (F,), all frames if None)."""
+    steps = np.concatenate([np.eye(3), -np.eye(3)]) * eps_m
+    sd = object_sdf(obj, points_m[:, None, :] + steps[None], frames)  # (F, 6)
+    grad = sd[:, :3] - sd[:, 3:]
+    return grad / np.maximum(np.linalg.norm(grad, axis=-1, keepdims=True), 1e-12)
+
+
+def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Smallest rotations (T, 3, 3) turning the directions of u (T, 3) onto those of v (T, 3)."""
+    u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
+    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+    axis = np.cross(u, v)
+    sin = np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = np.arctan2(sin, np.sum(u * v, axis=-1, keepdims=True))
+    return axis_angle_to_matrix(axis / np.maximum(sin, 1e-12) * angle)
+
+
+def _arm_miss(out: HOISequence, gt: HOISequence, touch: np.ndarray, cfg: NoiseConfig,
+              rng: np.random.Generator) -> None:
+    """Re-aim each arm so its hand misses the object while it touches in ``gt`` (in place).
+
+    ``touch``: (T, 2) bool [left, right], the hands' GT contact.
+
+    The hand centre (mean of the wrist and finger joints) is moved by ``(arm_miss_m + n(t)) * normal``,
+    with n a smooth noise shared by both hands and ``normal`` the object's outward surface normal at
+    the GT hand centre, faded in and out with that hand's GT contact. Two-bone inverse kinematics: the
+    elbow bends about its current hinge axis to give the new shoulder-to-hand distance (within reach),
+    then the shoulder turns the arm onto the target; wrist and fingers keep their local rotations.
+    """
+    t, fps = out.num_frames, out.fps
+    if not touch.any():
+        return
+    skel = Skeleton.mean_shape()
+    pos_gt, _ = skel.forward_kinematics(gt.human.pose_aa, gt.human.trans_m)
+    pos, glob = skel.forward_kinematics(out.human.pose_aa, out.human.trans_m)
+    miss = cfg.arm_miss_m + smooth_noise(rng, (t,), cfg.arm_miss_std_m, cfg.arm_miss_cutoff_hz, fps)
+    for side, (hand, shoulder) in enumerate(ARMS):
+        weight = _smoothed_mask(touch[:, side], fps)
+        f = np.flatnonzero(weight > 1e-6)  # frames the faded mask reaches (the others stay bit-identical)
+        if not len(f):
+            continue
+        elbow, hand = shoulder + 2, list(hand)
+        normal = outward_normal(gt.obj, pos_gt[f][:, hand].mean(axis=1), f)
+        target = pos[f][:, hand].mean(axis=1) + (weight[f] * miss[f])[:, None] * normal
+        s, e, h = pos[f, shoulder], pos[f, elbow], pos[f][:, hand].mean(axis=1)
+        upper, fore = e - s, h - e
+        a, b = np.linalg.norm(upper, axis=-1), np.linalg.norm(fore, axis=-1)
+        reach = np.clip(np.linalg.norm(target - s, axis=-1), np.abs(a - b) + 1e-3, (a + b) * 0.999)
+        cos_now = np.clip((a**2 + b**2 - np.sum((h - s) ** 2, axis=-1)) / (2 * a * b), -1.0, 1.0)
+        cos_new = np.clip((a**2 + b**2 - reach**2) / (2 * a * b), -1.0, 1.0)
+        hinge = np.cross(upper, fore)
+        norm = np.linalg.norm(hinge, axis=-1, keepdims=True)
+        bend = np.where(norm[:, 0] > 1e-6, np.arccos(cos_now) - np.arccos(cos_new), 0.0)  # straight arm: no bend
+        turn_e = axis_angle_to_matrix(hinge / np.maximum(norm, 1e-12) * bend[:, None])
+        h_bent = e + np.einsum("tij,tj->ti", turn_e, fore)
+        turn_s = _rotation_between(h_bent - s, target - s)
+        g_sh = turn_s @ glob[f, shoulder]
+        parent = glob[f, PARENTS[shoulder]]
+        out.human.pose_aa[f, shoulder] = matrix_to_axis_angle(np.swapaxes(parent, -1, -2) @ g_sh)
+        g_el = turn_s @ turn_e @ glob[f, elbow]
+        out.human.pose_aa[f, elbow] = matrix_to_axis_angle(np.swapaxes(g_sh, -1, -2) @ g_el)
+
+
 def _dropouts(seq: HOISequence, cfg: NoiseConfig, rng: np.random.Generator) -> None:
     """Mark runs of frames invalid (in place)."""
     t = seq.num_frames
@@ -170,6 +259,9 @@ def apply_noise(gt: HOISequence, cfg: NoiseConfig | None = None,
     for key in ZERO_FIELDS:
         if not np.isfinite(getattr(cfg, key)) or getattr(cfg, key) < 0:
             raise InputError("NoiseConfig", f"magnitude must be a finite number >= 0, got {getattr(cfg, key)}", key)
+    if not 0.0 <= cfg.obj_depth_touch_factor <= 1.0:
+        raise InputError("NoiseConfig", f"must be in [0, 1], got {cfg.obj_depth_touch_factor}",
+                         "obj_depth_touch_factor")
     out = gt.copy()
     out.valid = np.asarray(gt.valid, bool).copy()
     t, fps = out.num_frames, out.fps
@@ -178,6 +270,14 @@ def apply_noise(gt: HOISequence, cfg: NoiseConfig | None = None,
     else:
         facing = (axis_angle_to_matrix(gt.human.pose_aa[0, 0]) @ np.array([0.0, 0.0, 1.0]))
         cam = make_camera(gt.human.trans_m[:, :2].mean(axis=0), facing, rng, cfg.camera)
+
+    gt_touch = []
+
+    def touch() -> np.ndarray:
+        """(T, 2) bool [left, right]: the hand touches the object in the ground truth (computed once)."""
+        if not gt_touch:
+            gt_touch.append(hand_object_distance(gt) < CONTACT_THRESHOLD_M)
+        return gt_touch[0]
 
     # Human: joint rotations (parent-relative) and root.
     stds = np.zeros(52)
@@ -195,6 +295,9 @@ def apply_noise(gt: HOISequence, cfg: NoiseConfig | None = None,
     if cfg.depth_drift_m > 0 or cfg.obj_depth_drift_m > 0:
         scene = smooth_noise(rng, (t,), cfg.depth_drift_m, cfg.depth_cutoff_hz, fps)
         extra = smooth_noise(rng, (t,), cfg.obj_depth_drift_m, cfg.depth_cutoff_hz, fps)
+        if cfg.obj_depth_touch_factor != 1.0 and cfg.obj_depth_drift_m > 0:
+            held = _smoothed_mask(touch().any(axis=1), fps)
+            extra = extra * (1.0 - (1.0 - cfg.obj_depth_touch_factor) * held)
         out.human.trans_m = out.human.trans_m + scene[:, None] * _rays(cam, gt.human.trans_m)
         out.obj.trans_m = out.obj.trans_m + (scene + extra)[:, None] * _rays(cam, gt.obj.trans_m)
     # Object jitter.
@@ -204,17 +307,21 @@ def apply_noise(gt: HOISequence, cfg: NoiseConfig | None = None,
     if cfg.obj_rot_jitter_rad > 0:
         n = smooth_noise(rng, (t, 3), cfg.obj_rot_jitter_rad / np.sqrt(3.0), cfg.obj_cutoff_hz, fps)
         out.obj.rot = axis_angle_to_matrix(n) @ out.obj.rot
+    if cfg.obj_rot_drift_rad > 0:
+        n = smooth_noise(rng, (t, 3), cfg.obj_rot_drift_rad / np.sqrt(3.0), cfg.obj_rot_drift_cutoff_hz, fps)
+        out.obj.rot = axis_angle_to_matrix(n) @ out.obj.rot
     # Hand-object offsets where the hands touch in the ground truth.
     if cfg.hand_offset_m > 0:
-        touch = (hand_object_distance(gt) < 0.01).any(axis=1)
         off = smooth_noise(rng, (t, 3), cfg.hand_offset_m / np.sqrt(3.0), cfg.hand_offset_cutoff_hz, fps)
-        out.obj.trans_m = out.obj.trans_m + _smoothed_mask(touch, fps)[:, None] * off
+        out.obj.trans_m = out.obj.trans_m + _smoothed_mask(touch().any(axis=1), fps)[:, None] * off
     # Sinking / floating while the object rests on the floor.
     if cfg.floor_offset_m > 0:
         resting = np.abs(object_lowest_z(gt)) < 0.01
         dz = smooth_noise(rng, (t,), cfg.floor_offset_m, cfg.floor_cutoff_hz, fps)
         out.obj.trans_m = out.obj.trans_m + np.outer(_smoothed_mask(resting, fps) * dz, [0.0, 0.0, 1.0])
     occl = _occlusions(out, cfg, rng) if cfg.occlusion_rate_hz > 0 else []
+    if cfg.arm_miss_m > 0 or cfg.arm_miss_std_m > 0:
+        _arm_miss(out, gt, touch(), cfg, rng)
     if cfg.dropout_rate > 0:
         _dropouts(out, cfg, rng)
         hold_invalid_frames(out)
