@@ -1,5 +1,6 @@
 """Same budget, same seed: full RePHO vs naive training (uniform RSI, no updates, forward only).
-Prints both SR-F values and the samples each needed to reach the naive run's final SR-F.
+Prints both SR-F values (refined output, and best periodic evaluation) and the samples each needed to
+reach the naive run's best evaluation SR-F.
 
     .venv/bin/python bench/refine_ablation.py [--minutes 20] [--rows naive,full] [--kind lift_box] [--samples N]
 
@@ -12,6 +13,8 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+
+import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
@@ -35,13 +38,20 @@ def main() -> int:
         refiner, _, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=row, samples=args.samples,
                                                   tag=row)
         runs[row] = (refiner, result, wall)
-    base = runs.get("naive", next(iter(runs.values())))[1]["SR-F"]
-    print(f"\n| ablation | SR-B | SR-F | samples | wall [min] | samples to reach SR-F {base:.2f} (naive final) |")
-    print("|---|---|---|---|---|---|")
+    def best_eval(refiner) -> float:
+        vals = [r["eval_sr_f"] for r in refiner.curves.rows if r.get("evaluated") and not np.isnan(r["eval_sr_f"])]
+        return max(vals) if vals else 0.0
+
+    base_refiner = runs.get("naive", next(iter(runs.values())))[0]
+    base = best_eval(base_refiner)
+    print("\nSR-F (output): the refined output (restarts after failures); eval SR-F: periodic deterministic rollouts")
+    print(f"from frame 0 without restarts. Samples to reach the naive run's best eval SR-F ({base:.2f}):\n")
+    print("| ablation | SR-B | SR-F (output) | best eval SR-F | samples | wall [min] | samples to reach |")
+    print("|---|---|---|---|---|---|---|")
     for row, (refiner, result, wall) in runs.items():
         need = samples_to_reach(refiner.curves.rows, base) if base > 0 else 0
-        print(f"| {row} | {result['SR-B']:.0f} | {result['SR-F']:.2f} | {refiner.samples} | {wall / 60:.1f} | "
-              f"{'never' if need is None else need} |")
+        print(f"| {row} | {result['SR-B']:.0f} | {result['SR-F']:.2f} | {best_eval(refiner):.2f} | {refiner.samples} | "
+              f"{wall / 60:.1f} | {'never' if need is None else need} |")
     return 0
 
 

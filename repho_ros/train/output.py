@@ -1,8 +1,8 @@
 """The refined sequence: deterministic forward rollouts converted back to SMPL-H + object poses.
 
-Assembly: roll the forward policy out from frame 0. If it fails at frame ``f`` (and
-``restart_after_failure`` is on), restart at ``f + 1`` from the best state known for that frame
-(an updated buffer state, else the tracked reference) and go on to the clip end. Frames simulated by
+Assembly: roll the forward policy out from frame 0 of the tracked reference (exactly the periodic
+evaluation's rollout). If it fails at frame ``f`` (and ``restart_after_failure`` is on), restart at
+``f + 1`` from the best state known for that frame (an updated buffer state, else the tracked reference) and go on to the clip end. Frames simulated by
 a rollout that was still alive are valid, except the last ``invalid_tail_steps`` before a failure
 (the collapse). Invalid frames hold the kinematic input so the output always covers the clip; the
 ``valid`` mask says which frames are physically refined. SR-B is 1 when the first rollout reaches
@@ -26,7 +26,9 @@ def rollout_segments(refiner, env, policy) -> tuple[np.ndarray, np.ndarray, list
     has, upd_q, upd_v = refiner.buffer.initial_states(np.arange(t_total))
     start, sr_b = 0, False
     while start < t_total - 1:
-        if upd_q is not None and has[start]:
+        if start == 0:
+            state = None  # as Refiner.evaluate starts: the tracked reference's first frame
+        elif upd_q is not None and has[start]:
             state = (upd_q[start], upd_v[start])
         else:
             state = (refiner.reference.qpos[start], refiner.reference.qvel[start])
