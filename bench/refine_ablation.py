@@ -1,6 +1,6 @@
 """Same budget, same seed: full RePHO vs naive training (uniform RSI, no updates, forward only).
 Prints both SR-F values (refined output, and best periodic evaluation) and the samples each needed to
-reach the naive run's best evaluation SR-F.
+reach the naive run's final SR-F (first periodic evaluation at or above it).
 
     .venv/bin/python bench/refine_ablation.py [--minutes 20] [--rows naive,full] [--kind lift_box] [--samples N]
 
@@ -38,14 +38,16 @@ def main() -> int:
         refiner, _, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=row, samples=args.samples,
                                                   tag=row)
         runs[row] = (refiner, result, wall)
+
     def best_eval(refiner) -> float:
         vals = [r["eval_sr_f"] for r in refiner.curves.rows if r.get("evaluated") and not np.isnan(r["eval_sr_f"])]
         return max(vals) if vals else 0.0
 
-    base_refiner = runs.get("naive", next(iter(runs.values())))[0]
-    base = best_eval(base_refiner)
+    base_row = "naive" if "naive" in runs else next(iter(runs))
+    base = runs[base_row][1]["SR-F"]
     print("\nSR-F (output): the refined output (restarts after failures); eval SR-F: periodic deterministic rollouts")
-    print(f"from frame 0 without restarts. Samples to reach the naive run's best eval SR-F ({base:.2f}):\n")
+    print(f"from frame 0 without restarts. Samples to reach: first evaluation with eval SR-F >= the {base_row} run's")
+    print(f"final output SR-F ({base:.2f}); evaluations have no restarts, so this is the stricter reading.\n")
     print("| ablation | SR-B | SR-F (output) | best eval SR-F | samples | wall [min] | samples to reach |")
     print("|---|---|---|---|---|---|---|")
     for row, (refiner, result, wall) in runs.items():
