@@ -97,7 +97,8 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
         density: object density [kg/m^3].
     Returns:
         object position error [cm] at the end of the lift (frame 80) and mid-hold (frame 110), the
-        largest wrist lag behind its reference up to frame 110 [cm], and the mean palm/finger normal force [N].
+        largest wrist displacement from its reference up to frame 110 (the commanded squeeze included)
+        [cm], and the mean hand normal force while the reference grips, up to frame 80 [N].
     """
     from repho_ros.sim import Reference, SimConfig, build_model_for
     from repho_ros.synth import generate
@@ -143,10 +144,11 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
             if other in wrists or (other > 0 and "wrist" not in m.body(other).name and other in hoi.body_ids[22:]):
                 mujoco.mj_contactForce(m, d, i, f6)
                 total += f6[0]
-        forces.append(total)
+        if ref.c[t + 1].all() and t + 1 <= 80:  # the reference grips, up to the end of the lift
+            forces.append(total)
         if t + 1 in (80, 110):
             out[t + 1] = 100 * float(np.linalg.norm(d.qpos[oq:oq + 3] - ref.qpos[t + 1, oq:oq + 3]))
-    out["force"] = float(np.mean(forces))
+    out["force"] = float(np.mean(forces)) if forces else 0.0
     return out
 
 
@@ -155,6 +157,8 @@ CARRY_CASES = (
     ("PD on the reference", 0.0, 0.0, True, 0, 200.0),
     ("squeeze 5 cm", 0.05, 0.0, True, 0, 200.0),
     ("squeeze 10 cm + noslip", 0.10, 0.0, True, 10, 200.0),
+    ("squeeze 10 cm + noslip, density 80", 0.10, 0.0, True, 10, 80.0),
+    ("squeeze 15 cm + noslip, density 80", 0.15, 0.0, True, 10, 80.0),
     ("palms only, squeeze 3 cm, grip 200 N, noslip", 0.03, 200.0, False, 10, 200.0),
     ("palms only, squeeze 3 cm, grip 400 N, noslip", 0.03, 400.0, False, 10, 200.0),
     ("palms only, squeeze 3 cm, grip 200 N, noslip, density 80", 0.03, 200.0, False, 10, 80.0),
@@ -171,7 +175,7 @@ def main(argv=None) -> int:
         for mass, force in ((10.9, 100.0), (10.9, 200.0), (10.9, 400.0), (4.0, 200.0)):
             print(f"| {name} | {mass} | {force:.0f} | {100 * paddles(force, mass, cone, imp, ns):.2f} |", flush=True)
     print(f"\n## 2. humanoid ({args.preset} preset): lift_box GT frames 45-170, root moved along the reference\n")
-    print("| case | object error cm, frame 80 | frame 110 | max wrist lag cm (to 110) | mean hand normal force N |\n"
+    print("| case | object error cm, frame 80 | frame 110 | max wrist offset cm (to 110) | hand normal force N (gripping, to 80) |\n"
           "|---|---|---|---|---|")
     for label, squeeze, grip, thumbs, noslip, density in CARRY_CASES:
         r = humanoid(args.preset, squeeze, grip, thumbs, noslip, density)
