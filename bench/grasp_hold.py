@@ -61,9 +61,10 @@ def paddles(force_n: float, mass_kg: float, cone: str, impratio: float, noslip: 
     return 0.8 - float(d.qpos[4])
 
 
-def squeeze_offsets(hoi, qpos: np.ndarray, squeeze_m: float, damping_m: float = 0.05) -> np.ndarray:
-    """Hinge offsets (nu,) moving each wrist ``squeeze_m`` toward the other one (collar, shoulder, elbow)."""
-    m, data = hoi.model, mujoco.MjData(hoi.model)
+def squeeze_offsets(hoi, data, qpos: np.ndarray, squeeze_m: float, damping_m: float = 0.05) -> np.ndarray:
+    """Hinge offsets (nu,) moving each wrist ``squeeze_m`` toward the other one (collar, shoulder, elbow);
+    ``data``: a scratch MjData of ``hoi.model`` (its state is overwritten)."""
+    m = hoi.model
     data.qpos[:] = qpos
     mujoco.mj_kinematics(m, data)
     mujoco.mj_comPos(m, data)
@@ -119,13 +120,14 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
     d.qpos[:], d.qvel[:] = ref.qpos[first], ref.qvel[first]
     oq, nh, sub = hoi.obj_qpos.start, hoi.nu, hoi.substeps
     wrists = [int(hoi.body_ids[j]) for j in (20, 21)]
+    hands = {int(m.geom_bodyid[g]) for side in hoi.hand_geom_ids for g in side}  # palms and fingers
     out = {"lag": 0.0}
     forces, f6 = [], np.zeros(6)
     for t in range(first, last):
         grip = ref.c[t + 1]
         d.ctrl[:nh] = ref.qpos[t + 1, hoi.hinge_qpos]
         if grip.all() and squeeze_m > 0:
-            d.ctrl[:nh] += squeeze_offsets(hoi, ref.qpos[t + 1], squeeze_m)
+            d.ctrl[:nh] += squeeze_offsets(hoi, d_ref, ref.qpos[t + 1], squeeze_m)
         d.ctrl[nh:] = grip
         for k in range(sub):
             a = (k + 1) / sub
@@ -141,7 +143,7 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
         for i in range(d.ncon):
             b1, b2 = m.geom_bodyid[d.contact[i].geom1], m.geom_bodyid[d.contact[i].geom2]
             other = b2 if b1 == hoi.obj_body_id else b1 if b2 == hoi.obj_body_id else -1
-            if other in wrists or (other > 0 and "wrist" not in m.body(other).name and other in hoi.body_ids[22:]):
+            if other in hands:
                 mujoco.mj_contactForce(m, d, i, f6)
                 total += f6[0]
         if ref.c[t + 1].all() and t + 1 <= 80:  # the reference grips, up to the end of the lift

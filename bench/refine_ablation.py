@@ -14,20 +14,16 @@ import argparse
 import os
 import sys
 
-import numpy as np
-
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from refine_common import bundled_clip, samples_to_reach, timed_refine  # noqa: E402
+from refine_common import add_run_arguments, best_eval_sr_f, bundled_clip, samples_to_reach, timed_refine  # noqa: E402
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--minutes", type=float, default=20.0)
-    ap.add_argument("--seed", type=int, default=0)
+    add_run_arguments(ap)
     ap.add_argument("--rows", default="naive,full", help="ablation rows (repho_ros.train.config.ABLATIONS)")
-    ap.add_argument("--kind", default="lift_box", help="synthetic kind (repho_ros.synth.KINDS)")
     ap.add_argument("--samples", type=int, default=0, help="sample budget per row (0 = use --minutes)")
     args = ap.parse_args()
     _, noisy = bundled_clip(args.kind, 0)
@@ -39,10 +35,6 @@ def main() -> int:
                                                   tag=row)
         runs[row] = (refiner, result, wall)
 
-    def best_eval(refiner) -> float:
-        vals = [r["eval_sr_f"] for r in refiner.curves.rows if r.get("evaluated") and not np.isnan(r["eval_sr_f"])]
-        return max(vals) if vals else 0.0
-
     base_row = "naive" if "naive" in runs else next(iter(runs))
     base = runs[base_row][1]["SR-F"]
     print("\nSR-F (output): the refined output (restarts after failures); eval SR-F: periodic deterministic rollouts")
@@ -52,7 +44,7 @@ def main() -> int:
     print("|---|---|---|---|---|---|---|")
     for row, (refiner, result, wall) in runs.items():
         need = samples_to_reach(refiner.curves.rows, base) if base > 0 else 0
-        print(f"| {row} | {result['SR-B']:.0f} | {result['SR-F']:.2f} | {best_eval(refiner):.2f} | {refiner.samples} | "
+        print(f"| {row} | {result['SR-B']:.0f} | {result['SR-F']:.2f} | {best_eval_sr_f(refiner.curves.rows):.2f} | {refiner.samples} | "
               f"{wall / 60:.1f} | {'never' if need is None else need} |")
     return 0
 

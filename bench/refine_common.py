@@ -40,6 +40,19 @@ def timed_refine(noisy, minutes: float, seed: int, ablation: str = "full", sampl
     return refiner, refined, result, time.perf_counter() - t0
 
 
+def add_run_arguments(ap) -> None:
+    """The options both refinement benches take: --minutes, --seed, --kind."""
+    ap.add_argument("--minutes", type=float, default=20.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--kind", default="lift_box", help="synthetic kind (repho_ros.synth.KINDS)")
+
+
+def best_eval_sr_f(curves_rows: list[dict]) -> float:
+    """Highest SR-F of the periodic evaluations (0 if none)."""
+    vals = [r["eval_sr_f"] for r in curves_rows if r.get("evaluated") and not np.isnan(r.get("eval_sr_f", np.nan))]
+    return max(vals) if vals else 0.0
+
+
 def samples_to_reach(curves_rows: list[dict], target: float) -> int | None:
     """Samples at the first evaluation with SR-F >= target (None if never)."""
     for row in curves_rows:

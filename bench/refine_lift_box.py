@@ -18,17 +18,16 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from refine_common import HIGHER_IS_BETTER, IMPROVE_KEYS, bundled_clip, metric_table, timed_refine  # noqa: E402
+from refine_common import (HIGHER_IS_BETTER, IMPROVE_KEYS, add_run_arguments, bundled_clip,  # noqa: E402
+                           metric_table, timed_refine)
 
 from repho_ros.data.io_repho import save_sequence  # noqa: E402
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--minutes", type=float, default=20.0)
-    ap.add_argument("--seed", type=int, default=0)
+    add_run_arguments(ap)
     ap.add_argument("--out", default="out/bench_lift_box")
-    ap.add_argument("--kind", default="lift_box", help="synthetic kind (repho_ros.synth.KINDS)")
     ap.add_argument("--gt-input", action="store_true", help="refine the clean ground truth, not the noisy copy")
     args = ap.parse_args()
     gt, noisy = bundled_clip(args.kind, 0)

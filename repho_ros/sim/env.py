@@ -119,8 +119,13 @@ class TrackingEnv(VecEnv):
         self._r_d = r.d[:, oj]
         kj = list(KEY_BODIES)
         self._r_key = (r.body_pos[:, kj], r.body_rot[:, kj], r.body_linvel[:, kj], r.body_angvel[:, kj])
-        self._r_obs = ObsState(r.body_pos[:, oj], r.body_rot[:, oj], r.obj_pos, r.obj_rot,
-                               encode_d(self._r_d, self.cfg.d_encoding_decay), r.c)
+        # goals read rotations as their first two columns (T, J, 3, 2) / (T, 3, 2), see observations.py
+        self._r_goal = ObsState(r.body_pos[:, oj], np.ascontiguousarray(r.body_rot[:, oj][..., :2]), r.obj_pos,
+                                np.ascontiguousarray(r.obj_rot[..., :2]),
+                                encode_d(self._r_d, self.cfg.d_encoding_decay), r.c)
+        min_sq = self.cfg.reward.interaction_min_sq_m2
+        self._r_w_ref = rewards.interaction_weights(self._r_d, min_sq)  # (T, J) reward weights of d_ref
+        self._r_d_terms = termination.reference_terms(self._r_d, min_sq)  # (T, J), (T,) termination rule
         self._r_obj_pts = object_points_world(self._term_pts, r.obj_pos, r.obj_rot)
 
     def set_reference(self, reference: Reference) -> None:
@@ -220,7 +225,7 @@ class TrackingEnv(VecEnv):
             self.cfg.termination, s.body_pos[:, 0, 2], s.body_pos[:, self._key], self._r_key[0][nxt],
             object_points_world(self._term_pts, s.obj_pos, s.obj_rot), self._r_obj_pts[nxt], s.d, self._r_d[nxt],
             self._lost, self.cfg.reward.interaction_min_sq_m2,
-            tuple(a[nxt] for a in self._tables()["d_ref_terms"]))
+            tuple(a[nxt] for a in self._r_d_terms))
         failed = np.zeros(self.num_envs, bool)
         for f in flags.values():
             failed |= f
@@ -263,7 +268,7 @@ class TrackingEnv(VecEnv):
             "object": rewards.object_reward(s.obj_pos, r.obj_pos[rows], s.obj_rot, r.obj_rot[rows], s.obj_linvel,
                                             r.obj_linvel[rows], s.obj_angvel, r.obj_angvel[rows], c),
             "contact": rewards.contact_reward(s.c, r.c[rows], s.hand_dist, r.hand_dist[rows], c),
-            "interaction": rewards.interaction_reward(s.d, self._r_d[rows], c, self._tables()["w_ref"][rows]),
+            "interaction": rewards.interaction_reward(s.d, self._r_d[rows], c, self._r_w_ref[rows]),
             "energy": rewards.energy_reward(
                 (self.worlds.qvel[:, self.hoi.hinge_qvel] - self._prev_hinge_qvel) * fps,
                 (s.obj_linvel - prev.obj_linvel) * fps, (s.obj_angvel - prev.obj_angvel) * fps, s.force_sum_n, c),
@@ -273,30 +278,11 @@ class TrackingEnv(VecEnv):
         return total, terms
 
     # ----------------------------------------------------------------- observations
-    def _tables(self) -> dict:
-        """Reference-side quantities computed once per reference (rebuilt when ``self._r_obs`` is replaced):
-
-        ``goal``: the rows the goals read (T), rotations as their first two columns (T, J, 3, 2) / (T, 3, 2);
-        ``w_ref``: (T, J) interaction weights of d_ref; ``d_ref_terms``: (T, J) weights and (T,)
-        weighted |d_ref| of the interaction termination rule.
-        """
-        g = self._r_obs
-        if getattr(self, "_tables_src", None) is not g:
-            min_sq = self.cfg.reward.interaction_min_sq_m2
-            self._tables_cache = {
-                "goal": ObsState(g.body_pos, np.ascontiguousarray(g.body_rot[..., :2]), g.obj_pos,
-                                 np.ascontiguousarray(g.obj_rot[..., :2]), g.d_enc, g.c),
-                "w_ref": rewards.interaction_weights(self._r_d, min_sq),
-                "d_ref_terms": termination.reference_terms(self._r_d, min_sq),
-            }
-            self._tables_src = g
-        return self._tables_cache
-
     def _compute_obs(self) -> TensorDict:
         s, n = self._sensed, self.num_envs
         sim = ObsState(s.body_pos, s.body_rot, s.obj_pos, s.obj_rot, encode_d(s.d, self.cfg.d_encoding_decay), s.c,
                        s.body_linvel, s.body_angvel, s.obj_linvel, s.obj_angvel)
-        tab = self._tables()["goal"]
+        tab = self._r_goal
         goals = []
         for k in self._offsets:
             rows = np.minimum(self.row + k, self.T - 1)

@@ -46,6 +46,11 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def norm_last(v: np.ndarray) -> np.ndarray:
+    """Euclidean norms over the last axis (= np.linalg.norm(v, axis=-1), without its call overhead)."""
+    return np.sqrt((v * v).sum(-1))
+
+
 def state_from_fields(hoi, xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, subtree_com: np.ndarray,
                       joints: np.ndarray | None = None) -> BodyState:
     """Body state from MjData fields stacked over N worlds.

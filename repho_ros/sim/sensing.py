@@ -6,7 +6,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from repho_ros.sim.kinematics import state_from_fields
+from repho_ros.sim.kinematics import norm_last, state_from_fields
 
 
 @dataclass
@@ -48,19 +48,14 @@ def sense(env, ids: np.ndarray | None) -> Sensed:
     sel = slice(None) if ids is None else ids
     st = state_from_fields(hoi, w.xpos[sel], w.xmat[sel], w.cvel[sel], w.subtree_com[sel], env._obs_j)
     d = env._query.vectors(st.body_pos, st.obj_pos, st.obj_rot)
-    dist = _norm(d)
+    dist = norm_last(d)
     left, right = env._hands
     hand_dist = np.stack([dist[:, left].min(-1), dist[:, right].min(-1)], -1)
     sd = w.sensordata[sel]
     f_l, f_r, f_h = (sd[:, hoi.sensor[k]][:, 1:4] for k in ("lhand_obj", "rhand_obj", "human_obj"))
-    hand_force = np.stack([_norm(f_l), _norm(f_r)], -1)
-    force_sum = hand_force.sum(-1) + _norm(f_h - f_l - f_r)
+    hand_force = np.stack([norm_last(f_l), norm_last(f_r)], -1)
+    force_sum = hand_force.sum(-1) + norm_last(f_h - f_l - f_r)
     floor = (sd[:, hoi.sensor["obj_floor"]][:, 0] > 0).astype(np.float64)
     return Sensed(st.body_pos, st.body_rot, st.body_linvel, st.body_angvel, st.obj_pos, st.obj_rot, st.obj_linvel,
                   st.obj_angvel, d, hand_dist, hand_force, (hand_force > env.cfg.contact_force_n).astype(np.float64),
                   force_sum, floor)
-
-
-def _norm(v: np.ndarray) -> np.ndarray:
-    """Euclidean norms over the last axis (= np.linalg.norm(v, axis=-1), without its call overhead)."""
-    return np.sqrt((v * v).sum(-1))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from repho_ros.sim.config import TerminationConfig
+from repho_ros.sim.kinematics import norm_last
 from repho_ros.sim.rewards import interaction_weights
 
 RULES = ("root_height", "body_error", "object_error", "interaction", "contact_loss")
@@ -17,12 +18,12 @@ def root_too_low(root_z_m: np.ndarray, cfg: TerminationConfig) -> np.ndarray:
 
 def body_error_too_large(pos: np.ndarray, pos_ref: np.ndarray, cfg: TerminationConfig) -> np.ndarray:
     """Mean key-body distance of (N, B, 3) vs reference above ``max_body_error_m`` -> (N,) bool."""
-    return _norm(pos - pos_ref).mean(-1) > cfg.max_body_error_m
+    return norm_last(pos - pos_ref).mean(-1) > cfg.max_body_error_m
 
 
 def object_error_too_large(points: np.ndarray, points_ref: np.ndarray, cfg: TerminationConfig) -> np.ndarray:
     """Mean distance of object surface points (N, P, 3) vs reference above ``max_object_error_m`` -> (N,) bool."""
-    return _norm(points - points_ref).mean(-1) > cfg.max_object_error_m
+    return norm_last(points - points_ref).mean(-1) > cfg.max_object_error_m
 
 
 def interaction_ratio(d: np.ndarray, d_ref: np.ndarray, min_sq_m2: float, floor_m: float,
@@ -37,7 +38,7 @@ def interaction_ratio(d: np.ndarray, d_ref: np.ndarray, min_sq_m2: float, floor_
     """
     if w_ref is None or den_ref is None:
         w_ref, den_ref = reference_terms(d_ref, min_sq_m2)
-    num = (w_ref * _norm(d - d_ref)).sum(-1)
+    num = (w_ref * norm_last(d - d_ref)).sum(-1)
     return num / np.maximum(den_ref, floor_m)
 
 
@@ -45,12 +46,7 @@ def reference_terms(d_ref: np.ndarray, min_sq_m2: float) -> tuple[np.ndarray, np
     """The reference side of :func:`interaction_ratio` for d_ref (..., J, 3): weights (..., J) and
     ``sum_j w_j |d_ref_j|`` (...) [m]."""
     w = interaction_weights(d_ref, min_sq_m2)
-    return w, (w * _norm(d_ref)).sum(-1)
-
-
-def _norm(v: np.ndarray) -> np.ndarray:
-    """Euclidean norms over the last axis (= np.linalg.norm(v, axis=-1), without its call overhead)."""
-    return np.sqrt((v * v).sum(-1))
+    return w, (w * norm_last(d_ref)).sum(-1)
 
 
 def update_contact_loss(steps_lost: np.ndarray, c: np.ndarray, c_ref: np.ndarray) -> np.ndarray:
