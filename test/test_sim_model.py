@@ -38,10 +38,28 @@ def test_sizes_of_both_presets(full, body):
     assert len(body.obs_joints) == 32 and len(full.obs_joints) == 52
 
 
-def test_masses(full, body):
+def test_masses(full, body, seq):
     assert full.human_mass_kg == pytest.approx(70.0, abs=1e-3)
     assert body.human_mass_kg == pytest.approx(70.0, abs=1e-3)
-    assert full.obj_mass_kg == pytest.approx(0.3**3 * 200.0, rel=1e-4)  # 30 cm box, density 200
+    assert full.obj_mass_kg == pytest.approx(1.5, rel=1e-6)  # the fixture's 30 cm box is named boxmedium
+    crate = build_model(Skeleton.mean_shape(), seq.obj.mesh, 1.0, SimConfig(preset="body"), obj_name="crate")
+    assert crate.obj_mass_kg == pytest.approx(0.3**3 * 200.0, rel=1e-4)  # unlisted name: density 200
+    bigger = build_model(Skeleton.mean_shape(), seq.obj.mesh, 1.1, SimConfig(preset="body"), obj_name="boxmedium")
+    assert bigger.obj_mass_kg == pytest.approx(1.5 * 1.1**2, rel=1e-6)  # a shell: mass ~ scale^2
+
+
+def test_object_mass_override_and_contact_options(seq):
+    hoi = build_model_for(seq, SimConfig(preset="body", object_mass_kg=2.5, contact_cone="elliptic", impratio=10.0,
+                                         noslip_iterations=4))
+    assert hoi.obj_mass_kg == pytest.approx(2.5, rel=1e-6)  # instead of boxmedium's 1.5 kg
+    m = hoi.model
+    assert (m.opt.cone, m.opt.impratio, m.opt.noslip_iterations) == (1, 10.0, 4)  # 1 = mjCONE_ELLIPTIC
+    default = build_model_for(seq, SimConfig(preset="body")).model
+    assert (default.opt.cone, default.opt.impratio, default.opt.noslip_iterations) == (0, 1.0, 0)
+    with pytest.raises(InputError, match="contact_cone"):
+        build_model_for(seq, SimConfig(contact_cone="round"))
+    with pytest.raises(InputError, match="object_mass_kg"):
+        build_model_for(seq, SimConfig(object_mass_kg=-1.0))
 
 
 def test_actuators_follow_qpos_order_with_group_gains(full):

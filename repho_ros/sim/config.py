@@ -14,6 +14,17 @@ DEFAULT_PD_GAINS = {
     "arm": [500.0, 50.0], "wrist": [300.0, 30.0], "finger": [100.0, 10.0],
 }
 
+#: Masses [kg] of the BEHAVE / InterCap objects at template scale 1: estimates for the real, mostly hollow
+#: objects (a cardboard box, a hard-shell case), not measured values. Density x the solid template volume
+#: would make the suitcase 12 kg and the yoga ball 27 kg, more than the humanoid's PD-driven hands can hold.
+DEFAULT_OBJECT_MASSES_KG = {
+    "backpack": 2.0, "basketball": 0.6, "boxlarge": 2.0, "boxlong": 1.5, "boxmedium": 1.5, "boxsmall": 1.0,
+    "boxtiny": 0.5, "chair": 5.0, "chairblack": 7.0, "chairwood": 5.0, "cup": 0.3, "fantabottle": 0.55,
+    "keyboard": 0.8, "monitor": 4.0, "plasticcontainer": 1.5, "racket": 0.3, "skateboard": 2.5, "soccerball": 0.45,
+    "stool": 3.0, "suitcase": 4.0, "tablesmall": 5.0, "tablesquare": 10.0, "toolbox": 3.0, "trashbin": 1.5,
+    "umbrella": 0.5, "yogaball": 1.2, "yogamat": 1.5,
+}
+
 
 @dataclass
 class SimConfig:
@@ -27,7 +38,11 @@ class SimConfig:
     finger_range_deg: float = doc_field(90.0, "finger hinge range +- [deg] (body hinges: +-180)")
     pd_gains: dict = doc_field(DEFAULT_PD_GAINS, "PD gains per group {group: [kp, kd]}")
     self_collision: bool = doc_field(False, "collide the hands with the torso and legs (off: no human-human contacts)")
-    object_density_kg_m3: float = doc_field(200.0, "object density [kg/m^3]")
+    object_density_kg_m3: float = doc_field(200.0, "density of an object not in object_masses_kg [kg/m^3] "
+                                            "(over the solid mesh volume)")
+    object_masses_kg: dict = doc_field(DEFAULT_OBJECT_MASSES_KG, "mass per object name at template scale 1 [kg], "
+                                       "times scale^2 (a shell); objects not listed use the density")
+    object_mass_kg: float = doc_field(0.0, "object mass [kg] whatever its name (0 = object_masses_kg or the density)")
     object_friction: float = doc_field(0.6, "object friction (used for human-object contacts)")
     ground_friction: float = doc_field(0.9, "floor friction (used for everything touching the floor)")
     max_convex_hulls: int = doc_field(64, "most convex parts of a concave object's decomposition")
@@ -38,11 +53,21 @@ class SimConfig:
     ref_contact_m: float = doc_field(0.03, "reference hand contact when a hand joint is this close to the object surface [m]")
     solver_iterations: int = doc_field(20, "MuJoCo constraint solver iterations")
     integrator: str = doc_field("implicitfast", "MuJoCo integrator")
+    contact_cone: str = doc_field("pyramidal", "MuJoCo friction cone: pyramidal | elliptic")
+    impratio: float = doc_field(1.0, "MuJoCo friction-to-normal impedance ratio (> 1 makes friction stiffer, "
+                                "with elliptic cones)")
+    noslip_iterations: int = doc_field(0, "MuJoCo noslip solver iterations (0 = off; > 0 removes friction creep)")
 
     @property
     def substeps(self) -> int:
         """Physics steps per control step."""
         return int(round(self.physics_hz / self.control_hz))
+
+    def object_mass_for(self, name: str, scale: float) -> float:
+        """The configured mass [kg] of object ``name`` at ``scale``; 0 = use the density."""
+        if self.object_mass_kg > 0:
+            return float(self.object_mass_kg)
+        return float(self.object_masses_kg.get(name, 0.0)) * float(scale) ** 2
 
 
 @dataclass

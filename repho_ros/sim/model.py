@@ -177,12 +177,18 @@ def _human_xml(skel: Skeleton, cfg: SimConfig, hinge_joints: set) -> tuple[str, 
     return body(0, "    "), actuators
 
 
-def _object_xml(geom: ObjectGeometry, cfg: SimConfig) -> tuple[str, str]:
+def _object_xml(geom: ObjectGeometry, cfg: SimConfig, mass_kg: float) -> tuple[str, str]:
+    """Assets and body of the object; ``mass_kg`` > 0 is shared by the parts by volume, else the density."""
     assets, geoms = [], []
+    volumes = np.array([abs(trimesh.Trimesh(v, f, process=False).volume) for v, f in geom.parts])
     for i, (v, f) in enumerate(geom.parts):
+        if mass_kg > 0:
+            mass = f'mass="{mass_kg * volumes[i] / max(volumes.sum(), 1e-12):.9g}"'
+        else:
+            mass = f'density="{cfg.object_density_kg_m3:.9g}"'
         assets.append(f'<mesh name="obj_part{i}" vertex="{_f(v)}" face="{" ".join(str(int(x)) for x in np.ravel(f))}" '
                       f'inertia="convex"/>')
-        geoms.append(f'<geom name="obj_part{i}" type="mesh" mesh="obj_part{i}" density="{cfg.object_density_kg_m3:.9g}" '
+        geoms.append(f'<geom name="obj_part{i}" type="mesh" mesh="obj_part{i}" {mass} '
                      f'friction="{cfg.object_friction:.9g} 0.005 0.0001" priority="1" '
                      f'contype="{_OBJECT}" conaffinity="{_HUMAN | _FLOOR}"/>')
     body = ('    <body name="object" pos="0 0 0">\n      <freejoint name="object_root"/>\n'
@@ -210,6 +216,12 @@ def build_model(skel: Skeleton, obj_mesh: trimesh.Trimesh, obj_scale: float, cfg
     if cfg.control_hz <= 0 or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise InputError("SimConfig", f"physics_hz {cfg.physics_hz} must be a positive integer multiple of "
                          f"control_hz {cfg.control_hz}", "physics_hz")
+    if cfg.contact_cone not in ("pyramidal", "elliptic"):
+        raise InputError("SimConfig", f"contact_cone must be pyramidal or elliptic, not {cfg.contact_cone!r}",
+                         "contact_cone")
+    if cfg.object_mass_kg < 0 or cfg.impratio <= 0 or cfg.noslip_iterations < 0:
+        raise InputError("SimConfig", "object_mass_kg and noslip_iterations must be >= 0 and impratio > 0",
+                         "object_mass_kg")
     missing = sorted((set(_GROUP.values()) | {"finger"}) - set(cfg.pd_gains))
     if missing:
         raise InputError("SimConfig", f"pd_gains lacks groups {missing}", "pd_gains")
@@ -217,7 +229,7 @@ def build_model(skel: Skeleton, obj_mesh: trimesh.Trimesh, obj_scale: float, cfg
     hinge_joints = tuple(j for j in _depth_first(skel) if 1 <= j < last)  # MuJoCo's qpos order
     human, actuators = _human_xml(skel, cfg, set(hinge_joints))
     geom = object_geometry(obj_mesh, obj_scale, cfg, source=f"object {obj_name!r}")
-    assets, obj_body = _object_xml(geom, cfg)
+    assets, obj_body = _object_xml(geom, cfg, cfg.object_mass_for(obj_name, obj_scale))
     sensors = [
         '<contact name="lhand_obj" subtree1="left_wrist" body2="object" data="found force" reduce="netforce"/>',
         '<contact name="rhand_obj" subtree1="right_wrist" body2="object" data="found force" reduce="netforce"/>',
@@ -227,7 +239,8 @@ def build_model(skel: Skeleton, obj_mesh: trimesh.Trimesh, obj_scale: float, cfg
     xml = f"""<mujoco model="repho_hoi">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{1.0 / cfg.physics_hz:.12g}" integrator="{cfg.integrator}" iterations="{cfg.solver_iterations}"
-          ls_iterations="{max(4, cfg.solver_iterations // 2)}"/>
+          ls_iterations="{max(4, cfg.solver_iterations // 2)}" cone="{cfg.contact_cone}" impratio="{cfg.impratio:.9g}"
+          noslip_iterations="{int(cfg.noslip_iterations)}"/>
   <asset>
     {assets}
   </asset>
