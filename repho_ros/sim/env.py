@@ -6,7 +6,10 @@ joint j is ``R_ref,j(t+1) @ exp(action_scale * a_j)``, converted to the three hi
 (``ctrl = q_ref + wrap(euler(R_ref exp(.)) - euler(R_ref))``, so a zero action is exactly the
 reference pose); otherwise ``exp(action_scale * a_j)`` alone. The observation is described in
 ``observations.py``; the reward is ``r_h r_o r_c r_d r_e`` (``rewards.py``); terminations are in
-``termination.py``. A world whose simulation goes unstable (MuJoCo warning, non-finite or huge
+``termination.py``. The per-world work of a step (PD targets, sensing with the nearest-surface
+queries, rewards and terminations, observations) runs in compiled single-threaded kernels
+(``targets.py``, ``sensing.py``, ``outcome.py``, ``observations.py``); ``kernels=False`` runs the
+plain-numpy versions instead (same results up to rounding). A world whose simulation goes unstable (MuJoCo warning, non-finite or huge
 velocities) ends its episode as a failure and is reset alone; ``extras['log']['/sim/unstable_total']``
 counts them.
 
@@ -27,24 +30,22 @@ from tensordict import TensorDict
 from repho_ros.body.skeleton import KEY_BODIES
 from repho_ros.buffer.records import DIRECTIONS, RolloutRecord
 from repho_ros.errors import InputError
-from repho_ros.sim import rewards, termination
+from repho_ros.sim import env_numpy, rewards, termination
 from repho_ros.sim.config import EnvConfig
-from repho_ros.sim.hinges import exp_map
 from repho_ros.sim.kinematics import SurfaceQuery, hand_columns, object_points_world
-from repho_ros.sim.observations import ObsState, encode_d, goal_size, observation, physical_size
+from repho_ros.sim.nearest import PointTree
+from repho_ros.sim.observations import ObsState, encode_d, goal_size, observation_kernel, physical_size
+from repho_ros.sim.outcome import TERMS, OutcomeParams, outcome_kernel
 from repho_ros.sim.recorder import EpisodeRecorder
 from repho_ros.sim.reference import Reference
-from repho_ros.sim.sensing import Sensed, sense
+from repho_ros.sim.sensing import Sensed, SenseTables, sense, sense_numpy
+from repho_ros.sim.targets import hinge_orders, targets_kernel
 from repho_ros.sim.worlds import Worlds
 
 #: Object surface points used for the object-error termination (the first of the fixed sample).
 NUM_TERMINATION_POINTS = 32
 #: Privileged critic features appended to the policy observation.
 NUM_CRITIC_EXTRA = 6
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 class TrackingEnv(VecEnv):
@@ -57,15 +58,17 @@ class TrackingEnv(VecEnv):
         num_envs: N worlds.
         seed: seeds the start-frame sampling (same seed, same trajectories).
         direction: ``"forward"`` or ``"backward"``.
+        kernels: run the compiled per-world kernels (default) or the plain-numpy reference code.
     """
 
     def __init__(self, hoi_model, reference: Reference, cfg: EnvConfig | None = None, num_envs: int = 64,
-                 seed: int = 0, direction: str = "forward"):
+                 seed: int = 0, direction: str = "forward", kernels: bool = True):
         if direction not in DIRECTIONS:
             raise InputError("TrackingEnv", f"direction must be one of {DIRECTIONS}, got {direction!r}", "direction")
         if num_envs < 1:
             raise InputError("TrackingEnv", f"num_envs must be >= 1, got {num_envs}", "num_envs")
         self.hoi, self.cfg, self.direction = hoi_model, cfg or EnvConfig(), direction
+        self.kernels = bool(kernels)
         self.num_envs, self.num_actions, self.device = int(num_envs), int(hoi_model.nu), "cpu"
         self.max_episode_length = int(self.cfg.max_episode_steps)
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
@@ -77,6 +80,11 @@ class TrackingEnv(VecEnv):
         assert tuple(hoi_model.obs_joints[:len(KEY_BODIES)]) == tuple(KEY_BODIES)
         self._key = slice(0, len(KEY_BODIES))  # key bodies lead the observed joints
         self._query = SurfaceQuery(hoi_model.obj.points_m)
+        self._sense_tables = SenseTables(hoi_model, self._obs_j, self._hands, PointTree(hoi_model.obj.points_m),
+                                         hoi_model.obj.points_m)
+        self._outcome_params = OutcomeParams(self.cfg.reward, self.cfg.termination)
+        self._hinge_axes, self._hinge_parity = hinge_orders(hoi_model.hinge_map)
+        self._ctrl_lo, self._ctrl_hi = (np.ascontiguousarray(hoi_model.ctrl_range[:, i]) for i in (0, 1))
         self._term_pts = hoi_model.obj.points_m[:NUM_TERMINATION_POINTS]
         self._offsets = np.array(self.cfg.goal_offsets, np.int64)
         self._sampler = None
@@ -112,17 +120,20 @@ class TrackingEnv(VecEnv):
         r, hoi, oj = reference, self.hoi, self._obs_j
         self._ref = r
         self.T = r.num_frames
-        hinge = r.qpos[:, hoi.hinge_qpos]
+        hinge = np.ascontiguousarray(r.qpos[:, hoi.hinge_qpos])
         self._r_hinge = hinge
         self._r_local = hoi.hinge_map.hinges_to_matrices(hinge)
         self._r_euler = hoi.hinge_map.matrices_to_hinges(self._r_local)
         self._r_d = r.d[:, oj]
         kj = list(KEY_BODIES)
         self._r_key = (r.body_pos[:, kj], r.body_rot[:, kj], r.body_linvel[:, kj], r.body_angvel[:, kj])
+        # contiguous copies for the kernels (one compiled layout whatever the reference's views)
+        self._r_obj = tuple(np.ascontiguousarray(a) for a in (r.obj_pos, r.obj_rot, r.obj_linvel, r.obj_angvel))
+        self._r_c, self._r_hand_dist = np.ascontiguousarray(r.c), np.ascontiguousarray(r.hand_dist)
         # goals read rotations as their first two columns (T, J, 3, 2) / (T, 3, 2), see observations.py
-        self._r_goal = ObsState(r.body_pos[:, oj], np.ascontiguousarray(r.body_rot[:, oj][..., :2]), r.obj_pos,
+        self._r_goal = ObsState(r.body_pos[:, oj], np.ascontiguousarray(r.body_rot[:, oj][..., :2]), self._r_obj[0],
                                 np.ascontiguousarray(r.obj_rot[..., :2]),
-                                encode_d(self._r_d, self.cfg.d_encoding_decay), r.c)
+                                encode_d(self._r_d, self.cfg.d_encoding_decay), self._r_c)
         min_sq = self.cfg.reward.interaction_min_sq_m2
         self._r_w_ref = rewards.interaction_weights(self._r_d, min_sq)  # (T, J) reward weights of d_ref
         self._r_d_terms = termination.reference_terms(self._r_d, min_sq)  # (T, J), (T,) termination rule
@@ -184,7 +195,7 @@ class TrackingEnv(VecEnv):
         fwd_v = qvel if self.direction == "forward" else -qvel
         if self.cfg.record_rollouts:
             self.recorder.start(ids, self._ref.frames[rows], qpos, fwd_v)
-        fresh = sense(self, ids)
+        fresh = sense(self, ids) if self.kernels else sense_numpy(self, ids)
         if self._sensed is None:
             self._sensed = fresh
         else:
@@ -198,12 +209,14 @@ class TrackingEnv(VecEnv):
 
     # ----------------------------------------------------------------- stepping
     def _targets(self, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        hm = self.hoi.hinge_map
-        delta = exp_map(actions.reshape(actions.shape[0], -1, 3) * self.cfg.action_scale)
-        if not self.cfg.residual_actions:
-            return hm.matrices_to_hinges(delta)
-        euler = hm.matrices_to_hinges(self._r_local[rows] @ delta)
-        return self._r_hinge[rows] + _wrap(euler - self._r_euler[rows])
+        """PD targets (N, nu) [rad] of actions (N, nu) at reference rows (N,), clipped to the actuator range."""
+        if not self.kernels:
+            return np.clip(env_numpy.targets(self, rows, actions), self._ctrl_lo, self._ctrl_hi)
+        out = np.empty_like(actions)
+        targets_kernel(actions, float(self.cfg.action_scale), rows, self._r_local, self._r_hinge, self._r_euler,
+                       self._hinge_axes, self._hinge_parity, bool(self.cfg.residual_actions), self._ctrl_lo,
+                       self._ctrl_hi, out)
+        return out
 
     def step(self, actions: torch.Tensor):
         """Advance all worlds one control step. Returns ``(obs, rewards (N,), dones (N,), extras)``."""
@@ -213,22 +226,17 @@ class TrackingEnv(VecEnv):
             a = np.where(np.isfinite(a), a, 0.0)
             self._bad_actions_total += int(bad_a.sum())
         nxt = np.minimum(self.row + 1, self.T - 1)
-        ctrl = np.clip(self._targets(nxt, a), self.hoi.ctrl_range[:, 0], self.hoi.ctrl_range[:, 1])
+        ctrl = self._targets(nxt, a)
         unstable = self.worlds.step(ctrl, self.hoi.substeps)
         self.row = nxt
         self.episode_length_buf += 1
         prev = self._sensed
-        s = sense(self, None)
-        rew, terms = self._reward(s, prev, nxt)
-        self._lost = termination.update_contact_loss(self._lost, s.c, self._ref.c[nxt])
-        flags = termination.evaluate(
-            self.cfg.termination, s.body_pos[:, 0, 2], s.body_pos[:, self._key], self._r_key[0][nxt],
-            object_points_world(self._term_pts, s.obj_pos, s.obj_rot), self._r_obj_pts[nxt], s.d, self._r_d[nxt],
-            self._lost, self.cfg.reward.interaction_min_sq_m2,
-            tuple(a[nxt] for a in self._r_d_terms))
-        failed = np.zeros(self.num_envs, bool)
-        for f in flags.values():
-            failed |= f
+        if self.kernels:
+            s = sense(self, None)
+            rew, terms, flags, failed = self._outcome(s, prev, nxt)
+        else:
+            s = sense_numpy(self, None)
+            rew, terms, flags, failed = env_numpy.outcome(self, s, prev, nxt)
         failed |= unstable
         ep_len = self.episode_length_buf.numpy()
         time_out = ~failed & ((ep_len >= self.max_episode_length) | (nxt >= self.T - 1))
@@ -250,60 +258,53 @@ class TrackingEnv(VecEnv):
             self.reset_to(done_ids, frames, states)  # recomputes the observation
         else:
             self._obs = self._compute_obs()
-        log = {f"/reward/{k}": float(v.mean()) for k, v in terms.items()}
-        log.update({f"/termination/{k}": float(v.mean()) for k, v in flags.items()})
+        log = {f"/reward/{k}": v for k, v in terms.items()}
+        log.update({f"/termination/{k}": v for k, v in flags.items()})
         log.update({"/termination/time_out": float(time_out.mean()), "/sim/unstable": float(unstable.sum()),
                     "/sim/unstable_total": float(self._unstable_total),
                     "/sim/bad_actions_total": float(self._bad_actions_total)})
         extras = {"time_outs": torch.from_numpy(time_out.copy()), "log": log}
         return self._obs, torch.from_numpy(rew.astype(np.float32)), torch.from_numpy(done.astype(np.int64)), extras
 
-    def _reward(self, s: Sensed, prev: Sensed, rows: np.ndarray):
-        r, c, k = self._ref, self.cfg.reward, self._key
-        fps = self.hoi.cfg.control_hz
-        kp, kr, kv, kw = (a[rows] for a in self._r_key)
-        terms = {
-            "body": rewards.body_reward(s.body_pos[:, k], kp, s.body_rot[:, k], kr, s.body_linvel[:, k], kv,
-                                        s.body_angvel[:, k], kw, c),
-            "object": rewards.object_reward(s.obj_pos, r.obj_pos[rows], s.obj_rot, r.obj_rot[rows], s.obj_linvel,
-                                            r.obj_linvel[rows], s.obj_angvel, r.obj_angvel[rows], c),
-            "contact": rewards.contact_reward(s.c, r.c[rows], s.hand_dist, r.hand_dist[rows], c),
-            "interaction": rewards.interaction_reward(s.d, self._r_d[rows], c, self._r_w_ref[rows]),
-            "energy": rewards.energy_reward(
-                (self.worlds.qvel[:, self.hoi.hinge_qvel] - self._prev_hinge_qvel) * fps,
-                (s.obj_linvel - prev.obj_linvel) * fps, (s.obj_angvel - prev.obj_angvel) * fps, s.force_sum_n, c),
-        }
-        total = terms["body"] * terms["object"] * terms["contact"] * terms["interaction"] * terms["energy"]
-        terms["total"] = total
-        return total, terms
+    def _outcome(self, s: Sensed, prev: Sensed, rows: np.ndarray):
+        """Compiled rewards and terminations: ``(reward (N,), {term: mean}, {rule: fraction of worlds},
+        failed (N,) bool)``; updates the contact-loss counters."""
+        n, r, p = self.num_envs, self._ref, self._outcome_params
+        terms, flags = np.empty((n, len(TERMS))), np.empty((n, len(termination.RULES)), bool)
+        kp, kr, kv, kw = self._r_key
+        outcome_kernel(rows, len(KEY_BODIES), s.body_pos, s.body_rot, s.body_linvel, s.body_angvel, kp, kr, kv, kw,
+                       s.obj_pos, s.obj_rot, s.obj_linvel, s.obj_angvel, *self._r_obj, s.c, self._r_c, s.hand_dist,
+                       self._r_hand_dist, s.d, self._r_d, self._r_w_ref, self._r_d_terms[1], self.worlds.qvel,
+                       self.hoi.hinge_qvel.start, self._prev_hinge_qvel, prev.obj_linvel, prev.obj_angvel,
+                       s.force_sum_n, float(self.hoi.cfg.control_hz), self._term_pts, self._r_obj_pts, self._lost,
+                       p.reward, p.enabled, p.limits, terms, flags)
+        return (terms[:, -1], dict(zip(TERMS, terms.mean(0).tolist())),
+                dict(zip(termination.RULES, flags.mean(0).tolist())), flags.any(1))
 
     # ----------------------------------------------------------------- observations
     def _compute_obs(self) -> TensorDict:
-        s, n = self._sensed, self.num_envs
-        sim = ObsState(s.body_pos, s.body_rot, s.obj_pos, s.obj_rot, encode_d(s.d, self.cfg.d_encoding_decay), s.c,
-                       s.body_linvel, s.body_angvel, s.obj_linvel, s.obj_angvel)
-        tab = self._r_goal
-        goals = []
-        for k in self._offsets:
-            rows = np.minimum(self.row + k, self.T - 1)
-            goals.append(ObsState(tab.body_pos[rows], tab.body_rot[rows], tab.obj_pos[rows], tab.obj_rot[rows],
-                                  tab.d_enc[rows], tab.c[rows]))
-        dim = physical_size(s.body_pos.shape[1]) + len(goals) * goal_size(s.body_pos.shape[1])
-        crit = np.empty((n, dim + NUM_CRITIC_EXTRA), np.float32)  # policy observation, then the extras
-        with np.errstate(over="ignore"):  # float64 -> float32 on assignment; huge values are clipped below
-            observation(sim, goals, crit)
-            extra = crit[:, dim:]
-            extra[:, 0:2] = s.hand_force_n / 100.0
-            extra[:, 2] = s.force_sum_n / 100.0
-            extra[:, 3] = s.obj_on_floor
-            extra[:, 4] = self.episode_length_buf.numpy() / max(self.max_episode_length, 1)
-            extra[:, 5] = (self.T - 1 - self.row) / max(self.T - 1, 1)
-        clip = self.cfg.obs_clip
-        if not np.isfinite(crit).all():
-            np.nan_to_num(crit, copy=False, nan=0.0, posinf=clip, neginf=-clip)
-        np.clip(crit, -clip, clip, out=crit)
+        """The observation TensorDict: ``policy`` (N, D) and ``critic`` (N, D + NUM_CRITIC_EXTRA) float32."""
+        n = self.num_envs
+        crit, dim = self._critic_array() if self.kernels else env_numpy.critic_array(self, NUM_CRITIC_EXTRA)
         return TensorDict({"policy": torch.from_numpy(crit[:, :dim].copy()), "critic": torch.from_numpy(crit)},
                           batch_size=[n])
+
+    def _critic_array(self) -> tuple[np.ndarray, int]:
+        """Clipped critic observations (N, D + NUM_CRITIC_EXTRA) float32 (the policy's D first) and D."""
+        s, n, tab = self._sensed, self.num_envs, self._r_goal
+        dim = physical_size(s.body_pos.shape[1]) + len(self._offsets) * goal_size(s.body_pos.shape[1])
+        extra = np.empty((n, NUM_CRITIC_EXTRA))
+        extra[:, 0:2] = s.hand_force_n / 100.0
+        extra[:, 2] = s.force_sum_n / 100.0
+        extra[:, 3] = s.obj_on_floor
+        extra[:, 4] = self.episode_length_buf.numpy() / max(self.max_episode_length, 1)
+        extra[:, 5] = (self.T - 1 - self.row) / max(self.T - 1, 1)
+        crit = np.empty((n, dim + NUM_CRITIC_EXTRA), np.float32)  # policy observation, then the extras
+        goal_rows = np.minimum(self.row[None, :] + self._offsets[:, None], self.T - 1)
+        observation_kernel(s.body_pos, s.body_rot, s.obj_pos, s.obj_rot, s.d, s.c, s.body_linvel, s.body_angvel,
+                           s.obj_linvel, s.obj_angvel, float(self.cfg.d_encoding_decay), tab.body_pos, tab.body_rot,
+                           tab.obj_pos, tab.obj_rot, tab.d_enc, tab.c, goal_rows, extra, float(self.cfg.obs_clip), crit)
+        return crit, dim
 
     def get_observations(self) -> TensorDict:
         return self._obs
@@ -330,7 +331,7 @@ class TrackingEnv(VecEnv):
             cfg.max_episode_steps = self.T + 1
             cfg.num_threads = 1
             cfg.record_rollouts = True
-            self._eval_env = TrackingEnv(self.hoi, self._ref, cfg, 1, 0, self.direction)
+            self._eval_env = TrackingEnv(self.hoi, self._ref, cfg, 1, 0, self.direction, self.kernels)
         env = self._eval_env
         env.set_reference(self._ref)
         if start_frame is None:

@@ -13,6 +13,10 @@ goal per offset k (21 J + 20):
     rotation difference (6) and position difference (3); encoded d difference (3 J); contact
     difference (2); raw reference joint rotations (6 J), positions (3 J), object rotation (6) and
     position (3).
+
+:func:`observation` is the plain-numpy version; :func:`observation_kernel` (compiled, what the
+environment runs) computes the same numbers world by world, reading the goals straight from the
+reference tables and writing clipped float32.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 @dataclass
@@ -156,3 +161,137 @@ def observation(sim: ObsState, goals: list[ObsState], out: np.ndarray | None = N
         o = _put(out, o, hv[:, gv + j])
     assert o == physical_size(j) + ng * goal_size(j)
     return out
+
+
+@njit(cache=True, inline="always")
+def _w(out, n, k, v, clip):
+    """out[n, k] = v clipped to +-clip (NaN -> 0), as the float32 observation; returns k + 1."""
+    if v != v:
+        v = 0.0
+    elif v > clip:
+        v = clip
+    elif v < -clip:
+        v = -clip
+    out[n, k] = v
+    return k + 1
+
+
+@njit(cache=True, inline="always")
+def _wvec(out, n, k, v, clip):
+    for a in range(v.size):
+        k = _w(out, n, k, v[a], clip)
+    return k
+
+
+@njit(cache=True, inline="always")
+def _heading(hc, hs, x, y, z, out):
+    """out (3,) = heading_inverse @ (x, y, z) (the products in numpy's matmul order)."""
+    out[0] = hc * x + hs * y + 0.0 * z
+    out[1] = -hs * x + hc * y + 0.0 * z
+    out[2] = 0.0 * x + 0.0 * y + 1.0 * z
+
+
+@njit(cache=True, inline="always")
+def _heading_cols(hc, hs, rot, out):
+    """out (6,) = first two columns of heading_inverse @ rot (rot (3, >= 2)), row-major (3, 2)."""
+    for c in range(2):
+        x, y, z = rot[0, c], rot[1, c], rot[2, c]
+        out[c] = hc * x + hs * y + 0.0 * z
+        out[2 + c] = -hs * x + hc * y + 0.0 * z
+        out[4 + c] = 0.0 * x + 0.0 * y + 1.0 * z
+
+
+@njit(cache=True, inline="always")
+def _rot_diff(rot, rot_ref2, out):
+    """out (6,) = R^T R_ref for rot (3, 3) and the first two columns of R_ref (3, 2), row-major (3, 2)."""
+    for r in range(3):
+        for c in range(2):
+            out[2 * r + c] = rot[0, r] * rot_ref2[0, c] + rot[1, r] * rot_ref2[1, c] + rot[2, r] * rot_ref2[2, c]
+
+
+@njit(cache=True)
+def observation_kernel(body_pos, body_rot, obj_pos, obj_rot, d, c, body_linvel, body_angvel, obj_linvel, obj_angvel,
+                       decay, g_body_pos, g_body_rot2, g_obj_pos, g_obj_rot2, g_d_enc, g_c, goal_rows, extra, clip,
+                       out):
+    """Observations of N worlds (the layout of :func:`observation`) written into ``out`` (N, >= D + E), float32.
+
+    Sim (N rows): body_pos (N, J, 3) [m], body_rot (N, J, 3, 3), obj_pos (N, 3), obj_rot (N, 3, 3),
+    d (N, J, 3) raw joint-to-object vectors [m] (encoded here with ``decay`` [1/m], as
+    :func:`encode_d`), c (N, 2), velocities (N, J, 3) / (N, 3). Goal tables (T rows): g_body_pos
+    (T, J, 3), g_body_rot2 (T, J, 3, 2) first rotation columns, g_obj_pos (T, 3), g_obj_rot2 (T, 3, 2),
+    g_d_enc (T, J, 3) encoded, g_c (T, 2); goal_rows (G, N): the table row of goal g for world n.
+    extra (N, E) float64: written after the D observation columns. Every value is clipped to
+    +-clip with NaN -> 0 (the environment's nan_to_num + clip).
+    """
+    nw, nj = body_pos.shape[0], body_pos.shape[1]
+    ng = goal_rows.shape[0]
+    rel = np.empty((nj + 1, 3))  # sim joints then object, relative to the pelvis, heading frame
+    d_h = np.empty((nj, 3))  # sim encoded d, heading frame
+    g_rel = np.empty((nj + 1, 3))
+    v, cols = np.empty(3), np.empty(6)
+    for n in range(nw):
+        fx, fy = body_rot[n, 0, 0, 2], body_rot[n, 0, 1, 2]
+        norm = max(np.hypot(fx, fy), 1e-9)
+        hc, hs = fx / norm, fy / norm
+        rx, ry, rz = body_pos[n, 0, 0], body_pos[n, 0, 1], body_pos[n, 0, 2]
+        for j in range(nj):
+            _heading(hc, hs, body_pos[n, j, 0] - rx, body_pos[n, j, 1] - ry, body_pos[n, j, 2] - rz, rel[j])
+            dx, dy, dz = d[n, j, 0], d[n, j, 1], d[n, j, 2]
+            dn = np.sqrt(dx * dx + dy * dy + dz * dz)
+            f = np.exp(-decay * dn) / max(dn, 1e-9)
+            _heading(hc, hs, dx * f, dy * f, dz * f, d_h[j])
+        _heading(hc, hs, obj_pos[n, 0] - rx, obj_pos[n, 1] - ry, obj_pos[n, 2] - rz, rel[nj])
+        k = _w(out, n, 0, rz, clip)
+        for j in range(nj):
+            k = _wvec(out, n, k, rel[j], clip)
+        for j in range(nj):
+            _heading_cols(hc, hs, body_rot[n, j], cols)
+            k = _wvec(out, n, k, cols, clip)
+        for j in range(nj):
+            _heading(hc, hs, body_linvel[n, j, 0], body_linvel[n, j, 1], body_linvel[n, j, 2], v)
+            k = _wvec(out, n, k, v, clip)
+        for j in range(nj):
+            _heading(hc, hs, body_angvel[n, j, 0], body_angvel[n, j, 1], body_angvel[n, j, 2], v)
+            k = _wvec(out, n, k, v, clip)
+        k = _wvec(out, n, k, rel[nj], clip)
+        _heading_cols(hc, hs, obj_rot[n], cols)
+        k = _wvec(out, n, k, cols, clip)
+        _heading(hc, hs, obj_linvel[n, 0], obj_linvel[n, 1], obj_linvel[n, 2], v)
+        k = _wvec(out, n, k, v, clip)
+        _heading(hc, hs, obj_angvel[n, 0], obj_angvel[n, 1], obj_angvel[n, 2], v)
+        k = _wvec(out, n, k, v, clip)
+        for j in range(nj):
+            k = _wvec(out, n, k, d_h[j], clip)
+        k = _w(out, n, k, c[n, 0], clip)
+        k = _w(out, n, k, c[n, 1], clip)
+        for g in range(ng):
+            t = goal_rows[g, n]
+            for j in range(nj):
+                _heading(hc, hs, g_body_pos[t, j, 0] - rx, g_body_pos[t, j, 1] - ry, g_body_pos[t, j, 2] - rz, g_rel[j])
+            _heading(hc, hs, g_obj_pos[t, 0] - rx, g_obj_pos[t, 1] - ry, g_obj_pos[t, 2] - rz, g_rel[nj])
+            for j in range(nj):
+                _rot_diff(body_rot[n, j], g_body_rot2[t, j], cols)
+                k = _wvec(out, n, k, cols, clip)
+            for j in range(nj):
+                for a in range(3):
+                    k = _w(out, n, k, g_rel[j, a] - rel[j, a], clip)
+            _rot_diff(obj_rot[n], g_obj_rot2[t], cols)
+            k = _wvec(out, n, k, cols, clip)
+            for a in range(3):
+                k = _w(out, n, k, g_rel[nj, a] - rel[nj, a], clip)
+            for j in range(nj):
+                _heading(hc, hs, g_d_enc[t, j, 0], g_d_enc[t, j, 1], g_d_enc[t, j, 2], v)
+                for a in range(3):
+                    k = _w(out, n, k, v[a] - d_h[j, a], clip)
+            k = _w(out, n, k, g_c[t, 0] - c[n, 0], clip)
+            k = _w(out, n, k, g_c[t, 1] - c[n, 1], clip)
+            for j in range(nj):
+                _heading_cols(hc, hs, g_body_rot2[t, j], cols)
+                k = _wvec(out, n, k, cols, clip)
+            for j in range(nj):
+                k = _wvec(out, n, k, g_rel[j], clip)
+            _heading_cols(hc, hs, g_obj_rot2[t], cols)
+            k = _wvec(out, n, k, cols, clip)
+            k = _wvec(out, n, k, g_rel[nj], clip)
+        for e in range(extra.shape[1]):
+            k = _w(out, n, k, extra[n, e], clip)

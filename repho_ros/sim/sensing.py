@@ -1,12 +1,19 @@
-"""What the environment reads from its worlds after a step or reset: kinematics, d_t, contacts."""
+"""What the environment reads from its worlds after a step or reset: kinematics, d_t, contacts.
+
+:func:`sense` runs one compiled kernel per call (:func:`_sense_kernel`: the MjData gather, body-origin
+velocities, nearest-surface vectors, hand distances and contact forces, world by world);
+:func:`sense_numpy` is the plain-numpy reference it is tested against.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numba import njit
 
 from repho_ros.sim.kinematics import norm_last, state_from_fields
+from repho_ros.sim.nearest import scratch, surface_vector
 
 
 @dataclass
@@ -42,8 +49,8 @@ class Sensed:
             getattr(self, f.name)[ids] = getattr(other, f.name)
 
 
-def sense(env, ids: np.ndarray | None) -> Sensed:
-    """Read worlds ``ids`` (None: all) of ``env.worlds`` into a :class:`Sensed`."""
+def sense_numpy(env, ids: np.ndarray | None) -> Sensed:
+    """Read worlds ``ids`` (None: all) of ``env.worlds`` into a :class:`Sensed` (plain numpy, cKDTree)."""
     w, hoi = env.worlds, env.hoi
     sel = slice(None) if ids is None else ids
     st = state_from_fields(hoi, w.xpos[sel], w.xmat[sel], w.cvel[sel], w.subtree_com[sel], env._obs_j)
@@ -59,3 +66,90 @@ def sense(env, ids: np.ndarray | None) -> Sensed:
     return Sensed(st.body_pos, st.body_rot, st.body_linvel, st.body_angvel, st.obj_pos, st.obj_rot, st.obj_linvel,
                   st.obj_angvel, d, hand_dist, hand_force, (hand_force > env.cfg.contact_force_n).astype(np.float64),
                   force_sum, floor)
+
+
+class SenseTables:
+    """What :func:`sense` needs of the model besides the worlds (built once per environment).
+
+    body_sel (J + 1,): MjData body of each observed joint, then the object. com_sel (J + 1,): the body
+    whose subtree com their ``cvel`` refers to (the humanoid root, then the object). left, right: hand
+    columns among the observed joints. sensor (4,): sensordata offsets of the ``lhand_obj``,
+    ``rhand_obj``, ``human_obj`` force sensors (force at +1..+3) and ``obj_floor``.
+    """
+
+    def __init__(self, hoi, obs_joints: np.ndarray, hands: tuple[np.ndarray, np.ndarray], tree, points_m: np.ndarray):
+        ids = hoi.body_ids[np.asarray(obs_joints, np.int64)]
+        self.body_sel = np.append(ids, hoi.obj_body_id).astype(np.int64)
+        self.com_sel = np.array([int(hoi.body_ids[0])] * len(ids) + [hoi.obj_body_id], np.int64)
+        self.left, self.right = (np.asarray(h, np.int64) for h in hands)
+        self.sensor = np.array([hoi.sensor[k].start for k in ("lhand_obj", "rhand_obj", "human_obj", "obj_floor")],
+                               np.int64)
+        self.tree, self.points_m = tree.arrays, np.ascontiguousarray(points_m, np.float64)
+
+
+def sense(env, ids: np.ndarray | None) -> Sensed:
+    """Read worlds ``ids`` (None: all) of ``env.worlds`` into a :class:`Sensed` (compiled; equals
+    :func:`sense_numpy` up to rounding, with the same nearest surface points)."""
+    w, tab = env.worlds, env._sense_tables
+    ids = np.arange(w.n) if ids is None else np.asarray(ids, np.int64)
+    n, j = ids.size, tab.body_sel.size - 1
+    s = Sensed(np.empty((n, j, 3)), np.empty((n, j, 3, 3)), np.empty((n, j, 3)), np.empty((n, j, 3)),
+               np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, j, 3)),
+               np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n))
+    _sense_kernel(w.xpos, w.xmat, w.cvel, w.subtree_com, w.sensordata, ids, tab.body_sel, tab.com_sel, tab.tree,
+                  tab.points_m, tab.left, tab.right, tab.sensor, float(env.cfg.contact_force_n), s.body_pos, s.body_rot,
+                  s.body_linvel, s.body_angvel, s.obj_pos, s.obj_rot, s.obj_linvel, s.obj_angvel, s.d, s.hand_dist,
+                  s.hand_force_n, s.c, s.force_sum_n, s.obj_on_floor)
+    return s
+
+
+@njit(cache=True)
+def _sense_kernel(xpos, xmat, cvel, com, sensordata, ids, body_sel, com_sel, tree, points_m, left, right, sensor,
+                  contact_force_n, body_pos, body_rot, body_linvel, body_angvel, obj_pos, obj_rot, obj_linvel,
+                  obj_angvel, d, hand_dist, hand_force, c, force_sum, floor):
+    """Fill the :class:`Sensed` arrays (n rows) from MjData fields (N worlds) of worlds ``ids`` (n,).
+
+    xpos (N, nbody, 3), xmat (N, nbody, 9), cvel (N, nbody, 6) [rot; lin at the subtree com],
+    com (N, nbody, 3) subtree coms, sensordata (N, nsensordata). Body-origin linear velocity:
+    ``v = v_com + w x (p - com)``.
+    """
+    nj = body_sel.size - 1
+    stack, stack_d2 = scratch()
+    pos, rot, lin, ang = np.empty(3), np.empty((3, 3)), np.empty(3), np.empty(3)
+    for r in range(ids.size):
+        w = ids[r]
+        for m in range(nj + 1):
+            b, cb = body_sel[m], com_sel[m]
+            for a in range(3):
+                pos[a] = xpos[w, b, a]
+                ang[a] = cvel[w, b, a]
+                for e in range(3):
+                    rot[a, e] = xmat[w, b, 3 * a + e]
+            ox, oy, oz = pos[0] - com[w, cb, 0], pos[1] - com[w, cb, 1], pos[2] - com[w, cb, 2]
+            lin[0] = cvel[w, b, 3] + (ang[1] * oz - ang[2] * oy)
+            lin[1] = cvel[w, b, 4] + (ang[2] * ox - ang[0] * oz)
+            lin[2] = cvel[w, b, 5] + (ang[0] * oy - ang[1] * ox)
+            if m < nj:
+                body_pos[r, m], body_rot[r, m], body_linvel[r, m], body_angvel[r, m] = pos, rot, lin, ang
+            else:
+                obj_pos[r], obj_rot[r], obj_linvel[r], obj_angvel[r] = pos, rot, lin, ang
+        for m in range(nj):
+            surface_vector(tree, points_m, obj_pos[r], obj_rot[r], body_pos[r, m, 0], body_pos[r, m, 1],
+                           body_pos[r, m, 2], d[r, m], stack, stack_d2)
+        for h, cols in ((0, left), (1, right)):
+            best = np.inf
+            for m in cols:
+                dist = np.sqrt(d[r, m, 0] * d[r, m, 0] + d[r, m, 1] * d[r, m, 1] + d[r, m, 2] * d[r, m, 2])
+                best = min(best, dist)
+            hand_dist[r, h] = best
+        fl, fr, fh = sensor[0] + 1, sensor[1] + 1, sensor[2] + 1
+        rest = 0.0
+        for h, o in ((0, fl), (1, fr)):
+            f0, f1, f2 = sensordata[w, o], sensordata[w, o + 1], sensordata[w, o + 2]
+            hand_force[r, h] = np.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+            c[r, h] = 1.0 if hand_force[r, h] > contact_force_n else 0.0
+        for a in range(3):
+            e = sensordata[w, fh + a] - sensordata[w, fl + a] - sensordata[w, fr + a]
+            rest += e * e
+        force_sum[r] = hand_force[r, 0] + hand_force[r, 1] + np.sqrt(rest)
+        floor[r] = 1.0 if sensordata[w, sensor[3]] > 0 else 0.0
