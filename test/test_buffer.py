@@ -96,6 +96,21 @@ def test_backward_updates_land_on_the_unreversed_frames():
     assert has.tolist() == [True, False] and q[0, 0] == pytest.approx(13.5)
 
 
+def test_update_far_from_the_input_frame_is_not_stored():
+    cfg = BufferConfig(min_update_score=0.5, skip_first_steps=0, skip_last_steps=0, min_rollout_steps=1,
+                       reward_window=1, score_decay=0.0, max_update_offset_m=0.2)
+    anchor = np.tile(np.arange(12.0)[:, None], (1, 3)) + 0.5  # equals _record's qpos: every state 0 m off
+    buf = AdaptiveBuffer(12, cfg, ("forward",), anchor_qpos=anchor, anchor_columns=(0,))
+    rec = _record("forward", 0, 10, terminated=False, reward=0.9)
+    rec.qpos[3, 0] += 0.15  # 15 cm off: kept
+    rec.qpos[4, 1] -= 0.25  # 25 cm off in y: dropped
+    assert buf.report([rec]) == 10
+    mask, qpos, _, _ = buf.updated_states()
+    assert mask.tolist() == [True] * 4 + [False] + [True] * 6 + [False] and qpos[3, 0] == pytest.approx(3.65)
+    unchecked = AdaptiveBuffer(12, cfg, ("forward",))  # no anchor: no check
+    assert unchecked.report([rec]) == 11
+
+
 def test_updates_off_stores_nothing():
     buf = AdaptiveBuffer(30, BufferConfig(kinematic_updates="off", min_rollout_steps=1))
     buf.report([_record("forward", 0, 20, terminated=False)])

@@ -71,6 +71,17 @@ def test_hand_contact_markers():
     assert ref.c.max() == 0.0 and ref.hand_dist.min() > 0.3
 
 
+def test_carried_object_makes_nearby_hands_contacts():
+    from repho_ros.sim.reference import reference_contacts
+
+    cfg = SimConfig()  # touch < 3 cm; while carried (lowest point > 3 cm) also < 15 cm
+    hand = np.array([[0.10, 0.02], [0.10, 0.02], [0.10, 0.20], [0.16, 0.14]])
+    lowest = np.array([0.0, 0.05, 0.05, 0.05])
+    np.testing.assert_array_equal(reference_contacts(hand, lowest, cfg), [[0, 1], [1, 1], [1, 0], [0, 1]])
+    off = SimConfig(carry_contact_m=0.0)
+    np.testing.assert_array_equal(reference_contacts(hand, lowest, off), [[0, 1], [0, 1], [0, 0], [0, 0]])
+
+
 def test_reversed_view_is_consistent(moving, hoi):
     ref = Reference.from_sequence(moving, hoi)
     rev = ref.reversed()

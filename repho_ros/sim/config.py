@@ -51,6 +51,15 @@ class SimConfig:
     num_object_points: int = doc_field(1024, "object surface points for d_t / object errors")
     object_points_seed: int = doc_field(0, "seed of the object surface sampling")
     ref_contact_m: float = doc_field(0.03, "reference hand contact when a hand joint is this close to the object surface [m]")
+    carry_contact_m: float = doc_field(0.15, "while the reference object is off the floor (carried), a hand this close "
+                                       "to it is a reference contact too: something must hold it [m] (0 = off)")
+    object_above_floor: bool = doc_field(True, "lift reference object poses that sink into the floor (z = 0) until "
+                                         "their lowest surface point is on it (noisy reconstructions often sink)")
+    settle_resting_object: bool = doc_field(True, "turn a reference object resting on the floor into its nearest "
+                                            "stable resting pose, on the floor (a tilted resting box would topple)")
+    resting_clearance_m: float = doc_field(0.05, "the reference object rests when its lowest point is below this [m]")
+    carry_clearance_m: float = doc_field(0.03, "the reference object is off the floor when its lowest surface point "
+                                         "is this high [m]")
     solver_iterations: int = doc_field(20, "MuJoCo constraint solver iterations")
     integrator: str = doc_field("implicitfast", "MuJoCo integrator")
     contact_cone: str = doc_field("pyramidal", "MuJoCo friction cone: pyramidal | elliptic")

@@ -13,11 +13,28 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from repho_ros.errors import InputError
+from repho_ros.sim.cleanup import clean_object_poses
 from repho_ros.sim.kinematics import (BodyState, SurfaceQuery, finite_difference_qvel, hand_distances,
-                                      state_from_qpos)
+                                      object_points_world, state_from_qpos)
 from repho_ros.sim.retarget import seq_to_qpos
 
 _VELOCITIES = ("qvel", "body_linvel", "body_angvel", "obj_linvel", "obj_angvel")
+
+
+def reference_contacts(hand_dist: np.ndarray, obj_lowest_z: np.ndarray, cfg) -> np.ndarray:
+    """Hand contact markers (T, 2) in {0, 1} from hand-object distances (T, 2) [m] and the object's lowest
+    surface point height (T,) [m].
+
+    A hand touches when it is within ``cfg.ref_contact_m`` of the surface, and also, while the object is
+    off the floor (lowest point above ``cfg.carry_clearance_m``), when it is within ``cfg.carry_contact_m``:
+    a carried object is held by the hands near it, even where a noisy reconstruction leaves them
+    centimetres off its surface.
+    """
+    touch = hand_dist < cfg.ref_contact_m
+    if cfg.carry_contact_m > 0:
+        carried = (np.asarray(obj_lowest_z) > cfg.carry_clearance_m)[:, None]
+        touch |= carried & (hand_dist < cfg.carry_contact_m)
+    return touch.astype(np.float64)
 
 
 @dataclass
@@ -32,9 +49,9 @@ class Reference:
         body_angvel (T, 52, 3) [rad/s]; obj_pos (T, 3), obj_rot (T, 3, 3), obj_linvel (T, 3),
         obj_angvel (T, 3): world frame.
         d: (T, 52, 3) vector from each joint to the nearest object surface point [m].
-        c: (T, 2) hand contact markers (left, right) in {0, 1}.
+        c: (T, 2) hand contact markers (left, right) in {0, 1}: see :func:`reference_contacts`.
         hand_dist: (T, 2) closest hand-joint distance to the object surface [m] (over the hand joints
-            in ``hoi.obs_joints``); ``c = hand_dist < hoi.cfg.ref_contact_m``.
+            in ``hoi.obs_joints``).
     """
 
     fps: float
@@ -60,9 +77,11 @@ class Reference:
 
     @staticmethod
     def from_sequence(seq, hoi) -> "Reference":
-        """Forward reference of a sequence (qvel by central differences at ``seq.fps``)."""
+        """Forward reference of a sequence (qvel by central differences at ``seq.fps``), after the object
+        pose clean-up of :func:`repho_ros.sim.cleanup.clean_object_poses` (SimConfig switches)."""
         seq.validate(seq.name)
-        return Reference.from_qpos(hoi, seq_to_qpos(seq, hoi), None, seq.fps)
+        qpos = clean_object_poses(hoi, seq_to_qpos(seq, hoi), seq.obj.mesh, seq.obj.scale)
+        return Reference.from_qpos(hoi, qpos, None, seq.fps)
 
     @staticmethod
     def from_qpos(hoi, qpos: np.ndarray, qvel: np.ndarray | None, fps: float) -> "Reference":
@@ -84,10 +103,11 @@ class Reference:
         query = SurfaceQuery(hoi.obj.points_m)
         d = query.vectors(st.body_pos, st.obj_pos, st.obj_rot)
         hand = hand_distances(d[:, list(hoi.obs_joints)], hoi.obs_joints)
+        lowest_z = object_points_world(hoi.obj.points_m, st.obj_pos, st.obj_rot)[..., 2].min(-1)
         t = qpos.shape[0]
         return Reference(float(fps), "forward", np.arange(t), qpos, qvel, st.body_pos, st.body_rot, st.body_linvel,
                          st.body_angvel, st.obj_pos, st.obj_rot, st.obj_linvel, st.obj_angvel, d,
-                         (hand < hoi.cfg.ref_contact_m).astype(np.float64), hand)
+                         reference_contacts(hand, lowest_z, hoi.cfg), hand)
 
     def reversed(self) -> "Reference":
         """The time-reversed view: rows in reverse order, velocities negated, direction flipped."""

@@ -57,8 +57,9 @@ class Refiner:
         self.hoi_model = build_model_for(seq, self.env_cfg.sim)
         self.base_reference = Reference.from_sequence(seq, self.hoi_model)
         self.reference = self.base_reference
-        self.buffer = buffer or AdaptiveBuffer(seq.num_frames, self.cfg.buffer,
-                                               directions=self.cfg.directions())
+        self.buffer = buffer or AdaptiveBuffer(
+            seq.num_frames, self.cfg.buffer, directions=self.cfg.directions(), anchor_qpos=self.base_reference.qpos,
+            anchor_columns=(0, self.hoi_model.obj_qpos.start))
         self.envs = {}
         for i, d in enumerate(self.directions):
             ref = self.reference if d == "forward" else self.reference.reversed()

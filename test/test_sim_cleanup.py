@@ -1,0 +1,79 @@
+"""Object pose clean-up of noisy references: sunken, tilted and body-penetrating resting objects."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from repho_ros.data.rotations import axis_angle_to_matrix, matrix_to_quat, quat_to_matrix, rot_z
+from repho_ros.sim import Reference, SimConfig, build_model_for, seq_to_qpos
+from repho_ros.sim.cleanup import clean_object_poses, push_out_of_body, settle_rotations, stable_down_directions
+from test.fixtures import standing_box_sequence
+
+
+@pytest.fixture(scope="module")
+def seq():
+    return standing_box_sequence(4)  # a 30 cm cube resting 0.6 m in front of a standing humanoid
+
+
+@pytest.fixture(scope="module")
+def hoi(seq):
+    return build_model_for(seq, SimConfig(preset="body"))
+
+
+def _obj(hoi, qpos):
+    o = hoi.obj_qpos.start
+    return qpos[:, o:o + 3], quat_to_matrix(qpos[:, o + 3:o + 7])
+
+
+def test_clean_sequence_is_unchanged(seq, hoi):
+    q = seq_to_qpos(seq, hoi)
+    np.testing.assert_allclose(clean_object_poses(hoi, q, seq.obj.mesh, 1.0), q, atol=1e-9)
+
+
+def test_sunken_object_is_lifted_onto_the_floor(seq, hoi):
+    q = seq_to_qpos(seq, hoi)
+    o = hoi.obj_qpos.start
+    q[:, o + 2] = [0.10, 0.15, 0.17, 0.30]  # 5 cm sunken, resting, floating 2 cm, held 15 cm up
+    off = SimConfig(preset="body", settle_resting_object=False)
+    out = clean_object_poses(build_model_for(seq, off), q, seq.obj.mesh, 1.0)
+    np.testing.assert_allclose(out[:, o + 2], [0.15, 0.15, 0.17, 0.30], atol=1e-9)
+    out = clean_object_poses(hoi, q, seq.obj.mesh, 1.0)  # settling also drops the 2 cm float
+    np.testing.assert_allclose(out[:, o + 2], [0.15, 0.15, 0.15, 0.30], atol=1e-9)
+
+
+def test_tilted_resting_box_is_turned_onto_a_face_keeping_its_heading(seq, hoi):
+    q = seq_to_qpos(seq, hoi)
+    o = hoi.obj_qpos.start
+    tilt = rot_z(np.full(4, 0.7)) @ axis_angle_to_matrix(np.tile([0.35, 0.0, 0.0], (4, 1)))  # 20 deg, yaw 0.7
+    q[:, o + 3:o + 7] = matrix_to_quat(tilt)
+    pos, rot = _obj(hoi, clean_object_poses(hoi, q, seq.obj.mesh, 1.0))
+    np.testing.assert_allclose(rot, rot_z(np.full(4, 0.7)), atol=1e-6)  # upright, the same heading
+    np.testing.assert_allclose(pos[:, 2], 0.15, atol=1e-6)  # on a face: centre 15 cm up
+
+
+def test_one_resting_pose_per_spell(seq):
+    down = stable_down_directions(seq.obj.mesh, 1.0)
+    assert len(down) == 6  # a cube rests on any face
+    # 40 then 50 degrees about x: frame by frame the nearest face would flip; over the spell it is the bottom
+    rot = axis_angle_to_matrix(np.array([[np.radians(40.0), 0, 0], [np.radians(50.0), 0, 0]]))
+    out = settle_rotations(rot, down)
+    np.testing.assert_allclose(out, np.tile(np.eye(3), (2, 1, 1)), atol=1e-6)
+
+
+def test_object_around_the_feet_is_slid_out_horizontally(seq, hoi):
+    q = seq_to_qpos(seq, hoi)[:1]
+    o = hoi.obj_qpos.start
+    q[0, o:o + 3] = [0.0, -0.12, 0.15]  # the cube's near face 3 cm into the legs
+    out = push_out_of_body(hoi, q)
+    assert out[0, o + 2] == q[0, o + 2]  # horizontal only
+    assert -(out[0, o + 1] - q[0, o + 1]) == pytest.approx(0.12)  # pushed forward (-y) by the 12 cm cap
+    np.testing.assert_allclose(out[0, :o], q[0, :o])  # the human is untouched
+
+
+def test_reference_from_sequence_applies_the_cleanup(seq, hoi):
+    noisy = standing_box_sequence(4)
+    noisy.obj.trans_m[:, 2] = 0.1  # sunken by 5 cm
+    ref = Reference.from_sequence(noisy, hoi)
+    np.testing.assert_allclose(ref.obj_pos[:, 2], 0.15, atol=1e-9)
+    assert np.abs(ref.obj_linvel).max() < 1e-9
