@@ -98,15 +98,18 @@ def test_backward_updates_land_on_the_unreversed_frames():
 
 def test_update_far_from_the_input_frame_is_not_stored():
     cfg = BufferConfig(min_update_score=0.5, skip_first_steps=0, skip_last_steps=0, min_rollout_steps=1,
-                       reward_window=1, score_decay=0.0, max_update_offset_m=0.2)
-    anchor = np.tile(np.arange(12.0)[:, None], (1, 3)) + 0.5  # equals _record's qpos: every state 0 m off
-    buf = AdaptiveBuffer(12, cfg, ("forward",), anchor_qpos=anchor, anchor_columns=(0,))
-    rec = _record("forward", 0, 10, terminated=False, reward=0.9)
-    rec.qpos[3, 0] += 0.15  # 15 cm off: kept
-    rec.qpos[4, 1] -= 0.25  # 25 cm off in y: dropped
-    assert buf.report([rec]) == 10
+                       reward_window=1, score_decay=0.0, max_update_root_offset_m=0.1, max_update_object_offset_m=0.25)
+    anchor = np.tile(np.arange(12.0)[:, None], (1, 6)) + 0.5  # equals _record's qpos: every state 0 m off
+    buf = AdaptiveBuffer(12, cfg, ("forward",), anchor_qpos=anchor, root_column=0, object_column=3)
+    rec = _record("forward", 0, 10, terminated=False, reward=0.9, nq=6)
+    rec.qpos[3, 0] += 0.08  # pelvis 8 cm off: kept
+    rec.qpos[4, 1] -= 0.12  # pelvis 12 cm off in y: dropped
+    rec.qpos[5, 4] += 0.2  # object 20 cm off: kept
+    rec.qpos[6, 5] += 0.3  # object 30 cm off: dropped
+    assert buf.report([rec]) == 9
     mask, qpos, _, _ = buf.updated_states()
-    assert mask.tolist() == [True] * 4 + [False] + [True] * 6 + [False] and qpos[3, 0] == pytest.approx(3.65)
+    assert mask.tolist() == [True] * 4 + [False, True, False] + [True] * 4 + [False]
+    assert qpos[3, 0] == pytest.approx(3.58)
     unchecked = AdaptiveBuffer(12, cfg, ("forward",))  # no anchor: no check
     assert unchecked.report([rec]) == 11
 

@@ -46,9 +46,10 @@ class BufferConfig:
     length_ema: float = doc_field(0.3, "EMA rate of the per-frame normalised rollout length")
     kinematic_updates: str = doc_field("init_target", "off | init (start states only) | init_target (also tracking targets)")
     min_update_score: float = doc_field(0.5, "a state must score above this to update a frame")
-    max_update_offset_m: float = doc_field(0.2, "a state whose pelvis or object is farther than this from the input "
-                                           "frame's is not stored (a correction of noise, not another motion) [m]; "
-                                           "0 = no check")
+    max_update_root_offset_m: float = doc_field(0.1, "a state whose pelvis is farther than this from the input "
+                                                "frame's is not stored (a correction of noise, not another motion) [m]; "
+                                                "0 = no check")
+    max_update_object_offset_m: float = doc_field(0.25, "the same for the object position [m]; 0 = no check")
     reward_window: int = doc_field(10, "steps of reward averaged into a state's score")
     skip_first_steps: int = doc_field(5, "states this close to the episode start are not stored")
     skip_last_steps: int = doc_field(10, "states this close to a failure are not stored")
@@ -64,13 +65,14 @@ class AdaptiveBuffer:
         num_frames: T, frames in the sequence.
         cfg: settings.
         directions: directions that sample from this buffer.
-        anchor_qpos: optional (T, nq) input states; with ``anchor_columns`` (first qpos column of each
-            checked xyz position, e.g. the pelvis and the object) a state farther than
-            ``cfg.max_update_offset_m`` from its input frame never updates it.
+        anchor_qpos: optional (T, nq) input states; a state whose pelvis (xyz at qpos column
+            ``root_column``) or object (``object_column``) is farther from its input frame's than
+            ``cfg.max_update_root_offset_m`` / ``max_update_object_offset_m`` never updates it.
     """
 
     def __init__(self, num_frames: int, cfg: BufferConfig | None = None, directions: tuple[str, ...] = DIRECTIONS,
-                 anchor_qpos: np.ndarray | None = None, anchor_columns: tuple[int, ...] = ()):
+                 anchor_qpos: np.ndarray | None = None, root_column: int | None = None,
+                 object_column: int | None = None):
         if num_frames < 2:
             raise ValueError(f"a buffer needs at least 2 frames, got {num_frames}")
         self.cfg = cfg or BufferConfig()
@@ -92,7 +94,9 @@ class AdaptiveBuffer:
         self.qvel: np.ndarray | None = None
         self.num_reports = 0
         self.anchor_qpos = None if anchor_qpos is None else np.asarray(anchor_qpos, np.float64)
-        self.anchor_columns = tuple(int(c) for c in anchor_columns)
+        self.anchor_limits = tuple((int(c), lim) for c, lim in ((root_column, self.cfg.max_update_root_offset_m),
+                                                                (object_column, self.cfg.max_update_object_offset_m))
+                                   if c is not None and lim > 0)
         if self.anchor_qpos is not None and len(self.anchor_qpos) != t:
             raise ValueError(f"anchor_qpos has {len(self.anchor_qpos)} frames, the buffer {t}")
 
@@ -222,13 +226,12 @@ class AdaptiveBuffer:
         return int(len(idx))
 
     def _near_input(self, qpos: np.ndarray, frames: np.ndarray) -> np.ndarray:
-        """(L+1,) whether each state's anchored positions (xyz at ``anchor_columns`` of qpos) are within
-        ``max_update_offset_m`` of the input frame's; all True without an anchor."""
-        limit = self.cfg.max_update_offset_m
-        if self.anchor_qpos is None or limit <= 0 or not self.anchor_columns:
-            return np.ones(len(frames), bool)
+        """(L+1,) whether each state's pelvis and object positions (xyz from qpos columns ``root_column``
+        and ``object_column``) are within their limits of the input frame's; all True without an anchor."""
         ok = np.ones(len(frames), bool)
-        for c in self.anchor_columns:
+        if self.anchor_qpos is None:
+            return ok
+        for c, limit in self.anchor_limits:
             ok &= np.linalg.norm(qpos[:, c:c + 3] - self.anchor_qpos[frames, c:c + 3], axis=1) <= limit
         return ok
 

@@ -59,7 +59,7 @@ class Refiner:
         self.reference = self.base_reference
         self.buffer = buffer or AdaptiveBuffer(
             seq.num_frames, self.cfg.buffer, directions=self.cfg.directions(), anchor_qpos=self.base_reference.qpos,
-            anchor_columns=(0, self.hoi_model.obj_qpos.start))
+            root_column=0, object_column=self.hoi_model.obj_qpos.start)
         self.envs = {}
         for i, d in enumerate(self.directions):
             ref = self.reference if d == "forward" else self.reference.reversed()
