@@ -9,9 +9,11 @@ environment's own cost per world and control step. ``--python-only`` instead tim
 own work alone: ``TrackingEnv.step`` with the physics call skipped (worlds frozen at their reset
 states; resets still happen at the clip end), as main-thread CPU time (``time.thread_time``, median
 per step). Other load on a shared machine still moves it by 10-20 %: compare runs made back to back.
+``--numpy`` runs the environment's plain-numpy path (``TrackingEnv(kernels=False)``) instead of its
+compiled kernels (for before/after comparisons).
 Usage:
   python bench/env_throughput.py [--envs 64,256] [--steps 30] [--blocks 8] [--threads 0] [--presets full,body]
-  python bench/env_throughput.py --python-only [--envs 64,128] [--presets body,full]
+  python bench/env_throughput.py --python-only [--envs 64,128] [--presets body,full] [--numpy]
 """
 
 from __future__ import annotations
@@ -51,8 +53,8 @@ class _Raw:
 
 
 class _Env:
-    def __init__(self, hoi, ref, n: int, threads: int):
-        self.env = TrackingEnv(hoi, ref, EnvConfig(num_threads=threads), n, seed=0)
+    def __init__(self, hoi, ref, n: int, threads: int, kernels: bool = True):
+        self.env = TrackingEnv(hoi, ref, EnvConfig(num_threads=threads), n, seed=0, kernels=kernels)
         self.a = torch.zeros(n, self.env.num_actions)
         self.n = n
 
@@ -65,12 +67,13 @@ class _Env:
         return rate
 
 
-def measure(hoi, ref, n: int, steps: int, threads: int, blocks: int) -> tuple[float, float, float]:
+def measure(hoi, ref, n: int, steps: int, threads: int, blocks: int,
+            kernels: bool = True) -> tuple[float, float, float]:
     """Best raw and env rates over ``blocks`` interleaved blocks, and the median per-block ratio.
 
     Interleaving and taking the best block keep other load on the machine out of the ratio.
     """
-    raw, env = _Raw(hoi, ref, n, threads), _Env(hoi, ref, n, threads)
+    raw, env = _Raw(hoi, ref, n, threads), _Env(hoi, ref, n, threads, kernels)
     raw.run(3)
     env.run(3)
     r, e = [], []
@@ -80,9 +83,9 @@ def measure(hoi, ref, n: int, steps: int, threads: int, blocks: int) -> tuple[fl
     return max(r), max(e), float(np.median(np.array(e) / np.array(r)))
 
 
-def python_only(hoi, ref, n: int, threads: int, steps: int = 300) -> float:
+def python_only(hoi, ref, n: int, threads: int, steps: int = 300, kernels: bool = True) -> float:
     """Median main-thread CPU time [us] per world and control step of TrackingEnv.step without physics."""
-    env = _Env(hoi, ref, n, threads)
+    env = _Env(hoi, ref, n, threads, kernels)
     env.run(3)
     env.env.worlds.batch.step = lambda nstep, stage: None  # physics skipped; everything else runs
     times = []
@@ -104,6 +107,7 @@ def main() -> None:
     ap.add_argument("--presets", default="full,body")
     ap.add_argument("--frames", type=int, default=120, help="reference length (standing fixture)")
     ap.add_argument("--python-only", action="store_true", help="time the environment's own work (no physics)")
+    ap.add_argument("--numpy", action="store_true", help="the environment's plain-numpy path (kernels=False)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     seq = standing_box_sequence(args.frames)
@@ -114,7 +118,8 @@ def main() -> None:
             for preset in args.presets.split(","):
                 hoi = build_model_for(seq, SimConfig(preset=preset))
                 ref = Reference.from_sequence(seq, hoi)
-                print(f"{preset:<6} {n:>6d} {python_only(hoi, ref, n, args.threads):>35.1f}", flush=True)
+                us = python_only(hoi, ref, n, args.threads, kernels=not args.numpy)
+                print(f"{preset:<6} {n:>6d} {us:>35.1f}", flush=True)
         return
     print(f"cores={os.cpu_count()} physics_threads={threads} steps/block={args.steps} blocks={args.blocks} "
           f"(control steps/s = worlds x control steps per second; 1 control step = 4 x mj_step)")
@@ -124,7 +129,7 @@ def main() -> None:
         for preset in args.presets.split(","):
             hoi = build_model_for(seq, SimConfig(preset=preset))
             ref = Reference.from_sequence(seq, hoi)
-            raw, env, med = measure(hoi, ref, n, args.steps, args.threads, args.blocks)
+            raw, env, med = measure(hoi, ref, n, args.steps, args.threads, args.blocks, not args.numpy)
             print(f"{preset:<6} {hoi.nu:>9d} {n:>6d} {raw:>12.0f} {env:>12.0f} {env / raw:>6.2f} {med:>7.2f} "
                   f"{1e6 * (1 / env - 1 / raw):>12.1f}", flush=True)
 

@@ -214,3 +214,16 @@ def test_env_kernels_match_the_numpy_path():
         for k, v in b[3]["log"].items():
             assert a[3]["log"][k] == pytest.approx(v, rel=1e-6, abs=1e-9), k
     np.testing.assert_allclose(fast.worlds.qpos, slow.worlds.qpos, atol=1e-9)
+
+
+def test_unstable_flags_match_numpy():
+    from repho_ros.sim.worlds import _flag_unstable, unstable_numpy
+
+    rng = np.random.default_rng(4)
+    qpos, qvel, qacc = rng.normal(size=(8, 9)), rng.normal(size=(8, 7)) * 50, rng.normal(size=(8, 7))
+    qpos[1, 3], qvel[2, 0], qvel[3, 6], qacc[4, 2], qvel[5, 1] = np.nan, np.inf, 250.0, -np.inf, np.nan
+    bad = np.zeros(8, bool)
+    bad[7] = True  # flags already set stay set
+    _flag_unstable(qpos, qvel, qacc, 200.0, bad)
+    assert bad.tolist() == [False, True, True, True, True, True, False, True]
+    np.testing.assert_array_equal(bad[:7], unstable_numpy(qpos, qvel, qacc, 200.0)[:7])

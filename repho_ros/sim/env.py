@@ -195,11 +195,12 @@ class TrackingEnv(VecEnv):
         fwd_v = qvel if self.direction == "forward" else -qvel
         if self.cfg.record_rollouts:
             self.recorder.start(ids, self._ref.frames[rows], qpos, fwd_v)
-        fresh = sense(self, ids) if self.kernels else sense_numpy(self, ids)
         if self._sensed is None:
-            self._sensed = fresh
+            self._sensed = sense(self, ids) if self.kernels else sense_numpy(self, ids)
+        elif self.kernels:
+            sense(self, ids, into=self._sensed)
         else:
-            self._sensed.assign(ids, fresh)
+            self._sensed.assign(ids, sense_numpy(self, ids))
 
     def reset(self):
         """Reset every world to sampled starts; returns ``(observations, extras)``."""

@@ -87,27 +87,32 @@ class SenseTables:
         self.tree, self.points_m = tree.arrays, np.ascontiguousarray(points_m, np.float64)
 
 
-def sense(env, ids: np.ndarray | None) -> Sensed:
-    """Read worlds ``ids`` (None: all) of ``env.worlds`` into a :class:`Sensed` (compiled; equals
-    :func:`sense_numpy` up to rounding, with the same nearest surface points)."""
+def sense(env, ids: np.ndarray | None, into: Sensed | None = None) -> Sensed:
+    """Read worlds ``ids`` (None: all) of ``env.worlds`` into a new :class:`Sensed` (compiled; equals
+    :func:`sense_numpy` up to rounding, with the same nearest surface points), or into rows ``ids``
+    of ``into`` (a Sensed of all worlds, returned)."""
     w, tab = env.worlds, env._sense_tables
     ids = np.arange(w.n) if ids is None else np.asarray(ids, np.int64)
     n, j = ids.size, tab.body_sel.size - 1
-    s = Sensed(np.empty((n, j, 3)), np.empty((n, j, 3, 3)), np.empty((n, j, 3)), np.empty((n, j, 3)),
-               np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, j, 3)),
-               np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n))
-    _sense_kernel(w.xpos, w.xmat, w.cvel, w.subtree_com, w.sensordata, ids, tab.body_sel, tab.com_sel, tab.tree,
-                  tab.points_m, tab.left, tab.right, tab.sensor, float(env.cfg.contact_force_n), s.body_pos, s.body_rot,
-                  s.body_linvel, s.body_angvel, s.obj_pos, s.obj_rot, s.obj_linvel, s.obj_angvel, s.d, s.hand_dist,
-                  s.hand_force_n, s.c, s.force_sum_n, s.obj_on_floor)
+    if into is None:
+        s, out_rows = Sensed(np.empty((n, j, 3)), np.empty((n, j, 3, 3)), np.empty((n, j, 3)), np.empty((n, j, 3)),
+                             np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)),
+                             np.empty((n, j, 3)), np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2)), np.empty(n),
+                             np.empty(n)), np.arange(n)
+    else:
+        s, out_rows = into, ids
+    _sense_kernel(w.xpos, w.xmat, w.cvel, w.subtree_com, w.sensordata, ids, out_rows, tab.body_sel, tab.com_sel,
+                  tab.tree, tab.points_m, tab.left, tab.right, tab.sensor, float(env.cfg.contact_force_n), s.body_pos,
+                  s.body_rot, s.body_linvel, s.body_angvel, s.obj_pos, s.obj_rot, s.obj_linvel, s.obj_angvel, s.d,
+                  s.hand_dist, s.hand_force_n, s.c, s.force_sum_n, s.obj_on_floor)
     return s
 
 
 @njit(cache=True)
-def _sense_kernel(xpos, xmat, cvel, com, sensordata, ids, body_sel, com_sel, tree, points_m, left, right, sensor,
-                  contact_force_n, body_pos, body_rot, body_linvel, body_angvel, obj_pos, obj_rot, obj_linvel,
+def _sense_kernel(xpos, xmat, cvel, com, sensordata, ids, out_rows, body_sel, com_sel, tree, points_m, left, right,
+                  sensor, contact_force_n, body_pos, body_rot, body_linvel, body_angvel, obj_pos, obj_rot, obj_linvel,
                   obj_angvel, d, hand_dist, hand_force, c, force_sum, floor):
-    """Fill the :class:`Sensed` arrays (n rows) from MjData fields (N worlds) of worlds ``ids`` (n,).
+    """Fill rows ``out_rows`` (n,) of the :class:`Sensed` arrays from MjData fields (N worlds) of worlds ``ids`` (n,).
 
     xpos (N, nbody, 3), xmat (N, nbody, 9), cvel (N, nbody, 6) [rot; lin at the subtree com],
     com (N, nbody, 3) subtree coms, sensordata (N, nsensordata). Body-origin linear velocity:
@@ -116,8 +121,8 @@ def _sense_kernel(xpos, xmat, cvel, com, sensordata, ids, body_sel, com_sel, tre
     nj = body_sel.size - 1
     stack, stack_d2 = scratch()
     pos, rot, lin, ang = np.empty(3), np.empty((3, 3)), np.empty(3), np.empty(3)
-    for r in range(ids.size):
-        w = ids[r]
+    for i in range(ids.size):
+        w, r = ids[i], out_rows[i]
         for m in range(nj + 1):
             b, cb = body_sel[m], com_sel[m]
             for a in range(3):

@@ -13,6 +13,7 @@ import os
 import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
+from numba import njit
 
 from repho_ros.sim.kinematics import BodyState, state_from_fields
 
@@ -78,9 +79,7 @@ class Worlds:
         warn = self._warnings()
         bad |= warn > self._warn_count
         self._warn_count = warn
-        with np.errstate(invalid="ignore"):
-            bad |= ~np.isfinite(self.qpos).all(1) | ~np.isfinite(self.qvel).all(1) | ~np.isfinite(self.qacc).all(1)
-            bad |= ~(np.abs(self.qvel) <= self.max_abs_qvel).all(1)
+        _flag_unstable(self.qpos, self.qvel, self.qacc, self.max_abs_qvel, bad)
         return bad
 
     def body_state(self) -> BodyState:
@@ -90,3 +89,23 @@ class Worlds:
     def sensor(self, name: str) -> np.ndarray:
         """(N, dim) sensordata block of a named contact sensor of the model."""
         return self.sensordata[:, self.hoi.sensor[name]]
+
+
+def unstable_numpy(qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, max_abs_qvel: float) -> np.ndarray:
+    """(N,) bool: non-finite qpos (N, nq) or qacc (N, nv), or qvel (N, nv) non-finite or above max_abs_qvel."""
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(qpos).all(1) | ~np.isfinite(qvel).all(1) | ~np.isfinite(qacc).all(1)
+        return bad | ~(np.abs(qvel) <= max_abs_qvel).all(1)
+
+
+@njit(cache=True)
+def _flag_unstable(qpos, qvel, qacc, max_abs_qvel, bad):
+    """Set ``bad`` (N,) where :func:`unstable_numpy` is True (compiled; one pass over the live state)."""
+    for n in range(qpos.shape[0]):
+        ok = True
+        for i in range(qpos.shape[1]):
+            ok &= np.isfinite(qpos[n, i])
+        for i in range(qvel.shape[1]):
+            ok &= abs(qvel[n, i]) <= max_abs_qvel and np.isfinite(qacc[n, i])
+        if not ok:
+            bad[n] = True
