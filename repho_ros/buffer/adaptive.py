@@ -46,10 +46,10 @@ class BufferConfig:
     length_ema: float = doc_field(0.3, "EMA rate of the per-frame normalised rollout length")
     kinematic_updates: str = doc_field("init_target", "off | init (start states only) | init_target (also tracking targets)")
     min_update_score: float = doc_field(0.5, "a state must score above this to update a frame")
-    max_update_root_offset_m: float = doc_field(0.1, "a state whose pelvis is farther than this from the input "
+    max_update_root_offset_m: float = doc_field(0.0, "a state whose pelvis is farther than this from the input "
                                                 "frame's is not stored (a correction of noise, not another motion) [m]; "
-                                                "0 = no check")
-    max_update_object_offset_m: float = doc_field(0.25, "the same for the object position [m]; 0 = no check")
+                                                "0 = no check (the default: 0.1 and 0.2 lowered lift_box's SR-F)")
+    max_update_object_offset_m: float = doc_field(0.0, "the same for the object position [m]; 0 = no check")
     reward_window: int = doc_field(10, "steps of reward averaged into a state's score")
     skip_first_steps: int = doc_field(5, "states this close to the episode start are not stored")
     skip_last_steps: int = doc_field(10, "states this close to a failure are not stored")
