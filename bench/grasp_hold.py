@@ -7,7 +7,7 @@ Two experiments, each printing how far the object falls (relative to what holds 
    120 Hz physics rate. With soft contacts, friction does not stick: the box creeps down at a rate
    that falls with the squeeze force, and elliptic cones + impratio or the noslip solver remove it.
 2. ``humanoid``: the bundled lift_box ground truth (``generate("lift_box", 0)``) from just before the
-   lift to the end of the hold, the humanoid root moved along the reference (no balance needed),
+   lift to the end of the hold, the pelvis welded to a mocap body on the reference (no balance needed),
    the hinges PD-tracking the reference, optionally with each arm's hinges moved so the wrist goes
    ``squeeze`` metres toward the other wrist (damped least squares on the wrist Jacobian), an
    adhesion "grip" actuator on each palm, thumbs excluded from object contacts, noslip. Prints how
@@ -83,10 +83,11 @@ def squeeze_offsets(hoi, data, qpos: np.ndarray, squeeze_m: float, damping_m: fl
     return out
 
 
-def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip: int, density: float,
+def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip: int, mass_kg: float,
              first: int = 45, last: int = 170) -> dict:
     """Carry test: the lift_box ground truth from frame ``first`` (object on the floor, hands arriving) to
-    ``last``, the humanoid root moved kinematically along the reference, the hinges PD-tracking the
+    ``last``, the pelvis welded to a mocap body that follows the reference (no balance needed; a weld,
+    not overwritten coordinates, so the contact forces stay consistent), the hinges PD-tracking the
     reference plus the squeeze offsets while the reference hand touches the object.
 
     Args:
@@ -95,7 +96,7 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
             contact flag [N].
         thumbs: whether the (rigid, protruding) thumb and finger geoms collide with the object.
         noslip: MuJoCo noslip solver iterations (0 = off).
-        density: object density [kg/m^3].
+        mass_kg: object mass [kg] (0 = the SimConfig default for the suitcase).
     Returns:
         object position error [cm] at the end of the lift (frame 80) and mid-hold (frame 110), the
         largest wrist displacement from its reference up to frame 110 (the commanded squeeze included)
@@ -105,21 +106,26 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
     from repho_ros.synth import generate
 
     gt = generate("lift_box", 0)
-    hoi = build_model_for(gt, SimConfig(preset=preset, object_density_kg_m3=density))
+    hoi = build_model_for(gt, SimConfig(preset=preset, object_mass_kg=mass_kg))
     xml = hoi.xml.replace("</actuator>", "".join(
         f'<adhesion name="grip{s}" body="{b}" ctrlrange="0 1" gain="{grip_n}"/>\n'
         for s, b in enumerate(("left_wrist", "right_wrist"))) + "</actuator>")
+    xml = xml.replace("<worldbody>", '<worldbody>\n    <body name="anchor" mocap="true"/>', 1)
+    xml = xml.replace("</actuator>", '</actuator>\n  <equality><weld body1="anchor" body2="pelvis" solref="0.01 1"/>'
+                      "</equality>", 1)
     m = mujoco.MjModel.from_xml_string(xml)
+    obj_body = m.body("object").id  # the anchor shifts the body ids of hoi
     m.opt.noslip_iterations = noslip
     if not thumbs:
         for g in list(hoi.hand_geom_ids[0]) + list(hoi.hand_geom_ids[1]):
             if "wrist" not in m.body(m.geom_bodyid[g]).name:
                 m.geom_contype[g] = m.geom_conaffinity[g] = 0
     ref = Reference.from_sequence(gt, hoi)
-    d, d_ref = mujoco.MjData(m), mujoco.MjData(m)
+    d, d_ref, d_sq = mujoco.MjData(m), mujoco.MjData(m), mujoco.MjData(hoi.model)
     d.qpos[:], d.qvel[:] = ref.qpos[first], ref.qvel[first]
+    d.mocap_pos[0], d.mocap_quat[0] = ref.qpos[first, :3], ref.qpos[first, 3:7]
     oq, nh, sub = hoi.obj_qpos.start, hoi.nu, hoi.substeps
-    wrists = [int(hoi.body_ids[j]) for j in (20, 21)]
+    wrists = [m.body(n).id for n in ("left_wrist", "right_wrist")]
     hands = {int(m.geom_bodyid[g]) for side in hoi.hand_geom_ids for g in side}  # palms and fingers
     out = {"lag": 0.0}
     forces, f6 = [], np.zeros(6)
@@ -127,13 +133,13 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
         grip = ref.c[t + 1]
         d.ctrl[:nh] = ref.qpos[t + 1, hoi.hinge_qpos]
         if grip.all() and squeeze_m > 0:
-            d.ctrl[:nh] += squeeze_offsets(hoi, d_ref, ref.qpos[t + 1], squeeze_m)
+            d.ctrl[:nh] += squeeze_offsets(hoi, d_sq, ref.qpos[t + 1], squeeze_m)
         d.ctrl[nh:] = grip
         for k in range(sub):
             a = (k + 1) / sub
+            root = (1 - a) * ref.qpos[t, :7] + a * ref.qpos[t + 1, :7]
+            d.mocap_pos[0], d.mocap_quat[0] = root[:3], root[3:] / np.linalg.norm(root[3:])
             mujoco.mj_step(m, d)
-            d.qpos[:7] = (1 - a) * ref.qpos[t, :7] + a * ref.qpos[t + 1, :7]
-            d.qvel[:6] = ref.qvel[t + 1, :6]
         mujoco.mj_kinematics(m, d)
         d_ref.qpos[:] = ref.qpos[t + 1]
         mujoco.mj_kinematics(m, d_ref)
@@ -142,7 +148,7 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
         total = 0.0
         for i in range(d.ncon):
             b1, b2 = m.geom_bodyid[d.contact[i].geom1], m.geom_bodyid[d.contact[i].geom2]
-            other = b2 if b1 == hoi.obj_body_id else b1 if b2 == hoi.obj_body_id else -1
+            other = b2 if b1 == obj_body else b1 if b2 == obj_body else -1
             if other in hands:
                 mujoco.mj_contactForce(m, d, i, f6)
                 total += f6[0]
@@ -154,16 +160,16 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
     return out
 
 
-#: Carry-test cases: (label, squeeze m, adhesion grip N, thumbs collide, noslip iterations, density).
+#: Carry-test cases: (label, squeeze m, adhesion grip N, thumbs collide, noslip iterations, object mass kg;
+#: 0 = the SimConfig default, 3.6 kg for the bundled suitcase; 10.9 kg = density 200 over its solid volume).
 CARRY_CASES = (
-    ("PD on the reference", 0.0, 0.0, True, 0, 200.0),
-    ("squeeze 5 cm", 0.05, 0.0, True, 0, 200.0),
-    ("squeeze 10 cm + noslip", 0.10, 0.0, True, 10, 200.0),
-    ("squeeze 10 cm + noslip, density 80", 0.10, 0.0, True, 10, 80.0),
-    ("squeeze 15 cm + noslip, density 80", 0.15, 0.0, True, 10, 80.0),
-    ("palms only, squeeze 3 cm, grip 200 N, noslip", 0.03, 200.0, False, 10, 200.0),
-    ("palms only, squeeze 3 cm, grip 400 N, noslip", 0.03, 400.0, False, 10, 200.0),
-    ("palms only, squeeze 3 cm, grip 200 N, noslip, density 80", 0.03, 200.0, False, 10, 80.0),
+    ("PD on the reference, 10.9 kg", 0.0, 0.0, True, 0, 10.9),
+    ("squeeze 10 cm, 10.9 kg", 0.10, 0.0, True, 0, 10.9),
+    ("squeeze 10 cm + noslip, 10.9 kg", 0.10, 0.0, True, 10, 10.9),
+    ("palms only, squeeze 3 cm, grip 400 N, noslip, 10.9 kg", 0.03, 400.0, False, 10, 10.9),
+    ("PD on the reference, 3.6 kg", 0.0, 0.0, True, 0, 0.0),
+    ("squeeze 5 cm, 3.6 kg", 0.05, 0.0, True, 0, 0.0),
+    ("squeeze 10 cm, 3.6 kg", 0.10, 0.0, True, 0, 0.0),
 )
 
 
@@ -176,11 +182,11 @@ def main(argv=None) -> int:
     for name, (cone, imp, ns) in OPTIONS.items():
         for mass, force in ((10.9, 100.0), (10.9, 200.0), (10.9, 400.0), (4.0, 200.0)):
             print(f"| {name} | {mass} | {force:.0f} | {100 * paddles(force, mass, cone, imp, ns):.2f} |", flush=True)
-    print(f"\n## 2. humanoid ({args.preset} preset): lift_box GT frames 45-170, root moved along the reference\n")
+    print(f"\n## 2. humanoid ({args.preset} preset): lift_box GT frames 45-170, pelvis welded to the reference\n")
     print("| case | object error cm, frame 80 | frame 110 | max wrist offset cm (to 110) | hand normal force N (gripping, to 80) |\n"
           "|---|---|---|---|---|")
-    for label, squeeze, grip, thumbs, noslip, density in CARRY_CASES:
-        r = humanoid(args.preset, squeeze, grip, thumbs, noslip, density)
+    for label, squeeze, grip, thumbs, noslip, mass in CARRY_CASES:
+        r = humanoid(args.preset, squeeze, grip, thumbs, noslip, mass)
         print(f"| {label} | {r[80]:.0f} | {r[110]:.0f} | {r['lag']:.1f} | {r['force']:.0f} |", flush=True)
     return 0
 
