@@ -44,12 +44,12 @@ def test_surface_vectors_match_the_kdtree_query():
     pts = rng.normal(size=(1024, 3)) * 0.2
     q, pos, rot = rng.normal(size=(6, 32, 3)), rng.normal(size=(6, 3)) * 0.3, _rot(rng, 6)
     out = np.empty_like(q)
-    surface_vectors(PointTree(pts).arrays, pts, q, pos, rot, out)
+    surface_vectors(*PointTree(pts).arrays, pts, q, pos, rot, out)
     np.testing.assert_allclose(out, SurfaceQuery(pts).vectors(q, pos, rot), atol=1e-12)
     # by hand: a unit-cube corner at the origin of an object shifted by +2 x and turned 90 deg about z
     one = np.zeros((1, 3))
     vec = np.empty((1, 1, 3))
-    surface_vectors(PointTree(one).arrays, one, np.array([[[2.0, 1.0, 0.5]]]), np.array([[2.0, 0.0, 0.0]]),
+    surface_vectors(*PointTree(one).arrays, one, np.array([[[2.0, 1.0, 0.5]]]), np.array([[2.0, 0.0, 0.0]]),
                     rot_z(np.array([np.pi / 2])), vec)
     np.testing.assert_allclose(vec[0, 0], [0.0, -1.0, -0.5], atol=1e-12)
 

@@ -21,10 +21,10 @@ LEAF_SIZE = 8
 class PointTree:
     """Balanced kd-tree over points (P, 3).
 
-    Attributes (node arrays of length M):
+    Attributes (M nodes, node 0 the root):
         pts: (P, 3) the points in leaf order; ``index``: (P,) their rows in the input.
-        lo, hi: (M, 3) bounding box of each node's points. left, right: (M,) children (-1 at leaves).
-        start, end: (M,) each node's range in ``pts``.
+        boxes: (M, 6) bounding box of each node's points (low x y z, high x y z).
+        nodes: (M, 4) int64: children left, right (-1 at leaves) and the node's range start, end in ``pts``.
     """
 
     def __init__(self, points: np.ndarray, leaf_size: int = LEAF_SIZE):
@@ -54,14 +54,13 @@ class PointTree:
         build(0, points.shape[0])
         self.index = order
         self.pts = np.ascontiguousarray(points[order])
-        self.lo, self.hi = np.array(lo), np.array(hi)
-        self.left, self.right = np.array(left, np.int64), np.array(right, np.int64)
-        self.start, self.end = np.array(start, np.int64), np.array(end, np.int64)
+        self.boxes = np.ascontiguousarray(np.concatenate([np.array(lo), np.array(hi)], 1))
+        self.nodes = np.ascontiguousarray(np.stack([left, right, start, end], 1).astype(np.int64))
 
     @property
     def arrays(self) -> tuple:
-        """The arrays the compiled queries take, in their order."""
-        return self.pts, self.index, self.lo, self.hi, self.left, self.right, self.start, self.end
+        """The arrays the compiled queries take, in their order (pts, index, boxes, nodes)."""
+        return self.pts, self.index, self.boxes, self.nodes
 
     def query(self, q: np.ndarray) -> np.ndarray:
         """Rows (Q,) of the input points nearest to query points (Q, 3)."""
@@ -72,16 +71,16 @@ class PointTree:
 
 
 @njit(cache=True, inline="always")
-def _box_d2(lo, hi, node, x, y, z):
+def _box_d2(boxes, node, x, y, z):
     """Squared distance [m^2] from (x, y, z) to the bounding box of ``node`` (0 inside)."""
-    tx = max(lo[node, 0] - x, 0.0, x - hi[node, 0])
-    ty = max(lo[node, 1] - y, 0.0, y - hi[node, 1])
-    tz = max(lo[node, 2] - z, 0.0, z - hi[node, 2])
+    tx = max(boxes[node, 0] - x, 0.0, x - boxes[node, 3])
+    ty = max(boxes[node, 1] - y, 0.0, y - boxes[node, 4])
+    tz = max(boxes[node, 2] - z, 0.0, z - boxes[node, 5])
     return tx * tx + ty * ty + tz * tz
 
 
-@njit(cache=True)
-def nearest(pts, index, lo, hi, left, right, start, end, x, y, z, stack, stack_d2):
+@njit(cache=True, inline="always")
+def nearest(pts, index, boxes, nodes, x, y, z, stack, stack_d2):
     """Input row of the point nearest to (x, y, z), scanning leaves nearest-box first.
 
     ``stack`` (>= depth + 1,) int64 and ``stack_d2`` (same,) float64: scratch (see :func:`scratch`).
@@ -94,9 +93,9 @@ def nearest(pts, index, lo, hi, left, right, start, end, x, y, z, stack, stack_d
         sp -= 1
         if bound >= best:
             continue
-        while left[node] >= 0:  # walk down, pushing the farther child if it may still hold a nearer point
-            a, b = left[node], right[node]
-            da, db = _box_d2(lo, hi, a, x, y, z), _box_d2(lo, hi, b, x, y, z)
+        while nodes[node, 0] >= 0:  # walk down, pushing the farther child if it may still hold a nearer point
+            a, b = nodes[node, 0], nodes[node, 1]
+            da, db = _box_d2(boxes, a, x, y, z), _box_d2(boxes, b, x, y, z)
             if db < da:
                 a, b, da, db = b, a, db, da
             if db < best:
@@ -108,7 +107,7 @@ def nearest(pts, index, lo, hi, left, right, start, end, x, y, z, stack, stack_d
             node = a
         if node < 0:
             continue
-        for k in range(start[node], end[node]):
+        for k in range(nodes[node, 2], nodes[node, 3]):
             dx, dy, dz = pts[k, 0] - x, pts[k, 1] - y, pts[k, 2] - z
             d2 = dx * dx + dy * dy + dz * dz
             if d2 < best:
@@ -123,38 +122,37 @@ def scratch():
 
 
 @njit(cache=True)
-def query_many(pts, index, lo, hi, left, right, start, end, q, out):
+def query_many(pts, index, boxes, nodes, q, out):
     """Rows ``out`` (Q,) of the points nearest to query points q (Q, 3)."""
     stack, stack_d2 = scratch()
     for i in range(q.shape[0]):
-        out[i] = nearest(pts, index, lo, hi, left, right, start, end, q[i, 0], q[i, 1], q[i, 2], stack, stack_d2)
+        out[i] = nearest(pts, index, boxes, nodes, q[i, 0], q[i, 1], q[i, 2], stack, stack_d2)
 
 
-@njit(cache=True)
-def surface_vector(tree_arrays, points_m, obj_pos, obj_rot, qx, qy, qz, out, stack, stack_d2):
+@njit(cache=True, inline="always")
+def surface_vector(pts, index, boxes, nodes, points_m, obj_pos, obj_rot, qx, qy, qz, out, stack, stack_d2):
     """Vector ``out`` (3,) [m, world frame] from query point (qx, qy, qz) [m] to its nearest object point.
 
-    ``points_m`` (P, 3): the object-frame points the tree was built on; obj_pos (3,) [m], obj_rot
-    (3, 3) world from object. Same arithmetic as :meth:`SurfaceQuery.vectors`: the query is taken
+    pts, index, boxes, nodes: :attr:`PointTree.arrays` of the tree over ``points_m`` (P, 3), the
+    object-frame points; obj_pos (3,) [m], obj_rot (3, 3) world from object. Same arithmetic as :meth:`SurfaceQuery.vectors`: the query is taken
     into the object frame (``R^T (q - t)``), the difference to the nearest point back to the world.
     """
-    pts, index, lo, hi, left, right, start, end = tree_arrays
     ux, uy, uz = qx - obj_pos[0], qy - obj_pos[1], qz - obj_pos[2]
     lx = ux * obj_rot[0, 0] + uy * obj_rot[1, 0] + uz * obj_rot[2, 0]
     ly = ux * obj_rot[0, 1] + uy * obj_rot[1, 1] + uz * obj_rot[2, 1]
     lz = ux * obj_rot[0, 2] + uy * obj_rot[1, 2] + uz * obj_rot[2, 2]
-    k = nearest(pts, index, lo, hi, left, right, start, end, lx, ly, lz, stack, stack_d2)
+    k = nearest(pts, index, boxes, nodes, lx, ly, lz, stack, stack_d2)
     ex, ey, ez = points_m[k, 0] - lx, points_m[k, 1] - ly, points_m[k, 2] - lz
     for a in range(3):
         out[a] = ex * obj_rot[a, 0] + ey * obj_rot[a, 1] + ez * obj_rot[a, 2]
 
 
 @njit(cache=True)
-def surface_vectors(tree_arrays, points_m, query_world, obj_pos, obj_rot, out):
+def surface_vectors(pts, index, boxes, nodes, points_m, query_world, obj_pos, obj_rot, out):
     """Vectors ``out`` (N, Q, 3) [m] from query points (N, Q, 3) to their nearest object points, objects
     posed by obj_pos (N, 3) [m], obj_rot (N, 3, 3)."""
     stack, stack_d2 = scratch()
     for n in range(query_world.shape[0]):
         for i in range(query_world.shape[1]):
-            surface_vector(tree_arrays, points_m, obj_pos[n], obj_rot[n], query_world[n, i, 0], query_world[n, i, 1],
-                           query_world[n, i, 2], out[n, i], stack, stack_d2)
+            surface_vector(pts, index, boxes, nodes, points_m, obj_pos[n], obj_rot[n], query_world[n, i, 0],
+                           query_world[n, i, 1], query_world[n, i, 2], out[n, i], stack, stack_d2)

@@ -164,23 +164,18 @@ def observation(sim: ObsState, goals: list[ObsState], out: np.ndarray | None = N
 
 
 @njit(cache=True, inline="always")
-def _w(out, n, k, v, clip):
-    """out[n, k] = v clipped to +-clip (NaN -> 0), as the float32 observation; returns k + 1."""
-    if v != v:
-        v = 0.0
-    elif v > clip:
-        v = clip
-    elif v < -clip:
-        v = -clip
-    out[n, k] = v
+def _w(row, k, v):
+    """row[k] = v; returns k + 1."""
+    row[k] = v
     return k + 1
 
 
 @njit(cache=True, inline="always")
-def _wvec(out, n, k, v, clip):
+def _wvec(row, k, v):
+    """row[k:k + v.size] = v; returns the next column."""
     for a in range(v.size):
-        k = _w(out, n, k, v[a], clip)
-    return k
+        row[k + a] = v[a]
+    return k + v.size
 
 
 @njit(cache=True, inline="always")
@@ -229,6 +224,7 @@ def observation_kernel(body_pos, body_rot, obj_pos, obj_rot, d, c, body_linvel, 
     d_h = np.empty((nj, 3))  # sim encoded d, heading frame
     g_rel = np.empty((nj + 1, 3))
     v, cols = np.empty(3), np.empty(6)
+    row = np.empty(out.shape[1])  # one world's values before clipping
     for n in range(nw):
         fx, fy = body_rot[n, 0, 0, 2], body_rot[n, 0, 1, 2]
         norm = max(np.hypot(fx, fy), 1e-9)
@@ -241,29 +237,29 @@ def observation_kernel(body_pos, body_rot, obj_pos, obj_rot, d, c, body_linvel, 
             f = np.exp(-decay * dn) / max(dn, 1e-9)
             _heading(hc, hs, dx * f, dy * f, dz * f, d_h[j])
         _heading(hc, hs, obj_pos[n, 0] - rx, obj_pos[n, 1] - ry, obj_pos[n, 2] - rz, rel[nj])
-        k = _w(out, n, 0, rz, clip)
+        k = _w(row, 0, rz)
         for j in range(nj):
-            k = _wvec(out, n, k, rel[j], clip)
+            k = _wvec(row, k, rel[j])
         for j in range(nj):
             _heading_cols(hc, hs, body_rot[n, j], cols)
-            k = _wvec(out, n, k, cols, clip)
+            k = _wvec(row, k, cols)
         for j in range(nj):
             _heading(hc, hs, body_linvel[n, j, 0], body_linvel[n, j, 1], body_linvel[n, j, 2], v)
-            k = _wvec(out, n, k, v, clip)
+            k = _wvec(row, k, v)
         for j in range(nj):
             _heading(hc, hs, body_angvel[n, j, 0], body_angvel[n, j, 1], body_angvel[n, j, 2], v)
-            k = _wvec(out, n, k, v, clip)
-        k = _wvec(out, n, k, rel[nj], clip)
+            k = _wvec(row, k, v)
+        k = _wvec(row, k, rel[nj])
         _heading_cols(hc, hs, obj_rot[n], cols)
-        k = _wvec(out, n, k, cols, clip)
+        k = _wvec(row, k, cols)
         _heading(hc, hs, obj_linvel[n, 0], obj_linvel[n, 1], obj_linvel[n, 2], v)
-        k = _wvec(out, n, k, v, clip)
+        k = _wvec(row, k, v)
         _heading(hc, hs, obj_angvel[n, 0], obj_angvel[n, 1], obj_angvel[n, 2], v)
-        k = _wvec(out, n, k, v, clip)
+        k = _wvec(row, k, v)
         for j in range(nj):
-            k = _wvec(out, n, k, d_h[j], clip)
-        k = _w(out, n, k, c[n, 0], clip)
-        k = _w(out, n, k, c[n, 1], clip)
+            k = _wvec(row, k, d_h[j])
+        k = _w(row, k, c[n, 0])
+        k = _w(row, k, c[n, 1])
         for g in range(ng):
             t = goal_rows[g, n]
             for j in range(nj):
@@ -271,27 +267,30 @@ def observation_kernel(body_pos, body_rot, obj_pos, obj_rot, d, c, body_linvel, 
             _heading(hc, hs, g_obj_pos[t, 0] - rx, g_obj_pos[t, 1] - ry, g_obj_pos[t, 2] - rz, g_rel[nj])
             for j in range(nj):
                 _rot_diff(body_rot[n, j], g_body_rot2[t, j], cols)
-                k = _wvec(out, n, k, cols, clip)
+                k = _wvec(row, k, cols)
             for j in range(nj):
                 for a in range(3):
-                    k = _w(out, n, k, g_rel[j, a] - rel[j, a], clip)
+                    k = _w(row, k, g_rel[j, a] - rel[j, a])
             _rot_diff(obj_rot[n], g_obj_rot2[t], cols)
-            k = _wvec(out, n, k, cols, clip)
+            k = _wvec(row, k, cols)
             for a in range(3):
-                k = _w(out, n, k, g_rel[nj, a] - rel[nj, a], clip)
+                k = _w(row, k, g_rel[nj, a] - rel[nj, a])
             for j in range(nj):
                 _heading(hc, hs, g_d_enc[t, j, 0], g_d_enc[t, j, 1], g_d_enc[t, j, 2], v)
                 for a in range(3):
-                    k = _w(out, n, k, v[a] - d_h[j, a], clip)
-            k = _w(out, n, k, g_c[t, 0] - c[n, 0], clip)
-            k = _w(out, n, k, g_c[t, 1] - c[n, 1], clip)
+                    k = _w(row, k, v[a] - d_h[j, a])
+            k = _w(row, k, g_c[t, 0] - c[n, 0])
+            k = _w(row, k, g_c[t, 1] - c[n, 1])
             for j in range(nj):
                 _heading_cols(hc, hs, g_body_rot2[t, j], cols)
-                k = _wvec(out, n, k, cols, clip)
+                k = _wvec(row, k, cols)
             for j in range(nj):
-                k = _wvec(out, n, k, g_rel[j], clip)
+                k = _wvec(row, k, g_rel[j])
             _heading_cols(hc, hs, g_obj_rot2[t], cols)
-            k = _wvec(out, n, k, cols, clip)
-            k = _wvec(out, n, k, g_rel[nj], clip)
+            k = _wvec(row, k, cols)
+            k = _wvec(row, k, g_rel[nj])
         for e in range(extra.shape[1]):
-            k = _w(out, n, k, extra[n, e], clip)
+            k = _w(row, k, extra[n, e])
+        for e in range(k):
+            x = row[e]
+            out[n, e] = 0.0 if x != x else min(max(x, -clip), clip)

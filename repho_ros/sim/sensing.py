@@ -102,15 +102,30 @@ def sense(env, ids: np.ndarray | None, into: Sensed | None = None) -> Sensed:
     else:
         s, out_rows = into, ids
     _sense_kernel(w.xpos, w.xmat, w.cvel, w.subtree_com, w.sensordata, ids, out_rows, tab.body_sel, tab.com_sel,
-                  tab.tree, tab.points_m, tab.left, tab.right, tab.sensor, float(env.cfg.contact_force_n), s.body_pos,
+                  *tab.tree, tab.points_m, tab.left, tab.right, tab.sensor, float(env.cfg.contact_force_n), s.body_pos,
                   s.body_rot, s.body_linvel, s.body_angvel, s.obj_pos, s.obj_rot, s.obj_linvel, s.obj_angvel, s.d,
                   s.hand_dist, s.hand_force_n, s.c, s.force_sum_n, s.obj_on_floor)
     return s
 
 
+@njit(cache=True, inline="always")
+def _body(xpos, xmat, cvel, com, w, b, cb, pos, rot, lin, ang):
+    """Body ``b`` of world ``w``: position pos (3,), rotation rot (3, 3), origin velocity lin (3,) and angular
+    velocity ang (3,), ``cvel``'s linear part moved from the subtree com of body ``cb`` to the origin."""
+    for a in range(3):
+        pos[a] = xpos[w, b, a]
+        ang[a] = cvel[w, b, a]
+        for e in range(3):
+            rot[a, e] = xmat[w, b, 3 * a + e]
+    ox, oy, oz = pos[0] - com[w, cb, 0], pos[1] - com[w, cb, 1], pos[2] - com[w, cb, 2]
+    lin[0] = cvel[w, b, 3] + (ang[1] * oz - ang[2] * oy)
+    lin[1] = cvel[w, b, 4] + (ang[2] * ox - ang[0] * oz)
+    lin[2] = cvel[w, b, 5] + (ang[0] * oy - ang[1] * ox)
+
+
 @njit(cache=True)
-def _sense_kernel(xpos, xmat, cvel, com, sensordata, ids, out_rows, body_sel, com_sel, tree, points_m, left, right,
-                  sensor, contact_force_n, body_pos, body_rot, body_linvel, body_angvel, obj_pos, obj_rot, obj_linvel,
+def _sense_kernel(xpos, xmat, cvel, com, sensordata, ids, out_rows, body_sel, com_sel, pts, index, boxes, nodes,
+                  points_m, left, right, sensor, contact_force_n, body_pos, body_rot, body_linvel, body_angvel, obj_pos, obj_rot, obj_linvel,
                   obj_angvel, d, hand_dist, hand_force, c, force_sum, floor):
     """Fill rows ``out_rows`` (n,) of the :class:`Sensed` arrays from MjData fields (N worlds) of worlds ``ids`` (n,).
 
@@ -120,27 +135,15 @@ def _sense_kernel(xpos, xmat, cvel, com, sensordata, ids, out_rows, body_sel, co
     """
     nj = body_sel.size - 1
     stack, stack_d2 = scratch()
-    pos, rot, lin, ang = np.empty(3), np.empty((3, 3)), np.empty(3), np.empty(3)
     for i in range(ids.size):
         w, r = ids[i], out_rows[i]
-        for m in range(nj + 1):
-            b, cb = body_sel[m], com_sel[m]
-            for a in range(3):
-                pos[a] = xpos[w, b, a]
-                ang[a] = cvel[w, b, a]
-                for e in range(3):
-                    rot[a, e] = xmat[w, b, 3 * a + e]
-            ox, oy, oz = pos[0] - com[w, cb, 0], pos[1] - com[w, cb, 1], pos[2] - com[w, cb, 2]
-            lin[0] = cvel[w, b, 3] + (ang[1] * oz - ang[2] * oy)
-            lin[1] = cvel[w, b, 4] + (ang[2] * ox - ang[0] * oz)
-            lin[2] = cvel[w, b, 5] + (ang[0] * oy - ang[1] * ox)
-            if m < nj:
-                body_pos[r, m], body_rot[r, m], body_linvel[r, m], body_angvel[r, m] = pos, rot, lin, ang
-            else:
-                obj_pos[r], obj_rot[r], obj_linvel[r], obj_angvel[r] = pos, rot, lin, ang
         for m in range(nj):
-            surface_vector(tree, points_m, obj_pos[r], obj_rot[r], body_pos[r, m, 0], body_pos[r, m, 1],
-                           body_pos[r, m, 2], d[r, m], stack, stack_d2)
+            _body(xpos, xmat, cvel, com, w, body_sel[m], com_sel[m], body_pos[r, m], body_rot[r, m], body_linvel[r, m],
+                  body_angvel[r, m])
+        _body(xpos, xmat, cvel, com, w, body_sel[nj], com_sel[nj], obj_pos[r], obj_rot[r], obj_linvel[r], obj_angvel[r])
+        for m in range(nj):
+            surface_vector(pts, index, boxes, nodes, points_m, obj_pos[r], obj_rot[r], body_pos[r, m, 0],
+                           body_pos[r, m, 1], body_pos[r, m, 2], d[r, m], stack, stack_d2)
         for h, cols in ((0, left), (1, right)):
             best = np.inf
             for m in cols:
