@@ -70,8 +70,10 @@ def test_observation_kernel_matches_numpy():
                        [ObsState(*(a[r] for a in tab)) for r in rows])
     extra = rng.normal(size=(n, 3)) * 200.0
     out = np.full((n, want.shape[1] + 3), 7.0, np.float32)
+    policy = np.empty((n, want.shape[1]), np.float32)
     observation_kernel(*sim, 5.0, tab[0], np.ascontiguousarray(tab[1][..., :2]), tab[2],
-                       np.ascontiguousarray(tab[3][..., :2]), *tab[4:], rows, extra, 100.0, out)
+                       np.ascontiguousarray(tab[3][..., :2]), *tab[4:], rows, extra, 100.0, out, policy)
+    np.testing.assert_array_equal(policy, out[:, :want.shape[1]])
     want = np.nan_to_num(np.concatenate([want, extra], 1).astype(np.float32), nan=0.0)
     np.testing.assert_allclose(out, np.clip(want, -100.0, 100.0), rtol=0, atol=1e-6)
     assert out[0, 1 + 3 * 3 + 2] == 100.0 and out[0, 0] == np.float32(sim[0][0, 0, 2])

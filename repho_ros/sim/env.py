@@ -222,8 +222,8 @@ class TrackingEnv(VecEnv):
     def step(self, actions: torch.Tensor):
         """Advance all worlds one control step. Returns ``(obs, rewards (N,), dones (N,), extras)``."""
         a = np.asarray(torch.as_tensor(actions).detach().cpu(), np.float64).reshape(self.num_envs, self.num_actions)
-        bad_a = ~np.isfinite(a).all(1)
-        if bad_a.any():
+        if not np.isfinite(a.sum()):  # some action is not finite (or they overflow: checked one by one)
+            bad_a = ~np.isfinite(a).all(1)
             a = np.where(np.isfinite(a), a, 0.0)
             self._bad_actions_total += int(bad_a.sum())
         nxt = np.minimum(self.row + 1, self.T - 1)
@@ -246,9 +246,11 @@ class TrackingEnv(VecEnv):
         self._unstable_total += int(unstable.sum())
         ok = np.flatnonzero(~unstable)
         if self.cfg.record_rollouts and ok.size:
-            qv = self.worlds.qvel[ok]
-            self.recorder.append(ok, self._ref.frames[nxt[ok]], self.worlds.qpos[ok],
-                                 qv if self.direction == "forward" else -qv, rew[ok])
+            every = ok.size == self.num_envs  # then no gathers
+            qv = self.worlds.qvel if every else self.worlds.qvel[ok]
+            self.recorder.append(ok, self._ref.frames[nxt if every else nxt[ok]],
+                                 self.worlds.qpos if every else self.worlds.qpos[ok],
+                                 qv if self.direction == "forward" else -qv, rew if every else rew[ok])
         self._prev_hinge_qvel = np.array(self.worlds.qvel[:, self.hoi.hinge_qvel])
         self._sensed = s
         done_ids = np.flatnonzero(done)
@@ -286,12 +288,15 @@ class TrackingEnv(VecEnv):
     def _compute_obs(self) -> TensorDict:
         """The observation TensorDict: ``policy`` (N, D) and ``critic`` (N, D + NUM_CRITIC_EXTRA) float32."""
         n = self.num_envs
-        crit, dim = self._critic_array() if self.kernels else env_numpy.critic_array(self, NUM_CRITIC_EXTRA)
-        return TensorDict({"policy": torch.from_numpy(crit[:, :dim].copy()), "critic": torch.from_numpy(crit)},
-                          batch_size=[n])
+        if self.kernels:
+            policy, crit = self._obs_arrays()
+        else:
+            crit, dim = env_numpy.critic_array(self, NUM_CRITIC_EXTRA)
+            policy = crit[:, :dim].copy()
+        return TensorDict({"policy": torch.from_numpy(policy), "critic": torch.from_numpy(crit)}, batch_size=[n])
 
-    def _critic_array(self) -> tuple[np.ndarray, int]:
-        """Clipped critic observations (N, D + NUM_CRITIC_EXTRA) float32 (the policy's D first) and D."""
+    def _obs_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Clipped policy (N, D) and critic (N, D + NUM_CRITIC_EXTRA) observations, float32 (compiled)."""
         s, n, tab = self._sensed, self.num_envs, self._r_goal
         dim = physical_size(s.body_pos.shape[1]) + len(self._offsets) * goal_size(s.body_pos.shape[1])
         extra = np.empty((n, NUM_CRITIC_EXTRA))
@@ -301,11 +306,13 @@ class TrackingEnv(VecEnv):
         extra[:, 4] = self.episode_length_buf.numpy() / max(self.max_episode_length, 1)
         extra[:, 5] = (self.T - 1 - self.row) / max(self.T - 1, 1)
         crit = np.empty((n, dim + NUM_CRITIC_EXTRA), np.float32)  # policy observation, then the extras
+        policy = np.empty((n, dim), np.float32)
         goal_rows = np.minimum(self.row[None, :] + self._offsets[:, None], self.T - 1)
         observation_kernel(s.body_pos, s.body_rot, s.obj_pos, s.obj_rot, s.d, s.c, s.body_linvel, s.body_angvel,
                            s.obj_linvel, s.obj_angvel, float(self.cfg.d_encoding_decay), tab.body_pos, tab.body_rot,
-                           tab.obj_pos, tab.obj_rot, tab.d_enc, tab.c, goal_rows, extra, float(self.cfg.obs_clip), crit)
-        return crit, dim
+                           tab.obj_pos, tab.obj_rot, tab.d_enc, tab.c, goal_rows, extra, float(self.cfg.obs_clip), crit,
+                           policy)
+        return policy, crit
 
     def get_observations(self) -> TensorDict:
         return self._obs

@@ -207,8 +207,9 @@ def _rot_diff(rot, rot_ref2, out):
 @njit(cache=True)
 def observation_kernel(body_pos, body_rot, obj_pos, obj_rot, d, c, body_linvel, body_angvel, obj_linvel, obj_angvel,
                        decay, g_body_pos, g_body_rot2, g_obj_pos, g_obj_rot2, g_d_enc, g_c, goal_rows, extra, clip,
-                       out):
-    """Observations of N worlds (the layout of :func:`observation`) written into ``out`` (N, >= D + E), float32.
+                       out, policy):
+    """Observations of N worlds (the layout of :func:`observation`) written into ``out`` (N, >= D + E), float32,
+    and their first ``policy.shape[1]`` columns also into ``policy`` (N, <= D + E) float32.
 
     Sim (N rows): body_pos (N, J, 3) [m], body_rot (N, J, 3, 3), obj_pos (N, 3), obj_rot (N, 3, 3),
     d (N, J, 3) raw joint-to-object vectors [m] (encoded here with ``decay`` [1/m], as
@@ -294,3 +295,5 @@ def observation_kernel(body_pos, body_rot, obj_pos, obj_rot, d, c, body_linvel, 
         for e in range(k):
             x = row[e]
             out[n, e] = 0.0 if x != x else min(max(x, -clip), clip)
+        for e in range(policy.shape[1]):
+            policy[n, e] = out[n, e]
