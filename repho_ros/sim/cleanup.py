@@ -19,7 +19,7 @@ import numpy as np
 import trimesh
 
 from repho_ros.data.rotations import matrix_to_quat, quat_to_matrix, rotation_between_vectors
-from repho_ros.sim.kinematics import object_points_world
+from repho_ros.sim.kinematics import lowest_point_z
 
 
 def stable_down_directions(mesh: trimesh.Trimesh, scale: float) -> np.ndarray:
@@ -54,22 +54,18 @@ def clean_object_poses(hoi, qpos: np.ndarray, mesh: trimesh.Trimesh, scale: floa
     quat = out[:, o + 3:o + 7] / np.linalg.norm(out[:, o + 3:o + 7], axis=1, keepdims=True)
     rot = quat_to_matrix(quat)
 
-    def lowest(rotations: np.ndarray) -> np.ndarray:
-        return object_points_world(hoi.obj.points_m, out[:, o:o + 3], rotations)[..., 2].min(-1)
-
-    low = lowest(rot)
+    low = lowest_point_z(hoi.obj.points_m, out[:, o:o + 3], rot)
     if cfg.object_above_floor:
         out[:, o + 2] += np.maximum(0.0, -low)
         low = np.maximum(low, 0.0)
-    if cfg.settle_resting_object:
-        rest = low < cfg.resting_clearance_m
-        down = stable_down_directions(mesh, scale) if rest.any() else None
+    rest = low < cfg.resting_clearance_m
+    if cfg.settle_resting_object and rest.any():
+        down = stable_down_directions(mesh, scale)
         for a, b in _spells(rest):
             rot[a:b] = settle_rotations(rot[a:b], down)
             out[a:b, o + 3:o + 7] = matrix_to_quat(rot[a:b])
-        if rest.any():
-            out[rest, o + 2] -= lowest(rot)[rest]  # lowest point on the floor
-            out[rest] = push_out_of_body(hoi, out[rest])
+        out[rest, o + 2] -= lowest_point_z(hoi.obj.points_m, out[rest, o:o + 3], rot[rest])  # onto the floor
+        out[rest] = push_out_of_body(hoi, out[rest])
     return out
 
 

@@ -158,3 +158,8 @@ def hand_distances(d: np.ndarray, joints: tuple) -> np.ndarray:
 def object_points_world(points_m: np.ndarray, obj_pos: np.ndarray, obj_rot: np.ndarray) -> np.ndarray:
     """Template-frame points (P, 3) posed by (N, 3), (N, 3, 3) -> (N, P, 3)."""
     return points_m @ np.swapaxes(obj_rot, 1, 2) + obj_pos[:, None, :]
+
+
+def lowest_point_z(points_m: np.ndarray, obj_pos: np.ndarray, obj_rot: np.ndarray) -> np.ndarray:
+    """Height (N,) [m] of the lowest of the template-frame points (P, 3) posed by (N, 3), (N, 3, 3)."""
+    return object_points_world(points_m, obj_pos, obj_rot)[..., 2].min(-1)

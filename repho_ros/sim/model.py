@@ -180,12 +180,11 @@ def _human_xml(skel: Skeleton, cfg: SimConfig, hinge_joints: set) -> tuple[str, 
 def _object_xml(geom: ObjectGeometry, cfg: SimConfig, mass_kg: float) -> tuple[str, str]:
     """Assets and body of the object; ``mass_kg`` > 0 is shared by the parts by volume, else the density."""
     assets, geoms = [], []
-    volumes = np.array([abs(trimesh.Trimesh(v, f, process=False).volume) for v, f in geom.parts])
+    if mass_kg > 0:
+        volumes = np.array([abs(trimesh.Trimesh(v, f, process=False).volume) for v, f in geom.parts])
+        share = mass_kg * volumes / max(volumes.sum(), 1e-12)
     for i, (v, f) in enumerate(geom.parts):
-        if mass_kg > 0:
-            mass = f'mass="{mass_kg * volumes[i] / max(volumes.sum(), 1e-12):.9g}"'
-        else:
-            mass = f'density="{cfg.object_density_kg_m3:.9g}"'
+        mass = f'mass="{share[i]:.9g}"' if mass_kg > 0 else f'density="{cfg.object_density_kg_m3:.9g}"'
         assets.append(f'<mesh name="obj_part{i}" vertex="{_f(v)}" face="{" ".join(str(int(x)) for x in np.ravel(f))}" '
                       f'inertia="convex"/>')
         geoms.append(f'<geom name="obj_part{i}" type="mesh" mesh="obj_part{i}" {mass} '

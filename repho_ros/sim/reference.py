@@ -15,7 +15,7 @@ import numpy as np
 from repho_ros.errors import InputError
 from repho_ros.sim.cleanup import clean_object_poses
 from repho_ros.sim.kinematics import (BodyState, SurfaceQuery, finite_difference_qvel, hand_distances,
-                                      object_points_world, state_from_qpos)
+                                      lowest_point_z, state_from_qpos)
 from repho_ros.sim.retarget import seq_to_qpos
 
 _VELOCITIES = ("qvel", "body_linvel", "body_angvel", "obj_linvel", "obj_angvel")
@@ -103,7 +103,7 @@ class Reference:
         query = SurfaceQuery(hoi.obj.points_m)
         d = query.vectors(st.body_pos, st.obj_pos, st.obj_rot)
         hand = hand_distances(d[:, list(hoi.obs_joints)], hoi.obs_joints)
-        lowest_z = object_points_world(hoi.obj.points_m, st.obj_pos, st.obj_rot)[..., 2].min(-1)
+        lowest_z = lowest_point_z(hoi.obj.points_m, st.obj_pos, st.obj_rot)
         t = qpos.shape[0]
         return Reference(float(fps), "forward", np.arange(t), qpos, qvel, st.body_pos, st.body_rot, st.body_linvel,
                          st.body_angvel, st.obj_pos, st.obj_rot, st.obj_linvel, st.obj_angvel, d,
