@@ -11,8 +11,8 @@ from repho_ros.sim.scenes import holding_box_sequence
 from test.fixtures import STAND_PELVIS_Z, standing_box_sequence
 
 
-def _rollout(seq, preset="body", steps=None):
-    hoi = build_model_for(seq, SimConfig(preset=preset))
+def _rollout(seq, preset="body", steps=None, grasp=True):
+    hoi = build_model_for(seq, SimConfig(preset=preset, grasp_snap=grasp, grasp_squeeze_m=0.05 if grasp else 0.0))
     env = TrackingEnv(hoi, Reference.from_sequence(seq, hoi), EnvConfig(), num_envs=1, seed=0)
     env.reset_to([0], [0])
     zero = torch.zeros(1, env.num_actions)
@@ -59,8 +59,16 @@ def test_squeezed_box_lifts_with_the_hands():
     assert out["contact"].min() == 1.0  # both hands press on it all the time
 
 
-def test_box_between_open_hands_falls():
+def test_box_between_open_hands_falls_without_the_grasp_retargeting():
     seq = holding_box_sequence(45, squeeze_m=-0.02, lift_deg=40.0)  # 2 cm gap to each palm
-    out = _rollout(seq, steps=40)
+    out = _rollout(seq, steps=40, grasp=False)
     assert out["obj"][:, 2].min() < seq.obj.trans_m[0, 2] - 0.1
     assert out["contact"][:5].max() == 0.0
+
+
+def test_grasp_retargeting_closes_open_hands_on_the_box_and_lifts_it():
+    seq = holding_box_sequence(45, squeeze_m=-0.02, lift_deg=40.0)  # the same 2 cm gaps
+    out = _rollout(seq, steps=40)  # snap onto the box + 5 cm grip in the arm targets
+    assert len(out["obj"]) == 40 and not out["done"].size
+    assert out["obj"][-1, 2] - out["obj"][0, 2] > 0.08  # lifted, as with a squeezed box
+    assert out["contact"][2:].min() == 1.0

@@ -60,6 +60,14 @@ class SimConfig:
     resting_clearance_m: float = doc_field(0.05, "the reference object rests when its lowest point is below this [m]")
     carry_clearance_m: float = doc_field(0.03, "the reference object is off the floor when its lowest surface point "
                                          "is this high [m]")
+    grasp_snap: bool = doc_field(True, "move the reference's holding hands onto the object, grasp_squeeze_m inside "
+                                 "it (sim/grasp.py): a hand that only touches a free object cannot hold it up")
+    grasp_touch_depth_m: float = doc_field(0.004, "depth of a holding hand's deepest geom in the object after the snap [m]")
+    grasp_squeeze_m: float = doc_field(0.05, "PD targets of the arms of a two-handed hold move each wrist this far toward "
+                                       "the other one (the grip) [m] (0 = off)")
+    grasp_lead_s: float = doc_field(0.2, "a hand also holds this long before a holding spell starts [s]")
+    grasp_smooth_frames: int = doc_field(5, "moving-average width of the grasp arm offsets over time [frames]")
+    grasp_max_reach_m: float = doc_field(0.2, "a holding hand farther than this from the object is not moved [m]")
     solver_iterations: int = doc_field(20, "MuJoCo constraint solver iterations")
     integrator: str = doc_field("implicitfast", "MuJoCo integrator")
     contact_cone: str = doc_field("pyramidal", "MuJoCo friction cone: pyramidal | elliptic")

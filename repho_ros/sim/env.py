@@ -89,9 +89,12 @@ class TrackingEnv(VecEnv):
         self._offsets = np.array(self.cfg.goal_offsets, np.int64)
         self._sampler = None
         self._eval_env: TrackingEnv | None = None
+        self.last_eval_failure: list[str] = []
         n = self.num_envs
         self.row = np.zeros(n, np.int64)
         self._lost = np.zeros(n, np.int64)
+        #: (N, len(termination.RULES)) bool: the rules each world broke in the last step.
+        self.last_rule_flags = np.zeros((n, len(termination.RULES)), bool)
         self._unstable_total = 0
         self._bad_actions_total = 0
         self._set_reference(reference)
@@ -122,6 +125,8 @@ class TrackingEnv(VecEnv):
         self.T = r.num_frames
         hinge = np.ascontiguousarray(r.qpos[:, hoi.hinge_qpos])
         self._r_hinge = hinge
+        self._r_grip = np.ascontiguousarray(r.grip)
+        self._has_grip = bool(np.any(self._r_grip))
         self._r_local = hoi.hinge_map.hinges_to_matrices(hinge)
         self._r_euler = hoi.hinge_map.matrices_to_hinges(self._r_local)
         self._r_d = r.d[:, oj]
@@ -210,14 +215,20 @@ class TrackingEnv(VecEnv):
 
     # ----------------------------------------------------------------- stepping
     def _targets(self, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """PD targets (N, nu) [rad] of actions (N, nu) at reference rows (N,), clipped to the actuator range."""
+        """PD targets (N, nu) [rad] of actions (N, nu) at reference rows (N,) plus the reference's grip
+        offsets, clipped to the actuator range."""
         if not self.kernels:
-            return np.clip(env_numpy.targets(self, rows, actions), self._ctrl_lo, self._ctrl_hi)
-        out = np.empty_like(actions)
-        targets_kernel(actions, float(self.cfg.action_scale), rows, self._r_local, self._r_hinge, self._r_euler,
-                       self._hinge_axes, self._hinge_parity, bool(self.cfg.residual_actions), self._ctrl_lo,
-                       self._ctrl_hi, out)
-        return out
+            out = env_numpy.targets(self, rows, actions)
+        else:
+            out = np.empty_like(actions)
+            targets_kernel(actions, float(self.cfg.action_scale), rows, self._r_local, self._r_hinge, self._r_euler,
+                           self._hinge_axes, self._hinge_parity, bool(self.cfg.residual_actions), self._ctrl_lo,
+                           self._ctrl_hi, out)
+            if not self._has_grip:
+                return out
+        if self._has_grip:
+            out += self._r_grip[rows]
+        return np.clip(out, self._ctrl_lo, self._ctrl_hi, out=out)
 
     def step(self, actions: torch.Tensor):
         """Advance all worlds one control step. Returns ``(obs, rewards (N,), dones (N,), extras)``."""
@@ -281,6 +292,7 @@ class TrackingEnv(VecEnv):
                        self.hoi.hinge_qvel.start, self._prev_hinge_qvel, prev.obj_linvel, prev.obj_angvel,
                        s.force_sum_n, float(self.hoi.cfg.control_hz), self._term_pts, self._r_obj_pts, self._lost,
                        p.reward, p.enabled, p.limits, terms, flags)
+        self.last_rule_flags = flags
         return (terms[:, -1], dict(zip(TERMS, terms.mean(0).tolist())),
                 dict(zip(termination.RULES, flags.mean(0).tolist())), flags.any(1))
 
@@ -332,7 +344,9 @@ class TrackingEnv(VecEnv):
                 (e.g. an updated buffer frame); default the reference state at ``start_frame``.
         Returns:
             ``(qpos (L, nq), frames (L,), terminated)``: visited states in visiting order (reset state
-            first) and their forward-time frames.
+            first) and their forward-time frames. ``self.last_eval_failure`` then names the rules of
+            :data:`repho_ros.sim.termination.RULES` that ended it (``["unstable"]`` for a simulation
+            blow-up; empty when it was not terminated).
         """
         if self._eval_env is None:
             cfg = copy.deepcopy(self.cfg)
@@ -353,4 +367,6 @@ class TrackingEnv(VecEnv):
             if bool(done[0]):
                 break
         rec = env.recorder.pop()[0]
+        self.last_eval_failure = ([r for r, f in zip(termination.RULES, env.last_rule_flags[0]) if f] or ["unstable"]) \
+            if rec.terminated else []
         return rec.qpos, rec.frames, rec.terminated

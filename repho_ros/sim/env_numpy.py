@@ -58,9 +58,8 @@ def outcome(env, s, prev, rows: np.ndarray):
         env.cfg.termination, s.body_pos[:, 0, 2], s.body_pos[:, env._key], env._r_key[0][rows],
         object_points_world(env._term_pts, s.obj_pos, s.obj_rot), env._r_obj_pts[rows], s.d, env._r_d[rows],
         env._lost, env.cfg.reward.interaction_min_sq_m2, tuple(a[rows] for a in env._r_d_terms))
-    failed = np.zeros(env.num_envs, bool)
-    for f in flags.values():
-        failed |= f
+    env.last_rule_flags = np.stack([flags[k] for k in termination.RULES], axis=1)
+    failed = env.last_rule_flags.any(1)
     return rew, {k: float(v.mean()) for k, v in terms.items()}, {k: float(v.mean()) for k, v in flags.items()}, failed
 
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from repho_ros.errors import InputError
 from repho_ros.sim.cleanup import clean_object_poses
+from repho_ros.sim.grasp import grip_offsets, snap_hands_to_object
 from repho_ros.sim.kinematics import (BodyState, SurfaceQuery, finite_difference_qvel, hand_distances,
                                       lowest_point_z, state_from_qpos)
 from repho_ros.sim.retarget import seq_to_qpos
@@ -52,6 +53,8 @@ class Reference:
         c: (T, 2) hand contact markers (left, right) in {0, 1}: see :func:`reference_contacts`.
         hand_dist: (T, 2) closest hand-joint distance to the object surface [m] (over the hand joints
             in ``hoi.obs_joints``).
+        grip: (T, nu) offsets [rad] added to the PD targets of the holding arms: the grip of
+            :func:`repho_ros.sim.grasp.grip_offsets` (zeros when nothing is held).
     """
 
     fps: float
@@ -70,6 +73,7 @@ class Reference:
     d: np.ndarray
     c: np.ndarray
     hand_dist: np.ndarray
+    grip: np.ndarray
 
     @property
     def num_frames(self) -> int:
@@ -78,14 +82,23 @@ class Reference:
     @staticmethod
     def from_sequence(seq, hoi) -> "Reference":
         """Forward reference of a sequence (qvel by central differences at ``seq.fps``), after the object
-        pose clean-up of :func:`repho_ros.sim.cleanup.clean_object_poses` (SimConfig switches)."""
+        pose clean-up of :func:`repho_ros.sim.cleanup.clean_object_poses` and the grasp retargeting of
+        :func:`repho_ros.sim.grasp.snap_hands_to_object` (SimConfig switches)."""
         seq.validate(seq.name)
         qpos = clean_object_poses(hoi, seq_to_qpos(seq, hoi), seq.obj.mesh, seq.obj.scale)
-        return Reference.from_qpos(hoi, qpos, None, seq.fps)
+        ref = Reference.from_qpos(hoi, qpos, None, seq.fps)
+        if not ref.c.any():
+            return ref
+        if hoi.cfg.grasp_snap:
+            qpos = snap_hands_to_object(hoi, qpos, ref.c > 0.5, seq.fps)
+            ref = Reference.from_qpos(hoi, qpos, None, seq.fps)
+        return Reference.from_qpos(hoi, qpos, None, seq.fps, grip_offsets(hoi, qpos, ref.c > 0.5, seq.fps))
 
     @staticmethod
-    def from_qpos(hoi, qpos: np.ndarray, qvel: np.ndarray | None, fps: float) -> "Reference":
-        """Forward reference from states (T, nq) and forward-time velocities (T, nv) (None: differences)."""
+    def from_qpos(hoi, qpos: np.ndarray, qvel: np.ndarray | None, fps: float,
+                  grip: np.ndarray | None = None) -> "Reference":
+        """Forward reference from states (T, nq) and forward-time velocities (T, nv) (None: differences);
+        ``grip`` (T, nu): PD-target offsets of the holding hands (None: zeros)."""
         qpos = np.array(qpos, dtype=np.float64)
         if qpos.ndim != 2 or qpos.shape[1] != hoi.nq or qpos.shape[0] < 2:
             raise InputError("Reference.from_qpos", f"expected qpos (T >= 2, {hoi.nq}), got {qpos.shape}", "qpos")
@@ -105,9 +118,12 @@ class Reference:
         hand = hand_distances(d[:, list(hoi.obs_joints)], hoi.obs_joints)
         lowest_z = lowest_point_z(hoi.obj.points_m, st.obj_pos, st.obj_rot)
         t = qpos.shape[0]
+        grip = np.zeros((t, hoi.nu)) if grip is None else np.array(grip, dtype=np.float64)
+        if grip.shape != (t, hoi.nu):
+            raise InputError("Reference.from_qpos", f"expected grip {(t, hoi.nu)}, got {grip.shape}", "grip")
         return Reference(float(fps), "forward", np.arange(t), qpos, qvel, st.body_pos, st.body_rot, st.body_linvel,
                          st.body_angvel, st.obj_pos, st.obj_rot, st.obj_linvel, st.obj_angvel, d,
-                         reference_contacts(hand, lowest_z, hoi.cfg), hand)
+                         reference_contacts(hand, lowest_z, hoi.cfg), hand, grip)
 
     def reversed(self) -> "Reference":
         """The time-reversed view: rows in reverse order, velocities negated, direction flipped."""
@@ -138,7 +154,7 @@ class Reference:
         frames = self.frames[np.asarray(rows, np.int64)]
         q[frames] = qpos
         v[frames] = qvel if self.direction == "forward" else -np.asarray(qvel)
-        out = Reference.from_qpos(hoi, q, v, self.fps)
+        out = Reference.from_qpos(hoi, q, v, self.fps, fwd.grip)
         return out if self.direction == "forward" else out.reversed()
 
     def copy(self) -> "Reference":
