@@ -166,3 +166,36 @@ def test_best_evaluated_policy_is_kept_checkpointed_and_used(seq, tmp_path):
         assert torch.equal(v, r2.best.actor_state[k])
     cfg_last, _ = _cfgs(final_policy="last")
     assert Refiner(seq, cfg_last, env_cfg, seed=0).refine_sequence()[1]["policy"] == "last"
+
+
+def test_evaluation_names_the_rule_that_ended_it(seq):
+    cfg, env_cfg = _cfgs()
+    env_cfg.termination.min_root_height_m = 2.0  # the pelvis (~1 m) is always "too low"
+    r = Refiner(seq, cfg, env_cfg, seed=0)
+    ev = r.evaluate()
+    assert ev["terminated"] and ev["failed_by"] == "root_height"
+    assert ev["frames"] == 2 and ev["last_frame"] == 1  # the start state and the one failed step
+    from repho_ros.cli.refine import format_progress
+
+    line = format_progress({"iteration": 3, "samples": 100, "samples_per_s": 10.0, "mean_rollout_len": 1.0,
+                            "eval_sr_f": 0.0, "evaluated": 1, "eval_last_frame": 1, "eval_failed_by": "root_height",
+                            "coverage": 0.0, "eta_s": 5.0})
+    assert "(ends f1 root_height)" in line
+
+
+def test_init_policy_starts_training_from_a_pretrained_checkpoint(seq, tmp_path):
+    from repho_ros.errors import InputError
+
+    donor = Refiner(seq, *_cfgs(), seed=1)
+    donor.iterate()
+    path = donor.save(tmp_path / "pretrained.pt")
+    cfg, env_cfg = _cfgs(init_policy=str(path))
+    fresh = Refiner(seq, *_cfgs(), seed=0)
+    started = Refiner(seq, cfg, env_cfg, seed=0)
+    for name, weights in _weights(donor).items():
+        got, other = _weights(started)[name], _weights(fresh)[name]
+        assert all(torch.equal(weights[k], got[k]) for k in weights)
+        assert not all(torch.equal(weights[k], other[k]) for k in weights)
+    assert started.iteration == 0 and started.samples == 0  # weights only: a new run
+    with pytest.raises(InputError, match="missing.pt"):
+        Refiner(seq, *_cfgs(init_policy=str(tmp_path / "missing.pt")), seed=0)

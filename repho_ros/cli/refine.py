@@ -24,19 +24,23 @@ def add_parser(sub) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     p.add_argument("--run-dir", default=None, help="checkpoints, curves, buffer plot (default OUT.run/)")
     p.add_argument("--policy", default=None, help="checkpoint: skip training, refine by inference only")
-    p.add_argument("--init-policy", default=None, help="checkpoint to start the policies from (fine-tuning)")
+    p.add_argument("--init-policy", default=None, help="checkpoint to start the policies from (fine-tuning); "
+                   "default: the preset's refine.init_policy; 'none' = from scratch")
     p.add_argument("--object-dir", default=None, help="object templates for real formats (BEHAVE layout)")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
     p.set_defaults(func=run)
 
 
 def format_progress(stats: dict) -> str:
-    """One progress line: iteration, samples, rate, episode length, eval SR-F, coverage, ETA."""
+    """One progress line: iteration, samples, rate, episode length, eval SR-F (and where the evaluation
+    rollout ended, by which termination rules), coverage, ETA."""
     eta = stats.get("eta_s", float("nan"))
+    failed = stats.get("eval_failed_by", "")
+    end = f" (ends f{stats['eval_last_frame']} {failed})" if failed and stats.get("evaluated") else ""
     eta_txt = "--:--" if eta != eta else f"{int(eta) // 60:d}:{int(eta) % 60:02d}"
     srf = stats.get("eval_sr_f", float("nan"))
     return (f"it {stats['iteration']:5d} | {stats['samples'] / 1000:8.1f}k samples | {stats['samples_per_s']:6.0f} samples/s"
-            f" | ep len {stats['mean_rollout_len']:6.1f} | SR-F {'  -  ' if srf != srf else f'{srf:.2f}'}"
+            f" | ep len {stats['mean_rollout_len']:6.1f} | SR-F {'  -  ' if srf != srf else f'{srf:.2f}'}{end}"
             f" | updated {100 * stats['coverage']:3.0f}% | ETA {eta_txt}")
 
 
@@ -64,6 +68,10 @@ def run(args) -> int:
         overrides["refine"].update(max_samples=args.samples, max_seconds=0.0)
     if args.policy:
         overrides["refine"].update(max_samples=0, max_seconds=0.0)
+    if args.policy or args.resume:  # their checkpoint replaces the weights anyway
+        overrides["refine"]["init_policy"] = ""
+    elif args.init_policy is not None:
+        overrides["refine"]["init_policy"] = "" if args.init_policy.lower() == "none" else args.init_policy
     cfg, env_cfg = load_refine_config(args.preset, args.config, args.ablation, overrides)
     out = Path(args.out)
     run_dir = Path(args.run_dir) if args.run_dir else out.with_name(out.stem + ".run")
@@ -79,8 +87,6 @@ def run(args) -> int:
                 raise InputError(ckpt, "no checkpoint to resume from")
             refiner.load_state(ckpt)
             log(f"resumed at iteration {refiner.iteration} ({refiner.samples} samples)")
-        elif args.init_policy:
-            refiner.load_state(args.init_policy, weights_only=True)
         log(f"refining {seq.name}: {seq.num_frames} frames, directions {refiner.directions}, "
             f"{cfg.num_envs} worlds x {cfg.num_steps_per_env} steps, budget "
             + (f"{cfg.max_samples} samples" if cfg.max_samples else f"{cfg.max_seconds / 60:.1f} min"))

@@ -69,7 +69,8 @@ class TrackerNodeConfig:
     output_namespace: str = doc_field("/repho/refined", "namespace the refined sequence is published under")
     publish_refined: bool = doc_field(True, "publish the refined sequence when done (forward direction only)")
     policy: str = doc_field("", "checkpoint: skip training, refine by inference only")
-    init_policy: str = doc_field("", "checkpoint to start the policy from (fine-tuning)")
+    init_policy: str = doc_field("", "checkpoint to start the policy from (fine-tuning); '' = the preset's "
+                                 "refine.init_policy, 'none' = from scratch")
     refine_preset: str = doc_field("cpu", "preset in the refine config (cpu, test)")
     refine_config: str = doc_field("", "refine YAML (default: the package's config/refine.yaml)")
     max_seconds: float = doc_field(-1.0, "training budget [s]; < 0 = the preset's")

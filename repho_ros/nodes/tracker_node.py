@@ -99,12 +99,14 @@ class TrackerNode(RephoNode):
             over["eval_interval_iterations"] = 0  # evaluation rolls the forward policy out
         refine_cfg, env_cfg = load_refine_config(cfg.refine_preset, cfg.refine_config or None, "full",
                                                  {"refine": over, "env": {"num_threads": int(cfg.physics_threads)}})
+        if cfg.policy:
+            over["init_policy"] = ""
+        elif cfg.init_policy:
+            over["init_policy"] = "" if cfg.init_policy.lower() == "none" else cfg.init_policy
         seed = cfg.seed + DIRECTIONS.index(cfg.direction)
         self.refiner = Refiner(seq, refine_cfg, env_cfg, seed=seed, directions=(cfg.direction,))
         if cfg.policy:
             self.refiner.load_state(cfg.policy, weights_only=True)
-        elif cfg.init_policy:
-            self.refiner.load_state(cfg.init_policy, weights_only=True)
         if cfg.direction == "forward" and cfg.publish_refined:
             self.output = SequencePublisher(self, cfg.output_namespace, seq.num_frames)
         self.phase = "refining" if cfg.policy else "training"

@@ -53,6 +53,8 @@ class RefineConfig:
     invalid_tail_steps: int = doc_field(10, "refined output: frames before a failure marked invalid")
     final_policy: str = doc_field("best", "refined output from: best = the better of the last forward policy and "
                                   "the best-evaluated one (by the output's SR-F) | last = the last one only")
+    init_policy: str = doc_field("", "checkpoint whose policies training starts from (a pretrained tracker; a path "
+                                 "relative to the package root or absolute; '' = from scratch)")
     buffer: BufferConfig = doc_field(BufferConfig, "adaptive buffer and kinematic updates")
     ppo: PPOConfig = doc_field(PPOConfig, "PPO hyper-parameters")
 

@@ -31,6 +31,18 @@ from repho_ros.train.snapshot import PolicySnapshot, choose_refined, take_snapsh
 CHECKPOINT_FORMAT = "repho-refiner-1"
 
 
+def resolve_policy_path(path: str) -> Path:
+    """``RefineConfig.init_policy`` as a file: absolute, relative to the working directory, or relative to the
+    package root (where ``models/`` lives). Raises InputError naming the path when it is none of these."""
+    from repho_ros.config import CONFIG_DIR
+    from repho_ros.errors import InputError
+
+    for candidate in (Path(path), CONFIG_DIR.parent / path):
+        if candidate.is_file():
+            return candidate
+    raise InputError(path, "pretrained policy not found (refine.init_policy; '' trains from scratch)")
+
+
 class Refiner:
     """Trains the tracking policies for one sequence and produces the refined sequence.
 
@@ -79,6 +91,8 @@ class Refiner:
         # This refiner's own torch RNG stream (action sampling), so two refiners never interfere.
         self._torch_rng = torch.get_rng_state()
         torch.set_rng_state(saved_rng)
+        if self.cfg.init_policy:
+            self.load_state(resolve_policy_path(self.cfg.init_policy), weights_only=True)
         self._reset_all_worlds()
 
     # ------------------------------------------------------------------ wiring
@@ -161,6 +175,7 @@ class Refiner:
             "mean_rollout_len": float(np.mean(lengths)) if lengths else float("nan"),
             "coverage": self.buffer.coverage(), "eval_sr_f": self.last_eval.get("SR-F", float("nan")),
             "eval_sr_b": self.last_eval.get("SR-B", float("nan")), "eta_s": self._eta(), "evaluated": int(evaluated),
+            "eval_last_frame": self.last_eval.get("last_frame", -1), "eval_failed_by": self.last_eval.get("failed_by", ""),
         })
         self.curves.add(stats)
         return stats
@@ -208,7 +223,7 @@ class Refiner:
         new_q, new_v = self.base_reference.qpos.copy(), self.base_reference.qvel.copy()
         if qpos is not None:
             new_q[mask], new_v[mask] = qpos[mask], qvel[mask]
-        self.set_reference(Reference.from_qpos(self.hoi_model, new_q, new_v, self.seq.fps))
+        self.set_reference(Reference.from_qpos(self.hoi_model, new_q, new_v, self.seq.fps, self.base_reference.grip))
         self._updates_since_refresh = 0
         return True
 
@@ -233,7 +248,8 @@ class Refiner:
     # ------------------------------------------------------------------ output
     def evaluate(self, direction: str | None = None) -> dict:
         """Deterministic rollout of ``direction``'s policy (default: forward if trained here, else the
-        first trained direction) from its first frame: SR-B, SR-F, length."""
+        first trained direction) from its first frame: SR-B, SR-F, length, the last frame reached and
+        the termination rules that ended it (``failed_by``, comma-separated; empty when it reached the end)."""
         from repho_ros.metrics import success_rates
 
         direction = direction or ("forward" if "forward" in self.envs else self.directions[0])
@@ -244,7 +260,8 @@ class Refiner:
         valid[np.asarray(frames, np.int64)] = True
         rates = success_rates(valid, self.seq.fps)
         return {"SR-B": float(rates["SR-B"]), "SR-F": float(rates["SR-F"]), "frames": int(len(frames)),
-                "terminated": bool(terminated)}
+                "terminated": bool(terminated), "last_frame": int(frames[-1]),
+                "failed_by": ",".join(env.last_eval_failure)}
 
     def _consider_snapshot(self, evaluation: dict) -> None:
         """Keep the forward actor if this evaluation of it is the best so far (``final_policy = best``)."""
@@ -275,7 +292,7 @@ class Refiner:
             try:
                 if not same:
                     self.set_reference(Reference.from_qpos(self.hoi_model, snap.reference_qpos, snap.reference_qvel,
-                                                           self.seq.fps))
+                                                           self.seq.fps, self.base_reference.grip))
                 actor.load_state_dict(snap.actor_state)
                 candidates.append((f"best@{snap.iteration}",
                                    *assemble_refined(self, env, deterministic_policy(self.algs["forward"]))))
@@ -342,7 +359,7 @@ class Refiner:
         self.best = PolicySnapshot.from_dict(state.get("best"))
         if not np.array_equal(state["reference_qpos"], self.reference.qpos):
             self.set_reference(Reference.from_qpos(self.hoi_model, state["reference_qpos"],
-                                                   state["reference_qvel"], self.seq.fps))
+                                                   state["reference_qvel"], self.seq.fps, self.base_reference.grip))
         for d, env in self.envs.items():
             env.rng.bit_generator.state = state["env_rng"][d]
         self._reset_all_worlds()
