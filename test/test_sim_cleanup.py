@@ -7,7 +7,8 @@ import pytest
 
 from repho_ros.data.rotations import axis_angle_to_matrix, matrix_to_quat, quat_to_matrix, rot_z
 from repho_ros.sim import Reference, SimConfig, build_model_for, seq_to_qpos
-from repho_ros.sim.cleanup import clean_object_poses, push_out_of_body, settle_rotations, stable_down_directions
+from repho_ros.sim.cleanup import (clean_object_poses, fade_corrections, push_out_of_body, settle_rotations,
+                                   stable_down_directions)
 from test.fixtures import standing_box_sequence
 
 
@@ -39,7 +40,8 @@ def test_sunken_object_is_lifted_onto_the_floor(seq, hoi):
     out = clean_object_poses(build_model_for(seq, off), q, seq.obj.mesh, 1.0)
     np.testing.assert_allclose(out[:, o + 2], [0.15, 0.15, 0.17, 0.30], atol=1e-9)
     out = clean_object_poses(hoi, q, seq.obj.mesh, 1.0)  # settling also drops the 2 cm float
-    np.testing.assert_allclose(out[:, o + 2], [0.15, 0.15, 0.15, 0.30], atol=1e-9)
+    # ... and its -2 cm fades out after the spell: 10 fade frames at 30 Hz, frame 3 keeps 10/11 of it
+    np.testing.assert_allclose(out[:, o + 2], [0.15, 0.15, 0.15, 0.30 - 0.02 * 10 / 11], atol=1e-9)
 
 
 def test_tilted_resting_box_is_turned_onto_a_face_keeping_its_heading(seq, hoi):
@@ -77,3 +79,56 @@ def test_reference_from_sequence_applies_the_cleanup(seq, hoi):
     ref = Reference.from_sequence(noisy, hoi)
     np.testing.assert_allclose(ref.obj_pos[:, 2], 0.15, atol=1e-9)
     assert np.abs(ref.obj_linvel).max() < 1e-9
+
+
+def test_settling_correction_fades_out_around_the_resting_spell():
+    t = 8
+    pos, rot = np.zeros((t, 3)), np.tile(np.eye(3), (t, 1, 1))
+    rest = np.zeros(t, bool)
+    rest[3:5] = True
+    new_pos, new_rot = pos.copy(), rot.copy()
+    new_pos[3:5, 2] = -0.09
+    new_rot[3:5] = axis_angle_to_matrix(np.tile([np.radians(30.0), 0.0, 0.0], (2, 1)))
+    out_pos, out_rot = fade_corrections(pos, rot, new_pos, new_rot, rest, frames=2)
+    # weights 1 - k/3: frames 1, 2 before the spell get 1/3, 2/3; frames 5, 6 after it 2/3, 1/3
+    np.testing.assert_allclose(out_pos[:, 2], [0, -0.03, -0.06, -0.09, -0.09, -0.06, -0.03, 0], atol=1e-12)
+    angles = np.degrees(np.arccos(np.clip((np.trace(out_rot, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    np.testing.assert_allclose(angles, [0, 10, 20, 30, 30, 20, 10, 0], atol=1e-6)
+
+
+def _min_body_gap_m(hoi, q):
+    """Smallest distance [m] from the object to the legs and torso (hands and arms excepted) at state q."""
+    import mujoco
+
+    from repho_ros.sim.grasp import ARM_CHAINS
+
+    m = hoi.model
+    data = mujoco.MjData(m)
+    data.qpos[:] = q
+    mujoco.mj_kinematics(m, data)
+    arms = {int(hoi.body_ids[j]) for chain in ARM_CHAINS for j in chain}
+    hands = {int(g) for side in hoi.hand_geom_ids for g in side}
+    obj = np.flatnonzero(m.geom_bodyid == hoi.obj_body_id)
+    fromto = np.zeros(6)
+    return min(mujoco.mj_geomDistance(m, data, g, int(k), 1.0, fromto) for g in range(m.ngeom) for k in obj
+               if m.geom_bodyid[g] not in (0, hoi.obj_body_id) and g not in hands and m.geom_bodyid[g] not in arms)
+
+
+def test_untouched_resting_object_holds_one_pose_clear_of_the_body():
+    seq = standing_box_sequence(9)
+    hoi = build_model_for(seq, SimConfig(preset="body"))
+    q = seq_to_qpos(seq, hoi)
+    o = hoi.obj_qpos.start
+    wander = np.array([0.00, 0.02, -0.01, 0.03, 0.01, -0.02, 0.02, 0.0, 0.01])
+    q[:, o] += wander  # a reconstruction's resting cube wanders by centimetres
+    out = clean_object_poses(hoi, q, seq.obj.mesh, 1.0)
+    np.testing.assert_allclose(out[:, o:o + 7], np.tile(out[4, o:o + 7], (9, 1)), atol=1e-12)  # one pose
+    assert out[0, o] == pytest.approx(q[0, o] - wander[0] + np.median(wander))  # the median position
+    # the same cube 3 cm from the legs is slid away until they are 6 cm clear (horizontally)
+    close = seq_to_qpos(seq, hoi)
+    assert _min_body_gap_m(hoi, close[0]) == pytest.approx(0.315, abs=0.001)  # at y = -0.6
+    close[:, o + 1] = -0.6 + 0.285
+    assert _min_body_gap_m(hoi, close[0]) == pytest.approx(0.03, abs=0.001)
+    out = clean_object_poses(hoi, close, seq.obj.mesh, 1.0)
+    assert _min_body_gap_m(hoi, out[0]) == pytest.approx(hoi.cfg.untouched_clearance_m, abs=0.005)
+    assert out[0, o + 2] == pytest.approx(close[0, o + 2])

@@ -57,6 +57,15 @@ class SimConfig:
                                          "their lowest surface point is on it (noisy reconstructions often sink)")
     settle_resting_object: bool = doc_field(True, "turn a reference object resting on the floor into its nearest "
                                             "stable resting pose, on the floor (a tilted resting box would topple)")
+    settle_blend_s: float = doc_field(0.33, "the settling correction fades out over this long before and after a "
+                                      "resting spell (no jump at a pick-up or put-down) [s]")
+    hold_untouched_object_m: float = doc_field(0.1, "a resting reference object that no hand is this near keeps "
+                                               "one pose (nothing moves it; reconstructions make it wander) [m] "
+                                               "(0 = off)")
+    hold_max_travel_m: float = doc_field(0.15, "a resting spell whose start and end poses are closer than this "
+                                         "keeps one object pose throughout (the object was not pushed along) [m]")
+    untouched_clearance_m: float = doc_field(0.06, "such a held resting object is slid horizontally to stay this "
+                                             "far from the legs and torso (at most 10 cm) [m]")
     resting_clearance_m: float = doc_field(0.05, "the reference object rests when its lowest point is below this [m]")
     carry_clearance_m: float = doc_field(0.03, "the reference object is off the floor when its lowest surface point "
                                          "is this high [m]")
