@@ -14,7 +14,7 @@
     publish_refined: true
     # checkpoint: skip training, refine by inference only
     policy: ""
-    # checkpoint to start the policy from (fine-tuning)
+    # checkpoint to start the policy from (fine-tuning); '' = the preset's refine.init_policy, 'none' = from scratch
     init_policy: ""
     # preset in the refine config (cpu, test)
     refine_preset: "cpu"

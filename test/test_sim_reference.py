@@ -30,7 +30,8 @@ def moving():
 
 @pytest.fixture(scope="module")
 def hoi(moving):
-    return build_model_for(moving, SimConfig(preset="body"))
+    # the sliding cube rests on the floor untouched: the clean-up would hold it still (hold_untouched_object_m)
+    return build_model_for(moving, SimConfig(preset="body", hold_untouched_object_m=0.0))
 
 
 def test_velocities_by_hand(moving, hoi):
