@@ -3,7 +3,7 @@
 Pen, ObjFloat and ObjJerk. Prints those numbers and the time taken.
 
     .venv/bin/python bench/refine_lift_box.py [--minutes 20] [--seed 0] [--out out/bench_lift_box]
-                                              [--kind lift_box] [--gt-input]
+                                              [--kind lift_box] [--gt-input] [--ablation full]
 
 ``--kind`` runs the same measurement on another synthetic kind (seed 0, default noise) and
 ``--gt-input`` refines the clean ground truth instead of its noisy copy (to separate learning from noise).
@@ -29,15 +29,17 @@ def main() -> int:
     add_run_arguments(ap)
     ap.add_argument("--out", default="out/bench_lift_box")
     ap.add_argument("--gt-input", action="store_true", help="refine the clean ground truth, not the noisy copy")
+    ap.add_argument("--ablation", default="full", help="Table 3 row (repho_ros.train.config.ABLATIONS)")
     args = ap.parse_args()
     gt, noisy = bundled_clip(args.kind, 0)
     if args.gt_input:
         noisy = gt
-    refiner, refined, result, wall = timed_refine(noisy, args.minutes, args.seed, tag="full")
+    refiner, refined, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=args.ablation,
+                                                  tag=args.ablation)
     os.makedirs(args.out, exist_ok=True)
     save_sequence(refined, os.path.join(args.out, "refined.npz"))
     refiner.curves.write_csv(os.path.join(args.out, "curves.csv"))
-    refiner.curves.write_png(os.path.join(args.out, "curves.png"), title=f"{args.kind}, cpu preset")
+    refiner.curves.write_png(os.path.join(args.out, "curves.png"), title=f"{args.kind}, cpu preset, {args.ablation}")
     refiner.buffer.plot(os.path.join(args.out, "buffer.png"))
     table, values = metric_table(gt, {"GT input" if args.gt_input else "noisy input": noisy,
                                         "RePHO (refined)": refined})
