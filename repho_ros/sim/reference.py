@@ -92,7 +92,7 @@ class Reference:
         if hoi.cfg.grasp_snap:
             qpos = snap_hands_to_object(hoi, qpos, ref.c > 0.5, seq.fps)
             ref = Reference.from_qpos(hoi, qpos, None, seq.fps)
-        return Reference.from_qpos(hoi, qpos, None, seq.fps, grip_offsets(hoi, qpos, ref.c > 0.5, seq.fps))
+        return replace(ref, grip=grip_offsets(hoi, qpos, ref.c > 0.5, seq.fps))  # the same states, plus the grip
 
     @staticmethod
     def from_qpos(hoi, qpos: np.ndarray, qvel: np.ndarray | None, fps: float,
