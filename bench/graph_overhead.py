@@ -72,6 +72,7 @@ def main() -> int:
             refine += ["--ablation", "adaptive_updates"]
             graph += ["--no-backward", "--max-samples", str(args.samples)]
         else:
+            refine += ["--ablation", "full"]  # the graph runs the full method (the cpu preset is forward-only)
             graph += ["--max-samples", str(args.samples // 2)]
         walls_refine, walls_graph = [], []
         for _ in range(max(1, args.repeat)):

@@ -40,8 +40,8 @@ def main() -> int:
     t0 = time.perf_counter()
     for rnd in range(args.rounds):
         for i, (kind, seed) in enumerate(clips):
-            cfg, env_cfg = load_refine_config("cpu", overrides={"refine": {
-                "max_seconds": stage_s, "init_policy": "", "buffer": {"kinematic_updates": "init"}}})
+            cfg, env_cfg = load_refine_config("cpu", ablation="dual_init_only", overrides={"refine": {
+                "max_seconds": stage_s, "init_policy": ""}})
             refiner = Refiner(generate(kind, seed), cfg, env_cfg, seed=args.seed + 100 * rnd + i)
             if rnd or i:
                 refiner.load_state(args.out, weights_only=True)

@@ -1,8 +1,11 @@
 """Same budget, same seed: full RePHO vs naive training (uniform RSI, no updates, forward only).
-Prints both SR-F values (refined output, and best periodic evaluation) and the samples each needed to
-reach the naive run's final SR-F (first periodic evaluation at or above it).
+Prints both SR-F values (refined output, and best periodic evaluation), the samples each needed to
+reach the naive run's final SR-F (first periodic evaluation at or above it), and the Table 1 metrics
+of the noisy input and of every row's refined output. Each row's output, curves and buffer plot go to
+``--out/<row>/``.
 
     .venv/bin/python bench/refine_ablation.py [--minutes 20] [--rows naive,full] [--kind lift_box] [--samples N]
+                                            [--out out/bench_ablation]
 
 ``--kind`` picks another synthetic kind (seed 0, default noise), e.g. one without a lifted object;
 ``--samples`` gives every row the same sample budget instead of the same wall time (fair on a shared CPU).
@@ -17,7 +20,10 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from refine_common import add_run_arguments, best_eval_sr_f, bundled_clip, samples_to_reach, timed_refine  # noqa: E402
+from refine_common import (add_run_arguments, best_eval_sr_f, bundled_clip, metric_table,  # noqa: E402
+                           samples_to_reach, timed_refine)
+
+from repho_ros.data.io_repho import save_sequence  # noqa: E402
 
 
 def main() -> int:
@@ -25,15 +31,23 @@ def main() -> int:
     add_run_arguments(ap)
     ap.add_argument("--rows", default="naive,full", help="ablation rows (repho_ros.train.config.ABLATIONS)")
     ap.add_argument("--samples", type=int, default=0, help="sample budget per row (0 = use --minutes)")
+    ap.add_argument("--out", default="out/bench_ablation", help="folder for each row's outputs")
     args = ap.parse_args()
-    _, noisy = bundled_clip(args.kind, 0)
+    gt, noisy = bundled_clip(args.kind, 0)
     budget = f"{args.samples} samples" if args.samples else f"{args.minutes} min"
     print(f"clip: {args.kind} seed 0, default noise; {budget} per row", flush=True)
-    runs = {}
+    runs, outputs = {}, {}
     for row in args.rows.split(","):
-        refiner, _, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=row, samples=args.samples,
-                                                  tag=row)
+        refiner, refined, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=row,
+                                                        samples=args.samples, tag=row)
         runs[row] = (refiner, result, wall)
+        outputs[row] = refined
+        row_dir = os.path.join(args.out, row)
+        os.makedirs(row_dir, exist_ok=True)
+        save_sequence(refined, os.path.join(row_dir, "refined.npz"))
+        refiner.curves.write_csv(os.path.join(row_dir, "curves.csv"))
+        refiner.curves.write_png(os.path.join(row_dir, "curves.png"), title=f"{args.kind}, cpu preset, {row}")
+        refiner.buffer.plot(os.path.join(row_dir, "buffer.png"))
 
     base_row = "naive" if "naive" in runs else next(iter(runs))
     base = runs[base_row][1]["SR-F"]
@@ -46,6 +60,9 @@ def main() -> int:
         need = samples_to_reach(refiner.curves.rows, base) if base > 0 else 0
         print(f"| {row} | {result['SR-B']:.0f} | {result['SR-F']:.2f} | {best_eval_sr_f(refiner.curves.rows):.2f} | {refiner.samples} | "
               f"{wall / 60:.1f} | {'never' if need is None else need} |")
+    table, _ = metric_table(gt, {"noisy input": noisy, **outputs})
+    print("\nTable 1 metrics of each refined output (on its own valid frames):\n")
+    print(table)
     return 0
 
 

@@ -22,7 +22,7 @@ def bundled_clip(kind: str = "lift_box", seed: int = 0):
     return gt, apply_noise(gt, None, seed)
 
 
-def timed_refine(noisy, minutes: float, seed: int, ablation: str = "full", samples: int = 0, tag: str = ""):
+def timed_refine(noisy, minutes: float, seed: int, ablation: str = "preset", samples: int = 0, tag: str = ""):
     """Train with the cpu preset; returns (refiner, refined sequence, result, wall seconds)."""
     over = {"refine": {"max_seconds": 60.0 * minutes if not samples else 0.0, "max_samples": samples}}
     cfg, env_cfg = load_refine_config("cpu", ablation=ablation, overrides=over)

@@ -3,7 +3,7 @@
 Pen, ObjFloat and ObjJerk. Prints those numbers and the time taken.
 
     .venv/bin/python bench/refine_lift_box.py [--minutes 20] [--seed 0] [--out out/bench_lift_box]
-                                              [--kind lift_box] [--gt-input] [--ablation full]
+                                              [--kind lift_box] [--gt-input] [--ablation preset]
 
 ``--kind`` runs the same measurement on another synthetic kind (seed 0, default noise) and
 ``--gt-input`` refines the clean ground truth instead of its noisy copy (to separate learning from noise).
@@ -29,7 +29,8 @@ def main() -> int:
     add_run_arguments(ap)
     ap.add_argument("--out", default="out/bench_lift_box")
     ap.add_argument("--gt-input", action="store_true", help="refine the clean ground truth, not the noisy copy")
-    ap.add_argument("--ablation", default="full", help="Table 3 row (repho_ros.train.config.ABLATIONS)")
+    ap.add_argument("--ablation", default="preset",
+                    help="Table 3 row (repho_ros.train.config.ABLATIONS); preset = the cpu preset as it is")
     args = ap.parse_args()
     gt, noisy = bundled_clip(args.kind, 0)
     if args.gt_input:

@@ -1,14 +1,24 @@
 # Refinement presets for `repho refine --preset NAME` and the tracker node.
 # Each preset: refine -> repho_ros.train.config.RefineConfig, env -> repho_ros.sim.config.EnvConfig.
 # Unset fields take the dataclass defaults (documented there).
+# cpu: what 20 minutes on 2 cores does best on the bundled lift_box clip (README, "Refinement on
+# lift_box"): the forward policy alone, uniform starts, no kinematic updates, with all samples going to
+# the policy the output uses; the paper's full method is `--ablation full` (and the ROS graph).
+# Evaluations are cheap (~0.12 s against ~1.8 s per iteration), so the best-policy snapshot
+# (final_policy: best) is picked from one every 2 iterations, of the live actor and of a moving
+# average of its weights (average_decay).
 cpu:
   refine:
     num_envs: 64
     num_steps_per_env: 32
-    dual: two
+    dual: "off"
     max_seconds: 1200.0
-    eval_interval_iterations: 10
+    eval_interval_iterations: 2
+    average_decay: 0.9
     checkpoint_interval_iterations: 50
+    buffer:
+      adaptive_sampling: false
+      kinematic_updates: "off"
   env:
     sim:
       preset: body

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from repho_ros.errors import InputError
 from repho_ros.train.config import ABLATIONS, load_refine_config
 from repho_ros.train.refiner import Refiner
 from test.fixtures import standing_box_sequence
@@ -54,6 +55,20 @@ def test_ablation_switches_change_what_is_trained(seq):
         full.iterate()
     assert full.buffer.coverage() > 0 and full.reference is not full.base_reference
     assert set(ABLATIONS) == {"naive", "adaptive", "adaptive_updates", "dual_init_only", "dual_shared", "full"}
+
+
+def test_ablation_rows_do_not_depend_on_the_preset(tmp_path):
+    """A row sets all three switches; 'preset' keeps the preset's own (here a forward-only one)."""
+    path = tmp_path / "refine.yaml"
+    path.write_text("fwd:\n  refine:\n    dual: 'off'\n    buffer: {adaptive_sampling: false, kinematic_updates: 'off'}\n")
+    own, _ = load_refine_config("fwd", str(path))
+    assert (own.dual, own.buffer.adaptive_sampling, own.buffer.kinematic_updates) == ("off", False, "off")
+    full, _ = load_refine_config("fwd", str(path), ablation="full")
+    assert (full.dual, full.buffer.adaptive_sampling, full.buffer.kinematic_updates) == ("two", True, "init_target")
+    init_only, _ = load_refine_config("fwd", str(path), ablation="dual_init_only")
+    assert (init_only.dual, init_only.buffer.adaptive_sampling, init_only.buffer.kinematic_updates) == ("two", True, "init")
+    with pytest.raises(InputError, match="unknown ablation"):
+        load_refine_config("fwd", str(path), ablation="fastest")
 
 
 def test_training_changes_the_policy_and_is_seeded(seq):
@@ -199,3 +214,55 @@ def test_init_policy_starts_training_from_a_pretrained_checkpoint(seq, tmp_path)
     assert started.iteration == 0 and started.samples == 0  # weights only: a new run
     with pytest.raises(InputError, match="missing.pt"):
         Refiner(seq, *_cfgs(init_policy=str(tmp_path / "missing.pt")), seed=0)
+
+
+def test_actor_average_is_the_hand_computed_moving_average():
+    from repho_ros.train.snapshot import ActorAverage
+
+    net = torch.nn.Linear(1, 1, bias=False)
+    net.register_buffer("count", torch.tensor(0))
+    avg = ActorAverage(0.9)
+    for w, n in ((0.0, 1), (1.0, 2), (1.0, 3)):
+        with torch.no_grad():
+            net.weight.fill_(w)
+        net.count.fill_(n)
+        avg.update(net)
+    # first update copies 0; then 0.9 * 0 + 0.1 * 1 = 0.1; then 0.9 * 0.1 + 0.1 * 1 = 0.19; counts are copied
+    assert avg.state["weight"].item() == pytest.approx(0.19) and avg.state["count"].item() == 3
+    with avg.loaded(net):
+        assert net.weight.item() == pytest.approx(0.19)
+    assert net.weight.item() == 1.0  # the live weights are back
+    with pytest.raises(ValueError, match="decay"):
+        ActorAverage(1.0)
+
+
+def test_averaged_actor_is_evaluated_snapshotted_and_resumed(seq, tmp_path):
+    cfg, env_cfg = _cfgs(max_samples=4 * 64, eval_interval_iterations=1, average_decay=0.5,
+                         checkpoint_interval_iterations=2)
+    r = Refiner(seq, cfg, env_cfg, seed=0)
+    w0 = _weights(r)["forward"]
+    r.iterate()
+    w1 = _weights(r)["forward"]
+    key = next(k for k in w1 if w1[k].dtype.is_floating_point and not torch.equal(w0[k], w1[k]))
+    assert torch.equal(r.average.state[key], w1[key])  # first update: a copy
+    r.iterate()
+    w2 = _weights(r)["forward"]
+    assert torch.allclose(r.average.state[key], 0.5 * w1[key] + 0.5 * w2[key])
+    evals = [row for row in r.curves.rows if row["evaluated"]]
+    assert all(0.0 <= row["eval_avg_sr_f"] <= 1.0 for row in evals)
+    assert r.best.sr_f == max(max(row["eval_sr_f"], row["eval_avg_sr_f"]) for row in evals)
+    # the snapshot holds the weights of the actor that earned it
+    r.best.averaged = True
+    assert r.best.name == f"best-avg@{r.best.iteration}"
+    # resume: the average travels with the checkpoint, and a resumed run ends with the same one
+    full = Refiner(seq, cfg, env_cfg, seed=0)
+    full.run(checkpoint_path=tmp_path / "full.pt")
+    half_cfg, _ = _cfgs(max_samples=2 * 64, eval_interval_iterations=1, average_decay=0.5,
+                        checkpoint_interval_iterations=2)
+    Refiner(seq, half_cfg, env_cfg, seed=0).run(checkpoint_path=tmp_path / "half.pt")
+    resumed = Refiner(seq, cfg, env_cfg, seed=0)
+    resumed.load_state(tmp_path / "half.pt")
+    assert all(torch.equal(v, resumed.average.state[k]) for k, v in r.average.state.items())  # r is at iteration 2 too
+    resumed.run()
+    assert resumed.iteration == full.iteration == 4
+    assert all(torch.equal(v, resumed.average.state[k]) for k, v in full.average.state.items())

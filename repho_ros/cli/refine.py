@@ -16,7 +16,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", required=True, help="refined sequence (.npz, project format)")
     p.add_argument("--preset", default="cpu", help="preset in config/refine.yaml (cpu, test)")
     p.add_argument("--config", default=None, help="another refine.yaml")
-    p.add_argument("--ablation", default="full", help="Table 3 row: naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full")
+    p.add_argument("--ablation", default="preset",
+                   help="Table 3 row: naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; "
+                        "preset (default) = the preset's own switches")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--minutes", type=float, default=None, help="wall-clock budget")
     budget.add_argument("--samples", type=int, default=None, help="sample budget (all directions); exact with --resume")
@@ -33,14 +35,16 @@ def add_parser(sub) -> None:
 
 def format_progress(stats: dict) -> str:
     """One progress line: iteration, samples, rate, episode length, eval SR-F (and where the evaluation
-    rollout ended, by which termination rules), coverage, ETA."""
+    rollout ended, by which termination rules; ``avg``: the averaged actor's SR-F), coverage, ETA."""
     eta = stats.get("eta_s", float("nan"))
     failed = stats.get("eval_failed_by", "")
     end = f" (ends f{stats['eval_last_frame']} {failed})" if failed and stats.get("evaluated") else ""
     eta_txt = "--:--" if eta != eta else f"{int(eta) // 60:d}:{int(eta) % 60:02d}"
     srf = stats.get("eval_sr_f", float("nan"))
+    avg = stats.get("eval_avg_sr_f", float("nan"))
+    avg_txt = f" avg {avg:.2f}" if avg == avg and stats.get("evaluated") else ""
     return (f"it {stats['iteration']:5d} | {stats['samples'] / 1000:8.1f}k samples | {stats['samples_per_s']:6.0f} samples/s"
-            f" | ep len {stats['mean_rollout_len']:6.1f} | SR-F {'  -  ' if srf != srf else f'{srf:.2f}'}{end}"
+            f" | ep len {stats['mean_rollout_len']:6.1f} | SR-F {'  -  ' if srf != srf else f'{srf:.2f}'}{end}{avg_txt}"
             f" | updated {100 * stats['coverage']:3.0f}% | ETA {eta_txt}")
 
 

@@ -97,6 +97,8 @@ class TrackerNode(RephoNode):
             over["max_samples"] = int(cfg.max_samples)
         if cfg.direction == "backward":
             over["eval_interval_iterations"] = 0  # evaluation rolls the forward policy out
+        # The graph is the paper's full method (one tracker node per direction, one shared buffer), whatever
+        # the preset's own switches are.
         refine_cfg, env_cfg = load_refine_config(cfg.refine_preset, cfg.refine_config or None, "full",
                                                  {"refine": over, "env": {"num_threads": int(cfg.physics_threads)}})
         if cfg.policy:

@@ -53,6 +53,9 @@ class RefineConfig:
     invalid_tail_steps: int = doc_field(10, "refined output: frames before a failure marked invalid")
     final_policy: str = doc_field("best", "refined output from: best = the better of the last forward policy and "
                                   "the best-evaluated one (by the output's SR-F) | last = the last one only")
+    average_decay: float = doc_field(0.0, "per-iteration decay of a moving average of the forward actor's weights "
+                                     "(snapshot.ActorAverage), evaluated next to the live actor for the best "
+                                     "snapshot; 0 = off")
     init_policy: str = doc_field("", "checkpoint whose policies training starts from (a pretrained tracker; a path "
                                  "relative to the package root or absolute; '' = from scratch)")
     buffer: BufferConfig = doc_field(BufferConfig, "adaptive buffer and kinematic updates")
@@ -65,15 +68,18 @@ class RefineConfig:
         return ("forward",) if self.dual == "off" else ("forward", "backward")
 
 
-#: Table 3 rows of the paper as overrides of the full method.
+#: Table 3 rows of the paper. Each row sets all three switches (dual mode, adaptive sampling, kinematic
+#: updates), so a row means the same whatever a preset's own defaults are.
 ABLATIONS = {
     "naive": {"dual": "off", "buffer": {"adaptive_sampling": False, "kinematic_updates": "off"}},
     "adaptive": {"dual": "off", "buffer": {"adaptive_sampling": True, "kinematic_updates": "off"}},
-    "adaptive_updates": {"dual": "off", "buffer": {"kinematic_updates": "init_target"}},
-    "dual_init_only": {"dual": "two", "buffer": {"kinematic_updates": "init"}},
-    "dual_shared": {"dual": "shared", "buffer": {"kinematic_updates": "init_target"}},
-    "full": {},
+    "adaptive_updates": {"dual": "off", "buffer": {"adaptive_sampling": True, "kinematic_updates": "init_target"}},
+    "dual_init_only": {"dual": "two", "buffer": {"adaptive_sampling": True, "kinematic_updates": "init"}},
+    "dual_shared": {"dual": "shared", "buffer": {"adaptive_sampling": True, "kinematic_updates": "init_target"}},
+    "full": {"dual": "two", "buffer": {"adaptive_sampling": True, "kinematic_updates": "init_target"}},
 }
+#: ``--ablation`` value that leaves the preset's own switches as they are.
+PRESET_ROW = "preset"
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -83,12 +89,13 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def load_refine_config(preset: str = "cpu", path: str | None = None, ablation: str = "full",
+def load_refine_config(preset: str = "cpu", path: str | None = None, ablation: str = PRESET_ROW,
                        overrides: dict | None = None):
     """Load ``(RefineConfig, EnvConfig)`` for a preset from ``config/refine.yaml`` (or ``path``).
 
     The YAML maps preset names to ``{refine: {...}, env: {...}}``; ``ablation`` applies a Table 3
-    row from :data:`ABLATIONS`; ``overrides`` (nested dict) is applied last.
+    row from :data:`ABLATIONS` (``"preset"``: the preset's own switches); ``overrides`` (nested dict) is
+    applied last.
     """
     import yaml
 
@@ -99,10 +106,10 @@ def load_refine_config(preset: str = "cpu", path: str | None = None, ablation: s
     data = yaml.safe_load(open(cfg_path)) or {}
     if preset not in data:
         raise InputError(cfg_path, f"unknown preset {preset!r}; known: {sorted(data)}")
-    if ablation not in ABLATIONS:
-        raise InputError("--ablation", f"unknown ablation {ablation!r}; known: {sorted(ABLATIONS)}")
+    if ablation != PRESET_ROW and ablation not in ABLATIONS:
+        raise InputError("--ablation", f"unknown ablation {ablation!r}; known: {sorted(ABLATIONS)} or {PRESET_ROW!r}")
     block = data[preset] or {}
-    refine_dict = _merge(block.get("refine", {}) or {}, ABLATIONS[ablation])
+    refine_dict = _merge(block.get("refine", {}) or {}, ABLATIONS.get(ablation, {}))
     env_dict = dict(block.get("env", {}) or {})
     if overrides:
         refine_dict = _merge(refine_dict, overrides.get("refine", {}))
@@ -111,4 +118,4 @@ def load_refine_config(preset: str = "cpu", path: str | None = None, ablation: s
         from_dict(EnvConfig, env_dict, f"{cfg_path}:{preset}.env")
 
 
-__all__ = ["PPOConfig", "RefineConfig", "ABLATIONS", "DUAL_MODES", "load_refine_config", "load_config"]
+__all__ = ["PPOConfig", "RefineConfig", "ABLATIONS", "PRESET_ROW", "DUAL_MODES", "load_refine_config", "load_config"]

@@ -26,7 +26,7 @@ from repho_ros.train.config import FINAL_POLICIES, RefineConfig
 from repho_ros.train.curves import LearningCurves
 from repho_ros.train.learner import build_ppo, collect_and_update, deterministic_policy
 from repho_ros.train.output import assemble_refined
-from repho_ros.train.snapshot import PolicySnapshot, choose_refined, take_snapshot
+from repho_ros.train.snapshot import ActorAverage, PolicySnapshot, choose_refined, take_snapshot
 
 CHECKPOINT_FORMAT = "repho-refiner-1"
 
@@ -82,6 +82,9 @@ class Refiner:
         self.obs = {d: None for d in self.directions}
         self.iteration, self.samples, self.elapsed_s = 0, 0, 0.0
         self.last_eval: dict = {}
+        self.last_eval_average: dict = {}  # the same evaluation of the averaged actor
+        self.average = ActorAverage(self.cfg.average_decay) if self.cfg.average_decay > 0 and "forward" in self.envs \
+            else None
         if self.cfg.final_policy not in FINAL_POLICIES:
             raise ValueError(f"final_policy must be one of {FINAL_POLICIES}, got {self.cfg.final_policy!r}")
         self.best: PolicySnapshot | None = None  # the best-evaluated forward policy (snapshot.py)
@@ -160,6 +163,8 @@ class Refiner:
             self.samples += env.num_envs * self.cfg.num_steps_per_env
         self._torch_rng = torch.get_rng_state()
         torch.set_rng_state(outer_rng)
+        if self.average is not None:
+            self.average.update(self.algs["forward"].get_policy())
         self.iteration += 1
         if self.buffer.cfg.kinematic_updates == "init_target" and self.iteration % self.cfg.target_refresh_iterations == 0:
             self.refresh_reference()
@@ -167,6 +172,10 @@ class Refiner:
         if evaluated:
             self.last_eval = self.evaluate()
             self._consider_snapshot(self.last_eval)
+            if self.average is not None:
+                with self.average.loaded(self.algs["forward"].get_policy()):
+                    self.last_eval_average = self.evaluate()
+                    self._consider_snapshot(self.last_eval_average, averaged=True)
         dt = time.perf_counter() - t0
         self.elapsed_s += dt
         stats.update({
@@ -174,7 +183,8 @@ class Refiner:
             "samples_per_s": len(self.directions) * self.cfg.num_envs * self.cfg.num_steps_per_env / max(dt, 1e-9),
             "mean_rollout_len": float(np.mean(lengths)) if lengths else float("nan"),
             "coverage": self.buffer.coverage(), "eval_sr_f": self.last_eval.get("SR-F", float("nan")),
-            "eval_sr_b": self.last_eval.get("SR-B", float("nan")), "eta_s": self._eta(), "evaluated": int(evaluated),
+            "eval_sr_b": self.last_eval.get("SR-B", float("nan")),
+            "eval_avg_sr_f": self.last_eval_average.get("SR-F", float("nan")), "eta_s": self._eta(), "evaluated": int(evaluated),
             "eval_last_frame": self.last_eval.get("last_frame", -1), "eval_failed_by": self.last_eval.get("failed_by", ""),
         })
         self.curves.add(stats)
@@ -263,26 +273,29 @@ class Refiner:
                 "terminated": bool(terminated), "last_frame": int(frames[-1]),
                 "failed_by": ",".join(env.last_eval_failure)}
 
-    def _consider_snapshot(self, evaluation: dict) -> None:
-        """Keep the forward actor if this evaluation of it is the best so far (``final_policy = best``)."""
+    def _consider_snapshot(self, evaluation: dict, averaged: bool = False) -> None:
+        """Keep the forward actor (as loaded now; ``averaged``: the averaged weights) if this evaluation of it
+        is the best so far (``final_policy = best``)."""
         if self.cfg.final_policy != "best" or "forward" not in self.envs:
             return
         if self.best is None or self.best.not_better_than(evaluation):
-            self.best = take_snapshot(self.algs["forward"], self.iteration, self.samples, evaluation, self.reference)
+            self.best = take_snapshot(self.algs["forward"], self.iteration, self.samples, evaluation, self.reference,
+                                      averaged)
 
     def refine_sequence(self) -> tuple[HOISequence, dict]:
         """Roll the forward policy out deterministically; returns the refined sequence and SR-B/SR-F.
 
         With ``final_policy = best`` the best-evaluated snapshot is rolled out too (tracking the reference
         of its time) and the output with the higher SR-F is returned; ``result["policy"]`` (and the
-        sequence's ``meta["policy"]``) names the one used: ``last`` or ``best@<iteration>``.
+        sequence's ``meta["policy"]``) names the one used: ``last``, ``best@<iteration>`` or, for averaged
+        weights (``average_decay``), ``best-avg@<iteration>``.
         """
         if "forward" not in self.envs:
             raise RuntimeError("refine_sequence needs the forward policy")
         env = self.envs["forward"]
         candidates = [("last", *assemble_refined(self, env, deterministic_policy(self.algs["forward"])))]
         snap = self.best
-        if self.cfg.final_policy == "best" and snap is not None and snap.iteration != self.iteration:
+        if self.cfg.final_policy == "best" and snap is not None and (snap.iteration != self.iteration or snap.averaged):
             from repho_ros.sim import Reference
 
             current = self.reference
@@ -294,7 +307,7 @@ class Refiner:
                     self.set_reference(Reference.from_qpos(self.hoi_model, snap.reference_qpos, snap.reference_qvel,
                                                            self.seq.fps, self.base_reference.grip))
                 actor.load_state_dict(snap.actor_state)
-                candidates.append((f"best@{snap.iteration}",
+                candidates.append((snap.name,
                                    *assemble_refined(self, env, deterministic_policy(self.algs["forward"]))))
             finally:
                 actor.load_state_dict(live)
@@ -320,7 +333,8 @@ class Refiner:
             "buffer": self.buffer.state_dict(), "torch_rng": self._torch_rng,
             "env_rng": {d: env.rng.bit_generator.state for d, env in self.envs.items()},
             "reference_qpos": self.reference.qpos, "reference_qvel": self.reference.qvel,
-            "curves": self.curves.rows, "last_eval": self.last_eval,
+            "curves": self.curves.rows, "last_eval": self.last_eval, "last_eval_average": self.last_eval_average,
+            "average": None if self.average is None else self.average.state,
             "best": None if self.best is None else self.best.to_dict(),
         }
         tmp = path.with_name(path.name + ".tmp")
@@ -356,6 +370,9 @@ class Refiner:
         self._torch_rng = state["torch_rng"].clone()
         self.curves.rows = list(state["curves"])
         self.last_eval = dict(state["last_eval"])
+        self.last_eval_average = dict(state.get("last_eval_average") or {})
+        if self.average is not None and state.get("average") is not None:
+            self.average.state = {k: v.clone() for k, v in state["average"].items()}
         self.best = PolicySnapshot.from_dict(state.get("best"))
         if not np.array_equal(state["reference_qpos"], self.reference.qpos):
             self.set_reference(Reference.from_qpos(self.hoi_model, state["reference_qpos"],

@@ -6,13 +6,19 @@ the periodic evaluations are the objective itself, and the output should not dep
 budget happened to end. The refiner therefore keeps the forward actor (and the reference it tracked)
 of its best periodic evaluation, and :func:`choose_refined` assembles the output from whichever of
 the last policy and that snapshot covers the clip better.
+
+Each evaluation is one draw from a policy that PPO keeps moving (on lift_box consecutive evaluations
+went 0.00, 0.84, 0.29). :class:`ActorAverage` keeps an exponential moving average of the actor's weights
+(Polyak averaging), which is evaluated next to the live actor and competes for the snapshot too.
 """
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 
 @dataclass
@@ -24,6 +30,7 @@ class PolicySnapshot:
         sr_f: its evaluation SR-F (ties keep the later snapshot). frames: frames that rollout covered.
         actor_state: the actor's ``state_dict`` (tensors copied).
         reference_qpos (T, nq), reference_qvel (T, nv): the forward reference it tracked then.
+        averaged: True when the weights are the :class:`ActorAverage`'s, not the live actor's.
     """
 
     iteration: int
@@ -33,6 +40,12 @@ class PolicySnapshot:
     actor_state: dict
     reference_qpos: np.ndarray
     reference_qvel: np.ndarray
+    averaged: bool = False
+
+    @property
+    def name(self) -> str:
+        """``best@<iteration>`` (``best-avg@<iteration>`` for averaged weights)."""
+        return f"best{'-avg' if self.averaged else ''}@{self.iteration}"
 
     def not_better_than(self, evaluation: dict) -> bool:
         """Whether a new evaluation ``{"SR-F", "frames"}`` matches or beats this one (SR-F, then frames
@@ -47,11 +60,54 @@ class PolicySnapshot:
         return None if state is None else PolicySnapshot(**state)
 
 
-def take_snapshot(alg, iteration: int, samples: int, evaluation: dict, reference) -> PolicySnapshot:
-    """Snapshot ``alg``'s actor after an evaluation ``{"SR-F", "frames"}`` of the forward ``reference``."""
+def take_snapshot(alg, iteration: int, samples: int, evaluation: dict, reference, averaged: bool = False
+                  ) -> PolicySnapshot:
+    """Snapshot ``alg``'s actor (as loaded now) after an evaluation ``{"SR-F", "frames"}`` of the forward
+    ``reference``."""
     state = {k: v.detach().clone() for k, v in alg.get_policy().state_dict().items()}
     return PolicySnapshot(int(iteration), int(samples), float(evaluation["SR-F"]), int(evaluation["frames"]), state,
-                          reference.qpos.copy(), reference.qvel.copy())
+                          reference.qpos.copy(), reference.qvel.copy(), bool(averaged))
+
+
+class ActorAverage:
+    """Exponential moving average of an actor's ``state_dict``: ``avg <- decay * avg + (1 - decay) * live``
+    for floating-point tensors (weights, observation-normaliser mean/std), a copy for the others (counts).
+    The first :meth:`update` copies the live weights.
+
+    Args:
+        decay: weight of the old average per update, in [0, 1); 0.9 averages over about 10 updates.
+    """
+
+    def __init__(self, decay: float):
+        if not 0.0 <= decay < 1.0:
+            raise ValueError(f"average decay must be in [0, 1), got {decay}")
+        self.decay = float(decay)
+        self.state: dict | None = None
+
+    def update(self, actor: torch.nn.Module) -> None:
+        """Fold the actor's current weights into the average."""
+        with torch.no_grad():
+            live = actor.state_dict()
+            if self.state is None:
+                self.state = {k: v.detach().clone() for k, v in live.items()}
+                return
+            for k, v in live.items():
+                if v.dtype.is_floating_point:
+                    self.state[k].mul_(self.decay).add_(v.detach(), alpha=1.0 - self.decay)
+                else:
+                    self.state[k].copy_(v)
+
+    @contextlib.contextmanager
+    def loaded(self, actor: torch.nn.Module):
+        """Within the block ``actor`` holds the averaged weights; its own are restored afterwards."""
+        if self.state is None:
+            raise RuntimeError("no average yet (update it first)")
+        live = {k: v.detach().clone() for k, v in actor.state_dict().items()}
+        actor.load_state_dict(self.state)
+        try:
+            yield actor
+        finally:
+            actor.load_state_dict(live)
 
 
 def choose_refined(candidates: list[tuple[str, object, dict]]) -> tuple[str, object, dict]:
