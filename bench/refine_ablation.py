@@ -52,8 +52,9 @@ def main() -> int:
     base_row = "naive" if "naive" in runs else next(iter(runs))
     base = runs[base_row][1]["SR-F"]
     print("\nSR-F (output): the refined output (restarts after failures); eval SR-F: periodic deterministic rollouts")
-    print(f"from frame 0 without restarts. Samples to reach: first evaluation with eval SR-F >= the {base_row} run's")
-    print(f"final output SR-F ({base:.2f}); evaluations have no restarts, so this is the stricter reading.\n")
+    print("from frame 0 without restarts, of the live or (average_decay > 0) the averaged actor. Samples to reach:")
+    print(f"first evaluation with eval SR-F >= the {base_row} run's final output SR-F ({base:.2f}); evaluations")
+    print("have no restarts, so this is the stricter reading.\n")
     print("| ablation | SR-B | SR-F (output) | best eval SR-F | samples | wall [min] | samples to reach |")
     print("|---|---|---|---|---|---|---|")
     for row, (refiner, result, wall) in runs.items():

@@ -47,16 +47,23 @@ def add_run_arguments(ap) -> None:
     ap.add_argument("--kind", default="lift_box", help="synthetic kind (repho_ros.synth.KINDS)")
 
 
+def eval_values(row: dict) -> list[float]:
+    """The SR-F values of one curves row's evaluations: the live actor's and, if averaged, the average's."""
+    if not row.get("evaluated"):
+        return []
+    return [v for v in (row.get("eval_sr_f", np.nan), row.get("eval_avg_sr_f", np.nan)) if not np.isnan(v)]
+
+
 def best_eval_sr_f(curves_rows: list[dict]) -> float:
-    """Highest SR-F of the periodic evaluations (0 if none)."""
-    vals = [r["eval_sr_f"] for r in curves_rows if r.get("evaluated") and not np.isnan(r.get("eval_sr_f", np.nan))]
+    """Highest SR-F of the periodic evaluations, live or averaged actor (0 if none)."""
+    vals = [v for r in curves_rows for v in eval_values(r)]
     return max(vals) if vals else 0.0
 
 
 def samples_to_reach(curves_rows: list[dict], target: float) -> int | None:
-    """Samples at the first evaluation with SR-F >= target (None if never)."""
+    """Samples at the first evaluation (live or averaged actor) with SR-F >= target (None if never)."""
     for row in curves_rows:
-        if row.get("evaluated") and not np.isnan(row.get("eval_sr_f", np.nan)) and row["eval_sr_f"] >= target - 1e-9:
+        if any(v >= target - 1e-9 for v in eval_values(row)):
             return int(row["samples"])
     return None
 

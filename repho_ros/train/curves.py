@@ -35,10 +35,12 @@ class LearningCurves:
         samples = [r.get("samples", 0) for r in self.rows]
         minutes = [r.get("elapsed_s", 0) / 60 for r in self.rows]
         for ax, x, xlabel in ((axes[0], samples, "samples"), (axes[1], minutes, "wall time [min]")):
-            ev = [(xi, r["eval_sr_f"]) for xi, r in zip(x, self.rows)
-                  if r.get("evaluated", 1) and not math.isnan(r.get("eval_sr_f", math.nan))]
-            if ev:
-                ax.plot(*zip(*ev), "o-", color="C0", label="SR-F (deterministic eval)")
+            for key, color, label in (("eval_sr_f", "C0", "SR-F (deterministic eval)"),
+                                      ("eval_avg_sr_f", "C2", "SR-F of the averaged actor")):
+                ev = [(xi, r[key]) for xi, r in zip(x, self.rows)
+                      if r.get("evaluated", 1) and not math.isnan(r.get(key, math.nan))]
+                if ev:
+                    ax.plot(*zip(*ev), ".-", color=color, label=label, markersize=3, linewidth=0.8)
             ax.set_ylim(-0.02, 1.02)
             ax.set_xlabel(xlabel)
             ax.set_ylabel("SR-F")
