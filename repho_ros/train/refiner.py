@@ -26,7 +26,7 @@ from repho_ros.train.config import FINAL_POLICIES, RefineConfig
 from repho_ros.train.curves import LearningCurves
 from repho_ros.train.learner import build_ppo, collect_and_update, deterministic_policy
 from repho_ros.train.output import assemble_refined
-from repho_ros.train.snapshot import ActorAverage, PolicySnapshot, choose_refined, take_snapshot
+from repho_ros.train.snapshot import ActorAverage, PolicySnapshot, choose_refined, clone_state, take_snapshot
 
 CHECKPOINT_FORMAT = "repho-refiner-1"
 
@@ -301,7 +301,7 @@ class Refiner:
             current = self.reference
             same = np.array_equal(snap.reference_qpos, current.qpos)
             actor = self.algs["forward"].get_policy()
-            live = {k: v.detach().clone() for k, v in actor.state_dict().items()}
+            live = clone_state(actor)
             try:
                 if not same:
                     self.set_reference(Reference.from_qpos(self.hoi_model, snap.reference_qpos, snap.reference_qvel,

@@ -60,11 +60,16 @@ class PolicySnapshot:
         return None if state is None else PolicySnapshot(**state)
 
 
+def clone_state(module: torch.nn.Module) -> dict:
+    """A copy of ``module``'s ``state_dict`` (tensors detached and cloned)."""
+    return {k: v.detach().clone() for k, v in module.state_dict().items()}
+
+
 def take_snapshot(alg, iteration: int, samples: int, evaluation: dict, reference, averaged: bool = False
                   ) -> PolicySnapshot:
     """Snapshot ``alg``'s actor (as loaded now) after an evaluation ``{"SR-F", "frames"}`` of the forward
     ``reference``."""
-    state = {k: v.detach().clone() for k, v in alg.get_policy().state_dict().items()}
+    state = clone_state(alg.get_policy())
     return PolicySnapshot(int(iteration), int(samples), float(evaluation["SR-F"]), int(evaluation["frames"]), state,
                           reference.qpos.copy(), reference.qvel.copy(), bool(averaged))
 
@@ -87,10 +92,10 @@ class ActorAverage:
     def update(self, actor: torch.nn.Module) -> None:
         """Fold the actor's current weights into the average."""
         with torch.no_grad():
-            live = actor.state_dict()
             if self.state is None:
-                self.state = {k: v.detach().clone() for k, v in live.items()}
+                self.state = clone_state(actor)
                 return
+            live = actor.state_dict()
             for k, v in live.items():
                 if v.dtype.is_floating_point:
                     self.state[k].mul_(self.decay).add_(v.detach(), alpha=1.0 - self.decay)
@@ -102,7 +107,7 @@ class ActorAverage:
         """Within the block ``actor`` holds the averaged weights; its own are restored afterwards."""
         if self.state is None:
             raise RuntimeError("no average yet (update it first)")
-        live = {k: v.detach().clone() for k, v in actor.state_dict().items()}
+        live = clone_state(actor)
         actor.load_state_dict(self.state)
         try:
             yield actor
