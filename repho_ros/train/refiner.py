@@ -26,7 +26,7 @@ from repho_ros.train.config import FINAL_POLICIES, RefineConfig
 from repho_ros.train.curves import LearningCurves
 from repho_ros.train.learner import build_ppo, collect_and_update, deterministic_policy
 from repho_ros.train.output import assemble_refined
-from repho_ros.train.snapshot import ActorAverage, PolicySnapshot, choose_refined, clone_state, take_snapshot
+from repho_ros.train.snapshot import ActorAverage, PolicySnapshot, choose_refined, take_snapshot, weights_loaded
 
 CHECKPOINT_FORMAT = "repho-refiner-1"
 
@@ -300,17 +300,14 @@ class Refiner:
 
             current = self.reference
             same = np.array_equal(snap.reference_qpos, current.qpos)
-            actor = self.algs["forward"].get_policy()
-            live = clone_state(actor)
             try:
                 if not same:
                     self.set_reference(Reference.from_qpos(self.hoi_model, snap.reference_qpos, snap.reference_qvel,
                                                            self.seq.fps, self.base_reference.grip))
-                actor.load_state_dict(snap.actor_state)
-                candidates.append((snap.name,
-                                   *assemble_refined(self, env, deterministic_policy(self.algs["forward"]))))
+                with weights_loaded(self.algs["forward"].get_policy(), snap.actor_state):
+                    candidates.append((snap.name,
+                                       *assemble_refined(self, env, deterministic_policy(self.algs["forward"]))))
             finally:
-                actor.load_state_dict(live)
                 if not same:
                     self.set_reference(current)
         name, seq, result = choose_refined(candidates)

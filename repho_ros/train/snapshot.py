@@ -65,6 +65,17 @@ def clone_state(module: torch.nn.Module) -> dict:
     return {k: v.detach().clone() for k, v in module.state_dict().items()}
 
 
+@contextlib.contextmanager
+def weights_loaded(module: torch.nn.Module, state: dict):
+    """Within the block ``module`` holds the weights ``state``; its own are restored afterwards."""
+    own = clone_state(module)
+    module.load_state_dict(state)
+    try:
+        yield module
+    finally:
+        module.load_state_dict(own)
+
+
 def take_snapshot(alg, iteration: int, samples: int, evaluation: dict, reference, averaged: bool = False
                   ) -> PolicySnapshot:
     """Snapshot ``alg``'s actor (as loaded now) after an evaluation ``{"SR-F", "frames"}`` of the forward
@@ -107,12 +118,8 @@ class ActorAverage:
         """Within the block ``actor`` holds the averaged weights; its own are restored afterwards."""
         if self.state is None:
             raise RuntimeError("no average yet (update it first)")
-        live = clone_state(actor)
-        actor.load_state_dict(self.state)
-        try:
+        with weights_loaded(actor, self.state):
             yield actor
-        finally:
-            actor.load_state_dict(live)
 
 
 def choose_refined(candidates: list[tuple[str, object, dict]]) -> tuple[str, object, dict]:
