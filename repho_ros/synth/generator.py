@@ -30,6 +30,8 @@ from repho_ros.synth.camera import CameraConfig, make_camera
 from repho_ros.synth.invariants import badness, measure, passes
 from repho_ros.synth.kinds_body import sit, turn_ball
 from repho_ros.synth.kinds_box import lift_or_carry, push
+from repho_ros.synth.kinds_hold import squat_pickup, turn_hold
+from repho_ros.synth.kinds_seat import sit_chair
 from repho_ros.synth.objects import make_object
 from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.scene import ObjectShape, PersonFrame, segments
@@ -43,6 +45,9 @@ KIND_OBJECTS: dict[str, tuple[str, ...]] = {
     "push_box": ("boxlarge", "boxlong"),
     "sit_stool": ("stool",),
     "turn_ball": ("basketball", "yogaball"),
+    "squat_pickup": ("boxsmall", "boxmedium"),
+    "turn_hold": ("boxsmall", "boxmedium", "toolbox"),
+    "sit_chair": ("chairwood", "chair"),
 }
 #: The interaction kinds, in a fixed order.
 KINDS: tuple[str, ...] = tuple(KIND_OBJECTS)
@@ -62,10 +67,15 @@ class SynthConfig:
 
 
 #: How many variants of a motion each kind can try (see the kinds' ``variant`` argument).
-NUM_VARIANTS = {"lift_box": 6, "carry_box": 6, "push_box": 3, "sit_stool": 1, "turn_ball": 3}
+NUM_VARIANTS = {"lift_box": 6, "carry_box": 6, "push_box": 3, "sit_stool": 1, "turn_ball": 3,
+                "squat_pickup": 6, "turn_hold": 3, "sit_chair": 3}
+#: Kinds built by one function ``f(skel, rng, frame, shape, fps, tempo, max_s, variant)``.
+_BUILDERS = {"squat_pickup": squat_pickup, "turn_hold": turn_hold, "sit_chair": sit_chair}
 
 
 def _build(kind, skel, rng, frame, shape, cfg, tempo, variant):
+    if kind in _BUILDERS:
+        return _BUILDERS[kind](skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, variant)
     if kind in ("lift_box", "carry_box"):
         return lift_or_carry(skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, kind == "carry_box",
                              variant)

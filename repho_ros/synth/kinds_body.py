@@ -15,8 +15,10 @@ from repho_ros.synth.scene import (ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, Pe
 from repho_ros.synth.timing import schedule_phases, track
 
 
-def _seated_height(skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_width, arm) -> float:
-    """Lowest pelvis height [m] at which the seated body sinks at most ``GRASP_PEN_M`` into the seat."""
+def _seated_height(skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_width, arm,
+                   search_m: tuple | None = None) -> float:
+    """Lowest pelvis height [m] at which the seated body sinks at most ``GRASP_PEN_M`` into the seat,
+    searched within ``search_m`` (low, high) [m] (default: the object's centre height and 0.45 m above)."""
     surf = default_surface()
 
     def depth(z: float) -> float:
@@ -30,7 +32,7 @@ def _seated_height(skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_
         local = (pts - obj_trans) @ obj_rot
         return float(-shape.sdf(local).min())
 
-    lo, hi = shape.bottom_m, shape.bottom_m + 0.45
+    lo, hi = search_m or (shape.bottom_m, shape.bottom_m + 0.45)
     for _ in range(18):
         mid = 0.5 * (lo + hi)
         if depth(mid) > GRASP_PEN_M:
