@@ -32,6 +32,7 @@ from repho_ros.synth.kinds_body import sit, turn_ball
 from repho_ros.synth.kinds_ball import kick_ball, overhead_lift
 from repho_ros.synth.kinds_box import lift_or_carry, push
 from repho_ros.synth.kinds_drag import drag_long
+from repho_ros.synth.kinds_onehand import one_hand_carry
 from repho_ros.synth.kinds_hold import squat_pickup, turn_hold
 from repho_ros.synth.kinds_seat import sit_chair
 from repho_ros.synth.objects import make_object
@@ -53,6 +54,7 @@ KIND_OBJECTS: dict[str, tuple[str, ...]] = {
     "overhead_lift": ("basketball", "soccerball"),
     "kick_ball": ("soccerball", "basketball"),
     "drag_long": ("boxlong", "suitcase"),
+    "one_hand_carry": ("toolbox", "suitcase"),
 }
 #: The interaction kinds, in a fixed order.
 KINDS: tuple[str, ...] = tuple(KIND_OBJECTS)
@@ -73,11 +75,11 @@ class SynthConfig:
 
 #: How many variants of a motion each kind can try (see the kinds' ``variant`` argument).
 NUM_VARIANTS = {"lift_box": 6, "carry_box": 6, "push_box": 3, "sit_stool": 1, "turn_ball": 3,
-                "squat_pickup": 6, "turn_hold": 3, "sit_chair": 3, "overhead_lift": 3, "kick_ball": 3, "drag_long": 3}
+                "squat_pickup": 6, "turn_hold": 3, "sit_chair": 3, "overhead_lift": 3, "kick_ball": 3, "drag_long": 3, "one_hand_carry": 3}
 #: Kinds built by one function ``f(skel, rng, frame, shape, fps, tempo, max_s, variant)``.
 _BUILDERS = {"squat_pickup": squat_pickup, "turn_hold": turn_hold, "sit_chair": sit_chair,
              "overhead_lift": overhead_lift, "kick_ball": kick_ball,
-             "drag_long": drag_long}
+             "drag_long": drag_long, "one_hand_carry": one_hand_carry}
 
 
 def _build(kind, skel, rng, frame, shape, cfg, tempo, variant):

@@ -53,7 +53,8 @@ def measure(seq: HOISequence, stride: int = 1, surface: BodySurface | None = Non
 
     Returns a dict: ``penetration_m`` (deepest body point inside the object over all frames),
     ``hand_gap_m`` (worst over holding frames of the nearer-of-each-hand's surface distance, counted
-    per hand; inside counts as 0), ``floor_error_m`` (worst |lowest object point| while supported),
+    per hand among the meta's ``hold_hands`` (default both; 0 = left, 1 = right); inside counts as 0),
+    ``floor_error_m`` (worst |lowest object point| while supported),
     ``foot_slide_m``, ``lowest_foot_m`` (lowest foot point, should be ~0) and ``body_below_floor_m``.
     Frames are subsampled by ``stride`` except for the foot slide, which needs consecutive frames.
     """
@@ -65,7 +66,8 @@ def measure(seq: HOISequence, stride: int = 1, surface: BodySurface | None = Non
     hold = mask_of(seq.meta.get("hold_segments", []), t)[idx]
     support = mask_of(seq.meta.get("support_segments", []), t)
     hands = [np.isin(surface.joint, (20,) + tuple(range(22, 37))), np.isin(surface.joint, (21,) + tuple(range(37, 52)))]
-    gaps = np.stack([np.maximum(sdf[:, h].min(axis=1), 0.0) for h in hands], -1)
+    holders = [hands[int(k)] for k in seq.meta.get("hold_hands", (0, 1))]
+    gaps = np.stack([np.maximum(sdf[:, h].min(axis=1), 0.0) for h in holders], -1)
     lowz = seq.obj.vertices()[..., 2].min(axis=1)
     slide, lowest = foot_slide(pts_all, surface.joint)
     return {
