@@ -4,7 +4,7 @@
 writes ``DIR/gt.npz`` and ``DIR/noisy.npz`` (project format), or with ``--format vistracker`` /
 ``behave`` the real formats in the sequence's camera frame under ``DIR/gt/`` and ``DIR/noisy/``
 (pickle or npz files plus the object template), so loaders are exercised on real-format files.
-``repho synth --list`` names the kinds and their objects.
+``repho synth --list`` names the kinds, one a line: ``kind: description (objects)``.
 
 The noise YAML is a mapping of :class:`repho_ros.synth.NoiseConfig` fields (optionally under
 ``ros__parameters``, or ``/synth: {ros__parameters: {noise: {...}}}``); unknown keys are an error.
@@ -24,7 +24,7 @@ FORMATS = ("repho", "vistracker", "behave")
 
 def add_parser(sub) -> None:
     p = sub.add_parser("synth", help="generate a synthetic GT interaction and a noisy reconstruction of it")
-    p.add_argument("--list", action="store_true", help="name the interaction kinds and exit")
+    p.add_argument("--list", action="store_true", help="name the interaction kinds (with a description) and exit")
     p.add_argument("--kind", help="interaction kind (see --list)")
     p.add_argument("--seed", type=int, default=0, help="seed of the interaction (object, placement, timing)")
     p.add_argument("--noise-seed", type=int, default=None, help="seed of the noise (default: --seed)")
@@ -57,11 +57,11 @@ def load_noise_config(path: str | None):
 
 
 def run(args) -> int:
-    from repho_ros.synth import KIND_OBJECTS, KINDS, apply_noise, generate
+    from repho_ros.synth import KIND_DESCRIPTIONS, KIND_OBJECTS, KINDS, apply_noise, generate
 
     if args.list:
         for kind in KINDS:
-            print(f"{kind}: {', '.join(KIND_OBJECTS[kind])}")
+            print(f"{kind}: {KIND_DESCRIPTIONS[kind]} ({', '.join(KIND_OBJECTS[kind])})")
         return 0
     if not args.kind:
         raise InputError("repho synth", "give --kind KIND (or --list)", "--kind")

@@ -32,8 +32,8 @@ from repho_ros.synth.kinds_body import sit, turn_ball
 from repho_ros.synth.kinds_ball import kick_ball, overhead_lift
 from repho_ros.synth.kinds_box import lift_or_carry, push
 from repho_ros.synth.kinds_drag import drag_long
-from repho_ros.synth.kinds_onehand import one_hand_carry
 from repho_ros.synth.kinds_hold import squat_pickup, turn_hold
+from repho_ros.synth.kinds_onehand import one_hand_carry
 from repho_ros.synth.kinds_seat import sit_chair
 from repho_ros.synth.objects import make_object
 from repho_ros.synth.pose import solve_pose
@@ -41,7 +41,8 @@ from repho_ros.synth.scene import ObjectShape, PersonFrame, segments
 
 GENERATOR_TAG = "repho-synth-1"
 
-#: Objects each kind may use (the seed picks one unless the config names it).
+#: Objects each kind may use (the seed picks one unless the config names it). The order is fixed:
+#: a kind's index seeds its random draws, so new kinds go at the end.
 KIND_OBJECTS: dict[str, tuple[str, ...]] = {
     "lift_box": ("boxsmall", "boxmedium", "boxlong", "suitcase"),
     "carry_box": ("boxsmall", "boxmedium"),
@@ -58,7 +59,22 @@ KIND_OBJECTS: dict[str, tuple[str, ...]] = {
 }
 #: The interaction kinds, in a fixed order.
 KINDS: tuple[str, ...] = tuple(KIND_OBJECTS)
-
+#: One line per kind, for ``repho synth --list`` and the docs.
+KIND_DESCRIPTIONS: dict[str, str] = {
+    "lift_box": "bend down, lift a box from the floor with both hands, hold it, put it back",
+    "carry_box": "lift a box from the floor, walk ~2 m with it, put it down",
+    "push_box": "crouch and push a large or long box ~1 m along the floor with both hands",
+    "sit_stool": "sit down on a stool behind you and stand up again",
+    "turn_ball": "hold a ball in front with both hands and turn it one way and back",
+    "squat_pickup": "stand in place, squat deeply (heels down, pelvis 0.40-0.52 m), take a box from the floor, "
+                    "stand up holding it and twist a little",
+    "turn_hold": "hold a box in front and turn on the spot by 60-180 deg in small steps",
+    "sit_chair": "sit down on a chair with a backrest and get up again",
+    "overhead_lift": "raise a ball held at the chest above the head and bring it back down",
+    "kick_ball": "stand on one leg and kick a ball on the floor so that it rolls away",
+    "drag_long": "crouch at the end of a lying long box or suitcase and drag it backwards ~1 m",
+    "one_hand_carry": "pick up a toolbox or suitcase with one hand, carry it at the side ~1.5 m, put it down",
+}
 
 @dataclass
 class SynthConfig:
@@ -74,12 +90,13 @@ class SynthConfig:
 
 
 #: How many variants of a motion each kind can try (see the kinds' ``variant`` argument).
-NUM_VARIANTS = {"lift_box": 6, "carry_box": 6, "push_box": 3, "sit_stool": 1, "turn_ball": 3,
-                "squat_pickup": 6, "turn_hold": 3, "sit_chair": 3, "overhead_lift": 3, "kick_ball": 3, "drag_long": 3, "one_hand_carry": 3}
-#: Kinds built by one function ``f(skel, rng, frame, shape, fps, tempo, max_s, variant)``.
+NUM_VARIANTS = {"lift_box": 6, "carry_box": 6, "push_box": 3, "sit_stool": 1, "turn_ball": 3, "squat_pickup": 6,
+                "turn_hold": 3, "sit_chair": 3, "overhead_lift": 3, "kick_ball": 3, "drag_long": 3,
+                "one_hand_carry": 3}
+#: Kinds built by one function ``f(skel, rng, frame, shape, fps, tempo, max_s, variant) -> Script``.
 _BUILDERS = {"squat_pickup": squat_pickup, "turn_hold": turn_hold, "sit_chair": sit_chair,
-             "overhead_lift": overhead_lift, "kick_ball": kick_ball,
-             "drag_long": drag_long, "one_hand_carry": one_hand_carry}
+             "overhead_lift": overhead_lift, "kick_ball": kick_ball, "drag_long": drag_long,
+             "one_hand_carry": one_hand_carry}
 
 
 def _build(kind, skel, rng, frame, shape, cfg, tempo, variant):

@@ -50,7 +50,7 @@ def choose_one_hand_posture(skel, frame, shape, obj_rot, obj_trans, wrist, side,
             s = w[[0, 2]] + r_fz * np.array([-np.cos(elev), np.sin(elev)])
             pel = s[None, :] - table
             ok = (bends >= -0.05) & (pel[:, 1] >= z_range[0]) & (pel[:, 1] <= z_range[1])
-            cands += [(pel[k, 0], pel[k, 1], bends[k]) for k in np.nonzero(ok)[0][::4]]
+            cands += [(pel[k, 0], pel[k, 1], bends[k]) for k in np.nonzero(ok)[0][::8]]
     c = np.array(cands or [(0.0, STAND_PELVIS_Z, 0.3)])
     n = len(c)
     free = free_hands(skel, frame, c[:, :2], c[:, 2], *STOOP_FREE_ARM)[1 - side]
