@@ -12,10 +12,13 @@ import trimesh
 
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.errors import InputError
-from repho_ros.synth import KINDS, SynthConfig, generate, gt_hand_contact
+from repho_ros.synth import KINDS as ALL_KINDS
+from repho_ros.synth import SynthConfig, generate, gt_hand_contact
 from repho_ros.synth.contacts import body_points, default_surface, object_sdf
 
 SEEDS = (1, 2)
+#: The first five kinds, checked here in depth; the whole library is checked in test_synth_kinds.py.
+KINDS = ("lift_box", "carry_box", "push_box", "sit_stool", "turn_ball")
 FEET = ((7, 10), (8, 11))
 
 
@@ -32,7 +35,7 @@ def _mask(segments, n):
 
 
 def test_kind_names():
-    assert KINDS == ("lift_box", "carry_box", "push_box", "sit_stool", "turn_ball")
+    assert ALL_KINDS[:5] == KINDS  # their index seeds their draws: new kinds only go after them
 
 
 @pytest.mark.parametrize("kind", KINDS)
