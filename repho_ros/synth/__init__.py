@@ -1,9 +1,9 @@
 """Synthetic human-object interactions: procedural objects, a ground-truth generator and a
 VisTracker-like noise model (ROS-free).
 
-Public API: :data:`KINDS` (+ :data:`KIND_DESCRIPTIONS`, :data:`KIND_OBJECTS`), :func:`generate` (+ :class:`SynthConfig`), :class:`NoiseConfig`,
-:func:`apply_noise`, :func:`make_object`, :data:`OBJECT_NAMES`, :data:`KNOWN_OBJECT_NAMES`,
-:func:`gt_hand_contact`.
+Public API: :data:`KINDS` (+ :data:`KIND_DESCRIPTIONS`, :data:`KIND_OBJECTS`), :func:`generate`
+(+ :class:`SynthConfig`), :class:`NoiseConfig`, :func:`apply_noise`, :func:`make_object`,
+:data:`OBJECT_NAMES`, :data:`KNOWN_OBJECT_NAMES`, :func:`gt_hand_contact`.
 """
 
 from repho_ros.synth.contacts import gt_hand_contact, penetration_depth

@@ -1,7 +1,7 @@
 """Ground-truth human-object interactions made with the built-in body and procedural objects.
 
 ``generate(kind, seed)`` returns a clean :class:`~repho_ros.data.sequence.HOISequence` (30 fps,
-3-10 s, every frame valid). The seed picks the object (among the kind's), its scale, the person's
+3-10 s, every frame valid) of one of the :data:`KINDS` (see :data:`KIND_DESCRIPTIONS`, docs/SYNTH.md). The seed picks the object (among the kind's), its scale, the person's
 place and heading, and the timing; the same seed gives the same sequence. Poses come from the
 analytic IK of ``ik.py``; the construction guarantees (and the tests check) that hands touch the
 object within 1 cm while holding, planted feet do not slide, the object rests on the floor when not
@@ -13,7 +13,8 @@ first that passes the invariant checks of ``invariants.py`` is returned.
 The meta holds ``kind``, ``seed``, ``object``, ``scale``, ``variant``, ``hold_segments`` and
 ``support_segments`` (``[[start, stop), ...]`` frame runs where the hands hold the object / the
 object rests on the floor), ``camera_from_world`` (4x4 list, a Kinect-like camera in front of the
-person, used by the camera-frame writers and the noise model) and kind-specific facts.
+person, used by the camera-frame writers and the noise model) and kind-specific facts; a one-handed
+kind adds ``hold_hands`` (``[0]`` = the left hand holds, ``[1]`` = the right).
 """
 
 from __future__ import annotations

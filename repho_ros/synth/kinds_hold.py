@@ -85,7 +85,8 @@ def squat_pickup(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, s
     floor_a = frame.world(near + hy, lat, shape.bottom_m)
     wrists_floor = [(floor_a + rot_obj @ grasps[s][0][0], rot_obj @ grasps[s][0][1]) for s in (0, 1)]
     squat, _ = choose_posture(skel, frame, shape, rot_obj, floor_a, wrists_floor, np.full(2, -ANKLE_BACK_M),
-                              half_width, HELD_POLE, z_range=(z_top - 0.06 if variant < 3 else SQUAT_LOWEST_M, z_top), knee_out=knee_out)
+                              half_width, HELD_POLE, knee_out=knee_out,
+                              z_range=(z_top - 0.06 if variant < 3 else SQUAT_LOWEST_M, z_top))
     stand = np.array([0.0, STAND_PELVIS_Z, 0.0])
     carry_pose = np.array([0.0, STAND_PELVIS_Z - 0.01, bend_c])
     carry_off = held_offset(frame, shape, rot_obj, grasps, carry_pose)

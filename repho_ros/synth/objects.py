@@ -33,7 +33,7 @@ INTERCAP_OBJECT_NAMES: tuple[str, ...] = (
     "cup", "stool",
 )
 #: Every BEHAVE and InterCap object name (27 unique). All of them have a procedural template here
-#: (``OBJECT_NAMES``); the generator's kinds use the boxes, stool, basketball, yogaball and suitcase.
+#: (``OBJECT_NAMES``); the generator's kinds use the boxes, stool, chairs, balls, toolbox and suitcase.
 KNOWN_OBJECT_NAMES: tuple[str, ...] = tuple(sorted(set(BEHAVE_OBJECT_NAMES) | set(INTERCAP_OBJECT_NAMES)))
 
 
