@@ -116,7 +116,9 @@ def kick_ball(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     r1 = ph["back_down"][1]
     ankle_f = np.full((n, 2), -ANKLE_BACK_M)
     lift = np.zeros((n, 2))
-    ankle_f[:, foot] = track([(b0, -ANKLE_BACK_M), (b1, f_back), (k1, f_follow), (r1, -ANKLE_BACK_M)], t_s)
+    land = r1 - 0.2 * (r1 - k1)  # the foot is back over its place before it touches down (no slide)
+    lifted = b0 + 0.2 * (b1 - b0)  # and leaves the floor before it swings back
+    ankle_f[:, foot] = track([(lifted, -ANKLE_BACK_M), (b1, f_back), (k1, f_follow), (land, -ANKLE_BACK_M)], t_s)
     lift[:, foot] = track([(b0, 0.0), (b1, lift_back), (hit / fps, lift_hit), (k1, lift_follow), (r1, 0.0)], t_s)
     bend = track([(b1, 0.0), (hit / fps, -0.08), (r1, 0.0)], t_s) + rng.uniform(0.0, 0.08)
     pelvis_fz = np.broadcast_to([0.0, STAND_PELVIS_Z], (n, 2)).copy()
