@@ -1,5 +1,6 @@
-"""``one_hand_carry``: pick up a small object from the floor with one hand (palm on its top, a
-toolbox by its handle), carry it at the side of the body while walking 1.2-1.8 m, put it down.
+"""``one_hand_carry``: pick up a toolbox or suitcase from the floor by its handle with one hand (the
+flat palm on the top of the handle, fingers towards the body), carry it at the side of the body while
+walking 1.2-1.8 m, put it down.
 
 The other arm hangs relaxed. The stooping posture is searched as in ``posture.py``, but for one
 wrist: the grasping side's shoulder is put at a few distances and elevations from it, and the free
