@@ -1,7 +1,7 @@
 """Ground-truth human-object interactions made with the built-in body and procedural objects.
 
 ``generate(kind, seed)`` returns a clean :class:`~repho_ros.data.sequence.HOISequence` (30 fps,
-3-10 s, every frame valid). The seed picks the object (among the kind's), its scale, the person's
+3-10 s, every frame valid) of one of the :data:`KINDS` (see :data:`KIND_DESCRIPTIONS`, docs/SYNTH.md). The seed picks the object (among the kind's), its scale, the person's
 place and heading, and the timing; the same seed gives the same sequence. Poses come from the
 analytic IK of ``ik.py``; the construction guarantees (and the tests check) that hands touch the
 object within 1 cm while holding, planted feet do not slide, the object rests on the floor when not
@@ -13,7 +13,8 @@ first that passes the invariant checks of ``invariants.py`` is returned.
 The meta holds ``kind``, ``seed``, ``object``, ``scale``, ``variant``, ``hold_segments`` and
 ``support_segments`` (``[[start, stop), ...]`` frame runs where the hands hold the object / the
 object rests on the floor), ``camera_from_world`` (4x4 list, a Kinect-like camera in front of the
-person, used by the camera-frame writers and the noise model) and kind-specific facts.
+person, used by the camera-frame writers and the noise model) and kind-specific facts; a one-handed
+kind adds ``hold_hands`` (``[0]`` = the left hand holds, ``[1]`` = the right).
 """
 
 from __future__ import annotations
@@ -29,24 +30,52 @@ from repho_ros.errors import InputError
 from repho_ros.synth.camera import CameraConfig, make_camera
 from repho_ros.synth.invariants import badness, measure, passes
 from repho_ros.synth.kinds_body import sit, turn_ball
+from repho_ros.synth.kinds_ball import kick_ball, overhead_lift
 from repho_ros.synth.kinds_box import lift_or_carry, push
+from repho_ros.synth.kinds_drag import drag_long
+from repho_ros.synth.kinds_hold import squat_pickup, turn_hold
+from repho_ros.synth.kinds_onehand import one_hand_carry
+from repho_ros.synth.kinds_seat import sit_chair
 from repho_ros.synth.objects import make_object
 from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.scene import ObjectShape, PersonFrame, segments
 
 GENERATOR_TAG = "repho-synth-1"
 
-#: Objects each kind may use (the seed picks one unless the config names it).
+#: Objects each kind may use (the seed picks one unless the config names it). The order is fixed:
+#: a kind's index seeds its random draws, so new kinds go at the end.
 KIND_OBJECTS: dict[str, tuple[str, ...]] = {
     "lift_box": ("boxsmall", "boxmedium", "boxlong", "suitcase"),
     "carry_box": ("boxsmall", "boxmedium"),
     "push_box": ("boxlarge", "boxlong"),
     "sit_stool": ("stool",),
     "turn_ball": ("basketball", "yogaball"),
+    "squat_pickup": ("boxsmall", "boxmedium"),
+    "turn_hold": ("boxsmall", "boxmedium", "toolbox"),
+    "sit_chair": ("chairwood", "chair"),
+    "overhead_lift": ("basketball", "soccerball"),
+    "kick_ball": ("soccerball", "basketball"),
+    "drag_long": ("boxlong", "suitcase"),
+    "one_hand_carry": ("toolbox", "suitcase"),
 }
 #: The interaction kinds, in a fixed order.
 KINDS: tuple[str, ...] = tuple(KIND_OBJECTS)
-
+#: One line per kind, for ``repho synth --list`` and the docs.
+KIND_DESCRIPTIONS: dict[str, str] = {
+    "lift_box": "bend down, lift a box from the floor with both hands, hold it, put it back",
+    "carry_box": "lift a box from the floor, walk ~2 m with it, put it down",
+    "push_box": "crouch and push a large or long box ~1 m along the floor with both hands",
+    "sit_stool": "sit down on a stool behind you and stand up again",
+    "turn_ball": "hold a ball in front with both hands and turn it one way and back",
+    "squat_pickup": "stand in place, squat deeply (heels down, pelvis 0.40-0.52 m), take a box from the floor, "
+                    "stand up holding it and twist a little",
+    "turn_hold": "hold a box in front and turn on the spot by 60-180 deg in small steps",
+    "sit_chair": "sit down on a chair with a backrest and get up again",
+    "overhead_lift": "raise a ball held at the chest above the head and bring it back down",
+    "kick_ball": "stand on one leg and kick a ball on the floor so that it rolls away",
+    "drag_long": "crouch at the end of a lying long box or suitcase and drag it backwards ~1 m",
+    "one_hand_carry": "pick up a toolbox or suitcase with one hand, carry it at the side ~1.5 m, put it down",
+}
 
 @dataclass
 class SynthConfig:
@@ -62,10 +91,18 @@ class SynthConfig:
 
 
 #: How many variants of a motion each kind can try (see the kinds' ``variant`` argument).
-NUM_VARIANTS = {"lift_box": 6, "carry_box": 6, "push_box": 3, "sit_stool": 1, "turn_ball": 3}
+NUM_VARIANTS = {"lift_box": 6, "carry_box": 6, "push_box": 3, "sit_stool": 1, "turn_ball": 3, "squat_pickup": 6,
+                "turn_hold": 3, "sit_chair": 3, "overhead_lift": 3, "kick_ball": 3, "drag_long": 3,
+                "one_hand_carry": 3}
+#: Kinds built by one function ``f(skel, rng, frame, shape, fps, tempo, max_s, variant) -> Script``.
+_BUILDERS = {"squat_pickup": squat_pickup, "turn_hold": turn_hold, "sit_chair": sit_chair,
+             "overhead_lift": overhead_lift, "kick_ball": kick_ball, "drag_long": drag_long,
+             "one_hand_carry": one_hand_carry}
 
 
 def _build(kind, skel, rng, frame, shape, cfg, tempo, variant):
+    if kind in _BUILDERS:
+        return _BUILDERS[kind](skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, variant)
     if kind in ("lift_box", "carry_box"):
         return lift_or_carry(skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, kind == "carry_box",
                              variant)
