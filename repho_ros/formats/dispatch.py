@@ -14,7 +14,9 @@ from repho_ros.errors import InputError
 from repho_ros.formats.behave import OBJECT_FILE, SMPL_FILE, is_behave_dir, load_npz, read_behave
 from repho_ros.formats.transform import transform_sequence
 from repho_ros.formats.vistracker import read_vistracker
+from repho_ros.formats.checks import warn
 from repho_ros.formats.world_frame import WorldFrameConfig, estimate_world_frame
+from repho_ros.formats.world_override import WorldOverride
 
 _PICKLE_SUFFIXES = (".pkl", ".pickle", ".joblib")
 
@@ -52,7 +54,8 @@ def detect_format(path: str | os.PathLike) -> str:
 
 def load_any(path: str | os.PathLike, object_dir: str | os.PathLike | None = None,
              world_from_source: np.ndarray | None = None, world_cfg: WorldFrameConfig | None = None,
-             obj_name: str | None = None, skeleton: Skeleton | None = None) -> HOISequence:
+             obj_name: str | None = None, skeleton: Skeleton | None = None,
+             world_override: WorldOverride | None = None) -> HOISequence:
     """Load a sequence in any supported format, in the project world (Z up, floor z = 0).
 
     Args:
@@ -65,6 +68,8 @@ def load_any(path: str | os.PathLike, object_dir: str | os.PathLike | None = Non
         world_cfg: settings of that estimate.
         obj_name: object name when neither the file nor the sequence name tells it.
         skeleton: body for the frame change and the floor estimate (default: built-in mean shape).
+        world_override: user-given up / floor / extrinsics for camera-frame inputs
+            (:mod:`repho_ros.formats.world_override`); ignored, with a warning, for project files.
     Returns:
         The sequence with ``world_from_source`` set (identity for project files written in the world).
     Raises:
@@ -73,6 +78,8 @@ def load_any(path: str | os.PathLike, object_dir: str | os.PathLike | None = Non
     fmt = detect_format(path)
     p = Path(path)
     if fmt == "repho":
+        if world_override is not None and not world_override.empty:
+            warn(p, "world_frame", "a project file is already in the world; the given up/floor/extrinsics are ignored")
         return load_sequence(p)
     if fmt == "vistracker":
         cam = read_vistracker(p, object_dir, obj_name, skeleton)
@@ -83,4 +90,4 @@ def load_any(path: str | os.PathLike, object_dir: str | os.PathLike | None = Non
         out = transform_sequence(cam, world_from_source, skeleton, convention=WORLD_CONVENTION)
         out.meta["world_frame"] = {"method": "given"}
         return out
-    return estimate_world_frame(cam, world_cfg, skeleton, source=str(p))
+    return estimate_world_frame(cam, world_cfg, skeleton, source=str(p), override=world_override)

@@ -2,14 +2,19 @@
 
 Real reconstructions (VisTracker, BEHAVE, InterCap) live in the Kinect colour camera frame
 (OpenCV: x right, y down, z forward) and the camera is tilted, so gravity is not axis aligned.
-The floor is found from the feet: over the sequence, the soles of the feet that touch the floor
-all lie on one plane. Per frame and foot the corners of the built-in foot boxes (heel and toe,
-``repho_ros.body.geometry``) within ``sole_band_m`` of that foot's lowest corner form its sole;
-feet whose sole is within ``contact_band_m`` of the lowest level seen over the sequence are on
-the floor. A plane fitted to those sole points (a few rounds, trimming outliers) gives the up
-direction and the floor height. The body's own up direction (ankles -> head) starts the fit,
-decides which side of the plane is up and, weakly weighted, fixes directions the floor points
-cannot (e.g. a person standing still on one foot).
+
+Up is fused from cues, each weighted by how far it can be trusted (:mod:`world_cues`): the soles of
+planted feet (static, low, not lifted), the floor plane through the places the feet plant, the
+body's vertical in upright frames, the bottom face of the object resting on the floor, and the prior
+that a Kinect has small roll. A robust (Huber-weighted) fusion down-weights a cue that disagrees with
+the others; the fused estimate carries a confidence, and a low confidence or a disagreement warns
+once, naming the file.
+
+The floor follows the built-in skeleton's feet: it is the median height of the planted soles
+(bottom faces of the foot boxes, ``repho_ros.body.geometry``), taken in upright frames when there
+are enough of them, so the simulated humanoid stands on it in the frames that start most clips.
+A subject whose legs differ from the built-in skeleton has its true floor elsewhere by that
+difference; the object cue and the feet agree on up regardless.
 
 World frame built from the fit: +Z = up, the floor is z = 0, +X = the camera's x axis laid flat
 (so the camera looks along +Y), origin on the floor below the first valid frame's pelvis.
@@ -21,34 +26,54 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from repho_ros.body.geometry import build_shapes
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.config import doc_field
 from repho_ros.data.sequence import WORLD_CONVENTION, HOISequence
 from repho_ros.errors import InputError
+from repho_ros.formats.checks import warn
 from repho_ros.formats.transform import rigid, transform_sequence
-
-_FOOT_BODIES = ((7, 10), (8, 11))  # (ankle, toes) of the left and right foot
-_HEAD, _ANKLES = 15, (7, 8)
+from repho_ros.formats.world_cues import (Cue, body_cue, feet_cue, foot_plane_cue, foot_samples, planted_feet,
+                                          roll_cue)
+from repho_ros.formats.world_object import object_cue
+from repho_ros.formats.world_override import WorldOverride
 
 
 @dataclass
 class WorldFrameConfig:
     """Settings of the floor / up-direction estimate."""
 
-    sole_band_m: float = doc_field(0.015, "per frame, foot-box corners this close above a foot's lowest "
-                                          "corner form its sole [m]")
-    contact_band_m: float = doc_field(0.03, "a sole this close above the lowest sole level of the sequence "
-                                            "counts as standing on the floor [m]")
-    low_quantile: float = doc_field(0.05, "quantile of the per-frame sole heights taken as the lowest level")
-    prior_weight_m2: float = doc_field(1e-4, "weight of the body up direction in the plane fit (as a variance, "
-                                             "[m^2]); only matters where the floor points are degenerate")
-    between_frame_weight: float = doc_field(0.25, "weight in [0, 1] of the spread between frames in the plane "
-                                                 "fit (1: plain fit over all frames; lower trusts each frame's "
-                                                 "foot layout more than the body's path)")
-    trim_sigmas: float = doc_field(3.0, "floor points beyond this many robust sigmas off the plane are dropped")
-    min_trim_m: float = doc_field(0.005, "never drop floor points closer to the plane than this [m]")
-    iterations: int = doc_field(4, "rounds of select points -> fit plane -> trim")
+    planted_speed_mps: float = doc_field(0.15, "a foot slower than this (smoothed sole centre) may be planted [m/s]")
+    smooth_s: float = doc_field(0.2, "window of the running median smoothing foot and object tracks [s]")
+    lift_band_m: float = doc_field(0.015, "a foot this much higher than the other (beyond their usual "
+                                          "difference) is lifted [m]")
+    high_band_m: float = doc_field(0.08, "a foot this far above its own low level is not on the floor [m]")
+    low_quantile: float = doc_field(0.05, "quantile of a foot's smoothed heights taken as its low level")
+    contact_band_m: float = doc_field(0.03, "without planted feet: feet this close above the lowest level count "
+                                            "as on the floor [m]")
+    min_planted: int = doc_field(5, "fewest samples (planted foot-frames, upright frames, resting object "
+                                    "frames) a cue needs")
+    correlated_s: float = doc_field(0.5, "samples closer in time than this count as one independent sample [s]")
+    foot_bias_deg: float = doc_field(0.5, "systematic error floor of the planted-sole direction [deg]")
+    body_sigma_deg: float = doc_field(4.0, "trust in the upright body's vertical (people lean) [deg]")
+    object_bias_deg: float = doc_field(2.0, "systematic error floor of the resting object's bottom face; 0 "
+                                            "ignores the object [deg]")
+    camera_roll_sigma_deg: float = doc_field(6.0, "trust in a level camera x axis (small Kinect roll); 0 ignores "
+                                                  "it [deg]")
+    min_height_sigma_m: float = doc_field(0.005, "floor points' height noise is taken as at least this [m]")
+    upright_knee_deg: float = doc_field(20.0, "upright frames bend neither knee more than this [deg]")
+    upright_trunk_deg: float = doc_field(25.0, "upright frames keep the trunk within this of the legs' line [deg]")
+    object_static_mps: float = doc_field(0.05, "the object rests when its smoothed centre is slower [m/s]")
+    object_floor_band_m: float = doc_field(0.1, "... and its lowest point within this of the floor [m]")
+    object_face_deg: float = doc_field(20.0, "object faces within this of facing down form its bottom [deg]")
+    object_face_band_m: float = doc_field(0.02, "... and lie within this above its lowest point [m]")
+    object_min_face_m2: float = doc_field(0.004, "least bottom face area for an object cue [m^2]")
+    huber_chi: float = doc_field(2.0, "a cue off the fused up by more than this many of its sigmas is "
+                                      "down-weighted")
+    disagree_chi: float = doc_field(3.0, "... and by more than this many it is reported as disagreeing")
+    up_sd_ok_deg: float = doc_field(2.0, "up uncertainty at which the confidence has fallen to 0.61 [deg]")
+    floor_sd_ok_m: float = doc_field(0.02, "floor uncertainty at which the confidence has fallen to 0.61 [m]")
+    warn_below: float = doc_field(0.5, "warn (one line naming the file) when the confidence is below this")
+    iterations: int = doc_field(4, "rounds of select planted feet -> fuse cues")
     origin: str = doc_field("first_pelvis", "world origin on the floor below: first_pelvis, mean_pelvis or camera")
 
 
@@ -60,10 +85,15 @@ class FloorFit:
         up: (3,) unit up direction (against gravity).
         floor_height_m: floor plane ``{x : up . x = floor_height_m}``; the source origin (the camera)
             is ``-floor_height_m`` above the floor.
-        residual_m: RMS distance of the used sole points to the plane [m].
-        num_points: sole points used in the final fit.
-        spread_m: (2,) RMS extent of those points along the plane's two in-plane axes [m].
-        body_up: (3,) the body's mean up direction (the prior).
+        residual_m: robust spread (1.4826 MAD) of the planted sole heights about the floor [m].
+        num_points: planted foot-frames behind the floor height.
+        spread_m: (2,) RMS extent of the planted sole centres along the floor's two axes [m].
+        body_up: (3,) the body's mean ankles-to-head direction (decides which side is up).
+        up_sd_deg: posterior standard deviation of ``up`` [deg] (its weakest direction).
+        confidence: in [0, 1]; below ``WorldFrameConfig.warn_below`` the estimate warns.
+        cues: per cue name, {up, sigma_deg, weight, off_deg, count}.
+        disagreeing: names of cues off the fused up by more than ``disagree_chi`` sigmas.
+        planted_fraction: fraction of foot-frames found planted (0: fell back to the lowest feet).
     """
 
     up: np.ndarray
@@ -72,94 +102,115 @@ class FloorFit:
     num_points: int
     spread_m: np.ndarray
     body_up: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    up_sd_deg: float = 0.0
+    confidence: float = 1.0
+    cues: dict = field(default_factory=dict)
+    disagreeing: list = field(default_factory=list)
+    planted_fraction: float = 1.0
 
 
-def _foot_corners(skel: Skeleton) -> list[list[tuple[int, np.ndarray]]]:
-    """Per foot, (body, (8, 3) local corners) of its boxes."""
-    boxes = {s.body: s for s in build_shapes(skel) if s.kind == "box"}
-    signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
-    out = []
-    for bodies in _FOOT_BODIES:
-        out.append([(b, np.asarray(boxes[b].p0) + signs * np.asarray(boxes[b].size)) for b in bodies])
-    return out
+def fuse_cues(cues: list[Cue], prior: np.ndarray, huber_chi: float, rounds: int = 4
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Robustly fused up (3,) towards ``prior``, per-cue weights (C,), chi = sqrt(n^T A n) (C,) and the
+    weighted information matrix (3, 3)."""
+    w = np.ones(len(cues))
+    n = prior / np.linalg.norm(prior)
+    total = np.eye(3) * 1e-9
+    for _ in range(rounds):
+        total = sum((wi * c.info for wi, c in zip(w, cues)), np.eye(3) * 1e-9)
+        _, vecs = np.linalg.eigh(total)
+        n = vecs[:, 0] if vecs[:, 0] @ prior >= 0 else -vecs[:, 0]
+        chi = np.array([np.sqrt(max(float(n @ c.info @ n), 0.0)) for c in cues])
+        w = np.where(chi > huber_chi, huber_chi / np.maximum(chi, 1e-12), 1.0)
+    chi = np.array([np.sqrt(max(float(n @ c.info @ n), 0.0)) for c in cues])
+    return n, w, chi, total
 
 
-def _sole_points(seq: HOISequence, skel: Skeleton, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Foot-box corners (F, 2, 16, 3) of the chosen frames, body up directions (F, 3), pelvis (F, 3)."""
-    pos, rot = skel.forward_kinematics(seq.human.pose_aa[frames], seq.human.trans_m[frames])
-    feet = []
-    for foot in _foot_corners(skel):
-        pts = [np.einsum("fij,cj->fci", rot[:, b], corners) + pos[:, b, None, :] for b, corners in foot]
-        feet.append(np.concatenate(pts, axis=1))
-    body_up = pos[:, _HEAD] - pos[:, list(_ANKLES)].mean(axis=1)
-    return np.stack(feet, axis=1), body_up, pos[:, 0]
+def _floor_height(fs, planted: np.ndarray, up: np.ndarray, min_count: int) -> tuple[float, float, int]:
+    """Median planted sole-centre height (upright frames when there are enough), its robust spread, count."""
+    upright = planted & fs.upright[:, None]
+    use = upright if upright.sum() >= min_count else planted
+    h = fs.centre[use] @ up
+    med = float(np.median(h))
+    return med, float(1.4826 * np.median(np.abs(h - med))), int(len(h))
 
 
-def _fit_plane(points: np.ndarray, frame: np.ndarray, prior: np.ndarray, weight: float,
-               between: float) -> tuple[np.ndarray, float]:
-    """Unit normal (3,) (towards ``prior``) and offset of the plane best fitting ``points`` (N, 3).
-
-    The scatter is split into the part within each frame (``frame`` (N,) ids) and the part between
-    the frames' means; ``between`` in [0, 1] weighs the latter (1: an ordinary plane fit; 0: only
-    the feet's layout within each frame counts, immune to per-frame translation errors).
-    """
-    centre = points.mean(axis=0)
-    ids, inv, counts = np.unique(frame, return_inverse=True, return_counts=True)
-    means = np.zeros((len(ids), 3))
-    np.add.at(means, inv, points)
-    means /= counts[:, None]
-    within = points - means[inv]
-    across = (means - centre) * np.sqrt(counts)[:, None]
-    cov = (within.T @ within + between * across.T @ across) / len(points)
-    cov = cov + weight * (np.eye(3) - np.outer(prior, prior))
-    _, vecs = np.linalg.eigh(cov)
-    n = vecs[:, 0]
-    if n @ prior < 0:
-        n = -n
-    return n, float(n @ centre)
+def _low_feet(fs, up: np.ndarray, cfg: WorldFrameConfig) -> np.ndarray:
+    """(F, 2) feet whose lowest sole corner is within ``contact_band_m`` of the low level (no planted feet)."""
+    low = (fs.sole @ up).min(axis=2)
+    return low < np.quantile(low, cfg.low_quantile) + cfg.contact_band_m
 
 
 def fit_floor(seq: HOISequence, cfg: WorldFrameConfig | None = None, skeleton: Skeleton | None = None,
-              source: str = "<sequence>") -> FloorFit:
-    """Estimate the up direction and floor height of ``seq`` (any frame) from its feet.
+              source: str = "<sequence>", up_given: np.ndarray | None = None) -> FloorFit:
+    """Estimate the up direction and floor height of ``seq`` (any frame) from its cues.
 
-    Uses the valid frames (all frames if none is valid). Raises :class:`InputError` naming
-    ``source`` when no frame has a foot near the floor level or the body has no clear up direction.
+    Uses the valid frames (all frames if none is valid). With ``up_given`` (3,) only the floor height
+    is estimated. Raises :class:`InputError` naming ``source`` when the body has no clear up direction
+    or no foot is near the floor.
     """
     cfg = cfg or WorldFrameConfig()
     skel = skeleton or Skeleton.mean_shape()
     frames = np.flatnonzero(np.asarray(seq.valid, bool))
     if len(frames) == 0:
         frames = np.arange(seq.num_frames)
-    corners, body_up, _ = _sole_points(seq, skel, frames)
-    mean_up = body_up.mean(axis=0)
+    times = np.asarray(seq.frame_times_s, float)[frames]
+    fs = foot_samples(seq.human.pose_aa[frames], seq.human.trans_m[frames], times, skel,
+                      cfg.upright_knee_deg, cfg.upright_trunk_deg)
+    mean_up = fs.head_up.mean(axis=0)
     if np.linalg.norm(mean_up) < 0.2:
         raise InputError(source, "cannot tell up from down: the body's head-to-ankle direction averages to "
                                  f"{np.linalg.norm(mean_up):.2f} m over the sequence", "human")
     prior = mean_up / np.linalg.norm(mean_up)
+    if up_given is not None:
+        prior = np.asarray(up_given, float) / np.linalg.norm(up_given)
     up = prior
-    flat = corners.reshape(-1, 3)
-    frame_id = np.repeat(np.arange(len(frames)), corners.shape[1] * corners.shape[2])
-    keep = np.ones(len(flat), bool)
-    height = 0.0
+    cues: list[Cue] = []
+    w = chi = np.zeros(0)
+    total = np.eye(3)
+    planted = down = np.zeros(fs.centre.shape[:2], bool)
+    fell_back = False
     for _ in range(max(1, cfg.iterations)):
-        h = corners @ up  # (F, 2, 16)
-        foot_min = h.min(axis=2)
-        level = np.quantile(foot_min, cfg.low_quantile)
-        on_floor = foot_min < level + cfg.contact_band_m
-        sole = (h - foot_min[..., None] < cfg.sole_band_m) & on_floor[..., None]
-        sel = sole.reshape(-1) & keep
-        if sel.sum() < 3:
-            raise InputError(source, "too few foot points near the floor to fit a plane", "human")
-        up, height = _fit_plane(flat[sel], frame_id[sel], prior, cfg.prior_weight_m2, cfg.between_frame_weight)
-        resid = flat @ up - height
-        mad = 1.4826 * np.median(np.abs(resid[sel]))
-        keep = (np.abs(resid) <= max(cfg.trim_sigmas * mad, cfg.min_trim_m)) | ~sel
-    pts = flat[sel]
-    resid = pts @ up - height
-    _, _, vt = np.linalg.svd(pts - pts.mean(axis=0), full_matrices=False)
-    spread = np.sqrt(np.mean(((pts - pts.mean(axis=0)) @ vt[:2].T) ** 2, axis=0))
-    return FloorFit(up, height, float(np.sqrt(np.mean(resid**2))), int(len(pts)), spread, prior)
+        down, planted = planted_feet(fs, up, cfg)
+        fell_back = planted.sum() < cfg.min_planted
+        if fell_back:
+            planted = _low_feet(fs, up, cfg)
+        if down.sum() < cfg.min_planted:
+            down = planted
+        if planted.sum() < 1:
+            raise InputError(source, "no foot near the floor to place it", "human")
+        if up_given is not None:
+            break
+        floor, _, _ = _floor_height(fs, down, up, cfg.min_planted)
+        cues = [c for c in (feet_cue(fs, planted, up, cfg), body_cue(fs, up, cfg),
+                            foot_plane_cue(fs, planted, up, cfg), roll_cue(cfg.camera_roll_sigma_deg),
+                            object_cue(seq.obj, frames, times, up, floor, cfg)) if c is not None]
+        up, w, chi, total = fuse_cues(cues, prior, cfg.huber_chi)
+    floor, residual, count = _floor_height(fs, down, up, cfg.min_planted)
+    pts = fs.centre[down]
+    pts = pts - pts.mean(axis=0)
+    flat = pts - np.outer(pts @ up, up)
+    _, _, vt = np.linalg.svd(flat, full_matrices=False)
+    spread = np.sqrt(np.mean((flat @ vt[:2].T) ** 2, axis=0)) if len(pts) > 1 else np.zeros(2)
+    if up_given is not None:
+        up_sd, disagree, info = 0.0, [], {}
+    else:
+        lam = np.linalg.eigvalsh(total)
+        up_sd = float(np.degrees(1.0 / np.sqrt(max(lam[1] - lam[0], 1e-12))))
+        disagree = [c.name for c, x in zip(cues, chi) if x > cfg.disagree_chi]
+        info = {c.name: {"up": [float(v) for v in c.up], "sigma_deg": c.sigma_deg, "weight": float(wi),
+                         "off_deg": float(np.degrees(x * np.radians(c.sigma_deg))) if c.name != "foot_plane"
+                         and c.name != "camera_roll" else float(x), "count": c.count}
+                for c, wi, x in zip(cues, w, chi)}
+    n_eff = max(1.0, count / max(1.0, cfg.correlated_s * 30.0))
+    floor_sd = residual / np.sqrt(n_eff)
+    conf = float(np.exp(-0.5 * (up_sd / cfg.up_sd_ok_deg) ** 2) * np.exp(-0.5 * (floor_sd / cfg.floor_sd_ok_m) ** 2))
+    if disagree:
+        conf *= 0.5
+    if fell_back:  # feet that never stand still: a sliding reconstruction
+        conf *= 0.8
+    frac = 0.0 if fell_back else float(planted.mean())
+    return FloorFit(up, floor, residual, count, spread, prior, up_sd, conf, info, disagree, frac)
 
 
 def world_from_floor(fit: FloorFit, origin_src: np.ndarray) -> np.ndarray:
@@ -177,22 +228,43 @@ def world_from_floor(fit: FloorFit, origin_src: np.ndarray) -> np.ndarray:
     return rigid(rot, -rot @ o)
 
 
+def _describe(fit: FloorFit) -> str:
+    parts = [f"confidence {fit.confidence:.2f}", f"up +-{fit.up_sd_deg:.1f} deg"]
+    if fit.disagreeing:
+        offs = ", ".join(f"{n} {fit.cues[n]['off_deg']:.1f} deg off" for n in fit.disagreeing
+                         if n not in ("foot_plane", "camera_roll"))
+        parts.append("cues disagree (" + (offs or ", ".join(fit.disagreeing)) + ")")
+    if fit.planted_fraction == 0.0:
+        parts.append("no planted feet found, used the lowest feet")
+    return "; ".join(parts)
+
+
 def estimate_world_frame(seq: HOISequence, cfg: WorldFrameConfig | None = None, skeleton: Skeleton | None = None,
-                         source: str = "<sequence>") -> HOISequence:
+                         source: str = "<sequence>", override: WorldOverride | None = None) -> HOISequence:
     """Map a sequence given in a camera (source) frame into the project world (Z up, floor z = 0).
 
     Args:
         seq: sequence in the source frame (its ``world_from_source`` is normally identity).
         cfg: estimate settings.
         skeleton: body used for the feet (default: the built-in mean shape).
-        source: file name for error messages.
+        source: file name for error messages and the warning.
+        override: user-given up / floor / camera extrinsics; what it leaves open is estimated.
     Returns:
-        A new sequence in the world; ``world_from_source`` holds the estimated transform (composed
-        with the input's), ``meta['world_frame']`` the fit (up in the source, floor height, residual).
+        A new sequence in the world; ``world_from_source`` holds the transform (composed with the
+        input's), ``meta['world_frame']`` the fit (up in the source, floor height, confidence, cues).
     """
     cfg = cfg or WorldFrameConfig()
     skel = skeleton or Skeleton.mean_shape()
-    fit = fit_floor(seq, cfg, skel, source)
+    override = override or WorldOverride()
+    given = override.up_and_floor(source)
+    up_given, floor_given = given if given is not None else (None, None)
+    fit = fit_floor(seq, cfg, skel, source, up_given=up_given)
+    if floor_given is not None:
+        fit.floor_height_m = float(floor_given)
+    method = "feet_floor_plane" if given is None else override.describe()
+    if given is None and (fit.confidence < cfg.warn_below or fit.disagreeing):
+        warn(source, "world_frame", f"the up/floor estimate is uncertain ({_describe(fit)}); check it or give "
+                                    "--up X,Y,Z --floor H or --extrinsics FILE.json")
     valid = np.flatnonzero(np.asarray(seq.valid, bool))
     valid = valid if len(valid) else np.arange(seq.num_frames)
     pelvis = seq.human.trans_m[valid] + skel.pelvis_rest_m
@@ -209,8 +281,9 @@ def estimate_world_frame(seq: HOISequence, cfg: WorldFrameConfig | None = None, 
     out = transform_sequence(seq, mat, skel, convention=WORLD_CONVENTION)
     out.meta = dict(out.meta)
     out.meta["world_frame"] = {
-        "method": "feet_floor_plane", "up_in_source": [float(v) for v in fit.up],
+        "method": method, "up_in_source": [float(v) for v in fit.up],
         "floor_height_m": fit.floor_height_m, "residual_m": fit.residual_m, "num_points": fit.num_points,
-        "spread_m": [float(v) for v in fit.spread_m], "origin": cfg.origin,
+        "spread_m": [float(v) for v in fit.spread_m], "origin": cfg.origin, "confidence": fit.confidence,
+        "up_sd_deg": fit.up_sd_deg, "cues": fit.cues, "disagreeing": list(fit.disagreeing),
     }
     return out
