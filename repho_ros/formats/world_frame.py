@@ -10,9 +10,10 @@ that a Kinect has small roll. A robust (Huber-weighted) fusion down-weights a cu
 the others; the fused estimate carries a confidence, and a low confidence or a disagreement warns
 once, naming the file.
 
-The floor follows the built-in skeleton's feet: it is the median height of the planted soles
-(bottom faces of the foot boxes, ``repho_ros.body.geometry``), taken in upright frames when there
-are enough of them, so the simulated humanoid stands on it in the frames that start most clips.
+The floor follows the built-in skeleton's feet: it is the median over frames of the lower sole
+centre of the feet on the floor (bottom faces of the foot boxes, ``repho_ros.body.geometry``), taken
+in upright frames when there are enough of them, so the simulated humanoid stands on it in the
+frames that start most clips.
 A subject whose legs differ from the built-in skeleton has its true floor elsewhere by that
 difference; the object cue and the feet agree on up regardless.
 
@@ -85,8 +86,8 @@ class FloorFit:
         up: (3,) unit up direction (against gravity).
         floor_height_m: floor plane ``{x : up . x = floor_height_m}``; the source origin (the camera)
             is ``-floor_height_m`` above the floor.
-        residual_m: robust spread (1.4826 MAD) of the planted sole heights about the floor [m].
-        num_points: planted foot-frames behind the floor height.
+        residual_m: robust spread (1.4826 MAD) over frames of the lower sole centre about the floor [m].
+        num_points: frames behind the floor height.
         spread_m: (2,) RMS extent of the planted sole centres along the floor's two axes [m].
         body_up: (3,) the body's mean ankles-to-head direction (decides which side is up).
         up_sd_deg: posterior standard deviation of ``up`` [deg] (its weakest direction).
@@ -126,11 +127,18 @@ def fuse_cues(cues: list[Cue], prior: np.ndarray, huber_chi: float, rounds: int 
     return n, w, chi, total
 
 
-def _floor_height(fs, planted: np.ndarray, up: np.ndarray, min_count: int) -> tuple[float, float, int]:
-    """Median planted sole-centre height (upright frames when there are enough), its robust spread, count."""
-    upright = planted & fs.upright[:, None]
-    use = upright if upright.sum() >= min_count else planted
-    h = fs.centre[use] @ up
+def _floor_height(fs, down: np.ndarray, up: np.ndarray, min_count: int) -> tuple[float, float, int]:
+    """Median over frames of the lower sole centre of the feet on the floor (upright frames when there are
+    enough), its robust spread and the number of frames.
+
+    The lower foot is the one the body stands on in that frame; the sole centre (not its lowest corner)
+    keeps a reconstruction's foot tilt jitter from pulling the floor down."""
+    low = np.where(down, fs.centre @ up, np.inf).min(axis=1)  # (F,)
+    has = np.isfinite(low)
+    use = has & fs.upright
+    if use.sum() < min_count:
+        use = has
+    h = low[use]
     med = float(np.median(h))
     return med, float(1.4826 * np.median(np.abs(h - med))), int(len(h))
 
