@@ -145,19 +145,21 @@ def planted_feet(fs: FootSamples, up: np.ndarray, cfg) -> tuple[np.ndarray, np.n
     (F, 2) feet planted (on the floor and slow).
 
     A foot counts as lifted when it is more than ``cfg.lift_band_m`` higher than the other foot after
-    removing the usual height difference of the two feet (the subject's legs may differ a little).
+    removing the usual height difference of the two feet (the subject's legs may differ a little), taken
+    over the frames where both feet are slow and near their own low levels (a foot held up for long
+    must not become the usual).
     Feet on the floor give its height (a reconstruction's depth drift moves planted feet, so speed
     would select biased frames); planted feet give its direction.
     """
     half = max(1, int(round(cfg.smooth_s * _fps(fs.times_s) / 2)))
     slow = foot_speed(fs.centre, fs.times_s, half) < cfg.planted_speed_mps
     height = moving_median(fs.sole @ up, half).min(axis=2)  # (F, 2) lowest sole corner, smoothed
-    both = slow.all(axis=1)
+    low = np.quantile(height, cfg.low_quantile, axis=0)  # (2,) each foot's own low level
+    both = slow.all(axis=1) & (height < low + cfg.lift_band_m).all(axis=1)
     diff = height[:, 0] - height[:, 1]
-    usual = float(np.median(diff[both])) if both.sum() >= 3 else 0.0
+    usual = float(np.median(diff[both])) if both.sum() >= 3 else float(low[0] - low[1])
     rel = diff - usual
     lifted = np.stack([rel > cfg.lift_band_m, rel < -cfg.lift_band_m], axis=1)
-    low = np.quantile(height, cfg.low_quantile, axis=0)
     down = ~lifted & (height < low + cfg.high_band_m)
     return down, down & slow
 
