@@ -8,6 +8,12 @@
     bag_namespace: "/repho/kinematic"
     # object templates for real formats (BEHAVE layout); empty = built-in
     object_dir: ""
+    # camera-frame inputs: up direction X,Y,Z in the camera frame; empty = estimated
+    up: ""
+    # camera-frame inputs: the camera's height above the floor [m]; 0 = estimated
+    floor_m: 0.0
+    # camera-frame inputs: camera pose JSON (rotation, translation; docs/WORLD_FRAME.md) instead of up/floor_m; empty = none
+    extrinsics: ""
     # namespace the sequence is published under
     namespace: "/repho/kinematic"
     # real-time factor (2 = twice as fast); 0 = as fast as reliable delivery allows

@@ -35,6 +35,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--config", help="YAML file with MetricsConfig fields (thresholds, sample counts)")
     p.add_argument("--object-dir", help="object templates for formats that need them (passed to load_any)")
     p.add_argument("--quiet", action="store_true", help="no per-sequence progress on stderr")
+    from repho_ros.formats.world_override import add_world_frame_arguments
+
+    add_world_frame_arguments(p)  # applies to the camera-frame files of --gt and --pred alike
     p.set_defaults(func=run)
 
 
@@ -47,12 +50,12 @@ def _formats():
     return load_any, detect_format
 
 
-def _load(path: Path, object_dir: str | None):
+def _load(path: Path, object_dir: str | None, world=None):
     """Read one sequence with repho_ros.formats.load_any when it exists, else the project format."""
     load_any, _ = _formats()
     if load_any is None:
         return load_sequence(path)
-    return load_any(path, object_dir=object_dir)
+    return load_any(path, object_dir=object_dir, world_override=world)
 
 
 def _is_sequence(path: Path) -> bool:
@@ -117,7 +120,10 @@ def method_names(preds: list[Path]) -> list[str]:
 
 
 def run(args) -> int:
+    from repho_ros.formats.world_override import override_from_args
+
     cfg = load_config(MetricsConfig, args.config) if args.config else MetricsConfig()
+    world = override_from_args(args)
     gt_path, preds = Path(args.gt), [Path(p) for p in args.pred]
     names = method_names(preds)
     pairings = [_pairs(gt_path, p) for p in preds]
@@ -126,11 +132,11 @@ def run(args) -> int:
     inter = {n: MetricTotals() for n in names}
     for i, seq_name in enumerate(seq_names):
         gt_file = pairings[0][i][1]
-        gt = _load(gt_file, args.object_dir)
+        gt = _load(gt_file, args.object_dir, world)
         frame_sets = []
         for name, pairing in zip(names, pairings):
             pred_file = pairing[i][2]
-            pred = _load(pred_file, args.object_dir)
+            pred = _load(pred_file, args.object_dir, world)
             frame_sets.append(compute_frame_metrics(gt, pred, cfg, str(gt_file), str(pred_file)))
             if not args.quiet:
                 print(f"eval: [{i + 1}/{len(seq_names)}] {seq_name}: {name}", file=sys.stderr)

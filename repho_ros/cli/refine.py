@@ -30,6 +30,9 @@ def add_parser(sub) -> None:
                    "default: the preset's refine.init_policy; 'none' = from scratch")
     p.add_argument("--object-dir", default=None, help="object templates for real formats (BEHAVE layout)")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
+    from repho_ros.formats.world_override import add_world_frame_arguments
+
+    add_world_frame_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -48,7 +51,7 @@ def format_progress(stats: dict) -> str:
             f" | updated {100 * stats['coverage']:3.0f}% | ETA {eta_txt}")
 
 
-def load_input(path: str, object_dir: str | None = None):
+def load_input(path: str, object_dir: str | None = None, world=None):
     """Read any supported sequence format."""
     try:
         from repho_ros.formats import load_any
@@ -56,7 +59,7 @@ def load_input(path: str, object_dir: str | None = None):
         from repho_ros.data.io_repho import load_sequence
 
         return load_sequence(path)
-    return load_any(path, object_dir=object_dir)
+    return load_any(path, object_dir=object_dir, world_override=world)
 
 
 def run(args) -> int:
@@ -64,7 +67,9 @@ def run(args) -> int:
     from repho_ros.train.config import load_refine_config
     from repho_ros.train.refiner import Refiner
 
-    seq = load_input(args.input, args.object_dir)
+    from repho_ros.formats.world_override import override_from_args
+
+    seq = load_input(args.input, args.object_dir, override_from_args(args))
     overrides: dict = {"refine": {}}
     if args.minutes is not None:
         overrides["refine"].update(max_seconds=60.0 * args.minutes, max_samples=0)

@@ -19,6 +19,10 @@ class PublisherConfig:
     source: str = doc_field("", "sequence file (any supported format) or MCAP bag; empty = the bundled sample bag")
     bag_namespace: str = doc_field("/repho/kinematic", "namespace of the sequence to replay from a bag")
     object_dir: str = doc_field("", "object templates for real formats (BEHAVE layout); empty = built-in")
+    up: str = doc_field("", "camera-frame inputs: up direction X,Y,Z in the camera frame; empty = estimated")
+    floor_m: float = doc_field(0.0, "camera-frame inputs: the camera's height above the floor [m]; 0 = estimated")
+    extrinsics: str = doc_field("", "camera-frame inputs: camera pose JSON (rotation, translation; "
+                                    "docs/WORLD_FRAME.md) instead of up/floor_m; empty = none")
     namespace: str = doc_field("/repho/kinematic", "namespace the sequence is published under")
     rate: float = doc_field(1.0, "real-time factor (2 = twice as fast); 0 = as fast as reliable delivery allows")
     loop: bool = doc_field(False, "start over after the end-of-sequence signal")

@@ -50,8 +50,10 @@ def default_source() -> Path:
                      "(run `repho bag make-samples --out bags`)")
 
 
-def load_source(source: str | os.PathLike, bag_namespace: str = "/repho/kinematic", object_dir: str = "") -> HOISequence:
-    """A sequence from a bag (``.mcap``) or any supported sequence file."""
+def load_source(source: str | os.PathLike, bag_namespace: str = "/repho/kinematic", object_dir: str = "",
+                world=None) -> HOISequence:
+    """A sequence from a bag (``.mcap``) or any supported sequence file (``world``: a
+    :class:`repho_ros.formats.world_override.WorldOverride` for camera-frame files)."""
     path = Path(source)
     if path.suffix == ".mcap":
         from msg_adapters.bagfile import read_sequences
@@ -65,7 +67,7 @@ def load_source(source: str | os.PathLike, bag_namespace: str = "/repho/kinemati
         from repho_ros.data.io_repho import load_sequence
 
         return load_sequence(path)
-    return load_any(path, object_dir=object_dir or None)
+    return load_any(path, object_dir=object_dir or None, world_override=world)
 
 
 class KinematicsPublisher(RephoNode):
@@ -77,7 +79,10 @@ class KinematicsPublisher(RephoNode):
         if cfg.rate < 0:
             raise InputError("rate", f"rate must be >= 0, got {cfg.rate}")
         source = Path(cfg.source) if cfg.source else default_source()
-        self.seq = load_source(source, cfg.bag_namespace, cfg.object_dir)
+        from repho_ros.formats.world_override import override_from_values
+
+        world = override_from_values(cfg.up, cfg.floor_m or None, cfg.extrinsics, "kinematics_publisher")
+        self.seq = load_source(source, cfg.bag_namespace, cfg.object_dir, world)
         self.get_logger().info(f"publishing {self.seq.name} ({self.seq.num_frames} frames at {self.seq.fps:g} fps) "
                                f"from {source} under {cfg.namespace}, rate {cfg.rate:g}")
         n = self.seq.num_frames
