@@ -10,8 +10,8 @@ that a Kinect has small roll. A robust (Huber-weighted) fusion down-weights a cu
 the others; the fused estimate carries a confidence, and a low confidence or a disagreement warns
 once, naming the file.
 
-The floor follows the built-in skeleton's feet: it is the median over frames of the lower sole
-centre of the feet on the floor (bottom faces of the foot boxes, ``repho_ros.body.geometry``), taken
+The floor follows the built-in skeleton's feet: it is the median over frames of the lowest sole
+corner of the feet on the floor (bottom faces of the foot boxes, ``repho_ros.body.geometry``), taken
 in upright frames when there are enough of them, so the simulated humanoid stands on it in the
 frames that start most clips.
 A subject whose legs differ from the built-in skeleton has its true floor elsewhere by that
@@ -86,13 +86,13 @@ class FloorFit:
         up: (3,) unit up direction (against gravity).
         floor_height_m: floor plane ``{x : up . x = floor_height_m}``; the source origin (the camera)
             is ``-floor_height_m`` above the floor.
-        residual_m: robust spread (1.4826 MAD) over frames of the lower sole centre about the floor [m].
+        residual_m: robust spread (1.4826 MAD) over frames of the lowest sole corner about the floor [m].
         num_points: frames behind the floor height.
         spread_m: (2,) RMS extent of the planted sole centres along the floor's two axes [m].
         body_up: (3,) the body's mean ankles-to-head direction (decides which side is up).
         up_sd_deg: posterior standard deviation of ``up`` [deg] (its weakest direction).
         confidence: in [0, 1]; below ``WorldFrameConfig.warn_below`` the estimate warns.
-        cues: per cue name, {up, sigma_deg, weight, off_deg, count}.
+        cues: per cue name, {up, sigma_deg, weight, off_sigmas, off_deg, count}.
         disagreeing: names of cues off the fused up by more than ``disagree_chi`` sigmas.
         planted_fraction: fraction of foot-frames found planted (0: fell back to the lowest feet).
     """
@@ -128,12 +128,13 @@ def fuse_cues(cues: list[Cue], prior: np.ndarray, huber_chi: float, rounds: int 
 
 
 def _floor_height(fs, down: np.ndarray, up: np.ndarray, min_count: int) -> tuple[float, float, int]:
-    """Median over frames of the lower sole centre of the feet on the floor (upright frames when there are
+    """Median over frames of the lowest sole corner of the feet on the floor (upright frames when there are
     enough), its robust spread and the number of frames.
 
-    The lower foot is the one the body stands on in that frame; the sole centre (not its lowest corner)
-    keeps a reconstruction's foot tilt jitter from pulling the floor down."""
-    low = np.where(down, fs.centre @ up, np.inf).min(axis=1)  # (F,)
+    The lowest corner is what the simulated foot touches the floor with: a typical frame then starts with
+    its feet on the floor, not in it. (A reconstruction's foot tilt jitter puts that corner a few
+    millimetres below the sole's centre.)"""
+    low = np.where(down, (fs.sole @ up).min(axis=2), np.inf).min(axis=1)  # (F,)
     has = np.isfinite(low)
     use = has & fs.upright
     if use.sum() < min_count:
@@ -206,9 +207,10 @@ def fit_floor(seq: HOISequence, cfg: WorldFrameConfig | None = None, skeleton: S
         lam = np.linalg.eigvalsh(total)
         up_sd = float(np.degrees(1.0 / np.sqrt(max(lam[1] - lam[0], 1e-12))))
         disagree = [c.name for c, x in zip(cues, chi) if x > cfg.disagree_chi]
+        # off_sigmas: how far the fused up is from what the cue wants, in the cue's sigmas; off_deg the
+        # same as an angle (for the roll prior: the camera roll the fused up implies)
         info = {c.name: {"up": [float(v) for v in c.up], "sigma_deg": c.sigma_deg, "weight": float(wi),
-                         "off_deg": float(np.degrees(x * np.radians(c.sigma_deg))) if c.name != "foot_plane"
-                         and c.name != "camera_roll" else float(x), "count": c.count}
+                         "off_sigmas": float(x), "off_deg": float(x * c.sigma_deg), "count": c.count}
                 for c, wi, x in zip(cues, w, chi)}
     n_eff = max(1.0, count / max(1.0, cfg.correlated_s * 30.0))
     floor_sd = residual / np.sqrt(n_eff)
@@ -239,9 +241,8 @@ def world_from_floor(fit: FloorFit, origin_src: np.ndarray) -> np.ndarray:
 def _describe(fit: FloorFit) -> str:
     parts = [f"confidence {fit.confidence:.2f}", f"up +-{fit.up_sd_deg:.1f} deg"]
     if fit.disagreeing:
-        offs = ", ".join(f"{n} {fit.cues[n]['off_deg']:.1f} deg off" for n in fit.disagreeing
-                         if n not in ("foot_plane", "camera_roll"))
-        parts.append("cues disagree (" + (offs or ", ".join(fit.disagreeing)) + ")")
+        offs = ", ".join(f"{n} {fit.cues[n]['off_deg']:.1f} deg off" for n in fit.disagreeing)
+        parts.append(f"cues disagree ({offs})")
     if fit.planted_fraction == 0.0:
         parts.append("no planted feet found, used the lowest feet")
     return "; ".join(parts)
