@@ -150,21 +150,24 @@ def make_clip(kind: str, rng: np.random.Generator) -> dict:
                 squats.append(ev)
             a += sum(ev[1:]) + rng.uniform(0.3, 1.0)
         depth = rng.uniform(0.85, 1.0) * _smooth_steps(t, squats)
-    if "foot_lift" in kind:
-        a = rng.uniform(0.4, 1.0) if not squats else squats[0][0] + sum(squats[0][1:]) + 0.2
+    if "foot_lift" in kind:  # lifts only while standing (never during a squat)
+        a = rng.uniform(0.4, 1.0)
         seed = int(rng.integers(1 << 30))
         while a < dur - 1.2:
             side, h = int(rng.integers(2)), rng.uniform(0.02, 0.05)
             ev = (a, rng.uniform(0.2, 0.4), rng.uniform(0.3, 1.0), rng.uniform(0.2, 0.4))
+            span = (t >= a - 0.1) & (t <= a + sum(ev[1:]) + 0.1)
+            if depth[span].max() > 0:
+                a += 0.1
+                continue
             lift[:, side] = np.maximum(lift[:, side], _lift_angle(body, h, yaw, seed) * _smooth_steps(t, [ev]))
             lifts.append({"side": side, "height_m": h, "start_s": ev[0], "end_s": ev[0] + sum(ev[1:])})
             a += sum(ev[1:]) + rng.uniform(0.5, 1.5)
-            if squats and a > squats[-1][0] - 1.0 and a < squats[-1][0] + sum(squats[-1][1:]):
-                a = squats[-1][0] + sum(squats[-1][1:]) + 0.3
     local = _local_rotations(body, t, depth, lift, yaw, rng)
     pos, rot = fk(body, local, np.zeros((n, 3)))
     heading = Rotation.from_rotvec([0, 0, yaw]).as_matrix()
-    feet_xy = np.stack([heading @ [0.1, 0, 0], heading @ [-0.1, 0, 0]])
+    feet_xy = np.stack([heading @ [0.1, 0, 0]] * 2)
+    feet_xy[1, :2] += (pos[0, 8] - pos[0, 7])[:2]  # the right foot where the first (standing) frame has it
     anchor = np.where(lift[:, 0] > 0, 1, 0)  # the foot that stays down
     root = np.zeros((n, 3))
     for i in range(n):

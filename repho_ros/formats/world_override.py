@@ -121,20 +121,20 @@ def load_extrinsics(path: str | Path) -> WorldOverride:
 
 
 def override_from_values(up: str = "", floor_m: float | None = None, extrinsics: str = "",
-                         source: str = "command line") -> WorldOverride | None:
-    """A :class:`WorldOverride` from option values (empty / None / floor <= 0 = not given), or None."""
+                         source: str = "command line", names: tuple[str, str, str] = ("--up", "--floor", "--extrinsics")
+                         ) -> WorldOverride | None:
+    """A :class:`WorldOverride` from option values (empty / None = not given), or None.
+
+    ``names`` are the option (or parameter) names of up, floor and extrinsics used in messages."""
     if extrinsics:
         if up or floor_m:
-            raise InputError(source, "give either the extrinsics file or up/floor, not both", "extrinsics")
+            raise InputError(source, f"give either {names[2]} or {names[0]}/{names[1]}, not both", names[2])
         return load_extrinsics(extrinsics)
-    if floor_m is not None and not np.isfinite(floor_m):
-        raise InputError(source, f"the floor (camera height above it) must be a finite number, got {floor_m}",
-                         "floor")
-    out = WorldOverride(up=parse_up(up, f"{source} [up]") if up else None,
-                        camera_height_m=float(floor_m) if floor_m else None, source=source)
-    if out.camera_height_m is not None and out.camera_height_m <= 0:
+    if floor_m is not None and (not np.isfinite(floor_m) or floor_m <= 0):
         raise InputError(source, f"the floor is the camera's height above it and must be > 0 m, got {floor_m}",
-                         "floor")
+                         names[1])
+    out = WorldOverride(up=parse_up(up, names[0]) if up else None,
+                        camera_height_m=None if floor_m is None else float(floor_m), source=source)
     return None if out.empty else out
 
 
@@ -152,7 +152,5 @@ def add_world_frame_arguments(parser: argparse.ArgumentParser) -> None:
 
 def override_from_args(args: argparse.Namespace) -> WorldOverride | None:
     """The override the parsed ``--up/--floor/--extrinsics`` give, or None."""
-    floor = getattr(args, "floor", None)
-    if floor is not None and floor <= 0:
-        raise InputError("--floor", f"the camera's height above the floor must be > 0 m, got {floor}")
-    return override_from_values(getattr(args, "up", ""), floor, getattr(args, "extrinsics", ""), "command line")
+    return override_from_values(getattr(args, "up", ""), getattr(args, "floor", None), getattr(args, "extrinsics", ""),
+                                "command line")

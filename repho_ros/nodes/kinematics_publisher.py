@@ -81,7 +81,8 @@ class KinematicsPublisher(RephoNode):
         source = Path(cfg.source) if cfg.source else default_source()
         from repho_ros.formats.world_override import override_from_values
 
-        world = override_from_values(cfg.up, cfg.floor_m or None, cfg.extrinsics, "kinematics_publisher")
+        world = override_from_values(cfg.up, cfg.floor_m or None, cfg.extrinsics, "kinematics_publisher",
+                                     ("up", "floor_m", "extrinsics"))
         self.seq = load_source(source, cfg.bag_namespace, cfg.object_dir, world)
         self.get_logger().info(f"publishing {self.seq.name} ({self.seq.num_frames} frames at {self.seq.fps:g} fps) "
                                f"from {source} under {cfg.namespace}, rate {cfg.rate:g}")
