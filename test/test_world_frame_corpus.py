@@ -201,15 +201,18 @@ def test_cli_rejects_a_bad_up_with_one_line(corpus, capsys):
     assert rc == 2 and len(err) == 1 and "--up" in err[0] and "three numbers" in err[0]
 
 
-def test_cli_eval_takes_the_override(corpus, tmp_path, capsys):
-    from repho_ros.cli.main import main
+@pytest.mark.parametrize("command", ["eval", "refine"])
+def test_cli_parses_the_override(command, tmp_path):
+    from repho_ros.cli.main import build_parser
+    from repho_ros.formats.world_override import override_from_args
 
-    rec = corpus[0]
-    _, up, height = _truth(rec)
-    out = tmp_path / "m.json"
-    rc = main(["eval", "--gt", rec["clean"], "--pred", rec["noisy"], "--up", ",".join(map(str, up)),
-               "--floor", str(height), "--json", str(out), "--quiet"])
-    assert rc == 0 and out.is_file()
+    base = ["eval", "--gt", "g", "--pred", "p"] if command == "eval" else ["refine", "in", "--out", "o.npz"]
+    args = build_parser().parse_args(base + ["--up", "0,-2,0", "--floor", "1.25"])
+    over = override_from_args(args)
+    assert np.allclose(over.up, [0, -1, 0]) and over.camera_height_m == 1.25
+    up, floor = over.up_and_floor()
+    assert np.allclose(up, [0, -1, 0]) and floor == -1.25  # the floor plane up . x = -1.25 in the camera
+    assert override_from_args(build_parser().parse_args(base)) is None
 
 
 def test_override_on_a_project_file_warns_and_is_ignored(tmp_path, box_sequence):
