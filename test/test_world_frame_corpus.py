@@ -250,3 +250,19 @@ def test_confident_estimates_do_not_warn(corpus):
         seq = load_any(corpus[2]["noisy"])
     assert not [w for w in caught if "world_frame" in str(w.message)]
     assert seq.meta["world_frame"]["confidence"] > 0.5
+
+
+def test_publisher_parameters_take_the_override(corpus):
+    from repho_ros.nodes.configs import PublisherConfig
+    from repho_ros.nodes.kinematics_publisher import load_source
+
+    cfg = PublisherConfig()
+    assert (cfg.up, cfg.floor_m, cfg.extrinsics) == ("", 0.0, "")  # defaults: estimate
+    rec = corpus[0]
+    cam, up, height = _truth(rec)
+    names = ("up", "floor_m", "extrinsics")
+    world = override_from_values(",".join(map(str, up)), height, "", "kinematics_publisher", names)
+    seq = load_source(rec["noisy"], world=world)
+    assert np.abs(_world_of(seq, _floor_points_camera(cam))[:, 2]).max() < 1e-9
+    with pytest.raises(InputError, match=r"kinematics_publisher \[floor_m\]"):
+        override_from_values("", -1.0, "", "kinematics_publisher", names)
