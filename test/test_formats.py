@@ -71,7 +71,7 @@ def test_vistracker_round_trip_with_estimated_world(tmp_path, rng):
     back = load_any(write_vistracker(seq, tmp_path, cam))
     new_from_orig = back.world_from_source @ cam  # the estimated world differs by a rigid motion
     _assert_same(back, transform_sequence(seq, new_from_orig))
-    assert back.meta["world_frame"]["method"] == "feet_floor_plane"
+    assert back.meta["world_frame"]["method"] == "fused_cues"
 
 
 def test_behave_round_trip_drops_invalid_frames_and_holds_them(tmp_path, rng):

@@ -270,7 +270,7 @@ def estimate_world_frame(seq: HOISequence, cfg: WorldFrameConfig | None = None, 
     fit = fit_floor(seq, cfg, skel, source, up_given=up_given)
     if floor_given is not None:
         fit.floor_height_m = float(floor_given)
-    method = "feet_floor_plane" if given is None else override.describe()
+    method = "fused_cues" if given is None else override.describe()
     if given is None and (fit.confidence < cfg.warn_below or fit.disagreeing):
         warn(source, "world_frame", f"the up/floor estimate is uncertain ({_describe(fit)}); check it or give "
                                     "--up X,Y,Z --floor H or --extrinsics FILE.json")
