@@ -33,8 +33,8 @@ from repho_ros.data.sequence import WORLD_CONVENTION, HOISequence
 from repho_ros.errors import InputError
 from repho_ros.formats.checks import warn
 from repho_ros.formats.transform import rigid, transform_sequence
-from repho_ros.formats.world_cues import (Cue, body_cue, feet_cue, foot_plane_cue, foot_samples, planted_feet,
-                                          roll_cue)
+from repho_ros.formats.world_cues import (Cue, body_cue, direction_cue, feet_cue, foot_plane_cue, foot_samples,
+                                          planted_feet, roll_cue)
 from repho_ros.formats.world_object import object_cue
 from repho_ros.formats.world_override import WorldOverride
 
@@ -56,6 +56,8 @@ class WorldFrameConfig:
     correlated_s: float = doc_field(0.5, "samples closer in time than this count as one independent sample [s]")
     foot_bias_deg: float = doc_field(0.5, "systematic error floor of the planted-sole direction [deg]")
     body_sigma_deg: float = doc_field(4.0, "trust in the upright body's vertical (people lean) [deg]")
+    head_sigma_deg: float = doc_field(20.0, "trust in the mean ankles-to-head direction, the fallback when "
+                                            "nothing else tells up (too few frames) [deg]")
     object_bias_deg: float = doc_field(2.0, "systematic error floor of the resting object's bottom face; 0 "
                                             "ignores the object [deg]")
     camera_roll_sigma_deg: float = doc_field(6.0, "trust in a level camera x axis (small Kinect roll); 0 ignores "
@@ -191,7 +193,8 @@ def fit_floor(seq: HOISequence, cfg: WorldFrameConfig | None = None, skeleton: S
         if up_given is not None:
             break
         floor, _, _ = _floor_height(fs, down, up, cfg.min_planted)
-        cues = [c for c in (feet_cue(fs, planted, up, cfg), body_cue(fs, up, cfg),
+        cues = [c for c in (direction_cue("head", prior, cfg.head_sigma_deg, len(frames)),
+                            feet_cue(fs, planted, up, cfg), body_cue(fs, up, cfg),
                             foot_plane_cue(fs, planted, up, cfg), roll_cue(cfg.camera_roll_sigma_deg),
                             object_cue(seq.obj, frames, times, up, floor, cfg)) if c is not None]
         up, w, chi, total = fuse_cues(cues, prior, cfg.huber_chi)
@@ -212,7 +215,7 @@ def fit_floor(seq: HOISequence, cfg: WorldFrameConfig | None = None, skeleton: S
         info = {c.name: {"up": [float(v) for v in c.up], "sigma_deg": c.sigma_deg, "weight": float(wi),
                          "off_sigmas": float(x), "off_deg": float(x * c.sigma_deg), "count": c.count}
                 for c, wi, x in zip(cues, w, chi)}
-    n_eff = max(1.0, count / max(1.0, cfg.correlated_s * 30.0))
+    n_eff = max(1.0, count / max(1.0, cfg.correlated_s * seq.fps))
     floor_sd = residual / np.sqrt(n_eff)
     conf = float(np.exp(-0.5 * (up_sd / cfg.up_sd_ok_deg) ** 2) * np.exp(-0.5 * (floor_sd / cfg.floor_sd_ok_m) ** 2))
     if disagree:
