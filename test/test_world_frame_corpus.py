@@ -266,3 +266,13 @@ def test_publisher_parameters_take_the_override(corpus):
     assert np.abs(_world_of(seq, _floor_points_camera(cam))[:, 2]).max() < 1e-9
     with pytest.raises(InputError, match=r"kinematics_publisher \[floor_m\]"):
         override_from_values("", -1.0, "", "kinematics_publisher", names)
+
+
+def test_a_two_frame_clip_still_loads_but_warns(corpus):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FormatWarning)
+        seq = load_any(corpus[0]["clean"], world_from_source=np.eye(4))
+    with pytest.warns(FormatWarning, match=r"short\.pkl \[world_frame\].*confidence 0\.00"):
+        out = estimate_world_frame(seq.slice(0, 2), source="short.pkl")
+    assert out.meta["world_frame"]["confidence"] < 0.01
+    assert np.degrees(np.arccos(out.world_from_source[2, :3] @ _truth(corpus[0])[1])) < 20
