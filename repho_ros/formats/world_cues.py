@@ -122,7 +122,7 @@ def foot_samples(pose_aa: np.ndarray, trans_m: np.ndarray, times_s: np.ndarray, 
 
 
 def moving_median(x: np.ndarray, half: int) -> np.ndarray:
-    """Centred running median along axis 0 (window ``2 half + 1``, shrunk at the ends)."""
+    """Centred running median along axis 0 (window ``2 half + 1``; the end values repeat beyond the ends)."""
     if half <= 0 or len(x) < 3:
         return x.copy()
     pad = np.concatenate([np.repeat(x[:1], half, 0), x, np.repeat(x[-1:], half, 0)])
@@ -151,7 +151,7 @@ def planted_feet(fs: FootSamples, up: np.ndarray, cfg) -> tuple[np.ndarray, np.n
     Feet on the floor give its height (a reconstruction's depth drift moves planted feet, so speed
     would select biased frames); planted feet give its direction.
     """
-    half = max(1, int(round(cfg.smooth_s * _fps(fs.times_s) / 2)))
+    half = max(1, int(round(cfg.smooth_s * frame_rate(fs.times_s) / 2)))
     slow = foot_speed(fs.centre, fs.times_s, half) < cfg.planted_speed_mps
     height = moving_median(fs.sole @ up, half).min(axis=2)  # (F, 2) lowest sole corner, smoothed
     low = np.quantile(height, cfg.low_quantile, axis=0)  # (2,) each foot's own low level
@@ -164,7 +164,8 @@ def planted_feet(fs: FootSamples, up: np.ndarray, cfg) -> tuple[np.ndarray, np.n
     return down, down & slow
 
 
-def _fps(times_s: np.ndarray) -> float:
+def frame_rate(times_s: np.ndarray) -> float:
+    """Frames per second from frame times (T,) [s] (their median spacing; 30 for a single frame)."""
     if len(times_s) < 2:
         return 30.0
     return float(1.0 / max(np.median(np.diff(times_s)), 1e-6))
@@ -199,7 +200,7 @@ def feet_cue(fs: FootSamples, planted: np.ndarray, init: np.ndarray, cfg) -> Cue
     if len(normals) < cfg.min_planted:
         return None
     u, spread, n = robust_mean_direction(normals, init)
-    n_eff = max(1.0, n / max(1.0, cfg.correlated_s * _fps(fs.times_s)))
+    n_eff = max(1.0, n / max(1.0, cfg.correlated_s * frame_rate(fs.times_s)))
     sigma = float(np.sqrt(spread**2 / n_eff + cfg.foot_bias_deg**2))
     return direction_cue("feet", u, sigma, n)
 
@@ -228,7 +229,7 @@ def foot_plane_cue(fs: FootSamples, planted: np.ndarray, up: np.ndarray, cfg) ->
     keep = np.abs(h - np.median(h)) < 3 * sigma_h
     pts = pts[keep]
     flat = pts - np.outer(pts @ up, up)
-    n_eff = max(1.0, len(pts) / max(1.0, cfg.correlated_s * _fps(fs.times_s)))
+    n_eff = max(1.0, len(pts) / max(1.0, cfg.correlated_s * frame_rate(fs.times_s)))
     # the points' horizontal spread against their height noise, counted once per independent sample
     info = flat.T @ flat / len(pts) * n_eff / sigma_h**2
     _, vecs = np.linalg.eigh(pts.T @ pts)

@@ -10,14 +10,14 @@ from __future__ import annotations
 import numpy as np
 
 from repho_ros.data.sequence import ObjectMotion
-from repho_ros.formats.world_cues import Cue, _fps, direction_cue, moving_median, robust_mean_direction
+from repho_ros.formats.world_cues import Cue, direction_cue, frame_rate, moving_median, robust_mean_direction
 
 
 def resting_frames(obj: ObjectMotion, frames: np.ndarray, times_s: np.ndarray, up: np.ndarray,
                    floor_height_m: float, cfg) -> np.ndarray:
     """(F,) frames of ``frames`` where the object is static (smoothed centre slower than
     ``cfg.object_static_mps``) and its lowest point is within ``cfg.object_floor_band_m`` of the floor."""
-    half = max(1, int(round(cfg.smooth_s * _fps(times_s) / 2)))
+    half = max(1, int(round(cfg.smooth_s * frame_rate(times_s) / 2)))
     centre = moving_median(np.asarray(obj.trans_m)[frames], half)
     n = len(frames)
     lo, hi = np.clip(np.arange(n) - half, 0, n - 1), np.clip(np.arange(n) + half, 0, n - 1)
@@ -62,6 +62,6 @@ def object_cue(obj: ObjectMotion, frames: np.ndarray, times_s: np.ndarray, up: n
         return None
     samples = -rots @ n_loc
     u, spread, n = robust_mean_direction(samples, up)
-    n_eff = max(1.0, n / max(1.0, cfg.correlated_s * _fps(times_s)))
+    n_eff = max(1.0, n / max(1.0, cfg.correlated_s * frame_rate(times_s)))
     sigma = float(np.sqrt(spread**2 / n_eff + cfg.object_bias_deg**2))
     return direction_cue("object", u, sigma, n)
