@@ -14,12 +14,20 @@ Sampling, per direction ``d`` with valid start frames ``S_d`` (frames with at le
   Every frame keeps at least ``floor / |S_d|``, so no frame starves.
   With ``adaptive_sampling=False`` sampling stays uniform (i.i.d.) after the traverse phase.
 
-Kinematic updates: a state visited ``k`` steps into an episode of ``L`` steps scores
-``score = min(1, (L - k) / min(max_episode_steps, frames left after it)) * mean(reward[k+1 : k+1+reward_window])``.
-States closer than ``skip_first_steps`` to the start or ``skip_last_steps`` to a failure are not
-used (they are the settling transient and the collapse). A frame's stored state is replaced only
-by a strictly better score that also exceeds ``min_update_score``. Scores decay by
-``score_decay`` per reported batch so a much-improved policy can refresh old states.
+Kinematic updates (``kinematic_updates``; details in docs/METHOD.md) keep start states and tracking
+targets apart, and score everything against the ORIGINAL input:
+
+* a state visited ``k`` steps into an episode of ``L`` steps has the survival share
+  ``survival = min(1, (L - k) / min(max_episode_steps, frames left after it))`` (1 when the episode
+  was not terminated) and the fidelity ``RolloutRecord.fidelity`` to the original input frame;
+* **start slots** (``init`` and ``init_target``, ``slots.py``): ``start_slots`` per frame, slot 0 the
+  original input. A state scores ``survival * fidelity``; states closer than ``skip_first_steps`` to
+  the start or ``skip_last_steps`` to a failure, and episodes shorter than ``min_rollout_steps``, store
+  nothing. A score above ``min_update_score`` replaces the frame's lowest simulated slot if better;
+  slot scores decay by ``score_decay`` per reported batch;
+* **tracking targets** (``init_target`` only, ``targets.py``): replaced only by a contiguous segment
+  of one non-terminated rollout that beats the current target over the same frames by
+  ``target_margin`` per frame, at least ``min_segment_frames`` long, blended in over ``blend_frames``.
 """
 
 from __future__ import annotations
@@ -29,6 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from repho_ros.buffer.records import DIRECTIONS, RolloutRecord
+from repho_ros.buffer.slots import StartSlots
+from repho_ros.buffer.targets import TrackingTargets
 from repho_ros.config import doc_field
 
 UPDATE_MODES = ("off", "init", "init_target")
@@ -44,17 +54,25 @@ class BufferConfig:
     sharpness: float = doc_field(2.0, "exponent on the normalised rollout length in the adaptive weights")
     ramp_rollouts: int = doc_field(2000, "rollouts over which the adaptive weight ramps in after traversal")
     length_ema: float = doc_field(0.3, "EMA rate of the per-frame normalised rollout length")
-    kinematic_updates: str = doc_field("init_target", "off | init (start states only) | init_target (also tracking targets)")
-    min_update_score: float = doc_field(0.5, "a state must score above this to update a frame")
+    kinematic_updates: str = doc_field("init_target", "off | init (start slots only) | init_target (start slots "
+                                       "and segment updates of the tracking targets)")
+    start_slots: int = doc_field(3, "start-state slots per frame, slot 0 the original input frame (InterMimic: 3)")
+    min_update_score: float = doc_field(0.5, "a state must score (survival share x fidelity) above this to fill a slot")
     max_update_root_offset_m: float = doc_field(0.0, "a state whose pelvis is farther than this from the input "
-                                                "frame's is not stored (a correction of noise, not another motion) [m]; "
+                                                "frame's is not used (a correction of noise, not another motion) [m]; "
                                                 "0 = no check (the default: 0.1 and 0.2 lowered lift_box's SR-F)")
     max_update_object_offset_m: float = doc_field(0.0, "the same for the object position [m]; 0 = no check")
-    reward_window: int = doc_field(10, "steps of reward averaged into a state's score")
-    skip_first_steps: int = doc_field(5, "states this close to the episode start are not stored")
-    skip_last_steps: int = doc_field(10, "states this close to a failure are not stored")
+    skip_first_steps: int = doc_field(5, "states this close to the episode start are not used (settling transient)")
+    skip_last_steps: int = doc_field(10, "states this close to a failure are not stored (the collapse)")
     min_rollout_steps: int = doc_field(15, "episodes shorter than this update nothing")
-    score_decay: float = doc_field(0.002, "relative decay of stored scores per reported batch")
+    score_decay: float = doc_field(0.002, "relative decay of the simulated slots' scores per reported batch")
+    target_margin: float = doc_field(0.05, "per-frame score a segment must gain over the current target "
+                                     "(scores vs the original input, in [0, 1])")
+    min_segment_frames: int = doc_field(10, "shortest segment of one rollout that may replace tracking targets [frames]")
+    blend_frames: int = doc_field(5, "frames over which each inner end of an accepted segment is blended into "
+                                  "the neighbouring targets")
+    survival_ema: float = doc_field(0.2, "EMA rate (per reported batch) of the per-frame survival share of the "
+                                    "rollouts that tracked the current target")
     max_episode_steps: int = doc_field(300, "episode time-out used to normalise lengths [control steps]")
 
 
@@ -87,11 +105,8 @@ class AdaptiveBuffer:
         self.rollouts_after_traverse = {d: 0 for d in self.directions}
         self._queue = {d: np.zeros(0, np.int64) for d in self.directions}
         self._passes_drawn = {d: 0 for d in self.directions}
-        self.score = np.zeros(t)
-        self.updated = np.zeros(t, bool)
-        self.update_source = np.full(t, -1, np.int8)  # direction index that wrote the state
-        self.qpos: np.ndarray | None = None
-        self.qvel: np.ndarray | None = None
+        self.slots = StartSlots(t, self.cfg.start_slots)
+        self.targets = TrackingTargets(t)
         self.num_reports = 0
         self.anchor_qpos = None if anchor_qpos is None else np.asarray(anchor_qpos, np.float64)
         self.anchor_limits = tuple((int(c), lim) for c, lim in ((root_column, self.cfg.max_update_root_offset_m),
@@ -151,19 +166,29 @@ class AdaptiveBuffer:
         np.add.at(self.start_counts[direction], out, 1)
         return out
 
-    def initial_states(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-        """Updated states to start from: ``(has (n,), qpos (n, nq), qvel (n, nv))``; None arrays if none."""
+    def start_states(self, frames: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None,
+                                                                               np.ndarray | None]:
+        """A start slot per frame (probability proportional to the slot scores): ``(simulated (n,), qpos
+        (n, nq), qvel (n, nv))``; rows with ``simulated`` False start from the original input (slot 0).
+        With updates off nothing is drawn from ``rng``."""
         frames = np.asarray(frames, np.int64)
-        if self.cfg.kinematic_updates == "off" or self.qpos is None:
+        if self.cfg.kinematic_updates == "off" or self.slots.qpos is None:
             return np.zeros(len(frames), bool), None, None
-        return self.updated[frames].copy(), self.qpos[frames].copy(), self.qvel[frames].copy()
+        slot, qpos, qvel = self.slots.sample(frames, rng)
+        return slot > 0, qpos, qvel
+
+    def initial_states(self, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """The best stored start state per frame: ``(has (n,), qpos (n, nq), qvel (n, nv))``; None arrays if none."""
+        if self.cfg.kinematic_updates == "off":
+            return np.zeros(len(np.asarray(frames)), bool), None, None
+        return self.slots.best(frames)
 
     # ------------------------------------------------------------------ reports
     def report(self, records: list[RolloutRecord]) -> int:
-        """Fold finished episodes into the statistics; returns how many frames got a new state."""
-        if self.cfg.score_decay > 0:
-            self.score *= 1.0 - self.cfg.score_decay
+        """Fold finished episodes into the statistics; returns how many slots and target frames changed."""
+        self.slots.decay(self.cfg.score_decay)
         changed = 0
+        surv_frames, surv_values, scored = [], [], []
         for rec in records:
             d = rec.direction
             if d not in self.directions:
@@ -176,54 +201,48 @@ class AdaptiveBuffer:
             self.rho[d][start] = (1 - a) * self.rho[d][start] + a * ratio
             if not self.in_traverse(d):
                 self.rollouts_after_traverse[d] += 1
-            if self.cfg.kinematic_updates != "off":
-                changed += self._update_states(rec)
+            if self.cfg.kinematic_updates == "off":
+                continue
+            survival, usable_slot, usable_seg = self._survival(rec)
+            fidelity = self._fidelity(rec)
+            scores = np.where(usable_slot, survival * fidelity, -1.0)
+            changed += self.slots.offer(np.asarray(rec.frames, np.int64), rec.qpos, rec.qvel, scores,
+                                        self.cfg.min_update_score)
+            keep = np.arange(len(survival)) >= self.cfg.skip_first_steps
+            surv_frames.append(np.asarray(rec.frames, np.int64)[keep])
+            surv_values.append(survival[keep])
+            scored.append((rec, fidelity, usable_seg))
+        if self.cfg.kinematic_updates == "init_target" and scored:
+            # the batch's rollouts tracked the targets as they were: fold that in before any splice
+            self.targets.observe(np.concatenate(surv_frames), np.concatenate(surv_values), self.cfg.survival_ema)
+            for rec, fidelity, usable in scored:
+                changed += self.targets.propose(rec, fidelity, usable, self.cfg.target_margin,
+                                                self.cfg.min_segment_frames, self.cfg.blend_frames)
         self.num_reports += 1
         return changed
 
-    def state_scores(self, rec: RolloutRecord) -> np.ndarray:
-        """(L+1,) score of each state of ``rec`` (-1 where it may not be used)."""
+    def _survival(self, rec: RolloutRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(survival (L+1,), usable for a slot (L+1,), usable in a segment (L+1,))`` of ``rec``'s states."""
         cfg = self.cfg
         steps = rec.length
-        scores = np.full(steps + 1, -1.0)
-        if steps < cfg.min_rollout_steps:
-            return scores
         k = np.arange(steps + 1)
         remaining = steps - k
         left = np.maximum(self.frames_left(rec.direction, rec.frames), 1)
-        if rec.terminated:
-            length_term = np.minimum(1.0, remaining / left)
-        else:  # a time-out or the clip end: the rollout went on successfully
-            length_term = np.ones(steps + 1)
-        reward = np.asarray(rec.reward, float)
-        csum = np.concatenate([[0.0], np.cumsum(reward)])
-        hi = np.minimum(k + 1 + cfg.reward_window, steps + 1)
-        lo = np.minimum(k + 1, steps + 1)
-        count = hi - lo
-        mean_r = np.where(count > 0, (csum[hi] - csum[lo]) / np.maximum(count, 1), reward[np.minimum(k, steps)])
-        usable = k >= cfg.skip_first_steps
-        if rec.terminated:
-            usable &= remaining >= cfg.skip_last_steps
-        scores[usable] = (length_term * mean_r)[usable]
-        return scores
+        survival = np.minimum(1.0, remaining / left) if rec.terminated else np.ones(steps + 1)
+        near = self._near_input(np.asarray(rec.qpos), np.asarray(rec.frames, np.int64))
+        usable = near & (k >= cfg.skip_first_steps) & (steps >= cfg.min_rollout_steps)
+        slot = usable & (remaining >= cfg.skip_last_steps) if rec.terminated else usable
+        return survival, slot, usable & (not rec.terminated)
 
-    def _update_states(self, rec: RolloutRecord) -> int:
-        scores = self.state_scores(rec)
-        if self.qpos is None:
-            self.qpos = np.zeros((self.num_frames, rec.qpos.shape[1]))
-            self.qvel = np.zeros((self.num_frames, rec.qvel.shape[1]))
-        frames = np.asarray(rec.frames, np.int64)
-        better = (scores > self.cfg.min_update_score) & (scores > self.score[frames]) & self._near_input(rec.qpos, frames)
-        idx = np.nonzero(better)[0]
-        if len(idx) == 0:
-            return 0
-        f = frames[idx]
-        self.score[f] = scores[idx]
-        self.qpos[f] = rec.qpos[idx]
-        self.qvel[f] = rec.qvel[idx]
-        self.updated[f] = True
-        self.update_source[f] = DIRECTIONS.index(rec.direction)
-        return int(len(idx))
+    def state_scores(self, rec: RolloutRecord) -> np.ndarray:
+        """(L+1,) slot score (survival share x fidelity to the original) of each state of ``rec`` (-1 where
+        it may not be used)."""
+        survival, usable, _ = self._survival(rec)
+        return np.where(usable, survival * self._fidelity(rec), -1.0)
+
+    @staticmethod
+    def _fidelity(rec: RolloutRecord) -> np.ndarray:
+        return np.ones(rec.length + 1) if rec.fidelity is None else np.clip(np.asarray(rec.fidelity, float), 0.0, 1.0)
 
     def _near_input(self, qpos: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """(L+1,) whether each state's pelvis and object positions (xyz from qpos columns ``root_column``
@@ -235,14 +254,22 @@ class AdaptiveBuffer:
             ok &= np.linalg.norm(qpos[:, c:c + 3] - self.anchor_qpos[frames, c:c + 3], axis=1) <= limit
         return ok
 
-    def updated_states(self) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray]:
-        """``(mask (T,), qpos (T, nq), qvel (T, nv), score (T,))`` of the updated kinematic frames."""
-        return self.updated.copy(), None if self.qpos is None else self.qpos.copy(), \
-            None if self.qvel is None else self.qvel.copy(), self.score.copy()
+    @property
+    def target_version(self) -> int:
+        """Segments accepted into the tracking targets so far (a new value = rebuild the tracked reference)."""
+        return self.targets.version
+
+    def target_overlay(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(weight (T,), qpos (T, nq), qvel (T, nv))``: the tracked target is ``blend(original, overlay, weight)``
+        (``repho_ros.buffer.blend``); None while the targets are the original input."""
+        return self.targets.overlay() if self.cfg.kinematic_updates == "init_target" else None
 
     def coverage(self) -> float:
-        """Fraction of frames holding an updated state."""
-        return float(self.updated.mean())
+        """Fraction of frames whose tracking target is (partly) a simulated segment (``init_target``), or that
+        hold a simulated start slot (``init``)."""
+        if self.cfg.kinematic_updates == "init_target":
+            return float((self.targets.weight > 0).mean())
+        return float(self.slots.filled().mean())
 
     # ------------------------------------------------------------------ persistence
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -250,7 +277,7 @@ class AdaptiveBuffer:
         out: dict[str, np.ndarray] = {
             "num_frames": np.array(self.num_frames), "num_reports": np.array(self.num_reports),
             "directions": np.array(",".join(self.directions)),
-            "score": self.score, "updated": self.updated, "update_source": self.update_source,
+            **self.slots.state_dict(), **self.targets.state_dict(),
         }
         for d in self.directions:
             out[f"{d}/rho"] = self.rho[d]
@@ -258,8 +285,6 @@ class AdaptiveBuffer:
             out[f"{d}/report_counts"] = self.report_counts[d]
             out[f"{d}/queue"] = self._queue[d]
             out[f"{d}/progress"] = np.array([self._passes_drawn[d], self.rollouts_after_traverse[d]])
-        if self.qpos is not None:
-            out["qpos"], out["qvel"] = self.qpos, self.qvel
         return {k: np.array(v, copy=True) for k, v in out.items()}
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
@@ -267,9 +292,8 @@ class AdaptiveBuffer:
         if int(state["num_frames"]) != self.num_frames:
             raise ValueError(f"buffer state has {int(state['num_frames'])} frames, expected {self.num_frames}")
         self.num_reports = int(state["num_reports"])
-        self.score = np.array(state["score"], float)
-        self.updated = np.array(state["updated"], bool)
-        self.update_source = np.array(state["update_source"], np.int8)
+        self.slots.load_state_dict(state)
+        self.targets.load_state_dict(state)
         for d in self.directions:
             if f"{d}/rho" in state:
                 self.rho[d] = np.array(state[f"{d}/rho"], float)
@@ -277,8 +301,6 @@ class AdaptiveBuffer:
                 self.report_counts[d] = np.array(state[f"{d}/report_counts"], np.int64)
                 self._queue[d] = np.array(state[f"{d}/queue"], np.int64)
                 self._passes_drawn[d], self.rollouts_after_traverse[d] = (int(x) for x in state[f"{d}/progress"])
-        self.qpos = np.array(state["qpos"], float) if "qpos" in state else None
-        self.qvel = np.array(state["qvel"], float) if "qvel" in state else None
 
     def plot(self, path: str, fps: float = 30.0) -> str:
         """Write a PNG of start probabilities, rollout lengths and update coverage per frame."""

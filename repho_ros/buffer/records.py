@@ -29,6 +29,9 @@ class RolloutRecord:
         qvel: (L, nv) simulated velocities, forward-time sign.
         reward: (L,) per-step reward in [0, 1] (0 for the reset state).
         terminated: True if the episode ended by a failure (not a time-out or clip end).
+        fidelity: optional (L,) closeness in [0, 1] of each state to the ORIGINAL input frame (not to the
+            possibly updated reference the rollout tracked); the tracker fills it when kinematic updates
+            are on (``repho_ros.train.fidelity``). None: unknown (the buffer then uses 1).
     """
 
     direction: str
@@ -38,6 +41,7 @@ class RolloutRecord:
     qvel: np.ndarray
     reward: np.ndarray
     terminated: bool
+    fidelity: np.ndarray | None = None
 
     @property
     def length(self) -> int:
@@ -49,14 +53,15 @@ def pack_records(records: list[RolloutRecord]) -> dict[str, np.ndarray]:
     """Concatenate records into flat arrays (for messages and files).
 
     Returns keys ``direction`` (R,) int8 (0 fwd, 1 bwd), ``start_frame`` (R,), ``terminated`` (R,),
-    ``lengths`` (R,) state counts, ``frames`` (S,), ``qpos`` (S, nq), ``qvel`` (S, nv), ``reward`` (S,).
+    ``lengths`` (R,) state counts, ``frames`` (S,), ``qpos`` (S, nq), ``qvel`` (S, nv), ``reward`` (S,),
+    and ``fidelity`` (S,) when every record has one.
     """
     if not records:
         return {"direction": np.zeros(0, np.int8), "start_frame": np.zeros(0, np.int64),
                 "terminated": np.zeros(0, bool), "lengths": np.zeros(0, np.int64),
                 "frames": np.zeros(0, np.int64), "qpos": np.zeros((0, 0)), "qvel": np.zeros((0, 0)),
                 "reward": np.zeros(0)}
-    return {
+    out = {
         "direction": np.array([DIRECTIONS.index(r.direction) for r in records], np.int8),
         "start_frame": np.array([r.start_frame for r in records], np.int64),
         "terminated": np.array([r.terminated for r in records], bool),
@@ -66,15 +71,20 @@ def pack_records(records: list[RolloutRecord]) -> dict[str, np.ndarray]:
         "qvel": np.concatenate([np.asarray(r.qvel, np.float64) for r in records]),
         "reward": np.concatenate([np.asarray(r.reward, np.float64) for r in records]),
     }
+    if all(r.fidelity is not None for r in records):
+        out["fidelity"] = np.concatenate([np.asarray(r.fidelity, np.float64) for r in records])
+    return out
 
 
 def unpack_records(arrays: dict[str, np.ndarray]) -> list[RolloutRecord]:
     """Inverse of :func:`pack_records`."""
     out, pos = [], 0
+    fidelity = arrays.get("fidelity")
     for i, n in enumerate(np.asarray(arrays["lengths"], np.int64)):
         sl = slice(pos, pos + int(n))
         out.append(RolloutRecord(DIRECTIONS[int(arrays["direction"][i])], int(arrays["start_frame"][i]),
                                  arrays["frames"][sl], arrays["qpos"][sl], arrays["qvel"][sl],
-                                 arrays["reward"][sl], bool(arrays["terminated"][i])))
+                                 arrays["reward"][sl], bool(arrays["terminated"][i]),
+                                 None if fidelity is None else fidelity[sl]))
         pos += int(n)
     return out

@@ -42,6 +42,12 @@ class RefineConfig:
     num_envs: int = doc_field(64, "parallel worlds per direction")
     num_steps_per_env: int = doc_field(32, "control steps per world per PPO iteration")
     dual: str = doc_field("two", "dual propagation: off (forward only) | shared (one policy, both directions) | two")
+    direction_split: str = doc_field("halves", "how the two directions share the samples (train/schedule.py): halves "
+                                     "(each iteration collects once per direction) | failing (each iteration's "
+                                     "collections go to the directions in proportion to how much they still fail, "
+                                     "1 - mean normalised rollout length from their start frames)")
+    min_direction_share: float = doc_field(0.25, "with direction_split failing: the least share of the samples a "
+                                           "direction gets")
     target_refresh_iterations: int = doc_field(10, "rebuild the tracked reference from updated frames every N iterations")
     eval_interval_iterations: int = doc_field(10, "deterministic SR-F evaluation every N iterations")
     checkpoint_interval_iterations: int = doc_field(50, "checkpoint (and truncate all episodes) every N iterations")

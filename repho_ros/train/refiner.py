@@ -1,12 +1,14 @@
 """RePHO refinement: PPO tracking policies with Traverse RSI, adaptive sampling, kinematic updates
 and dual propagation (paper Sec. 3.3-3.5), on one sequence.
 
-The loop, per iteration and per trained direction: collect ``num_steps_per_env`` steps in that
-direction's environment with rsl_rl's PPO, update, then fold the finished episodes into the shared
+The loop, per iteration: one collection per trained direction (``direction_split`` may give a
+direction that still fails more of them): collect ``num_steps_per_env`` steps in that direction's
+environment with rsl_rl's PPO, update, then fold the finished episodes into the shared
 :class:`~repho_ros.buffer.adaptive.AdaptiveBuffer`. Start frames (and, with kinematic updates, start
-states) come from the buffer. With updates as targets, every ``target_refresh_iterations`` the
-tracked reference is rebuilt from the original frames with the updated frames substituted, and both
-directions track it (the backward one reversed).
+slots) come from the buffer; every state a rollout reports is scored against the ORIGINAL input
+(``fidelity.py``). With updates as targets, every ``target_refresh_iterations`` the tracked reference
+is rebuilt as the original input blended with the buffer's accepted segments, and both directions
+track it (the backward one reversed). docs/METHOD.md describes the mechanism.
 """
 
 from __future__ import annotations
@@ -20,12 +22,15 @@ import numpy as np
 import torch
 
 from repho_ros.buffer.adaptive import AdaptiveBuffer
+from repho_ros.buffer.blend import blend_qpos, blend_qvel
 from repho_ros.buffer.records import RolloutRecord
 from repho_ros.data.sequence import HOISequence
 from repho_ros.train.config import FINAL_POLICIES, RefineConfig
+from repho_ros.train.fidelity import OriginalFidelity
 from repho_ros.train.curves import LearningCurves
 from repho_ros.train.learner import build_ppo, collect_and_update, deterministic_policy
 from repho_ros.train.output import assemble_refined
+from repho_ros.train.schedule import DIRECTION_SPLITS, collection_schedule, direction_failure
 from repho_ros.train.snapshot import ActorAverage, PolicySnapshot, choose_refined, take_snapshot, weights_loaded
 
 CHECKPOINT_FORMAT = "repho-refiner-1"
@@ -72,6 +77,11 @@ class Refiner:
         self.buffer = buffer or AdaptiveBuffer(
             seq.num_frames, self.cfg.buffer, directions=self.cfg.directions(), anchor_qpos=self.base_reference.qpos,
             root_column=0, object_column=self.hoi_model.obj_qpos.start)
+        if self.cfg.direction_split not in DIRECTION_SPLITS:
+            raise ValueError(f"direction_split must be one of {DIRECTION_SPLITS}, got {self.cfg.direction_split!r}")
+        self.fidelity = None if self.buffer.cfg.kinematic_updates == "off" else \
+            OriginalFidelity(self.hoi_model, self.base_reference, self.env_cfg.reward)
+        self._target_version = 0  # the buffer's target version the tracked reference was built from
         self.envs = {}
         for i, d in enumerate(self.directions):
             ref = self.reference if d == "forward" else self.reference.reversed()
@@ -81,6 +91,7 @@ class Refiner:
         self.algs = self._build_algs()
         self.obs = {d: None for d in self.directions}
         self.iteration, self.samples, self.elapsed_s = 0, 0, 0.0
+        self.samples_by_direction = {d: 0 for d in self.directions}
         self.last_eval: dict = {}
         self.last_eval_average: dict = {}  # the same evaluation of the averaged actor
         self.average = ActorAverage(self.cfg.average_decay) if self.cfg.average_decay > 0 and "forward" in self.envs \
@@ -90,7 +101,6 @@ class Refiner:
         self.best: PolicySnapshot | None = None  # the best-evaluated forward policy (snapshot.py)
         self.curves = LearningCurves()
         self._reports: list[RolloutRecord] = []
-        self._updates_since_refresh = 0
         # This refiner's own torch RNG stream (action sampling), so two refiners never interfere.
         self._torch_rng = torch.get_rng_state()
         torch.set_rng_state(saved_rng)
@@ -114,12 +124,13 @@ class Refiner:
 
     def _make_sampler(self, direction: str):
         def sample(n: int, rng: np.random.Generator):
+            """Start frames from the buffer; states from a start slot (slot 0: the original input frame)."""
             frames = self.buffer.sample_starts(direction, n, rng)
-            qpos = self.reference.qpos[frames].copy()
-            qvel = self.reference.qvel[frames].copy()
-            has, upd_q, upd_v = self.buffer.initial_states(frames)
-            if upd_q is not None and has.any():
-                qpos[has], qvel[has] = upd_q[has], upd_v[has]
+            qpos = self.base_reference.qpos[frames].copy()
+            qvel = self.base_reference.qvel[frames].copy()
+            simulated, slot_q, slot_v = self.buffer.start_states(frames, rng)
+            if slot_q is not None and simulated.any():
+                qpos[simulated], qvel[simulated] = slot_q[simulated], slot_v[simulated]
             return frames, (qpos, qvel)
 
         return sample
@@ -147,13 +158,15 @@ class Refiner:
         lengths = []
         outer_rng = torch.get_rng_state()
         torch.set_rng_state(self._torch_rng)
-        for d in self.directions:
+        for d in self.collection_schedule():
             env = self.envs[d]
             self.obs[d], st = collect_and_update(self.algs[d], env, self.obs[d], self.cfg.num_steps_per_env,
                                                  self.cfg.update_threads)
             records = env.pop_finished_rollouts()
+            if self.fidelity is not None:
+                self.fidelity.annotate(records)
             self._reports.extend(records)
-            self._updates_since_refresh += self.buffer.report(records)
+            self.buffer.report(records)
             lengths += [r.length for r in records]
             stats[f"{d}/mean_reward"] = st["mean_reward"]
             stats[f"{d}/action_std"] = st["action_std"]
@@ -161,6 +174,7 @@ class Refiner:
             stats[f"{d}/collect_s"], stats[f"{d}/learn_s"] = st["collect_s"], st["learn_s"]
             stats[f"{d}/episodes"] = len(records)
             self.samples += env.num_envs * self.cfg.num_steps_per_env
+            self.samples_by_direction[d] += env.num_envs * self.cfg.num_steps_per_env
         self._torch_rng = torch.get_rng_state()
         torch.set_rng_state(outer_rng)
         if self.average is not None:
@@ -189,6 +203,11 @@ class Refiner:
         })
         self.curves.add(stats)
         return stats
+
+    def collection_schedule(self) -> list[str]:
+        """The directions this iteration collects for, one entry per collection (``schedule.py``)."""
+        return collection_schedule(self.cfg, self.directions, direction_failure(self.buffer, self.directions),
+                                   self.samples_by_direction)
 
     def _eta(self) -> float:
         c = self.cfg
@@ -224,17 +243,31 @@ class Refiner:
             self.save(checkpoint_path)
 
     def refresh_reference(self) -> bool:
-        """Track the updated frames: rebuild the reference if the buffer changed since the last refresh."""
-        if self._updates_since_refresh == 0:
+        """Track the buffer's targets: if segments were accepted since the last rebuild, the reference becomes
+        ``blend(original, overlay, weight)`` per frame (``repho_ros.buffer.blend``). Frames with weight 1 take
+        the segment's simulated velocities; frames being blended in (0 < weight < 1) take central differences
+        of the blended poses, so the velocities match the motion of the spliced target."""
+        version = self.buffer.target_version
+        if version == self._target_version:
             return False
         from repho_ros.sim import Reference
+        from repho_ros.sim.kinematics import finite_difference_qvel
 
-        mask, qpos, qvel, _ = self.buffer.updated_states()
-        new_q, new_v = self.base_reference.qpos.copy(), self.base_reference.qvel.copy()
-        if qpos is not None:
-            new_q[mask], new_v[mask] = qpos[mask], qvel[mask]
-        self.set_reference(Reference.from_qpos(self.hoi_model, new_q, new_v, self.seq.fps, self.base_reference.grip))
-        self._updates_since_refresh = 0
+        self._target_version = version
+        overlay = self.buffer.target_overlay()
+        base = self.base_reference
+        if overlay is None:
+            self.set_reference(base)
+            return True
+        weight, over_q, over_v = overlay
+        on = weight > 0
+        new_q, new_v = base.qpos.copy(), base.qvel.copy()
+        new_q[on] = blend_qpos(base.qpos[on], over_q[on], weight[on])
+        new_v[on] = blend_qvel(base.qvel[on], over_v[on], weight[on])
+        ramp = on & (weight < 1.0)
+        if ramp.any():
+            new_v[ramp] = finite_difference_qvel(self.hoi_model, new_q, self.seq.fps)[ramp]
+        self.set_reference(Reference.from_qpos(self.hoi_model, new_q, new_v, self.seq.fps, base.grip))
         return True
 
     def set_reference(self, reference) -> None:
@@ -251,9 +284,12 @@ class Refiner:
 
     def apply_buffer_state(self, state: dict) -> None:
         """Adopt a shared buffer's state (from the buffer node); the next refresh tracks its frames."""
+        before = self.buffer.target_overlay()
         self.buffer.load_state_dict(state)
-        if self.buffer.updated.any():
-            self._updates_since_refresh += 1
+        after = self.buffer.target_overlay()
+        if (before is None) != (after is None) or (after is not None and not all(
+                np.array_equal(x, y) for x, y in zip(before, after))):
+            self._target_version = -1  # other targets than the ones tracked: rebuild at the next refresh
 
     # ------------------------------------------------------------------ output
     def evaluate(self, direction: str | None = None) -> dict:
@@ -320,12 +356,11 @@ class Refiner:
         """Write policies, buffer, reference, RNG states and curves to ``path`` atomically."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        mask, qpos, qvel, _ = self.buffer.updated_states()
         state = {
             "format": CHECKPOINT_FORMAT, "sequence": self.seq.name, "num_frames": self.seq.num_frames,
             "config": dataclasses.asdict(self.cfg), "env_config": dataclasses.asdict(self.env_cfg),
             "directions": self.directions, "iteration": self.iteration, "samples": self.samples,
-            "elapsed_s": self.elapsed_s, "seed": self.seed,
+            "elapsed_s": self.elapsed_s, "seed": self.seed, "samples_by_direction": dict(self.samples_by_direction),
             "policies": {n: self._alg_by_name(n).save() for n in self._policy_names()},
             "buffer": self.buffer.state_dict(), "torch_rng": self._torch_rng,
             "env_rng": {d: env.rng.bit_generator.state for d, env in self.envs.items()},
@@ -364,6 +399,8 @@ class Refiner:
             raise InputError(path, f"checkpoint has {state['num_frames']} frames, sequence has {self.seq.num_frames}")
         self.iteration, self.samples, self.elapsed_s = state["iteration"], state["samples"], state["elapsed_s"]
         self.buffer.load_state_dict(state["buffer"])
+        self._target_version = self.buffer.target_version  # the checkpointed reference is the one built from it
+        self.samples_by_direction.update(state.get("samples_by_direction") or {})
         self._torch_rng = state["torch_rng"].clone()
         self.curves.rows = list(state["curves"])
         self.last_eval = dict(state["last_eval"])

@@ -1,0 +1,48 @@
+"""How the two directions share the samples (``RefineConfig.direction_split``).
+
+Each training iteration makes one collection (``num_envs * num_steps_per_env`` samples, then a PPO
+update) per trained direction. ``halves`` gives every direction one of them, so each direction gets
+half of the budget. ``failing`` gives each collection to the direction furthest below its target
+share of all samples so far; the target share is proportional to how much the direction still
+fails, ``1 - mean normalised rollout length from its start frames`` (the buffer's per-frame EMA),
+and at least ``min_direction_share``. A direction that has learnt its clip thus yields samples to
+the one that has not, and with equal failure the split is halves again.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+DIRECTION_SPLITS = ("halves", "failing")
+
+
+def direction_failure(buffer, directions: tuple[str, ...]) -> dict[str, float]:
+    """``{direction: 1 - mean(clip(rho, 0, 1)) over its start frames}`` in [0, 1] (1 before any report)."""
+    return {d: 1.0 - float(np.mean(np.clip(buffer.rho[d][buffer.start_frames(d)], 0.0, 1.0))) for d in directions}
+
+
+def collection_schedule(cfg, directions: tuple[str, ...], failure: dict[str, float],
+                        samples_by_direction: dict[str, int]) -> list[str]:
+    """The directions of this iteration's ``len(directions)`` collections, in order.
+
+    Args:
+        cfg: ``RefineConfig`` (``direction_split``, ``min_direction_share``, ``num_envs``, ``num_steps_per_env``).
+        failure: :func:`direction_failure`. samples_by_direction: samples each direction collected so far.
+    """
+    if cfg.direction_split not in DIRECTION_SPLITS:
+        raise ValueError(f"direction_split must be one of {DIRECTION_SPLITS}, got {cfg.direction_split!r}")
+    if cfg.direction_split == "halves" or len(directions) < 2:
+        return list(directions)
+    total = sum(failure[d] for d in directions)
+    share = {d: (failure[d] / total if total > 0 else 1.0 / len(directions)) for d in directions}
+    share = {d: max(cfg.min_direction_share, s) for d, s in share.items()}
+    norm = sum(share.values())
+    per = cfg.num_envs * cfg.num_steps_per_env
+    done = {d: int(samples_by_direction.get(d, 0)) for d in directions}
+    out = []
+    for _ in directions:
+        after = sum(done.values()) + per
+        d = max(directions, key=lambda k: share[k] / norm * after - done[k])  # ties: the first direction
+        out.append(d)
+        done[d] += per
+    return out
