@@ -44,6 +44,8 @@ test:
       skip_first_steps: 1
       skip_last_steps: 1
       min_update_score: 0.05
+      min_segment_frames: 3
+      blend_frames: 1
   env:
     sim:
       preset: body

@@ -1,4 +1,4 @@
-"""The adaptive buffer: Traverse RSI, adaptive probabilities, kinematic updates, persistence."""
+"""The adaptive buffer: Traverse RSI, adaptive probabilities, start slots, persistence (targets: test_buffer_updates.py)."""
 
 from __future__ import annotations
 
@@ -9,11 +9,12 @@ from repho_ros.buffer.adaptive import AdaptiveBuffer, BufferConfig
 from repho_ros.buffer.records import RolloutRecord, pack_records, unpack_records
 
 
-def _record(direction, start, steps, terminated=True, reward=1.0, nq=3, nv=2):
+def _record(direction, start, steps, terminated=True, reward=1.0, nq=3, nv=2, fidelity=None):
     sign = 1 if direction == "forward" else -1
     frames = start + sign * np.arange(steps + 1)
     return RolloutRecord(direction, start, frames, np.tile(frames[:, None], (1, nq)).astype(float) + 0.5,
-                         np.ones((steps + 1, nv)), np.full(steps + 1, reward), terminated)
+                         np.ones((steps + 1, nv)), np.full(steps + 1, reward), terminated,
+                         None if fidelity is None else np.full(steps + 1, fidelity))
 
 
 def test_traverse_rsi_visits_every_frame_equally_often():
@@ -55,70 +56,75 @@ def test_uniform_sampling_when_adaptive_is_off():
     assert buf.probabilities("forward")[:10] == pytest.approx(np.full(10, 0.1))
 
 
-def test_update_replaces_only_with_a_better_score():
-    cfg = BufferConfig(min_update_score=0.5, skip_first_steps=0, skip_last_steps=0, min_rollout_steps=1,
-                       reward_window=1, score_decay=0.0)
+def test_slot_replaces_only_with_a_better_score():
+    """One simulated slot per frame (start_slots 2): a non-terminated rollout scores its fidelity."""
+    cfg = BufferConfig(start_slots=2, min_update_score=0.5, skip_first_steps=0, skip_last_steps=0,
+                       min_rollout_steps=1, score_decay=0.0, kinematic_updates="init")
     buf = AdaptiveBuffer(40, cfg, ("forward",))
-    assert buf.report([_record("forward", 0, 20, terminated=False, reward=0.6)]) == 21
-    mask, qpos, _, score = buf.updated_states()
-    assert mask[:21].all() and not mask[21:].any() and score[5] == pytest.approx(0.6)
+    assert buf.report([_record("forward", 0, 20, terminated=False, fidelity=0.6)]) == 21
+    has, qpos, _ = buf.initial_states(np.arange(40))
+    assert has[:21].all() and not has[21:].any() and buf.slots.score[5].tolist() == [1.0, 0.6]
     # a worse rollout over the same frames changes nothing
-    assert buf.report([_record("forward", 0, 20, terminated=False, reward=0.55)]) == 0
+    assert buf.report([_record("forward", 0, 20, terminated=False, fidelity=0.55)]) == 0
     # a better one replaces; its states are marked by a different qpos offset
-    rec = _record("forward", 0, 20, terminated=False, reward=0.9)
+    rec = _record("forward", 0, 20, terminated=False, fidelity=0.9)
     rec.qpos = rec.qpos + 100
     assert buf.report([rec]) == 21
-    assert buf.updated_states()[1][5, 0] == pytest.approx(105.5)
+    assert buf.initial_states(np.array([5]))[1][0, 0] == pytest.approx(105.5)
     # scores under the threshold never update
-    assert buf.report([_record("forward", 25, 10, terminated=False, reward=0.4)]) == 0
+    assert buf.report([_record("forward", 25, 10, terminated=False, fidelity=0.4)]) == 0
 
 
-def test_state_score_uses_remaining_length_and_reward():
-    cfg = BufferConfig(skip_first_steps=2, skip_last_steps=3, min_rollout_steps=5, reward_window=2, max_episode_steps=300)
+def test_state_score_is_the_remaining_share_times_the_fidelity_to_the_input():
+    cfg = BufferConfig(skip_first_steps=2, skip_last_steps=3, min_rollout_steps=5, max_episode_steps=300)
     buf = AdaptiveBuffer(100, cfg, ("forward",))
-    rec = _record("forward", 10, 20, terminated=True, reward=0.8)
+    rec = _record("forward", 10, 20, terminated=True, fidelity=0.8)
     s = buf.state_scores(rec)
-    # state k: remaining 20-k of min(300, 99-(10+k)) frames left, times mean reward 0.8
+    # state k: remaining 20-k of min(300, 99-(10+k)) frames left, times the fidelity 0.8
     k = 5
     assert s[k] == pytest.approx((20 - k) / (89 - k) * 0.8)
     assert (s[:2] == -1).all() and (s[18:] == -1).all() and s[17] > 0
+    rec.reward[:] = 0.1  # the reward (vs the possibly updated reference the rollout tracked) plays no part
+    assert buf.state_scores(rec)[k] == pytest.approx(s[k])
 
 
-def test_backward_updates_land_on_the_unreversed_frames():
+def test_backward_slot_states_land_on_the_unreversed_frames():
     cfg = BufferConfig(min_update_score=0.1, skip_first_steps=0, skip_last_steps=0, min_rollout_steps=1, score_decay=0)
     buf = AdaptiveBuffer(30, cfg)
     rec = _record("backward", 20, 10, terminated=False)  # visits frames 20, 19, ..., 10
     buf.report([rec])
-    mask, qpos, _, _ = buf.updated_states()
-    assert np.nonzero(mask)[0].tolist() == list(range(10, 21))
-    assert qpos[13, 0] == pytest.approx(13.5)  # the state simulated at forward frame 13
+    assert np.nonzero(buf.slots.filled())[0].tolist() == list(range(10, 21))
     has, q, _ = buf.initial_states(np.array([13, 25]))
-    assert has.tolist() == [True, False] and q[0, 0] == pytest.approx(13.5)
+    assert has.tolist() == [True, False] and q[0, 0] == pytest.approx(13.5)  # the state simulated at frame 13
 
 
 def test_update_far_from_the_input_frame_is_not_stored():
     cfg = BufferConfig(min_update_score=0.5, skip_first_steps=0, skip_last_steps=0, min_rollout_steps=1,
-                       reward_window=1, score_decay=0.0, max_update_root_offset_m=0.1, max_update_object_offset_m=0.25)
+                       score_decay=0.0, max_update_root_offset_m=0.1, max_update_object_offset_m=0.25,
+                       kinematic_updates="init")
     anchor = np.tile(np.arange(12.0)[:, None], (1, 6)) + 0.5  # equals _record's qpos: every state 0 m off
     buf = AdaptiveBuffer(12, cfg, ("forward",), anchor_qpos=anchor, root_column=0, object_column=3)
-    rec = _record("forward", 0, 10, terminated=False, reward=0.9, nq=6)
+    rec = _record("forward", 0, 10, terminated=False, fidelity=0.9, nq=6)
     rec.qpos[3, 0] += 0.08  # pelvis 8 cm off: kept
     rec.qpos[4, 1] -= 0.12  # pelvis 12 cm off in y: dropped
     rec.qpos[5, 4] += 0.2  # object 20 cm off: kept
     rec.qpos[6, 5] += 0.3  # object 30 cm off: dropped
     assert buf.report([rec]) == 9
-    mask, qpos, _, _ = buf.updated_states()
-    assert mask.tolist() == [True] * 4 + [False, True, False] + [True] * 4 + [False]
-    assert qpos[3, 0] == pytest.approx(3.58)
+    assert buf.slots.filled().tolist() == [True] * 4 + [False, True, False] + [True] * 4 + [False]
+    assert buf.initial_states(np.array([3]))[1][0, 0] == pytest.approx(3.58)
     unchecked = AdaptiveBuffer(12, cfg, ("forward",))  # no anchor: no check
     assert unchecked.report([rec]) == 11
 
 
-def test_updates_off_stores_nothing():
+def test_updates_off_stores_nothing_and_draws_nothing():
     buf = AdaptiveBuffer(30, BufferConfig(kinematic_updates="off", min_rollout_steps=1))
     buf.report([_record("forward", 0, 20, terminated=False)])
     has, q, _ = buf.initial_states(np.arange(5))
-    assert not has.any() and q is None and buf.coverage() == 0
+    assert not has.any() and q is None and buf.coverage() == 0 and buf.target_overlay() is None
+    rng = np.random.default_rng(4)
+    simulated, q, _ = buf.start_states(np.arange(5), rng)
+    assert not simulated.any() and q is None
+    assert rng.random() == np.random.default_rng(4).random()  # the generator was not advanced
 
 
 def test_state_dict_round_trip_continues_identically(tmp_path):
@@ -126,7 +132,7 @@ def test_state_dict_round_trip_continues_identically(tmp_path):
     a = AdaptiveBuffer(20, cfg)
     rng = np.random.default_rng(3)
     a.sample_starts("forward", 7, rng)
-    a.report([_record("forward", 3, 10, terminated=False, reward=0.9), _record("backward", 15, 4)])
+    a.report([_record("forward", 3, 10, terminated=False, fidelity=0.9), _record("backward", 15, 4)])
     state = a.state_dict()
     np.savez(tmp_path / "b.npz", **state)
     b = AdaptiveBuffer(20, cfg)
@@ -134,7 +140,10 @@ def test_state_dict_round_trip_continues_identically(tmp_path):
     ra, rb = np.random.default_rng(9), np.random.default_rng(9)
     assert np.array_equal(a.sample_starts("forward", 30, ra), b.sample_starts("forward", 30, rb))
     assert np.array_equal(a.probabilities("backward"), b.probabilities("backward"))
-    assert np.array_equal(a.updated_states()[1], b.updated_states()[1])
+    assert np.array_equal(a.slots.qpos, b.slots.qpos) and np.array_equal(a.slots.score, b.slots.score)
+    assert np.array_equal(a.targets.survival, b.targets.survival) and a.target_version == b.target_version
+    sa, sb = a.start_states(np.arange(20), np.random.default_rng(2)), b.start_states(np.arange(20), np.random.default_rng(2))
+    assert all(np.array_equal(x, y) for x, y in zip(sa, sb))
 
 
 def test_pack_unpack_records_round_trip():
@@ -143,6 +152,10 @@ def test_pack_unpack_records_round_trip():
     assert [(r.direction, r.start_frame, r.terminated, r.length) for r in back] == [
         ("forward", 2, True, 5), ("backward", 9, False, 3)]
     assert np.array_equal(back[1].frames, [9, 8, 7, 6]) and np.array_equal(back[0].qpos, recs[0].qpos)
+    assert back[0].fidelity is None and "fidelity" not in pack_records(recs)
+    recs[0].fidelity, recs[1].fidelity = np.linspace(0, 1, 6), np.full(4, 0.25)
+    back = unpack_records(pack_records(recs))
+    assert np.array_equal(back[0].fidelity, recs[0].fidelity) and back[1].fidelity.tolist() == [0.25] * 4
 
 
 def test_plot_writes_a_png(tmp_path):
