@@ -53,7 +53,8 @@ def test_ablation_switches_change_what_is_trained(seq):
     full = Refiner(seq, *_cfgs("full"), seed=0)
     for _ in range(3):
         full.iterate()
-    assert full.buffer.coverage() > 0 and full.reference is not full.base_reference
+    assert full.buffer.slots.filled().any() and full.fidelity is not None  # start slots, scored vs the input
+    # (its targets change only by better segments of one rollout: test_train_updates.py)
     assert set(ABLATIONS) == {"naive", "adaptive", "adaptive_updates", "dual_init_only", "dual_shared", "full"}
 
 

@@ -1,0 +1,109 @@
+"""The refiner's side of kinematic updates: fidelity to the input, blended targets, direction split.
+
+Tiny budgets on the standing fixture (test preset, one physics thread).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from repho_ros.buffer.records import RolloutRecord
+from repho_ros.train.config import load_refine_config
+from repho_ros.train.refiner import Refiner
+from repho_ros.train.schedule import collection_schedule
+from test.fixtures import standing_box_sequence
+
+
+def _cfgs(ablation="full", **refine):
+    cfg, env_cfg = load_refine_config("test", ablation=ablation, overrides={"refine": refine})
+    env_cfg.sim.preset = "body"
+    env_cfg.num_threads = 1
+    return cfg, env_cfg
+
+
+@pytest.fixture(scope="module")
+def seq():
+    return standing_box_sequence(40)
+
+
+def test_updates_off_gives_the_numbers_the_naive_row_always_gave(seq):
+    """Naive row, test preset, seed 5, 96 samples: the mean rewards per iteration and the forward actor's
+    weight sum are those the naive row gave before start slots, segment targets and the direction split
+    existed (updates off must not touch training). A change of PPO, the environment or the test preset
+    changes them legitimately; re-record them then."""
+    r = Refiner(seq, *_cfgs("naive", max_samples=96), seed=5)
+    assert r.fidelity is None
+    r.run()
+    rewards = [row["forward/mean_reward"] for row in r.curves.rows]
+    weights = float(sum(v.double().sum() for v in r.algs["forward"].get_policy().state_dict().values()))
+    assert rewards == pytest.approx([0.8324747085571289, 0.7226019203662872, 0.8001203835010529], abs=1e-9)
+    assert weights == pytest.approx(590.5422813747023, abs=1e-6)
+
+
+def test_states_are_scored_against_the_original_input(seq):
+    r = Refiner(seq, *_cfgs("full"), seed=0)
+    base = r.base_reference
+    frames = np.arange(5, 15)
+    shifted = base.qpos[frames].copy()
+    shifted[:, 0] += 0.03  # pelvis (so every body) 3 cm along x
+    shifted[:, r.hoi_model.obj_qpos.start] += 0.03  # the object 3 cm along x
+    # exp(-(30 * 0.03^2 + 5 * 0.03^2)): the reward's body and object position coefficients, no rotation error
+    assert r.fidelity(frames, shifted) == pytest.approx(np.exp(-35 * 0.03 ** 2), abs=1e-6)
+    assert r.fidelity(frames, base.qpos[frames]) == pytest.approx(1.0)
+    r.iterate()
+    records = r.take_reports()
+    assert records and all(rec.fidelity is not None and len(rec.fidelity) == len(rec.frames) for rec in records)
+    assert all(((rec.fidelity > 0) & (rec.fidelity <= 1 + 1e-12)).all() for rec in records)
+
+
+def test_an_accepted_segment_is_tracked_blended_in_both_directions(seq, tmp_path):
+    cfg, env_cfg = _cfgs("full")  # test preset: blend_frames 1, min_segment_frames 3, skip_first_steps 1
+    r = Refiner(seq, cfg, env_cfg, seed=0)
+    base = r.base_reference
+    r.buffer.targets.observe(np.arange(40), np.full(40, 0.3), 1.0)  # a hard input: 30 % survival everywhere
+    frames = np.arange(10, 40)
+    qpos = base.qpos[frames].copy()
+    qpos[:, 0] += 0.03
+    rec = RolloutRecord("forward", 10, frames, qpos, base.qvel[frames].copy(), np.ones(30), False)
+    r.fidelity.annotate([rec])
+    r.buffer.report([rec])
+    assert r.buffer.target_version == 1 and r.refresh_reference() and not r.refresh_reference()
+    q, v = r.reference.qpos, r.reference.qvel
+    # the segment: frames 11..39 (the start state is skipped); frame 11 half way in (ramp 1/2)
+    assert np.array_equal(q[:11], base.qpos[:11]) and q[12:, 0] == pytest.approx(base.qpos[12:, 0] + 0.03)
+    assert q[11, 0] == pytest.approx(base.qpos[11, 0] + 0.015)
+    # the blended frame's velocity: central difference of the blended poses, (0.03 - 0) m / (2 / 30 s)
+    assert v[11, 0] - base.qvel[11, 0] == pytest.approx(0.45, abs=1e-6)
+    assert np.array_equal(v[12:], base.qvel[12:])  # the segment's own velocities (here the input's)
+    back = r.envs["backward"].reference
+    assert np.array_equal(back.qpos[::-1], q) and np.allclose(-back.qvel[::-1], v)
+    assert (r.buffer.targets.weight > 0).sum() == 29 and r.buffer.coverage() == pytest.approx(29 / 40)
+    r.save(tmp_path / "c.pt")
+    again = Refiner(seq, cfg, env_cfg, seed=0)
+    again.load_state(tmp_path / "c.pt")
+    assert np.array_equal(again.reference.qpos, q) and not again.refresh_reference()
+    r.iterate()  # trains on the blended target
+    assert np.isfinite(r.curves.rows[-1]["forward/mean_reward"])
+
+
+def test_failing_split_gives_the_failing_direction_more_samples():
+    cfg, _ = _cfgs("full", direction_split="failing", min_direction_share=0.25)
+    done = {"forward": 0, "backward": 0}
+    fail = {"forward": 0.9, "backward": 0.1}  # shares 0.9 : max(0.25, 0.1) -> 0.78 : 0.22
+    for _ in range(100):
+        for d in collection_schedule(cfg, ("forward", "backward"), fail, done):
+            done[d] += cfg.num_envs * cfg.num_steps_per_env
+    assert done["forward"] / sum(done.values()) == pytest.approx(0.9 / 1.15, abs=0.01)
+    equal = collection_schedule(cfg, ("forward", "backward"), {"forward": 0.0, "backward": 0.0}, {"forward": 0, "backward": 0})
+    assert equal == ["forward", "backward"]
+    cfg.direction_split = "halves"
+    assert collection_schedule(cfg, ("forward", "backward"), fail, {"forward": 10 ** 6, "backward": 0}) == ["forward", "backward"]
+
+
+def test_failing_split_runs_and_counts_samples_per_direction(seq):
+    r = Refiner(seq, *_cfgs("full", direction_split="failing", max_samples=128), seed=0)
+    r.run()
+    assert sum(r.samples_by_direction.values()) == r.samples == 128
+    with pytest.raises(ValueError, match="direction_split"):
+        Refiner(seq, *_cfgs("full", direction_split="most"), seed=0)
