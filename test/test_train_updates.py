@@ -54,7 +54,9 @@ def test_states_are_scored_against_the_original_input(seq):
     r.iterate()
     records = r.take_reports()
     assert records and all(rec.fidelity is not None and len(rec.fidelity) == len(rec.frames) for rec in records)
-    assert all(((rec.fidelity > 0) & (rec.fidelity <= 1 + 1e-12)).all() for rec in records)
+    for rec in records:  # scored where the buffer can use a state, 0 elsewhere
+        need = r.buffer.fidelity_needed(rec)
+        assert ((rec.fidelity[need] > 0) & (rec.fidelity[need] <= 1 + 1e-12)).all() and (rec.fidelity[~need] == 0).all()
 
 
 def test_an_accepted_segment_is_tracked_blended_in_both_directions(seq, tmp_path):

@@ -234,6 +234,16 @@ class AdaptiveBuffer:
         slot = usable & (remaining >= cfg.skip_last_steps) if rec.terminated else usable
         return survival, slot, usable & (not rec.terminated)
 
+    def fidelity_needed(self, rec: RolloutRecord) -> np.ndarray:
+        """(L+1,) states of ``rec`` whose fidelity can change a slot or a target (a pure function of the record
+        and the settings, so the tracker may score only these): usable segment states, and usable slot states
+        whose survival share alone exceeds ``min_update_score``; all False with updates off."""
+        if self.cfg.kinematic_updates == "off":
+            return np.zeros(rec.length + 1, bool)
+        survival, slot, segment = self._survival(rec)
+        need = slot & (survival > self.cfg.min_update_score)
+        return need | segment if self.cfg.kinematic_updates == "init_target" else need
+
     def state_scores(self, rec: RolloutRecord) -> np.ndarray:
         """(L+1,) slot score (survival share x fidelity to the original) of each state of ``rec`` (-1 where
         it may not be used)."""

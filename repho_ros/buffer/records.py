@@ -31,7 +31,8 @@ class RolloutRecord:
         terminated: True if the episode ended by a failure (not a time-out or clip end).
         fidelity: optional (L,) closeness in [0, 1] of each state to the ORIGINAL input frame (not to the
             possibly updated reference the rollout tracked); the tracker fills it when kinematic updates
-            are on (``repho_ros.train.fidelity``). None: unknown (the buffer then uses 1).
+            are on (``repho_ros.train.fidelity``; 0 at states the buffer cannot use, see
+            ``AdaptiveBuffer.fidelity_needed``). None: unknown (the buffer then uses 1).
     """
 
     direction: str

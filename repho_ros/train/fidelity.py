@@ -54,15 +54,18 @@ class OriginalFidelity:
              + cop * ((opos - r_opos) ** 2).sum(-1) + cor * rotation_angle(orot, r_orot))
         return np.exp(-e)
 
-    def annotate(self, records: list[RolloutRecord]) -> None:
-        """Set ``fidelity`` on every record (one batched pass over all their states)."""
+    def annotate(self, records: list[RolloutRecord], needed=None) -> None:
+        """Set ``fidelity`` (L+1,) on every record, in one batched pass over all their states; with
+        ``needed(rec) -> (L+1,) bool`` only those states are scored (the others get 0)."""
         if not records:
             return
-        frames = np.concatenate([np.asarray(r.frames, np.int64) for r in records])
-        qpos = np.concatenate([np.asarray(r.qpos, np.float64) for r in records])
-        fid = self(frames, qpos)
+        masks = [np.ones(len(r.frames), bool) if needed is None else np.asarray(needed(r), bool) for r in records]
+        frames = np.concatenate([np.asarray(r.frames, np.int64)[m] for r, m in zip(records, masks)])
+        qpos = np.concatenate([np.asarray(r.qpos, np.float64)[m] for r, m in zip(records, masks)])
+        fid = self(frames, qpos) if len(frames) else np.zeros(0)
         pos = 0
-        for r in records:
-            n = len(r.frames)
-            r.fidelity = fid[pos:pos + n]
+        for r, m in zip(records, masks):
+            n = int(m.sum())
+            r.fidelity = np.zeros(len(r.frames))
+            r.fidelity[m] = fid[pos:pos + n]
             pos += n

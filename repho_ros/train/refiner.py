@@ -164,7 +164,7 @@ class Refiner:
                                                  self.cfg.update_threads)
             records = env.pop_finished_rollouts()
             if self.fidelity is not None:
-                self.fidelity.annotate(records)
+                self.fidelity.annotate(records, self.buffer.fidelity_needed)
             self._reports.extend(records)
             self.buffer.report(records)
             lengths += [r.length for r in records]
