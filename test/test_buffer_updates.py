@@ -104,11 +104,13 @@ def test_a_better_segment_is_accepted_and_blended_continuously():
     assert buf.targets.scores()[20] == pytest.approx(0.9)  # fidelity 0.9, survived (1)
 
 
-def test_terminated_or_short_segments_are_never_targets():
-    buf = _buffer(min_segment_frames=5)
+def test_terminated_cut_short_or_short_segments_are_never_targets():
+    buf = _buffer(min_segment_frames=5, max_episode_steps=3)
     _hard_clip(buf)
     buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.99, terminated=True)])
-    buf.report([_rollout("forward", 10, 3, offset_m=0.06, fidelity=0.99)])  # 4 frames < 5
+    buf.report([_rollout("forward", 10, 3, offset_m=0.06, fidelity=0.99)])  # a time-out, but 4 frames < 5
+    buf.cfg.max_episode_steps = 300
+    buf.report([_rollout("forward", 10, 20, offset_m=0.06, fidelity=0.99)])  # cut short at frame 30 (no time-out)
     assert buf.target_version == 0 and buf.target_overlay() is None
 
 
@@ -125,7 +127,7 @@ def test_a_backward_segment_becomes_a_forward_target():
 
 def test_overlapping_segments_compose_exactly():
     """A second segment over a blended edge of the first: target = lerp(old target, segment, ramp)."""
-    buf = _buffer()
+    buf = _buffer(max_episode_steps=6)  # a 6-step episode is a time-out: it completed
     _hard_clip(buf)
     buf.report([_rollout("forward", 10, 29, offset_m=1.0, fidelity=0.9)])  # +1 m from frame 10, ramp 1/3, 2/3
     buf.report([_rollout("forward", 5, 6, offset_m=2.0, fidelity=0.95)])  # frames 5..11, ramps at both ends

@@ -203,14 +203,13 @@ class AdaptiveBuffer:
                 self.rollouts_after_traverse[d] += 1
             if self.cfg.kinematic_updates == "off":
                 continue
-            survival, usable_slot, usable_seg = self._survival(rec)
+            survival, usable_slot, usable_seg, informative = self._survival(rec)
             fidelity = self._fidelity(rec)
             scores = np.where(usable_slot, survival * fidelity, -1.0)
             changed += self.slots.offer(np.asarray(rec.frames, np.int64), rec.qpos, rec.qvel, scores,
                                         self.cfg.min_update_score)
-            keep = np.arange(len(survival)) >= self.cfg.skip_first_steps
-            surv_frames.append(np.asarray(rec.frames, np.int64)[keep])
-            surv_values.append(survival[keep])
+            surv_frames.append(np.asarray(rec.frames, np.int64)[informative])
+            surv_values.append(survival[informative])
             scored.append((rec, fidelity, usable_seg))
         if self.cfg.kinematic_updates == "init_target" and scored:
             # the batch's rollouts tracked the targets as they were: fold that in before any splice
@@ -221,8 +220,18 @@ class AdaptiveBuffer:
         self.num_reports += 1
         return changed
 
-    def _survival(self, rec: RolloutRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(survival (L+1,), usable for a slot (L+1,), usable in a segment (L+1,))`` of ``rec``'s states."""
+    def completed(self, rec: RolloutRecord) -> bool:
+        """True if ``rec`` ran to its end without a failure: the clip end in its direction or the time-out
+        (``max_episode_steps``). An episode cut short otherwise (all worlds restart at a checkpoint) is
+        neither a failure nor a completion: its last ``skip_last_steps`` states say nothing about survival."""
+        if rec.terminated:
+            return False
+        end = self.num_frames - 1 if rec.direction == "forward" else 0
+        return int(rec.frames[-1]) == end or rec.length >= self.cfg.max_episode_steps
+
+    def _survival(self, rec: RolloutRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(survival (L+1,), usable for a slot, usable in a segment, informative for the survival EMA)``
+        (the masks (L+1,) bool) of ``rec``'s states."""
         cfg = self.cfg
         steps = rec.length
         k = np.arange(steps + 1)
@@ -230,9 +239,12 @@ class AdaptiveBuffer:
         left = np.maximum(self.frames_left(rec.direction, rec.frames), 1)
         survival = np.minimum(1.0, remaining / left) if rec.terminated else np.ones(steps + 1)
         near = self._near_input(np.asarray(rec.qpos), np.asarray(rec.frames, np.int64))
-        usable = near & (k >= cfg.skip_first_steps) & (steps >= cfg.min_rollout_steps)
-        slot = usable & (remaining >= cfg.skip_last_steps) if rec.terminated else usable
-        return survival, slot, usable & (not rec.terminated)
+        settled = k >= cfg.skip_first_steps
+        usable = near & settled & (steps >= cfg.min_rollout_steps)
+        completed = self.completed(rec)
+        slot = usable if completed else usable & (remaining >= cfg.skip_last_steps)
+        informative = settled if rec.terminated or completed else settled & (remaining >= cfg.skip_last_steps)
+        return survival, slot, usable & completed, informative
 
     def fidelity_needed(self, rec: RolloutRecord) -> np.ndarray:
         """(L+1,) states of ``rec`` whose fidelity can change a slot or a target (a pure function of the record
@@ -240,14 +252,14 @@ class AdaptiveBuffer:
         whose survival share alone exceeds ``min_update_score``; all False with updates off."""
         if self.cfg.kinematic_updates == "off":
             return np.zeros(rec.length + 1, bool)
-        survival, slot, segment = self._survival(rec)
+        survival, slot, segment, _ = self._survival(rec)
         need = slot & (survival > self.cfg.min_update_score)
         return need | segment if self.cfg.kinematic_updates == "init_target" else need
 
     def state_scores(self, rec: RolloutRecord) -> np.ndarray:
         """(L+1,) slot score (survival share x fidelity to the original) of each state of ``rec`` (-1 where
         it may not be used)."""
-        survival, usable, _ = self._survival(rec)
+        survival, usable, _, _ = self._survival(rec)
         return np.where(usable, survival * self._fidelity(rec), -1.0)
 
     @staticmethod

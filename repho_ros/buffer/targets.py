@@ -3,7 +3,7 @@
 The tracked target of frame ``t`` is ``blend(original[t], overlay[t], weight[t])`` (``blend.py``):
 ``weight`` 0 is the original input frame, 1 a simulated state. Only :meth:`TrackingTargets.propose`
 changes it, and only with a contiguous segment of ONE rollout that ran to its end without a
-termination (a time-out or the clip end), so every spliced frame is a state the simulator really
+termination (a time-out or the clip end; ``AdaptiveBuffer.completed``), so every spliced frame is a state the simulator really
 produced next to its neighbours. Backward rollouts report forward-time frames and velocities, so a
 segment the backward policy recovered becomes a forward target like any other.
 
@@ -99,7 +99,7 @@ class TrackingTargets:
             min_frames: shortest segment accepted [frames].
             blend_frames: frames over which each inner end of the segment is blended in.
         """
-        if rec.terminated:
+        if rec.terminated or not usable.any():
             return 0
         frames = np.asarray(rec.frames, np.int64)
         gain = np.where(usable, fidelity - self.scores()[frames] - margin, -np.inf)
