@@ -39,7 +39,7 @@ def _rollout(direction, start, steps, offset_m=0.0, fidelity=0.9, terminated=Fal
 
 def _buffer(**kw) -> AdaptiveBuffer:
     cfg = dict(skip_first_steps=0, skip_last_steps=0, min_rollout_steps=1, score_decay=0.0, min_segment_frames=3,
-               blend_frames=2, target_margin=0.05, survival_ema=0.2, min_update_score=0.5)
+               blend_frames=2, target_margin=0.05, survival_ema=0.2, min_update_score=0.5, target_warmup_reports=0)
     cfg.update(kw)
     return AdaptiveBuffer(T, BufferConfig(**cfg))
 
@@ -146,6 +146,16 @@ def test_an_easy_input_keeps_its_frames():
         buf.report([_rollout("forward", 0, 39, offset_m=0.01, fidelity=0.97)])
     assert buf.target_version == 0 and buf.coverage() == 0
     assert buf.slots.filled().all()  # ... while the states still serve as start slots
+
+
+def test_no_target_changes_during_the_warm_up():
+    buf = _buffer(target_warmup_reports=3)
+    _hard_clip(buf)
+    for _ in range(3):
+        buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
+    assert buf.target_version == 0  # reports 0, 1, 2: still warming up
+    buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
+    assert buf.target_version == 1
 
 
 def test_best_run_is_the_largest_sum_run():

@@ -27,7 +27,8 @@ targets apart, and score everything against the ORIGINAL input:
   slot scores decay by ``score_decay`` per reported batch;
 * **tracking targets** (``init_target`` only, ``targets.py``): replaced only by a contiguous segment
   of one non-terminated rollout that beats the current target over the same frames by
-  ``target_margin`` per frame, at least ``min_segment_frames`` long, blended in over ``blend_frames``.
+  ``target_margin`` per frame, at least ``min_segment_frames`` long, blended in over ``blend_frames``;
+  not before ``target_warmup_reports`` reported batches.
 """
 
 from __future__ import annotations
@@ -71,6 +72,9 @@ class BufferConfig:
     min_segment_frames: int = doc_field(10, "shortest segment of one rollout that may replace tracking targets [frames]")
     blend_frames: int = doc_field(5, "frames over which each inner end of an accepted segment is blended into "
                                   "the neighbouring targets")
+    target_warmup_reports: int = doc_field(60, "reported batches (one per direction and iteration) before tracking "
+                                           "targets may change: survival measured with an untrained policy makes "
+                                           "any completed segment look better than the input")
     survival_ema: float = doc_field(0.2, "EMA rate (per reported batch) of the per-frame survival share of the "
                                     "rollouts that tracked the current target")
     max_episode_steps: int = doc_field(300, "episode time-out used to normalise lengths [control steps]")
@@ -214,7 +218,7 @@ class AdaptiveBuffer:
         if self.cfg.kinematic_updates == "init_target" and scored:
             # the batch's rollouts tracked the targets as they were: fold that in before any splice
             self.targets.observe(np.concatenate(surv_frames), np.concatenate(surv_values), self.cfg.survival_ema)
-            for rec, fidelity, usable in scored:
+            for rec, fidelity, usable in (scored if self.num_reports >= self.cfg.target_warmup_reports else []):
                 changed += self.targets.propose(rec, fidelity, usable, self.cfg.target_margin,
                                                 self.cfg.min_segment_frames, self.cfg.blend_frames)
         self.num_reports += 1
