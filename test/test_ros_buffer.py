@@ -106,8 +106,9 @@ def test_buffer_node_folds_reports_of_both_senders(tmp_path):
         state = updates[-1][0]
         assert state["forward/report_counts"][[2, 5]].tolist() == [1, 1]
         assert state["backward/report_counts"][15] == 1 and int(state["num_reports"]) == 2
-        # kinematic updates: long good rollouts gave states (qpos rows = start frame) to later frames
-        assert state["updated"].any() and set(np.unique(state["qpos"][state["updated"], 0])) <= {2.0, 5.0, 15.0}
+        # kinematic updates: long good rollouts gave start-slot states (qpos rows = start frame) to later frames
+        filled = state["slots/score"][:, 1:] > 0
+        assert filled.any() and set(np.unique(state["slots/qpos"][filled][:, 0])) <= {2.0, 5.0, 15.0}
     finally:
         code = stop(node_proc)
         node.destroy_node()
