@@ -172,7 +172,7 @@ class Refiner:
             stats[f"{d}/action_std"] = st["action_std"]
             stats[f"{d}/learning_rate"] = st["learning_rate"]
             stats[f"{d}/collect_s"], stats[f"{d}/learn_s"] = st["collect_s"], st["learn_s"]
-            stats[f"{d}/episodes"] = len(records)
+            stats[f"{d}/episodes"] = stats.get(f"{d}/episodes", 0) + len(records)
             self.samples += env.num_envs * self.cfg.num_steps_per_env
             self.samples_by_direction[d] += env.num_envs * self.cfg.num_steps_per_env
         self._torch_rng = torch.get_rng_state()
