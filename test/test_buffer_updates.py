@@ -54,8 +54,9 @@ def _target(buf) -> np.ndarray:
 
 
 def _hard_clip(buf, survival=0.3):
-    """Rollouts through every frame survived only 30 % of their horizon (a hard input)."""
-    buf.targets.observe(np.arange(T), np.full(T, survival), 1.0)
+    """Rollouts of both directions through every frame survived only 30 % of their horizon (a hard input)."""
+    for d in ("forward", "backward"):
+        buf.targets.observe(np.arange(T), np.full(T, survival), 1.0, d)
 
 
 def test_slot_0_is_always_the_original_and_is_drawn_by_score():
@@ -101,7 +102,7 @@ def test_a_better_segment_is_accepted_and_blended_continuously():
     # continuity: no frame-to-frame jump of the pelvis or the object beyond the input's own step + 0.06 / 3
     assert np.abs(np.diff(target[:, 0])).max() == pytest.approx(0.03)
     assert np.abs(np.diff(target[:, 11])).max() == pytest.approx(0.02)
-    assert buf.targets.scores()[20] == pytest.approx(0.9)  # fidelity 0.9, survived (1)
+    assert buf.targets.scores("forward")[20] == pytest.approx(0.9)  # fidelity 0.9, survived (1)
 
 
 def test_terminated_cut_short_or_short_segments_are_never_targets():
@@ -137,6 +138,18 @@ def test_overlapping_segments_compose_exactly():
     old = np.array([0, 0, 0, 0, 0, 1 / 3, 2 / 3])  # the first segment's share at frames 5..11
     assert dx[5:12] == pytest.approx(old + u * (2.0 - old))
     assert dx[12] == pytest.approx(1.0) and dx[4] == pytest.approx(0.0)
+
+
+def test_survival_is_compared_per_direction():
+    """Backward rollouts fail everywhere, forward ones survive: a forward segment replaces nothing, a
+    completed backward one does."""
+    buf = _buffer()
+    buf.targets.observe(np.arange(T), np.full(T, 1.0), 1.0, "forward")
+    buf.targets.observe(np.arange(T), np.full(T, 0.3), 1.0, "backward")
+    buf.report([_rollout("forward", 10, 29, offset_m=0.02, fidelity=0.9)])
+    assert buf.target_version == 0  # 0.9 < 1.0 x 1.0 (forward survival)
+    buf.report([_rollout("backward", 39, 39, offset_m=0.02, fidelity=0.9)])
+    assert buf.target_version == 1 and (buf.targets.weight > 0).all()  # 0.9 > 1.0 x 0.3 + 0.05
 
 
 def test_an_easy_input_keeps_its_frames():

@@ -63,7 +63,7 @@ def test_an_accepted_segment_is_tracked_blended_in_both_directions(seq, tmp_path
     cfg, env_cfg = _cfgs("full")  # test preset: blend_frames 1, min_segment_frames 3, skip_first_steps 1
     r = Refiner(seq, cfg, env_cfg, seed=0)
     base = r.base_reference
-    r.buffer.targets.observe(np.arange(40), np.full(40, 0.3), 1.0)  # a hard input: 30 % survival everywhere
+    r.buffer.targets.observe(np.arange(40), np.full(40, 0.3), 1.0, "forward")  # hard: 30 % survival everywhere
     frames = np.arange(10, 40)
     qpos = base.qpos[frames].copy()
     qpos[:, 0] += 0.03

@@ -212,12 +212,16 @@ class AdaptiveBuffer:
             scores = np.where(usable_slot, survival * fidelity, -1.0)
             changed += self.slots.offer(np.asarray(rec.frames, np.int64), rec.qpos, rec.qvel, scores,
                                         self.cfg.min_update_score)
-            surv_frames.append(np.asarray(rec.frames, np.int64)[informative])
+            surv_frames.append((d, np.asarray(rec.frames, np.int64)[informative]))
             surv_values.append(survival[informative])
             scored.append((rec, fidelity, usable_seg))
         if self.cfg.kinematic_updates == "init_target" and scored:
             # the batch's rollouts tracked the targets as they were: fold that in before any splice
-            self.targets.observe(np.concatenate(surv_frames), np.concatenate(surv_values), self.cfg.survival_ema)
+            for d in self.directions:
+                mine = [i for i, (rd, _) in enumerate(surv_frames) if rd == d]
+                if mine:
+                    self.targets.observe(np.concatenate([surv_frames[i][1] for i in mine]),
+                                         np.concatenate([surv_values[i] for i in mine]), self.cfg.survival_ema, d)
             for rec, fidelity, usable in (scored if self.num_reports >= self.cfg.target_warmup_reports else []):
                 changed += self.targets.propose(rec, fidelity, usable, self.cfg.target_margin,
                                                 self.cfg.min_segment_frames, self.cfg.blend_frames)

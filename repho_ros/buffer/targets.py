@@ -12,9 +12,12 @@ away from the input by small steps):
 
 * a rollout state ``s`` at frame ``t`` scores ``fidelity(s, original[t])`` (``RolloutRecord.fidelity``,
   in [0, 1]); it survived to the rollout's end, so its survival term is 1;
-* the current target of frame ``t`` scores ``target_fidelity[t] * survival[t]``: its own fidelity to
-  the original (1 for the original) times how much of the remaining horizon rollouts that tracked it
-  through ``t`` survived (EMA per reported batch, :meth:`observe`).
+* the current target of frame ``t`` scores ``target_fidelity[t] * survival[d, t]`` for a candidate of
+  direction ``d``: its own fidelity to the original (1 for the original) times how much of the
+  remaining horizon rollouts of direction ``d`` that tracked it through ``t`` survived (EMA per
+  reported batch, :meth:`observe`). Per direction, because the horizon of a forward rollout lies
+  after ``t`` and that of a backward one before it: a frame the forward policy tracks well keeps its
+  target against forward segments even where backward rollouts still fail.
 
 A segment is the run of frames of one rollout (after its first ``skip_first_steps`` states) with the
 largest total of ``candidate - current - margin``; it is accepted when that total is positive and
@@ -30,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from repho_ros.buffer.blend import blend_qpos, blend_qvel, ramp_weights
-from repho_ros.buffer.records import RolloutRecord
+from repho_ros.buffer.records import DIRECTIONS, RolloutRecord
 
 
 def best_run(gain: np.ndarray) -> tuple[int, int, float]:
@@ -54,8 +57,9 @@ class TrackingTargets:
         weight: (T,) share of the overlay in the tracked target (0 = the original input frame).
         qpos: (T, nq), qvel: (T, nv) overlay states (None until the first segment).
         fidelity: (T,) fidelity of the current target to the original input (1 = the original).
-        survival: (T,) EMA of the share of the remaining horizon survived by rollouts through each frame.
-        visits: (T,) batches that observed each frame. version: accepted segments so far.
+        survival: (2, T) per direction (``DIRECTIONS`` order), EMA of the share of the remaining horizon
+            survived by rollouts through each frame.
+        visits: (2, T) batches that observed each frame. version: accepted segments so far.
     """
 
     def __init__(self, num_frames: int):
@@ -65,27 +69,30 @@ class TrackingTargets:
         self.qpos: np.ndarray | None = None
         self.qvel: np.ndarray | None = None
         self.fidelity = np.ones(t)
-        self.survival = np.ones(t)
-        self.visits = np.zeros(t, np.int64)
+        self.survival = np.ones((len(DIRECTIONS), t))
+        self.visits = np.zeros((len(DIRECTIONS), t), np.int64)
         self.version = 0
 
-    def scores(self) -> np.ndarray:
-        """(T,) score of the current target of each frame against the original input."""
-        return self.fidelity * self.survival
+    def scores(self, direction: str | None = None) -> np.ndarray:
+        """(T,) score of the current target of each frame against the original input, for candidates of
+        ``direction`` (None: with the mean survival of both directions)."""
+        surv = self.survival.mean(0) if direction is None else self.survival[DIRECTIONS.index(direction)]
+        return self.fidelity * surv
 
-    def observe(self, frames: np.ndarray, survival: np.ndarray, ema: float) -> None:
-        """Fold one batch's survival shares (n,) at ``frames`` (n,) (repeats allowed) into the EMA (the first
-        batch that sees a frame sets it)."""
+    def observe(self, frames: np.ndarray, survival: np.ndarray, ema: float, direction: str) -> None:
+        """Fold one batch's survival shares (n,) of ``direction``'s rollouts at ``frames`` (n,) (repeats allowed)
+        into that direction's EMA (the first batch that sees a frame sets it)."""
         frames = np.asarray(frames, np.int64)
         if frames.size == 0:
             return
+        i = DIRECTIONS.index(direction)
         total = np.bincount(frames, weights=survival, minlength=self.num_frames)
         count = np.bincount(frames, minlength=self.num_frames)
         seen = count > 0
         mean = total[seen] / count[seen]
-        a = np.where(self.visits[seen] == 0, 1.0, ema)
-        self.survival[seen] = (1.0 - a) * self.survival[seen] + a * mean
-        self.visits[seen] += 1
+        a = np.where(self.visits[i, seen] == 0, 1.0, ema)
+        self.survival[i, seen] = (1.0 - a) * self.survival[i, seen] + a * mean
+        self.visits[i, seen] += 1
 
     def propose(self, rec: RolloutRecord, fidelity: np.ndarray, usable: np.ndarray, margin: float,
                 min_frames: int, blend_frames: int) -> int:
@@ -102,7 +109,7 @@ class TrackingTargets:
         if rec.terminated or not usable.any():
             return 0
         frames = np.asarray(rec.frames, np.int64)
-        gain = np.where(usable, fidelity - self.scores()[frames] - margin, -np.inf)
+        gain = np.where(usable, fidelity - self.scores(rec.direction)[frames] - margin, -np.inf)
         gain = np.where(np.isfinite(gain), gain, -1e9)  # never inside a segment
         i, j, total = best_run(gain)
         if total <= 0 or j - i + 1 < max(min_frames, 1):
@@ -124,7 +131,7 @@ class TrackingTargets:
         new_v = np.where(had[:, None], blend_qvel(self.qvel[f], seg_v, alpha), seg_v)
         self.qpos[f], self.qvel[f], self.weight[f] = new_q, new_v, w_new
         self.fidelity[f] = (1.0 - u) * self.fidelity[f] + u * fidelity[idx]
-        self.survival[f] = (1.0 - u) * self.survival[f] + u * 1.0
+        self.survival[:, f] = (1.0 - u) * self.survival[:, f] + u * 1.0  # just survived; the EMA takes over
         self.version += 1
         return int(len(f))
 
