@@ -75,9 +75,10 @@ def test_an_accepted_segment_is_tracked_blended_in_both_directions(seq, tmp_path
     # the segment: frames 11..39 (the start state is skipped); frame 11 half way in (ramp 1/2)
     assert np.array_equal(q[:11], base.qpos[:11]) and q[12:, 0] == pytest.approx(base.qpos[12:, 0] + 0.03)
     assert q[11, 0] == pytest.approx(base.qpos[11, 0] + 0.015)
-    # the blended frame's velocity: central difference of the blended poses, (0.03 - 0) m / (2 / 30 s)
-    assert v[11, 0] - base.qvel[11, 0] == pytest.approx(0.45, abs=1e-6)
-    assert np.array_equal(v[12:], base.qvel[12:])  # the segment's own velocities (here the input's)
+    # velocities of the blended frame and its neighbours: central differences of the blended poses,
+    # (0.015 - 0) / (2 / 30 s), (0.03 - 0) / (2 / 30 s), (0.03 - 0.015) / (2 / 30 s) [m/s]
+    assert v[10:13, 0] - base.qvel[10:13, 0] == pytest.approx([0.225, 0.45, 0.225], abs=1e-6)
+    assert np.array_equal(v[13:], base.qvel[13:]) and np.array_equal(v[:10], base.qvel[:10])  # the segment's own
     back = r.envs["backward"].reference
     assert np.array_equal(back.qpos[::-1], q) and np.allclose(-back.qvel[::-1], v)
     assert (r.buffer.targets.weight > 0).sum() == 29 and r.buffer.coverage() == pytest.approx(29 / 40)

@@ -245,8 +245,8 @@ class Refiner:
     def refresh_reference(self) -> bool:
         """Track the buffer's targets: if segments were accepted since the last rebuild, the reference becomes
         ``blend(original, overlay, weight)`` per frame (``repho_ros.buffer.blend``). Frames with weight 1 take
-        the segment's simulated velocities; frames being blended in (0 < weight < 1) take central differences
-        of the blended poses, so the velocities match the motion of the spliced target."""
+        the segment's simulated velocities; frames being blended in (0 < weight < 1) and their neighbours take
+        central differences of the blended poses, so the velocities match the motion of the spliced target."""
         version = self.buffer.target_version
         if version == self._target_version:
             return False
@@ -265,6 +265,8 @@ class Refiner:
         new_q[on] = blend_qpos(base.qpos[on], over_q[on], weight[on])
         new_v[on] = blend_qvel(base.qvel[on], over_v[on], weight[on])
         ramp = on & (weight < 1.0)
+        ramp[:-1] |= ramp[1:]  # and the frames next to a ramp, whose central differences it changes
+        ramp[1:] |= ramp[:-1].copy()
         if ramp.any():
             new_v[ramp] = finite_difference_qvel(self.hoi_model, new_q, self.seq.fps)[ramp]
         self.set_reference(Reference.from_qpos(self.hoi_model, new_q, new_v, self.seq.fps, base.grip))
