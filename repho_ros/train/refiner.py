@@ -26,8 +26,8 @@ from repho_ros.buffer.blend import blend_qpos, blend_qvel
 from repho_ros.buffer.records import RolloutRecord
 from repho_ros.data.sequence import HOISequence
 from repho_ros.train.config import FINAL_POLICIES, RefineConfig
-from repho_ros.train.fidelity import OriginalFidelity
 from repho_ros.train.curves import LearningCurves
+from repho_ros.train.fidelity import OriginalFidelity
 from repho_ros.train.learner import build_ppo, collect_and_update, deterministic_policy
 from repho_ros.train.output import assemble_refined
 from repho_ros.train.schedule import DIRECTION_SPLITS, collection_schedule, direction_failure
