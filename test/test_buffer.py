@@ -146,6 +146,13 @@ def test_state_dict_round_trip_continues_identically(tmp_path):
     assert all(np.array_equal(x, y) for x, y in zip(sa, sb))
 
 
+def test_a_state_without_slots_is_refused():
+    state = AdaptiveBuffer(20).state_dict()
+    del state["slots/score"]
+    with pytest.raises(ValueError, match="start afresh"):
+        AdaptiveBuffer(20).load_state_dict(state)
+
+
 def test_pack_unpack_records_round_trip():
     recs = [_record("forward", 2, 5), _record("backward", 9, 3, terminated=False)]
     back = unpack_records(pack_records(recs))

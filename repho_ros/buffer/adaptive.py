@@ -321,6 +321,8 @@ class AdaptiveBuffer:
         """Restore from :meth:`state_dict` (the frame count must match)."""
         if int(state["num_frames"]) != self.num_frames:
             raise ValueError(f"buffer state has {int(state['num_frames'])} frames, expected {self.num_frames}")
+        if "slots/score" not in state or "targets/weight" not in state:
+            raise ValueError("buffer state has no start slots / tracking targets (an older layout); start afresh")
         self.num_reports = int(state["num_reports"])
         self.slots.load_state_dict(state)
         self.targets.load_state_dict(state)

@@ -400,7 +400,10 @@ class Refiner:
         if state["num_frames"] != self.seq.num_frames:
             raise InputError(path, f"checkpoint has {state['num_frames']} frames, sequence has {self.seq.num_frames}")
         self.iteration, self.samples, self.elapsed_s = state["iteration"], state["samples"], state["elapsed_s"]
-        self.buffer.load_state_dict(state["buffer"])
+        try:
+            self.buffer.load_state_dict(state["buffer"])
+        except (ValueError, KeyError) as exc:
+            raise InputError(path, f"buffer state does not fit: {exc}") from None
         self._target_version = self.buffer.target_version  # the checkpointed reference is the one built from it
         self.samples_by_direction.update(state.get("samples_by_direction") or {})
         self._torch_rng = state["torch_rng"].clone()
