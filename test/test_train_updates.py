@@ -90,6 +90,19 @@ def test_an_accepted_segment_is_tracked_blended_in_both_directions(seq, tmp_path
     assert np.isfinite(r.curves.rows[-1]["forward/mean_reward"])
 
 
+def test_a_shared_state_that_does_not_fit_leaves_the_buffer_as_it_was(seq):
+    from repho_ros.errors import InputError
+
+    r = Refiner(seq, *_cfgs("full"), seed=0)
+    r.iterate()
+    before = r.buffer.state_dict()
+    bad = dict(before)
+    bad["slots/score"] = np.ones((40, 5))  # another preset's slot count
+    with pytest.raises(InputError, match="does not fit"):
+        r.apply_buffer_state(bad)
+    assert all(np.array_equal(v, r.buffer.state_dict()[k]) for k, v in before.items())
+
+
 def test_failing_split_gives_the_failing_direction_more_samples():
     cfg, _ = _cfgs("full", direction_split="failing", min_direction_share=0.25)
     done = {"forward": 0, "backward": 0}

@@ -285,9 +285,18 @@ class Refiner:
         return out
 
     def apply_buffer_state(self, state: dict) -> None:
-        """Adopt a shared buffer's state (from the buffer node); the next refresh tracks its frames."""
+        """Adopt a shared buffer's state (from the buffer node); the next refresh tracks its targets. A state
+        that does not fit this buffer (other frame count, slot count or layout) leaves the buffer as it was
+        and raises InputError."""
+        from repho_ros.errors import InputError
+
         before = self.buffer.target_overlay()
-        self.buffer.load_state_dict(state)
+        backup = self.buffer.state_dict()
+        try:
+            self.buffer.load_state_dict(state)
+        except (ValueError, KeyError) as exc:
+            self.buffer.load_state_dict(backup)
+            raise InputError("buffer state", f"does not fit this tracker's buffer: {exc}") from None
         after = self.buffer.target_overlay()
         if (before is None) != (after is None) or (after is not None and not all(
                 np.array_equal(x, y) for x, y in zip(before, after))):
