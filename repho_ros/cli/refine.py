@@ -59,34 +59,46 @@ def load_input(path: str, object_dir: str | None = None):
     return load_any(path, object_dir=object_dir)
 
 
-def run(args) -> int:
-    from repho_ros.data.io_repho import save_sequence
-    from repho_ros.train.config import load_refine_config
+def budget_overrides(minutes: float | None = None, samples: int | None = None, policy: str | None = None,
+                     resume: bool = False, init_policy: str | None = None) -> dict:
+    """The ``overrides`` of :func:`load_refine_config` for the budget and policy options.
+
+    ``minutes`` (wall clock) or ``samples`` (all directions) replace the preset's budget; ``policy``
+    (inference only) sets no budget; with ``policy`` or ``resume`` no initial policy is loaded (the
+    checkpoint replaces the weights); ``init_policy`` 'none' trains from scratch.
+    """
+    overrides: dict = {"refine": {}}
+    if minutes is not None:
+        overrides["refine"].update(max_seconds=60.0 * minutes, max_samples=0)
+    if samples is not None:
+        overrides["refine"].update(max_samples=samples, max_seconds=0.0)
+    if policy:
+        overrides["refine"].update(max_samples=0, max_seconds=0.0)
+    if policy or resume:  # their checkpoint replaces the weights anyway
+        overrides["refine"]["init_policy"] = ""
+    elif init_policy is not None:
+        overrides["refine"]["init_policy"] = "" if init_policy.lower() == "none" else init_policy
+    return overrides
+
+
+def refine_run(seq, cfg, env_cfg, run_dir: Path, seed: int = 0, resume: bool = False, policy: str | None = None,
+               title: str = "", log=print):
+    """Train on ``seq`` (or load ``policy``) and return ``(refined HOISequence, result dict)``.
+
+    ``run_dir`` receives ``checkpoint.pt`` (every checkpoint interval and at the end), ``curves.csv/png``
+    and ``buffer.png``; ``resume`` continues from its checkpoint. ``log(line)`` gets the progress lines.
+    On KeyboardInterrupt the checkpoint is written and the interrupt re-raised.
+    """
     from repho_ros.train.refiner import Refiner
 
-    seq = load_input(args.input, args.object_dir)
-    overrides: dict = {"refine": {}}
-    if args.minutes is not None:
-        overrides["refine"].update(max_seconds=60.0 * args.minutes, max_samples=0)
-    if args.samples is not None:
-        overrides["refine"].update(max_samples=args.samples, max_seconds=0.0)
-    if args.policy:
-        overrides["refine"].update(max_samples=0, max_seconds=0.0)
-    if args.policy or args.resume:  # their checkpoint replaces the weights anyway
-        overrides["refine"]["init_policy"] = ""
-    elif args.init_policy is not None:
-        overrides["refine"]["init_policy"] = "" if args.init_policy.lower() == "none" else args.init_policy
-    cfg, env_cfg = load_refine_config(args.preset, args.config, args.ablation, overrides)
-    out = Path(args.out)
-    run_dir = Path(args.run_dir) if args.run_dir else out.with_name(out.stem + ".run")
+    run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     ckpt = run_dir / "checkpoint.pt"
-    refiner = Refiner(seq, cfg, env_cfg, seed=args.seed)
-    log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
-    if args.policy:
-        refiner.load_state(args.policy, weights_only=True)
+    refiner = Refiner(seq, cfg, env_cfg, seed=seed)
+    if policy:
+        refiner.load_state(policy, weights_only=True)
     else:
-        if args.resume:
+        if resume:
             if not ckpt.exists():
                 raise InputError(ckpt, "no checkpoint to resume from")
             refiner.load_state(ckpt)
@@ -98,12 +110,29 @@ def run(args) -> int:
             refiner.run(progress=lambda st: log(format_progress(st)), checkpoint_path=ckpt)
         except KeyboardInterrupt:
             refiner.save(ckpt)
-            print(f"interrupted; checkpoint in {ckpt} (continue with --resume)", file=sys.stderr)
-            return 130
+            raise
         refiner.curves.write_csv(run_dir / "curves.csv")
-        refiner.curves.write_png(run_dir / "curves.png", title=f"{seq.name} ({args.ablation})")
+        refiner.curves.write_png(run_dir / "curves.png", title=title or seq.name)
         refiner.buffer.plot(str(run_dir / "buffer.png"), seq.fps)
-    refined, result = refiner.refine_sequence()
+    return refiner.refine_sequence()
+
+
+def run(args) -> int:
+    from repho_ros.data.io_repho import save_sequence
+    from repho_ros.train.config import load_refine_config
+
+    seq = load_input(args.input, args.object_dir)
+    overrides = budget_overrides(args.minutes, args.samples, args.policy, args.resume, args.init_policy)
+    cfg, env_cfg = load_refine_config(args.preset, args.config, args.ablation, overrides)
+    out = Path(args.out)
+    run_dir = Path(args.run_dir) if args.run_dir else out.with_name(out.stem + ".run")
+    log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
+    try:
+        refined, result = refine_run(seq, cfg, env_cfg, run_dir, args.seed, args.resume, args.policy,
+                                     f"{seq.name} ({args.ablation})", log)
+    except KeyboardInterrupt:
+        print(f"interrupted; checkpoint in {run_dir / 'checkpoint.pt'} (continue with --resume)", file=sys.stderr)
+        return 130
     save_sequence(refined, out)
     print(f"wrote {out}: SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, "
           f"{100 * result['valid_fraction']:.0f}% frames refined; run files in {run_dir}", flush=True)

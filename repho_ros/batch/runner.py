@@ -1,0 +1,296 @@
+"""The batch driver: discover the sequences, run one Ray task per sequence, keep the manifest, summarise.
+
+Ray runs locally (started here, on 127.0.0.1, without dashboard or usage reporting, shut down at the
+end) or, with an address, on an existing cluster. At most ``workers`` sequences are in flight; each
+task reserves ``cpus_per_sequence`` CPUs and uses that many physics / update threads. Inputs are read
+here and travel to the task through the object store; the refined sequence and its numbers travel
+back the same way and are written here (``DIR/<seq>/refined.npz``, ``metrics.json``). A task that
+raises (bad input, a bug) fails its sequence at once; a worker that dies is retried ``retries`` times,
+each attempt resuming from the sequence's last checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from repho_ros.batch.discover import SequenceInput, discover, ground_truth_index, load_unit, match_ground_truth
+from repho_ros.batch.manifest import Manifest, OutputLock
+from repho_ros.batch.summary import build_summary, sequence_totals, write_summary
+from repho_ros.batch.task import RefineSettings, refine_task
+from repho_ros.errors import InputError, RephoError
+from repho_ros.metrics.report import write_atomic
+
+REFINED_NAME = "refined.npz"
+METRICS_NAME = "metrics.json"
+#: Seconds between progress lines while nothing finishes.
+PROGRESS_INTERVAL_S = 30.0
+#: Object store of a local Ray instance [bytes]: room for the in-flight inputs and results.
+LOCAL_OBJECT_STORE_BYTES = 256 * 1024 * 1024
+
+
+@dataclass
+class BatchOptions:
+    """How a batch runs (the refinement itself is :class:`RefineSettings`).
+
+    Attributes:
+        out_dir: output folder (``DIR/<seq>/``, ``batch.json``, ``summary.md/json``).
+        settings: per-sequence refinement settings.
+        gt_root: ground-truth file or folder (Tables 1 and 2 over the set), or None.
+        workers: sequences in flight at once (None: CPUs // cpus_per_sequence).
+        cpus_per_sequence: CPUs each task reserves (Ray ``num_cpus``) and threads it uses.
+        address: Ray cluster address (None: start Ray locally).
+        retries: attempts after a worker dies (Ray ``max_retries``).
+    """
+
+    out_dir: Path
+    settings: RefineSettings = field(default_factory=RefineSettings)
+    gt_root: str | None = None
+    workers: int | None = None
+    cpus_per_sequence: int = 1
+    address: str | None = None
+    retries: int = 2
+
+
+def _fmt_s(seconds: float | None) -> str:
+    if seconds is None or seconds != seconds:
+        return "--:--"
+    s = int(round(seconds))
+    return f"{s // 3600:d}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60:d}:{s % 60:02d}"
+
+
+def error_line(exc: BaseException) -> str:
+    """The one-line error of a failed task (the original exception, not Ray's wrapper)."""
+    import ray.exceptions
+
+    if isinstance(exc, ray.exceptions.RayTaskError) and exc.cause is not None:
+        exc = exc.cause
+    if isinstance(exc, RephoError):
+        text = str(exc)
+    elif isinstance(exc, (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
+                          ray.exceptions.LocalRayletDiedError)):
+        text = f"the worker process died ({exc.__class__.__name__}) on every attempt"
+    else:
+        text = f"{exc.__class__.__name__}: {exc}"
+    lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
+    return lines[0] if lines else exc.__class__.__name__
+
+
+class Progress:
+    """Progress over sequences with an ETA: the mean wall time of the sequences finished in this run,
+    applied to the pending ones and to what remains of the running ones, shared by the workers."""
+
+    def __init__(self, total: int, workers: int, echo):
+        self.total, self.workers, self.echo = total, max(1, workers), echo
+        self.start = time.monotonic()
+        self.durations: list[float] = []
+        self.last_line = 0.0
+
+    def eta_s(self, pending: int, running_elapsed: list[float]) -> float:
+        if not self.durations:
+            return float("nan")
+        mean = sum(self.durations) / len(self.durations)
+        left = pending * mean + sum(max(mean - e, 0.1 * mean) for e in running_elapsed)
+        return left / min(self.workers, max(1, pending + len(running_elapsed)))
+
+    def line(self, counts: dict, running_elapsed: list[float]) -> None:
+        finished = counts["done"] + counts["failed"]
+        width = 20
+        fill = int(width * finished / max(self.total, 1))
+        eta = self.eta_s(counts["pending"], running_elapsed) if counts["pending"] or running_elapsed else 0.0
+        self.echo(f"batch [{'#' * fill}{'.' * (width - fill)}] {finished}/{self.total}: {counts['done']} done, "
+                  f"{counts['failed']} failed, {counts['running']} running, {counts['pending']} pending | "
+                  f"{_fmt_s(time.monotonic() - self.start)} elapsed | ETA {_fmt_s(eta)}")
+        self.last_line = time.monotonic()
+
+
+def start_ray(address: str | None, num_cpus: int) -> bool:
+    """Connect to ``address`` or start a local instance with ``num_cpus`` CPUs; True if this call
+    initialised Ray (the caller then shuts it down), False if the process had initialised it already
+    (a program or test that runs several batches on one Ray instance)."""
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    import ray
+
+    if ray.is_initialized():
+        return False
+
+    common = dict(log_to_driver=False, logging_level=logging.WARNING, configure_logging=True)
+    if address:
+        try:
+            ray.init(address=address, **common)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise InputError(address, f"cannot join the Ray cluster ({exc.__class__.__name__}: "
+                                      f"{str(exc).strip().splitlines()[0] if str(exc).strip() else ''})",
+                             "--address") from None
+        return True
+    ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, _node_ip_address="127.0.0.1",
+             object_store_memory=LOCAL_OBJECT_STORE_BYTES, **common)
+    return True
+
+
+def _finished(out_dir: Path, name: str, entry: dict) -> bool:
+    return entry["state"] == "done" and (out_dir / name / REFINED_NAME).is_file()
+
+
+def _load_gt(unit: SequenceInput, index: dict) -> tuple[SequenceInput | None, object]:
+    gt_unit = match_ground_truth(unit.name, index)
+    if gt_unit is None or Path(gt_unit.path).resolve() == Path(unit.path).resolve() and gt_unit.namespace == unit.namespace:
+        return None, None
+    return gt_unit, load_unit(gt_unit)
+
+
+def _save_outputs(seq_dir: Path, out: dict, gt_unit: SequenceInput | None) -> None:
+    from repho_ros.data.io_repho import save_sequence
+
+    save_sequence(out["refined"], seq_dir / REFINED_NAME)
+    if out["metrics"] is not None:
+        write_atomic(seq_dir / METRICS_NAME, json.dumps({"ground_truth": gt_unit.path if gt_unit else None,
+                                                         "totals": out["metrics"]}, indent=2) + "\n")
+
+
+def _metrics_of(out_dir: Path, unit: SequenceInput, index: dict, echo) -> dict | None:
+    """The metric totals of a done sequence: its ``metrics.json`` if it was computed against the same
+    ground truth, else computed now (a ground truth given only on a later run)."""
+    from repho_ros.data.io_repho import load_sequence
+
+    gt_unit = match_ground_truth(unit.name, index)
+    if gt_unit is None:
+        return None
+    path = out_dir / unit.name / METRICS_NAME
+    if path.is_file():
+        data = json.loads(path.read_text())
+        if data.get("ground_truth") == gt_unit.path:
+            return data["totals"]
+    echo(f"batch: evaluating {unit.name} against {gt_unit.path}")
+    totals = sequence_totals(load_unit(gt_unit), {"input": load_unit(unit),
+                                                 "refined": load_sequence(out_dir / unit.name / REFINED_NAME)},
+                             gt_source=gt_unit.path)
+    write_atomic(path, json.dumps({"ground_truth": gt_unit.path, "totals": totals}, indent=2) + "\n")
+    return totals
+
+
+def run_batch(inputs: list[str], opts: BatchOptions, echo=None) -> int:
+    """Refine every sequence of ``inputs`` into ``opts.out_dir``; returns 0 if all are done, 1 if any failed.
+
+    Raises:
+        InputError: an input or ``--gt`` that does not exist, clashing names, a manifest written
+            with other settings, another batch on the same folder, a cluster that cannot be joined.
+    """
+    echo = echo or (lambda s: print(s, file=sys.stderr, flush=True))
+    c = max(1, int(opts.cpus_per_sequence))
+    out_dir = Path(opts.out_dir).resolve()
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(out_dir, "exists and is not a folder", "--out")
+    from repho_ros.train.config import load_refine_config
+
+    st = opts.settings
+    load_refine_config(st.preset, st.config, st.ablation)  # unknown preset / ablation: fail before any work
+    units = discover(inputs)
+    gt_index = ground_truth_index(opts.gt_root) if opts.gt_root else {}
+    t_start = time.monotonic()
+    with OutputLock(out_dir):
+        manifest = Manifest(out_dir, opts.settings.as_dict())
+        for u in units:
+            manifest.add(u.name, u.path, u.kind)
+        todo = [u for u in units if not _finished(out_dir, u.name, manifest.sequences[u.name])]
+        for u in todo:
+            manifest.sequences[u.name].update(state="pending")
+        manifest.save()
+        skipped = len(units) - len(todo)
+        echo(f"batch: {len(units)} sequences, {skipped} already done, {len(todo)} to refine into {out_dir}")
+        if todo:
+            _run_tasks(todo, opts, c, manifest, out_dir, gt_index, echo)
+        metrics = {}
+        for u in units:
+            if manifest.sequences[u.name]["state"] == "done" and gt_index:
+                try:
+                    m = _metrics_of(out_dir, u, gt_index, echo)
+                except RephoError as exc:
+                    echo(f"batch: {u.name}: not evaluated: {exc}")
+                    m = None
+                if m is not None:
+                    metrics[u.name] = m
+        entries = {u.name: manifest.sequences[u.name] for u in units}
+        markdown, data = build_summary(entries, metrics, time.monotonic() - t_start)
+        md_path, _ = write_summary(out_dir, markdown, data)
+    print(markdown, flush=True)
+    counts = {s: sum(e["state"] == s for e in entries.values()) for s in ("done", "failed")}
+    echo(f"batch: {counts['done']} done, {counts['failed']} failed; summary in {md_path} and summary.json")
+    return 1 if counts["failed"] else 0
+
+
+def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: Manifest, out_dir: Path,
+               gt_index: dict, echo) -> None:
+    import ray
+
+    workers = opts.workers or max(1, (os.cpu_count() or 1) // c)
+    preinitialised = ray.is_initialized()
+    owned = start_ray(opts.address, workers * c)
+    try:
+        cluster_cpus = int(ray.cluster_resources().get("CPU", 0))
+        if c > cluster_cpus:
+            raise InputError("--cpus-per-sequence", f"{c} CPUs per sequence but the Ray cluster has {cluster_cpus}")
+        if (opts.address or preinitialised) and not opts.workers:
+            workers = max(1, cluster_cpus // c)
+        remote = ray.remote(refine_task)
+        queue, running = deque(todo), {}
+        names = [u.name for u in todo]
+        progress = Progress(len(todo), workers, echo)
+
+        def counts() -> dict:
+            states = [manifest.sequences[n]["state"] for n in names]
+            return {s: states.count(s) for s in ("pending", "running", "done", "failed")}
+
+        where = f"the cluster at {opts.address}" if opts.address else \
+            "this process's Ray instance" if preinitialised else "a local Ray instance"
+        echo(f"batch: {workers} at a time, {c} CPU(s) each, on {where} ({cluster_cpus} CPUs)")
+        while queue or running:
+            while queue and len(running) < workers:
+                unit = queue.popleft()
+                entry = manifest.sequences[unit.name]
+                try:
+                    seq = load_unit(unit)
+                    gt_unit, gt = _load_gt(unit, gt_index)
+                except RephoError as exc:
+                    manifest.set(unit.name, state="failed", error=error_line(exc))
+                    echo(f"batch: failed {unit.name}: {entry['error']}")
+                    continue
+                seq_dir = out_dir / unit.name
+                ref = remote.options(num_cpus=c, max_retries=int(opts.retries), retry_exceptions=False,
+                                     name=f"refine {unit.name}").remote(seq, gt, opts.settings, c, str(seq_dir))
+                running[ref] = (unit, gt_unit, time.monotonic())
+                manifest.set(unit.name, state="running", error=None, attempts=entry.get("attempts", 0) + 1)
+                progress.last_line = 0.0  # a line after this round of submissions
+            if not running:
+                break
+            if progress.last_line == 0.0:
+                now = time.monotonic()
+                progress.line(counts(), [now - t0 for _, _, t0 in running.values()])
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=PROGRESS_INTERVAL_S)
+            for ref in ready:
+                unit, gt_unit, t0 = running.pop(ref)
+                try:
+                    out = ray.get(ref)
+                except Exception as exc:  # the task's own error or a worker that died every attempt
+                    manifest.set(unit.name, state="failed", error=error_line(exc), wall_s=time.monotonic() - t0)
+                    echo(f"batch: failed {unit.name}: {manifest.sequences[unit.name]['error']}")
+                    continue
+                _save_outputs(out_dir / unit.name, out, gt_unit)
+                progress.durations.append(time.monotonic() - t0)
+                manifest.set(unit.name, state="done", error=None, wall_s=out["wall_s"], result=out["result"],
+                             resumed=out["resumed"])
+                r = out["result"]
+                echo(f"batch: done {unit.name}: SR-B {r['SR-B']:.0f}, SR-F {r['SR-F']:.2f}, "
+                     f"{_fmt_s(out['wall_s'])}{' (resumed)' if out['resumed'] else ''}")
+            now = time.monotonic()
+            if ready or now - progress.last_line >= PROGRESS_INTERVAL_S:
+                progress.line(counts(), [now - t0 for _, _, t0 in running.values()])
+    finally:
+        if owned:
+            ray.shutdown()  # a local instance stops; a cluster only loses this driver

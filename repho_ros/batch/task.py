@@ -1,0 +1,110 @@
+"""One sequence of a batch, as it runs inside a Ray worker: the ``repho refine`` code path
+(:func:`repho_ros.cli.refine.refine_run`) with the run folder under ``DIR/<seq>/``.
+
+The task gets the input (and ground-truth) sequence through Ray's object store and hands back the
+refined sequence, its success rates and metric totals the same way; the training state stays in the
+run folder (checkpoints every ``checkpoint_interval_iterations``), from which a later attempt resumes.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+import traceback
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+#: Seconds between the orphan checks of :func:`exit_with_parent`.
+PARENT_CHECK_INTERVAL_S = 2.0
+RUN_DIR_NAME = "run"
+LOG_NAME = "log.txt"
+CHECKPOINT_NAME = "checkpoint.pt"
+
+
+@dataclass(frozen=True)
+class RefineSettings:
+    """The per-sequence refinement settings of a batch (``repho refine``'s options of the same names)."""
+
+    preset: str = "cpu"
+    config: str | None = None
+    ablation: str = "preset"
+    minutes: float | None = None
+    samples: int | None = None
+    seed: int = 0
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def exit_with_parent(interval_s: float = PARENT_CHECK_INTERVAL_S) -> None:
+    """End this process when its parent (the Ray node's raylet) goes away.
+
+    A local Ray instance lives in the batch process; when that process is killed, the raylet dies with
+    it but a busy worker can go on for a minute before Ray notices. Training on would race the
+    resumed batch over the same checkpoint, so the worker leaves at once (checkpoints are written
+    atomically; the next attempt resumes from the last one).
+    """
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(interval_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="repho-batch-parent-watch", daemon=True).start()
+
+
+def run_dir_of(seq_dir: str | os.PathLike) -> Path:
+    return Path(seq_dir) / RUN_DIR_NAME
+
+
+def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -> dict:
+    """Refine ``seq`` with ``settings`` using ``threads`` cores; resume if ``seq_dir/run`` has a checkpoint.
+
+    Args:
+        seq: the input HOISequence (world frame).
+        gt: its ground truth (HOISequence) or None; with it the metric totals of the input and the
+            refined sequence are computed here (:func:`repho_ros.batch.summary.sequence_totals`).
+        settings: preset, ablation, budget, seed.
+        threads: physics threads and PPO update threads (the CPUs this task reserved).
+        seq_dir: ``DIR/<seq>/``; receives ``run/`` (checkpoint, curves, buffer plot) and ``log.txt``.
+    Returns:
+        ``{"refined": HOISequence, "result": {"SR-B", "SR-F", "valid_fraction"}, "wall_s": s,
+        "resumed": bool, "metrics": sequence totals or None}``.
+    """
+    from repho_ros.batch.summary import sequence_totals
+    from repho_ros.cli.refine import budget_overrides, refine_run
+    from repho_ros.train.config import load_refine_config
+
+    exit_with_parent()
+    start = time.monotonic()
+    seq_dir = Path(seq_dir)
+    run_dir = run_dir_of(seq_dir)
+    resume = (run_dir / CHECKPOINT_NAME).is_file()
+    seq_dir.mkdir(parents=True, exist_ok=True)
+    with open(seq_dir / LOG_NAME, "a", buffering=1) as log_file:
+        def log(line: str) -> None:
+            log_file.write(line + "\n")
+
+        log(f"== {time.strftime('%Y-%m-%d %H:%M:%S')} pid {os.getpid()} {'resuming' if resume else 'starting'} "
+            f"{seq.name} with {settings.as_dict()}, {threads} threads")
+        try:
+            overrides = budget_overrides(settings.minutes, settings.samples, resume=resume)
+            overrides["refine"]["update_threads"] = int(threads)
+            overrides["env"] = {"num_threads": int(threads)}
+            cfg, env_cfg = load_refine_config(settings.preset, settings.config, settings.ablation, overrides)
+            refined, result = refine_run(seq, cfg, env_cfg, run_dir, settings.seed, resume,
+                                         title=f"{seq.name} ({settings.ablation})", log=log)
+            metrics = None
+            if gt is not None:
+                metrics = sequence_totals(gt, {"input": seq, "refined": refined}, gt_source=f"ground truth of {seq.name}")
+        except BaseException:
+            log(traceback.format_exc().rstrip())
+            raise
+        wall_s = time.monotonic() - start
+        log(f"finished: SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, "
+            f"{100 * result['valid_fraction']:.0f}% frames refined, {wall_s:.1f} s")
+    return {"refined": refined, "wall_s": wall_s, "resumed": resume, "metrics": metrics,
+            "result": {k: float(result[k]) for k in ("SR-B", "SR-F", "valid_fraction")}}
