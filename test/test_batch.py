@@ -182,3 +182,24 @@ def test_a_killed_batch_resumes_without_redoing_finished_sequences(tmp_path, loc
     assert manifest[second]["state"] == "done" and manifest[second]["resumed"] is True
     assert "resumed at iteration" in (out / second / "log.txt").read_text()
     assert any("1 already done, 1 to refine" in ln for ln in lines)
+
+
+def test_a_worker_that_dies_is_retried_and_resumes_from_its_checkpoint(tmp_path, local_ray):
+    import threading
+
+    save_sequence(_seq("seq_retry"), tmp_path / "in" / "r.npz")
+    out = tmp_path / "out"
+    opts = BatchOptions(out, RefineSettings(preset="test", samples=960), workers=1, retries=1)
+    result: list[int] = []
+    runner = threading.Thread(target=lambda: result.append(run_batch([str(tmp_path / "in")], opts, echo=lambda s: None)))
+    runner.start()
+    log = out / "seq_retry" / "log.txt"
+    _wait_for(lambda: (out / "seq_retry" / "run" / "checkpoint.pt").is_file(), 240, "the first checkpoint")
+    worker_pid = int(log.read_text().split(" pid ")[1].split()[0])
+    os.kill(worker_pid, signal.SIGKILL)
+    runner.join(240)
+    assert result == [0]
+    headers = [ln for ln in log.read_text().splitlines() if ln.startswith("== ")]
+    assert len(headers) == 2 and "starting" in headers[0] and "resuming" in headers[1]
+    entry = json.loads((out / "batch.json").read_text())["sequences"]["seq_retry"]
+    assert entry["state"] == "done" and entry["resumed"] is True

@@ -23,7 +23,7 @@ from pathlib import Path
 from repho_ros.batch.discover import SequenceInput, discover, ground_truth_index, load_unit, match_ground_truth
 from repho_ros.batch.manifest import Manifest, OutputLock
 from repho_ros.batch.summary import build_summary, sequence_totals, write_summary
-from repho_ros.batch.task import RefineSettings, refine_task
+from repho_ros.batch.task import PROGRESS_NAME, RefineSettings, refine_task
 from repho_ros.errors import InputError, RephoError
 from repho_ros.metrics.report import write_atomic
 
@@ -83,8 +83,13 @@ def error_line(exc: BaseException) -> str:
 
 
 class Progress:
-    """Progress over sequences with an ETA: the mean wall time of the sequences finished in this run,
-    applied to the pending ones and to what remains of the running ones, shared by the workers."""
+    """Progress over sequences with an ETA.
+
+    A sequence's duration is estimated by the mean wall time of those finished in this run, before
+    the first finishes by the running tasks' elapsed time plus their own ETA (``progress.json``). The
+    time left (pending sequences at that estimate, running ones at their own ETA or the estimate
+    minus their elapsed time) is shared by the workers.
+    """
 
     def __init__(self, total: int, workers: int, echo):
         self.total, self.workers, self.echo = total, max(1, workers), echo
@@ -92,18 +97,24 @@ class Progress:
         self.durations: list[float] = []
         self.last_line = 0.0
 
-    def eta_s(self, pending: int, running_elapsed: list[float]) -> float:
-        if not self.durations:
+    def eta_s(self, pending: int, running: list[tuple[float, float | None]]) -> float:
+        """Seconds left; ``running``: (elapsed, the task's own ETA or None) per running sequence."""
+        own = [(e, r) for e, r in running if r is not None and r == r]
+        if self.durations:
+            per_seq = sum(self.durations) / len(self.durations)
+        elif own:
+            per_seq = sum(e + r for e, r in own) / len(own)
+        else:
             return float("nan")
-        mean = sum(self.durations) / len(self.durations)
-        left = pending * mean + sum(max(mean - e, 0.1 * mean) for e in running_elapsed)
-        return left / min(self.workers, max(1, pending + len(running_elapsed)))
+        left = pending * per_seq + sum(r if r is not None and r == r else max(per_seq - e, 0.1 * per_seq)
+                                       for e, r in running)
+        return left / min(self.workers, max(1, pending + len(running)))
 
-    def line(self, counts: dict, running_elapsed: list[float]) -> None:
+    def line(self, counts: dict, running: list[tuple[float, float | None]]) -> None:
         finished = counts["done"] + counts["failed"]
         width = 20
         fill = int(width * finished / max(self.total, 1))
-        eta = self.eta_s(counts["pending"], running_elapsed) if counts["pending"] or running_elapsed else 0.0
+        eta = self.eta_s(counts["pending"], running) if counts["pending"] or running else 0.0
         self.echo(f"batch [{'#' * fill}{'.' * (width - fill)}] {finished}/{self.total}: {counts['done']} done, "
                   f"{counts['failed']} failed, {counts['running']} running, {counts['pending']} pending | "
                   f"{_fmt_s(time.monotonic() - self.start)} elapsed | ETA {_fmt_s(eta)}")
@@ -134,15 +145,45 @@ def start_ray(address: str | None, num_cpus: int) -> bool:
     return True
 
 
+def task_eta_s(seq_dir: Path) -> float | None:
+    """The running task's own ETA from ``progress.json`` (None before its first iteration)."""
+    try:
+        return float(json.loads((seq_dir / PROGRESS_NAME).read_text())["eta_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def _finished(out_dir: Path, name: str, entry: dict) -> bool:
     return entry["state"] == "done" and (out_dir / name / REFINED_NAME).is_file()
 
 
-def _load_gt(unit: SequenceInput, index: dict) -> tuple[SequenceInput | None, object]:
+def _gt_unit_for(unit: SequenceInput, index: dict) -> SequenceInput | None:
+    """The ground truth matched to ``unit`` by name, unless it is the input itself."""
     gt_unit = match_ground_truth(unit.name, index)
-    if gt_unit is None or Path(gt_unit.path).resolve() == Path(unit.path).resolve() and gt_unit.namespace == unit.namespace:
+    if gt_unit is None or (Path(gt_unit.path).resolve() == Path(unit.path).resolve()
+                           and gt_unit.namespace == unit.namespace):
+        return None
+    return gt_unit
+
+
+def _load_gt(unit: SequenceInput, seq, index: dict, echo) -> tuple[SequenceInput | None, object]:
+    """The ground truth of ``unit`` (unit, sequence), or (None, None) with a note when there is none or
+    it cannot be read or compared: the sequence is refined anyway, only not evaluated."""
+    from repho_ros.metrics import check_pair
+
+    if not index:
         return None, None
-    return gt_unit, load_unit(gt_unit)
+    gt_unit = _gt_unit_for(unit, index)
+    if gt_unit is None:
+        echo(f"batch: {unit.name}: no ground truth of that name; it will not be evaluated")
+        return None, None
+    try:
+        gt = load_unit(gt_unit)
+        check_pair(gt, seq, gt_unit.path, unit.path)
+    except RephoError as exc:
+        echo(f"batch: {unit.name}: not evaluated: {error_line(exc)}")
+        return None, None
+    return gt_unit, gt
 
 
 def _save_outputs(seq_dir: Path, out: dict, gt_unit: SequenceInput | None) -> None:
@@ -159,7 +200,7 @@ def _metrics_of(out_dir: Path, unit: SequenceInput, index: dict, echo) -> dict |
     ground truth, else computed now (a ground truth given only on a later run)."""
     from repho_ros.data.io_repho import load_sequence
 
-    gt_unit = match_ground_truth(unit.name, index)
+    gt_unit = _gt_unit_for(unit, index)
     if gt_unit is None:
         return None
     path = out_dir / unit.name / METRICS_NAME
@@ -247,6 +288,10 @@ def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: 
             states = [manifest.sequences[n]["state"] for n in names]
             return {s: states.count(s) for s in ("pending", "running", "done", "failed")}
 
+        def running_times() -> list[tuple[float, float | None]]:
+            now = time.monotonic()
+            return [(now - t0, task_eta_s(out_dir / u.name)) for u, _, t0 in running.values()]
+
         where = f"the cluster at {opts.address}" if opts.address else \
             "this process's Ray instance" if preinitialised else "a local Ray instance"
         echo(f"batch: {workers} at a time, {c} CPU(s) each, on {where} ({cluster_cpus} CPUs)")
@@ -256,12 +301,13 @@ def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: 
                 entry = manifest.sequences[unit.name]
                 try:
                     seq = load_unit(unit)
-                    gt_unit, gt = _load_gt(unit, gt_index)
                 except RephoError as exc:
                     manifest.set(unit.name, state="failed", error=error_line(exc))
                     echo(f"batch: failed {unit.name}: {entry['error']}")
                     continue
+                gt_unit, gt = _load_gt(unit, seq, gt_index, echo)
                 seq_dir = out_dir / unit.name
+                (seq_dir / PROGRESS_NAME).unlink(missing_ok=True)
                 ref = remote.options(num_cpus=c, max_retries=int(opts.retries), retry_exceptions=False,
                                      name=f"refine {unit.name}").remote(seq, gt, opts.settings, c, str(seq_dir))
                 running[ref] = (unit, gt_unit, time.monotonic())
@@ -270,8 +316,7 @@ def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: 
             if not running:
                 break
             if progress.last_line == 0.0:
-                now = time.monotonic()
-                progress.line(counts(), [now - t0 for _, _, t0 in running.values()])
+                progress.line(counts(), running_times())
             ready, _ = ray.wait(list(running), num_returns=1, timeout=PROGRESS_INTERVAL_S)
             for ref in ready:
                 unit, gt_unit, t0 = running.pop(ref)
@@ -288,9 +333,10 @@ def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: 
                 r = out["result"]
                 echo(f"batch: done {unit.name}: SR-B {r['SR-B']:.0f}, SR-F {r['SR-F']:.2f}, "
                      f"{_fmt_s(out['wall_s'])}{' (resumed)' if out['resumed'] else ''}")
-            now = time.monotonic()
-            if ready or now - progress.last_line >= PROGRESS_INTERVAL_S:
-                progress.line(counts(), [now - t0 for _, _, t0 in running.values()])
+                if out.get("metrics_error"):
+                    echo(f"batch: {unit.name}: not evaluated: {out['metrics_error']}")
+            if ready or time.monotonic() - progress.last_line >= PROGRESS_INTERVAL_S:
+                progress.line(counts(), running_times())
     finally:
         if owned:
             ray.shutdown()  # a local instance stops; a cluster only loses this driver

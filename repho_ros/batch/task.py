@@ -8,6 +8,7 @@ run folder (checkpoints every ``checkpoint_interval_iterations``), from which a 
 
 from __future__ import annotations
 
+import json
 import os
 import threading
 import time
@@ -19,6 +20,8 @@ from pathlib import Path
 PARENT_CHECK_INTERVAL_S = 2.0
 RUN_DIR_NAME = "run"
 LOG_NAME = "log.txt"
+#: ``DIR/<seq>/progress.json``: the running task's last iteration (``iteration``, ``samples``, ``eta_s``).
+PROGRESS_NAME = "progress.json"
 CHECKPOINT_NAME = "checkpoint.pt"
 
 
@@ -69,13 +72,16 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
             refined sequence are computed here (:func:`repho_ros.batch.summary.sequence_totals`).
         settings: preset, ablation, budget, seed.
         threads: physics threads and PPO update threads (the CPUs this task reserved).
-        seq_dir: ``DIR/<seq>/``; receives ``run/`` (checkpoint, curves, buffer plot) and ``log.txt``.
+        seq_dir: ``DIR/<seq>/``; receives ``run/`` (checkpoint, curves, buffer plot), ``log.txt`` and
+            ``progress.json`` (rewritten every iteration; the driver's ETA reads it).
     Returns:
         ``{"refined": HOISequence, "result": {"SR-B", "SR-F", "valid_fraction"}, "wall_s": s,
-        "resumed": bool, "metrics": sequence totals or None}``.
+        "resumed": bool, "metrics": sequence totals or None, "metrics_error": one line or None}``.
     """
     from repho_ros.batch.summary import sequence_totals
+    from repho_ros.errors import RephoError
     from repho_ros.cli.refine import budget_overrides, refine_run
+    from repho_ros.metrics.report import write_atomic
     from repho_ros.train.config import load_refine_config
 
     exit_with_parent()
@@ -88,6 +94,11 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
         def log(line: str) -> None:
             log_file.write(line + "\n")
 
+        def report(stats: dict) -> None:
+            write_atomic(seq_dir / PROGRESS_NAME, json.dumps(
+                {"iteration": int(stats["iteration"]), "samples": int(stats["samples"]),
+                 "eta_s": float(stats.get("eta_s", float("nan")))}) + "\n")
+
         log(f"== {time.strftime('%Y-%m-%d %H:%M:%S')} pid {os.getpid()} {'resuming' if resume else 'starting'} "
             f"{seq.name} with {settings.as_dict()}, {threads} threads")
         try:
@@ -96,15 +107,20 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
             overrides["env"] = {"num_threads": int(threads)}
             cfg, env_cfg = load_refine_config(settings.preset, settings.config, settings.ablation, overrides)
             refined, result = refine_run(seq, cfg, env_cfg, run_dir, settings.seed, resume,
-                                         title=f"{seq.name} ({settings.ablation})", log=log)
-            metrics = None
+                                         title=f"{seq.name} ({settings.ablation})", log=log, on_iteration=report)
+            metrics, metrics_error = None, None
             if gt is not None:
-                metrics = sequence_totals(gt, {"input": seq, "refined": refined}, gt_source=f"ground truth of {seq.name}")
+                try:
+                    metrics = sequence_totals(gt, {"input": seq, "refined": refined},
+                                              gt_source=f"ground truth of {seq.name}")
+                except RephoError as exc:  # the refined result is kept; only its evaluation is missing
+                    metrics_error = str(exc)
+                    log(f"not evaluated: {exc}")
         except BaseException:
             log(traceback.format_exc().rstrip())
             raise
         wall_s = time.monotonic() - start
         log(f"finished: SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, "
             f"{100 * result['valid_fraction']:.0f}% frames refined, {wall_s:.1f} s")
-    return {"refined": refined, "wall_s": wall_s, "resumed": resume, "metrics": metrics,
+    return {"refined": refined, "wall_s": wall_s, "resumed": resume, "metrics": metrics, "metrics_error": metrics_error,
             "result": {k: float(result[k]) for k in ("SR-B", "SR-F", "valid_fraction")}}

@@ -11,6 +11,7 @@ finished sequences and resumes the interrupted ones. Exit code 1 if any sequence
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def add_parser(sub) -> None:
@@ -49,4 +50,9 @@ def run(args) -> int:
     settings = RefineSettings(args.preset, args.config, args.ablation, args.minutes, args.samples, args.seed)
     opts = BatchOptions(Path(args.out), settings, args.gt, args.workers, args.cpus_per_sequence, args.address,
                         args.retries)
-    return run_batch(args.inputs, opts)
+    try:
+        return run_batch(args.inputs, opts)
+    except KeyboardInterrupt:
+        print(f"repho batch: interrupted; run the same command again to resume ({Path(args.out) / 'batch.json'})",
+              file=sys.stderr)
+        return 130

@@ -82,11 +82,12 @@ def budget_overrides(minutes: float | None = None, samples: int | None = None, p
 
 
 def refine_run(seq, cfg, env_cfg, run_dir: Path, seed: int = 0, resume: bool = False, policy: str | None = None,
-               title: str = "", log=print):
+               title: str = "", log=print, on_iteration=None):
     """Train on ``seq`` (or load ``policy``) and return ``(refined HOISequence, result dict)``.
 
     ``run_dir`` receives ``checkpoint.pt`` (every checkpoint interval and at the end), ``curves.csv/png``
-    and ``buffer.png``; ``resume`` continues from its checkpoint. ``log(line)`` gets the progress lines.
+    and ``buffer.png``; ``resume`` continues from its checkpoint. ``log(line)`` gets the progress lines,
+    ``on_iteration(stats)`` (if given) the refiner's statistics after every iteration.
     On KeyboardInterrupt the checkpoint is written and the interrupt re-raised.
     """
     from repho_ros.train.refiner import Refiner
@@ -107,7 +108,12 @@ def refine_run(seq, cfg, env_cfg, run_dir: Path, seed: int = 0, resume: bool = F
             f"{cfg.num_envs} worlds x {cfg.num_steps_per_env} steps, budget "
             + (f"{cfg.max_samples} samples" if cfg.max_samples else f"{cfg.max_seconds / 60:.1f} min"))
         try:
-            refiner.run(progress=lambda st: log(format_progress(st)), checkpoint_path=ckpt)
+            def progress(stats: dict) -> None:
+                log(format_progress(stats))
+                if on_iteration is not None:
+                    on_iteration(stats)
+
+            refiner.run(progress=progress, checkpoint_path=ckpt)
         except KeyboardInterrupt:
             refiner.save(ckpt)
             raise
