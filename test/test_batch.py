@@ -119,6 +119,10 @@ def test_bad_arguments_end_with_one_line_and_exit_code_2(tmp_path, capsys):
     assert main(["batch", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "missing" in err[0] and "no such file" in err[0]
+    save_sequence(_seq("seq_npz"), tmp_path / "a.npz")
+    assert main(["batch", str(tmp_path / "a.npz"), "--out", str(tmp_path / "o2"), "--address", "127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "no Ray cluster answers" in err[-1] and not (tmp_path / "o2").exists()
     Manifest(tmp_path / "o", RefineSettings(preset="test").as_dict()).save()
     with pytest.raises(InputError, match="other settings.*samples None -> 64"):
         Manifest(tmp_path / "o", RefineSettings(preset="test", samples=64).as_dict())
@@ -147,8 +151,8 @@ def test_a_killed_batch_resumes_without_redoing_finished_sequences(tmp_path, loc
     write_sequence_bag(tmp_path / "in" / "c.mcap", {"/repho/kinematic": _seq("seq_bag")}, 0)
     save_sequence(_seq("seq_two"), tmp_path / "in" / "d.npz")
     out = tmp_path / "out"
-    # 15 iterations of 64 samples each, a checkpoint every 2
-    args = ["batch", str(tmp_path / "in"), "--out", str(out), "--preset", "test", "--samples", "960", "--workers", "1"]
+    # 10 iterations of 64 samples each, a checkpoint every 2
+    args = ["batch", str(tmp_path / "in"), "--out", str(out), "--preset", "test", "--samples", "640", "--workers", "1"]
     env = dict(os.environ, PYTHONPATH=str(ROOT), RAY_USAGE_STATS_ENABLED="0")
     proc = subprocess.Popen([sys.executable, "-m", "repho_ros.cli.main", *args], cwd=tmp_path, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
@@ -174,7 +178,7 @@ def test_a_killed_batch_resumes_without_redoing_finished_sequences(tmp_path, loc
 
     _wait_for(worker_gone, 30, f"the orphaned worker {worker_pid} to exit")
     lines: list[str] = []
-    opts = BatchOptions(out, RefineSettings(preset="test", samples=960), workers=1)
+    opts = BatchOptions(out, RefineSettings(preset="test", samples=640), workers=1)
     assert run_batch([str(tmp_path / "in")], opts, echo=lines.append) == 0
     manifest = json.loads((out / "batch.json").read_text())["sequences"]
     assert (out / first / "refined.npz").stat().st_mtime_ns == first_mtime

@@ -121,6 +121,21 @@ class Progress:
         self.last_line = time.monotonic()
 
 
+def check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """Fail fast (InputError) when nothing listens at a ``host:port`` address; Ray itself retries for
+    minutes. Other address forms (``auto``, ``ray://...``) are left to Ray."""
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or "://" in address:
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise InputError(address, f"no Ray cluster answers there ({exc.__class__.__name__}: {exc}); start one with "
+                                  "`ray start --head` or leave --address out to run locally", "--address") from None
+
+
 def start_ray(address: str | None, num_cpus: int) -> bool:
     """Connect to ``address`` or start a local instance with ``num_cpus`` CPUs; True if this call
     initialised Ray (the caller then shuts it down), False if the process had initialised it already
@@ -232,6 +247,8 @@ def run_batch(inputs: list[str], opts: BatchOptions, echo=None) -> int:
 
     st = opts.settings
     load_refine_config(st.preset, st.config, st.ablation)  # unknown preset / ablation: fail before any work
+    if opts.address:
+        check_reachable(opts.address)
     units = discover(inputs)
     gt_index = ground_truth_index(opts.gt_root) if opts.gt_root else {}
     t_start = time.monotonic()

@@ -30,7 +30,7 @@ def add_parser(sub) -> None:
                    help="ground-truth file or folder, matched by sequence name (a synthetic '<name>_noisy' "
                         "input matches '<name>'): Tables 1 and 2 of input and refined over the set")
     p.add_argument("--workers", type=int, default=None,
-                   help="sequences at once (default: CPUs // --cpus-per-sequence, of this machine or the cluster)")
+                   help="sequences at once (unset: CPUs // --cpus-per-sequence, of this machine or the cluster)")
     p.add_argument("--cpus-per-sequence", type=int, default=1, help="CPUs each sequence reserves and uses")
     p.add_argument("--address", default=None, help="join this Ray cluster (host:port) instead of starting Ray here")
     p.add_argument("--retries", type=int, default=2, help="attempts after a worker process dies")
@@ -47,6 +47,8 @@ def run(args) -> int:
         value = getattr(args, name)
         if value is not None and value < (0 if name == "retries" else 1):
             raise InputError(f"--{name.replace('_', '-')}", f"must be {'>= 0' if name == 'retries' else '>= 1'}, got {value}")
+    if args.minutes is not None and not args.minutes > 0:
+        raise InputError("--minutes", f"must be > 0, got {args.minutes}")
     settings = RefineSettings(args.preset, args.config, args.ablation, args.minutes, args.samples, args.seed)
     opts = BatchOptions(Path(args.out), settings, args.gt, args.workers, args.cpus_per_sequence, args.address,
                         args.retries)
