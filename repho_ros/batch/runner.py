@@ -324,7 +324,8 @@ def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: 
                     continue
                 gt_unit, gt = _load_gt(unit, seq, gt_index, echo)
                 seq_dir = out_dir / unit.name
-                (seq_dir / PROGRESS_NAME).unlink(missing_ok=True)
+                for stale in (PROGRESS_NAME, METRICS_NAME):  # rewritten by this attempt
+                    (seq_dir / stale).unlink(missing_ok=True)
                 ref = remote.options(num_cpus=c, max_retries=int(opts.retries), retry_exceptions=False,
                                      name=f"refine {unit.name}").remote(seq, gt, opts.settings, c, str(seq_dir))
                 running[ref] = (unit, gt_unit, time.monotonic())
