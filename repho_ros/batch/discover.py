@@ -160,8 +160,11 @@ def discover(inputs: list[str | os.PathLike]) -> list[SequenceInput]:
     return list(seen.values())
 
 
-def load_unit(unit: SequenceInput):
-    """Read one unit's sequence (world frame); raises InputError naming the file and the problem."""
+def load_unit(unit: SequenceInput, world_override=None):
+    """Read one unit's sequence (world frame); raises InputError naming the file and the problem.
+
+    ``world_override`` (:class:`repho_ros.formats.world_override.WorldOverride`) replaces the estimated world
+    frame of camera-frame inputs."""
     if unit.kind == "mcap":
         from msg_adapters.bagfile import read_sequences
 
@@ -174,7 +177,7 @@ def load_unit(unit: SequenceInput):
         return read_sequences(unit.path, [unit.namespace])[unit.namespace]
     from repho_ros.formats import load_any
 
-    return load_any(unit.path, object_dir=unit.object_dir)
+    return load_any(unit.path, object_dir=unit.object_dir, world_override=world_override)
 
 
 def ground_truth_index(root: str | os.PathLike) -> dict[str, SequenceInput]:

@@ -47,6 +47,8 @@ class BatchOptions:
         cpus_per_sequence: CPUs each task reserves (Ray ``num_cpus``) and threads it uses.
         address: Ray cluster address (None: start Ray locally).
         retries: attempts after a worker dies (Ray ``max_retries``).
+        world_override: the world frame of camera-frame inputs and ground truths (``--up/--floor/--extrinsics``;
+            None: estimated per sequence).
     """
 
     out_dir: Path
@@ -56,6 +58,7 @@ class BatchOptions:
     cpus_per_sequence: int = 1
     address: str | None = None
     retries: int = 2
+    world_override: object = None
 
 
 def _fmt_s(seconds: float | None) -> str:
@@ -181,7 +184,7 @@ def _gt_unit_for(unit: SequenceInput, index: dict) -> SequenceInput | None:
     return gt_unit
 
 
-def _load_gt(unit: SequenceInput, seq, index: dict, echo) -> tuple[SequenceInput | None, object]:
+def _load_gt(unit: SequenceInput, seq, index: dict, echo, world_override=None) -> tuple[SequenceInput | None, object]:
     """The ground truth of ``unit`` (unit, sequence), or (None, None) with a note when there is none or
     it cannot be read or compared: the sequence is refined anyway, only not evaluated."""
     from repho_ros.metrics import check_pair
@@ -193,7 +196,7 @@ def _load_gt(unit: SequenceInput, seq, index: dict, echo) -> tuple[SequenceInput
         echo(f"batch: {unit.name}: no ground truth of that name; it will not be evaluated")
         return None, None
     try:
-        gt = load_unit(gt_unit)
+        gt = load_unit(gt_unit, world_override)
         check_pair(gt, seq, gt_unit.path, unit.path)
     except RephoError as exc:
         echo(f"batch: {unit.name}: not evaluated: {error_line(exc)}")
@@ -210,7 +213,7 @@ def _save_outputs(seq_dir: Path, out: dict, gt_unit: SequenceInput | None) -> No
                                                          "totals": out["metrics"]}, indent=2) + "\n")
 
 
-def _metrics_of(out_dir: Path, unit: SequenceInput, index: dict, echo) -> dict | None:
+def _metrics_of(out_dir: Path, unit: SequenceInput, index: dict, echo, world_override=None) -> dict | None:
     """The metric totals of a done sequence: its ``metrics.json`` if it was computed against the same
     ground truth, else computed now (a ground truth given only on a later run)."""
     from repho_ros.data.io_repho import load_sequence
@@ -224,7 +227,7 @@ def _metrics_of(out_dir: Path, unit: SequenceInput, index: dict, echo) -> dict |
         if data.get("ground_truth") == gt_unit.path:
             return data["totals"]
     echo(f"batch: evaluating {unit.name} against {gt_unit.path}")
-    totals = sequence_totals(load_unit(gt_unit), {"input": load_unit(unit),
+    totals = sequence_totals(load_unit(gt_unit, world_override), {"input": load_unit(unit, world_override),
                                                  "refined": load_sequence(out_dir / unit.name / REFINED_NAME)},
                              gt_source=gt_unit.path)
     write_atomic(path, json.dumps({"ground_truth": gt_unit.path, "totals": totals}, indent=2) + "\n")
@@ -268,7 +271,7 @@ def run_batch(inputs: list[str], opts: BatchOptions, echo=None) -> int:
         for u in units:
             if manifest.sequences[u.name]["state"] == "done" and gt_index:
                 try:
-                    m = _metrics_of(out_dir, u, gt_index, echo)
+                    m = _metrics_of(out_dir, u, gt_index, echo, opts.world_override)
                 except RephoError as exc:
                     echo(f"batch: {u.name}: not evaluated: {exc}")
                     m = None
@@ -317,12 +320,12 @@ def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: 
                 unit = queue.popleft()
                 entry = manifest.sequences[unit.name]
                 try:
-                    seq = load_unit(unit)
+                    seq = load_unit(unit, opts.world_override)
                 except RephoError as exc:
                     manifest.set(unit.name, state="failed", error=error_line(exc))
                     echo(f"batch: failed {unit.name}: {entry['error']}")
                     continue
-                gt_unit, gt = _load_gt(unit, seq, gt_index, echo)
+                gt_unit, gt = _load_gt(unit, seq, gt_index, echo, opts.world_override)
                 seq_dir = out_dir / unit.name
                 for stale in (PROGRESS_NAME, METRICS_NAME):  # rewritten by this attempt
                     (seq_dir / stale).unlink(missing_ok=True)

@@ -34,6 +34,9 @@ def add_parser(sub) -> None:
     p.add_argument("--cpus-per-sequence", type=int, default=1, help="CPUs each sequence reserves and uses")
     p.add_argument("--address", default=None, help="join this Ray cluster (host:port) instead of starting Ray here")
     p.add_argument("--retries", type=int, default=2, help="attempts after a worker process dies")
+    from repho_ros.formats.world_override import add_world_frame_arguments
+
+    add_world_frame_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -50,8 +53,10 @@ def run(args) -> int:
     if args.minutes is not None and not args.minutes > 0:
         raise InputError("--minutes", f"must be > 0, got {args.minutes}")
     settings = RefineSettings(args.preset, args.config, args.ablation, args.minutes, args.samples, args.seed)
+    from repho_ros.formats.world_override import override_from_args
+
     opts = BatchOptions(Path(args.out), settings, args.gt, args.workers, args.cpus_per_sequence, args.address,
-                        args.retries)
+                        args.retries, override_from_args(args))
     try:
         return run_batch(args.inputs, opts)
     except KeyboardInterrupt:
