@@ -216,7 +216,7 @@ def test_writes_never_leave_partial_files(tmp_path, cam, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(joblib, "dump", boom)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(InputError, match="disk full"):
         write_vistracker(seq, tmp_path, cam)
     assert path.read_bytes() == before
     assert sorted(p.name for p in path.parent.iterdir()) == [path.name]

@@ -38,6 +38,7 @@ import trimesh
 
 from repho_ros.data.sequence import HOISequence, HumanMotion, ObjectMotion
 from repho_ros.errors import InputError
+from repho_ros.fileio import atomic_write
 
 FORMAT_TAG = "repho-hoi-1"
 _REQUIRED = ("format", "name", "fps", "frame_times_s", "valid", "pose_aa", "betas", "trans_m", "gender",
@@ -49,10 +50,7 @@ def save_sequence(seq: HOISequence, path: str | os.PathLike) -> Path:
     path = Path(path)
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(
-        tmp,
+    arrays = dict(
         format=np.array(FORMAT_TAG), name=np.array(seq.name), fps=np.float64(seq.fps),
         frame_times_s=np.asarray(seq.frame_times_s, np.float64), valid=np.asarray(seq.valid, bool),
         pose_aa=np.asarray(seq.human.pose_aa, np.float64), betas=np.asarray(seq.human.betas, np.float64),
@@ -64,7 +62,7 @@ def save_sequence(seq: HOISequence, path: str | os.PathLike) -> Path:
         world_from_source=np.asarray(seq.world_from_source, np.float64),
         world_convention=np.array(seq.world_convention), meta_json=np.array(json.dumps(seq.meta, default=str)),
     )
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
     return path
 
 

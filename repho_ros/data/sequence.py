@@ -16,6 +16,9 @@ from repho_ros.errors import InputError
 
 #: The world convention every sequence in memory uses.
 WORLD_CONVENTION = "z_up_gravity_-z_floor_z0"
+#: Largest Frobenius norm of ``R^T R - I`` a stored object rotation may have (float32 round trips stay
+#: below 1e-6; a scaled or sheared matrix is far beyond).
+ROTATION_TOL = 1e-4
 
 
 @dataclass
@@ -92,7 +95,13 @@ class HOISequence:
         return int(self.frame_times_s.shape[0])
 
     def validate(self, source: str = "<memory>") -> "HOISequence":
-        """Check shapes and finiteness; raise :class:`InputError` naming ``source`` and the key."""
+        """The one check every sequence passes, whatever its source (loaders, bags, the publisher).
+
+        Shapes; finite values; at least 2 frames; fps > 0; frame times strictly increasing; object
+        scale > 0; every object rotation orthonormal with det +1 within :data:`ROTATION_TOL`
+        (Frobenius norm of ``R^T R - I``). Raises :class:`InputError` naming ``source``, the key and
+        the first offending frame.
+        """
         t = self.num_frames
         checks = {
             "frame_times_s": (self.frame_times_s, (t,)),
@@ -107,14 +116,27 @@ class HOISequence:
             if np.shape(arr) != shape:
                 raise InputError(source, f"expected shape {shape}, got {np.shape(arr)}", key)
             if key != "valid" and not np.all(np.isfinite(arr)):
-                bad = np.argwhere(~np.isfinite(np.asarray(arr, dtype=float)))
-                raise InputError(source, f"non-finite values (first at index {tuple(bad[0])})", key)
+                bad = tuple(int(i) for i in np.argwhere(~np.isfinite(np.asarray(arr, dtype=float)))[0])
+                raise InputError(source, f"non-finite value at index {bad}", key)
         if t < 2:
             raise InputError(source, f"a sequence needs at least 2 frames, got {t}")
-        if not (self.fps > 0):
+        if not (np.isfinite(self.fps) and self.fps > 0):
             raise InputError(source, f"fps must be positive, got {self.fps}", "fps")
+        steps = np.diff(np.asarray(self.frame_times_s, float))
+        if np.any(steps <= 0):
+            i = int(np.argmax(steps <= 0)) + 1
+            raise InputError(source, f"frame times must increase: frame {i} at {self.frame_times_s[i]:.6g} s "
+                                     f"follows {self.frame_times_s[i - 1]:.6g} s", "frame_times_s")
         if not np.isfinite(self.obj.scale) or self.obj.scale <= 0:
             raise InputError(source, f"object scale must be positive, got {self.obj.scale}", "obj.scale")
+        rot = np.asarray(self.obj.rot, float)
+        err = np.linalg.norm(np.einsum("tji,tjk->tik", rot, rot) - np.eye(3), axis=(1, 2))
+        det = np.linalg.det(rot)
+        bad = (err > ROTATION_TOL) | (det <= 0)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise InputError(source, f"frame {i} is not a rotation (|R^T R - I| = {err[i]:.3g}, tolerance "
+                                     f"{ROTATION_TOL:g}; det {det[i]:.3g}, expected +1)", "obj.rot")
         return self
 
     def slice(self, start: int, stop: int) -> "HOISequence":

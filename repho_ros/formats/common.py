@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
+from repho_ros import fileio
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
 from repho_ros.formats.checks import as_float, check_finite, finite_rows, warn
@@ -91,33 +91,13 @@ def resolve_template(name: str, object_dir, data_path: Path, source) -> tuple[tr
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``data`` to ``path`` atomically (:func:`repho_ros.fileio.atomic_write`)."""
+    return fileio.atomic_write(path, data)
 
 
 def atomic_write(path: Path, writer) -> Path:
-    """Call ``writer(tmp_path)`` then rename the result onto ``path`` (never a half-written file)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        writer(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Call ``writer(tmp_path)`` then rename the result onto ``path`` (:func:`repho_ros.fileio.atomic_write`)."""
+    return fileio.atomic_write(path, writer)
 
 
 def centred_object(seq: HOISequence, bake_scale: bool) -> tuple[trimesh.Trimesh, np.ndarray, float]:

@@ -61,9 +61,6 @@ def json_text(results: dict[str, dict]) -> str:
 
 def write_atomic(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` to ``path`` via a temporary file and rename (never leaves a partial file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-    return path
+    from repho_ros.fileio import atomic_write
+
+    return atomic_write(path, text)

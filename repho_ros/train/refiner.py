@@ -319,7 +319,6 @@ class Refiner:
     def save(self, path: str | os.PathLike) -> Path:
         """Write policies, buffer, reference, RNG states and curves to ``path`` atomically."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         mask, qpos, qvel, _ = self.buffer.updated_states()
         state = {
             "format": CHECKPOINT_FORMAT, "sequence": self.seq.name, "num_frames": self.seq.num_frames,
@@ -334,10 +333,9 @@ class Refiner:
             "average": None if self.average is None else self.average.state,
             "best": None if self.best is None else self.best.to_dict(),
         }
-        tmp = path.with_name(path.name + ".tmp")
-        torch.save(state, tmp)
-        os.replace(tmp, path)
-        return path
+        from repho_ros.fileio import atomic_write
+
+        return atomic_write(path, lambda tmp: torch.save(state, tmp))
 
     def load_state(self, path: str | os.PathLike, weights_only: bool = False) -> None:
         """Restore a checkpoint written by :meth:`save` (``weights_only``: just the policies)."""
