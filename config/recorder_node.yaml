@@ -16,5 +16,5 @@
     stop_grace_s: 5.0
     # MCAP chunk size [KiB] (data is compressed and written chunk by chunk)
     chunk_size_kb: 256
-    # write the open chunk to disk at least this often [s]
-    flush_period_s: 1.0
+    # write the open chunk to disk at least this often [s] (a crash loses at most that much)
+    flush_period_s: 0.25

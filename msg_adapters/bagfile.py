@@ -23,10 +23,13 @@ from typing import IO, Iterator
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Channel, Header, Message, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
+from repho_ros.fileio import atomic_write, check_writable
 from msg_adapters import schemas
 from msg_adapters.stream import SequenceAssembler, SequenceEncoder
 from msg_adapters.topics import FRAMES, LATCHED, SEQUENCE_TOPICS, split_topic
@@ -63,12 +66,21 @@ class BagWriter:
     Args:
         output: file path or binary stream.
         chunk_size: bytes per chunk (smaller = less held in memory before it reaches the file).
+        exclusive: a path must not exist yet (InputError otherwise; it is never truncated).
     """
 
     def __init__(self, output: str | os.PathLike | IO[bytes], chunk_size: int = 256 * 1024,
-                 compression: CompressionType = CompressionType.ZSTD):
+                 compression: CompressionType = CompressionType.ZSTD, exclusive: bool = False):
         self._own = not hasattr(output, "write")
-        self._stream = open(output, "wb") if self._own else output
+        if self._own:
+            try:  # exclusive: never truncate an existing file (a crashed recording's only copy)
+                self._stream = open(output, "xb" if exclusive else "wb")
+            except FileExistsError:
+                raise InputError(output, "already exists; not overwritten") from None
+            except OSError as exc:
+                raise InputError(output, f"cannot write ({exc.strerror})") from None
+        else:
+            self._stream = output
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile="ros2", library="repho_ros")
         self._schemas: dict[str, int] = {}
@@ -125,24 +137,21 @@ def write_sequence_bag(path: str | os.PathLike, sequences: dict[str, HOISequence
     path = Path(path)
     if path.suffix != ".mcap":
         path = path.with_name(path.name + ".mcap")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".part")
-    writer = BagWriter(tmp)
-    try:
-        for ns, seq in sequences.items():
-            enc = SequenceEncoder(seq.validate(ns), ns, start_stamp_ns, with_markers=with_markers)
-            for msg in enc.all_messages():
-                if not writer.has_topic(msg.topic):
-                    sub = split_topic(msg.topic)[1]
-                    writer.add_topic(msg.topic, msg.type, [sequence_qos(SEQUENCE_TOPICS[sub][1], seq.num_frames)])
-                writer.write(msg.topic, msg.data, msg.stamp_ns)
-        writer.finish()
-        os.replace(tmp, path)
-    finally:
-        writer.finish()
-        if tmp.exists():
-            tmp.unlink()
-    return path
+
+    def write(tmp: Path) -> None:
+        writer = BagWriter(tmp)
+        try:
+            for ns, seq in sequences.items():
+                enc = SequenceEncoder(seq.validate(ns), ns, start_stamp_ns, with_markers=with_markers)
+                for msg in enc.all_messages():
+                    if not writer.has_topic(msg.topic):
+                        sub = split_topic(msg.topic)[1]
+                        writer.add_topic(msg.topic, msg.type, [sequence_qos(SEQUENCE_TOPICS[sub][1], seq.num_frames)])
+                    writer.write(msg.topic, msg.data, msg.stamp_ns)
+        finally:
+            writer.finish()
+
+    return atomic_write(path, write)
 
 
 @dataclass
@@ -155,16 +164,121 @@ class RawMessage:
     schema_text: str
 
 
+_MAGIC = b"\x89MCAP0\r\n"
+_ERRORS = (McapError, ValueError, EOFError, struct.error, OSError, KeyError, IndexError)
+
+
 def _open_error(path: Path, exc: Exception) -> InputError:
     return InputError(path, f"corrupt or truncated MCAP file ({exc.__class__.__name__}: {exc})")
 
 
-def read_messages(path: str | os.PathLike, topics: list[str] | None = None) -> Iterator[RawMessage]:
-    """All messages (log-time order) of an MCAP file, raw; raises :class:`InputError` on a bad file."""
-    path = Path(path)
+def _is_codec_error(exc: Exception) -> bool:
+    """Decompression errors of garbled chunks come in library-specific types."""
+    return exc.__class__.__module__.split(".")[0] in ("zstandard", "zstd", "lz4", "mcap")
+
+
+def _check_path(path: Path) -> None:
+    if path.is_dir():
+        raise InputError(path, "is a folder, expected an MCAP file (.mcap); rosbag2 folders hold one: pass that file")
     if not path.is_file():
         raise InputError(path, "bag file not found")
-    _errors = (McapError, ValueError, EOFError, struct.error, OSError, KeyError, IndexError)
+
+
+def is_complete(path: str | os.PathLike) -> bool:
+    """True if the MCAP file was finished (it ends with the footer's magic); a crashed recording's
+    ``.part`` is not, and is read by :func:`read_messages` up to its last complete chunk."""
+    path = Path(path)
+    _check_path(path)
+    with open(path, "rb") as f:
+        size = f.seek(0, os.SEEK_END)
+        if size < 2 * len(_MAGIC):
+            return False
+        f.seek(size - len(_MAGIC))
+        return f.read(len(_MAGIC)) == _MAGIC
+
+
+@dataclass
+class Salvage:
+    """What :func:`salvage_records` read from an unfinished MCAP file."""
+
+    schemas: dict      # id -> mcap Schema
+    channels: dict     # id -> mcap Channel
+    messages: list     # mcap Message records of complete chunks, in file order
+    read_bytes: int    # bytes up to the end of the last complete record
+    total_bytes: int
+    stopped_by: str    # why reading stopped ("" at a clean end)
+
+
+def salvage_records(path: str | os.PathLike) -> Salvage:
+    """Read an unfinished (crashed) MCAP file sequentially, keeping everything in complete records.
+
+    Chunks are written whole and carry a CRC, so a chunk cut by the crash (or garbled) ends the read;
+    the messages of every earlier chunk are kept. Raises InputError when not even the MCAP header is there.
+    """
+    path = Path(path)
+    _check_path(path)
+    total = path.stat().st_size
+    schemas_: dict = {}
+    channels: dict = {}
+    messages: list = []
+    read_bytes, stopped_by = 0, ""
+    with open(path, "rb") as f:
+        reader = StreamReader(f, validate_crcs=True, record_size_limit=max(total, 1))
+        try:
+            for rec in reader.records:
+                if isinstance(rec, Header):
+                    if rec.profile != "ros2":
+                        raise InputError(path, f"MCAP profile is {rec.profile!r}, expected 'ros2'", "header.profile")
+                elif isinstance(rec, Schema):
+                    schemas_[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message):
+                    messages.append(rec)
+                read_bytes = f.tell()
+        except InputError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - the cut: EndOfFile, a bad length or CRC, a codec error
+            if not isinstance(exc, _ERRORS) and not _is_codec_error(exc):
+                raise
+            stopped_by = exc.__class__.__name__
+            if read_bytes == 0 and not messages and not channels:
+                raise _open_error(path, exc) from None
+    return Salvage(schemas_, channels, messages, read_bytes, total, stopped_by)
+
+
+def _salvaged_messages(path: Path, topics: list[str] | None) -> Iterator[RawMessage]:
+    got = salvage_records(path)
+    rows = []
+    for m in got.messages:
+        ch = got.channels.get(m.channel_id)
+        if ch is None or (topics is not None and ch.topic not in topics):
+            continue
+        sc = got.schemas.get(ch.schema_id)
+        rows.append((m, ch, sc))
+    rows.sort(key=lambda r: r[0].log_time)  # stable: file order among equal times
+    for m, ch, sc in rows:
+        yield _raw(path, sc, ch, m)
+
+
+def _raw(path: Path, schema, channel, message) -> RawMessage:
+    if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
+        raise InputError(path, f"not a ros2msg/cdr channel (schema encoding {getattr(schema, 'encoding', None)!r}, "
+                               f"message encoding {channel.message_encoding!r})", channel.topic)
+    return RawMessage(channel.topic, schemas.full_type(schema.name), message.log_time, message.publish_time,
+                      message.data, schema.data.decode(errors="replace"))
+
+
+def read_messages(path: str | os.PathLike, topics: list[str] | None = None) -> Iterator[RawMessage]:
+    """All messages (log-time order) of an MCAP file, raw; raises :class:`InputError` on a bad file.
+
+    An unfinished file (a crashed recording's ``.part``, :func:`is_complete` False) is read up to its
+    last complete chunk (:func:`salvage_records`).
+    """
+    path = Path(path)
+    if not is_complete(path):
+        yield from _salvaged_messages(path, topics)
+        return
     try:
         with open(path, "rb") as f:
             reader = make_reader(f)
@@ -172,35 +286,100 @@ def read_messages(path: str | os.PathLike, topics: list[str] | None = None) -> I
             if header.profile != "ros2":
                 raise InputError(path, f"MCAP profile is {header.profile!r}, expected 'ros2'", "header.profile")
             for schema, channel, message in reader.iter_messages(topics=topics):
-                if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
-                    raise InputError(path, f"not a ros2msg/cdr channel (schema encoding "
-                                     f"{getattr(schema, 'encoding', None)!r}, message encoding "
-                                     f"{channel.message_encoding!r})", channel.topic)
-                yield RawMessage(channel.topic, schemas.full_type(schema.name), message.log_time, message.publish_time,
-                                 message.data, schema.data.decode(errors="replace"))
+                yield _raw(path, schema, channel, message)
     except InputError:
         raise
-    except _errors as exc:
+    except _ERRORS as exc:
         raise _open_error(path, exc) from None
-    except Exception as exc:  # decompression errors of garbled chunks come in library-specific types
-        if exc.__class__.__module__.split(".")[0] in ("zstandard", "zstd", "lz4", "mcap"):
+    except Exception as exc:
+        if _is_codec_error(exc):
             raise _open_error(path, exc) from None
         raise
 
 
+def recover_bag(part: str | os.PathLike, output: str | os.PathLike | None = None, overwrite: bool = False) -> dict:
+    """Write a finished, indexed MCAP from a crashed recording's ``.part`` (everything up to its last
+    complete chunk, in log-time order). The ``.part`` itself is left as it is.
+
+    Args:
+        part: the unfinished file.
+        output: the finished file (default: ``part`` without ``.part``; ``<name>.recovered.mcap`` for a
+            file that has no ``.part`` suffix).
+        overwrite: replace an existing ``output`` (otherwise InputError).
+    Returns:
+        ``{"output", "messages", "topics", "read_bytes", "total_bytes", "stopped_by"}``.
+    """
+    part = Path(part)
+    if output is None:
+        output = part.with_name(part.name[: -len(".part")]) if part.name.endswith(".part") else \
+            part.with_name(part.stem + ".recovered.mcap")
+    output = Path(output)
+    if output.resolve() == part.resolve():
+        raise InputError(output, "the recovered file must not replace the .part it is read from", "--out")
+    if output.exists() and not overwrite:
+        raise InputError(output, "already exists (pass --overwrite to replace it)", "--out")
+    check_writable(output, "--out")
+    got = salvage_records(part)
+    order = sorted(range(len(got.messages)), key=lambda i: got.messages[i].log_time)
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            w = Writer(f, compression=CompressionType.ZSTD)
+            w.start(profile="ros2", library="repho_ros recover")
+            schema_ids = {sid: w.register_schema(sc.name, sc.encoding, sc.data) for sid, sc in got.schemas.items()}
+            channel_ids = {cid: w.register_channel(ch.topic, ch.message_encoding, schema_ids.get(ch.schema_id, 0),
+                                                   dict(ch.metadata)) for cid, ch in got.channels.items()}
+            for i in order:
+                m = got.messages[i]
+                if m.channel_id in channel_ids:
+                    w.add_message(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
+            w.finish()
+
+    atomic_write(output, write)
+    topics = Counter(got.channels[m.channel_id].topic for m in got.messages if m.channel_id in got.channels)
+    return {"output": str(output), "messages": sum(topics.values()), "topics": dict(topics),
+            "read_bytes": got.read_bytes, "total_bytes": got.total_bytes, "stopped_by": got.stopped_by}
+
+
 def bag_info(path: str | os.PathLike) -> dict:
-    """``{"path", "messages", "start_ns", "end_ns", "topics": {topic: {"type", "count"}}, "sequences": [ns]}``."""
+    """``{"path", "complete", "messages", "start_ns", "end_ns", "topics": {topic: {"type", "count"}},
+    "sequences": [ns]}``; ``complete`` False for an unfinished recording (read up to its last complete chunk)."""
     counts: Counter = Counter()
     types: dict[str, str] = {}
     start = end = None
+    complete = is_complete(path)
     for msg in read_messages(path):
         counts[msg.topic] += 1
         types.setdefault(msg.topic, msg.type)
         start = msg.log_time_ns if start is None else min(start, msg.log_time_ns)
         end = msg.log_time_ns if end is None else max(end, msg.log_time_ns)
     sequences = sorted({s[0] for t in types if (s := split_topic(t)) and s[1] == "sequence_info"})
-    return {"path": str(path), "messages": sum(counts.values()), "start_ns": start, "end_ns": end,
-            "topics": {t: {"type": types[t], "count": counts[t]} for t in sorted(types)}, "sequences": sequences}
+    return {"path": str(path), "complete": complete, "messages": sum(counts.values()), "start_ns": start,
+            "end_ns": end, "topics": {t: {"type": types[t], "count": counts[t]} for t in sorted(types)},
+            "sequences": sequences}
+
+
+def assemble(path: str | os.PathLike, namespaces: list[str] | None = None) -> dict[str, SequenceAssembler]:
+    """Every sequence namespace of a bag fed into a :class:`SequenceAssembler` (complete or not):
+    ``{namespace: assembler}``. Raises InputError for a bad file or a topic of the wrong type."""
+    path = Path(path)
+    assemblers: dict[str, SequenceAssembler] = {}
+    for msg in read_messages(path):
+        split = split_topic(msg.topic)
+        if split is None:
+            continue
+        ns, sub = split
+        if namespaces is not None and ns not in namespaces:
+            continue
+        expected = SEQUENCE_TOPICS[sub][0]
+        if msg.type != expected:
+            raise InputError(path, f"topic has type {msg.type}, expected {expected}", msg.topic)
+        asm = assemblers.setdefault(ns, SequenceAssembler(ns))
+        try:
+            asm.add(msg.topic, msg.data)
+        except InputError as exc:
+            raise InputError(path, exc.problem, msg.topic) from None
+    return assemblers
 
 
 def read_sequences(path: str | os.PathLike, namespaces: list[str] | None = None) -> dict[str, HOISequence]:
@@ -212,26 +391,9 @@ def read_sequences(path: str | os.PathLike, namespaces: list[str] | None = None)
         InputError: bad file; no sequence; a topic with the wrong type; frames missing.
     """
     path = Path(path)
-    assemblers: dict[str, SequenceAssembler] = {}
-    found: set[str] = set()
-    for msg in read_messages(path):
-        split = split_topic(msg.topic)
-        if split is None:
-            continue
-        ns, sub = split
-        if namespaces is not None and ns not in namespaces:
-            continue
-        expected = SEQUENCE_TOPICS[sub][0]
-        if msg.type != expected:
-            raise InputError(path, f"topic has type {msg.type}, expected {expected}", msg.topic)
-        if sub == "sequence_info":
-            found.add(ns)
-        asm = assemblers.setdefault(ns, SequenceAssembler(ns))
-        try:
-            asm.add(msg.topic, msg.data)
-        except InputError as exc:
-            raise InputError(path, exc.problem, msg.topic) from None
-    wanted = namespaces if namespaces is not None else sorted(found)
+    assemblers = assemble(path, namespaces)
+    found = sorted(ns for ns, asm in assemblers.items() if asm.info is not None)
+    wanted = namespaces if namespaces is not None else found
     if not wanted:
         raise InputError(path, "no HOI sequence in this bag (no <namespace>/sequence_info topic); topics: "
                          f"{sorted({m for m in assemblers})}")
@@ -245,3 +407,19 @@ def read_sequences(path: str | os.PathLike, namespaces: list[str] | None = None)
         except InputError as exc:
             raise InputError(path, exc.problem, exc.source) from None
     return out
+
+
+def read_bag_sequence(path: str | os.PathLike, namespace: str = "/repho/kinematic") -> HOISequence:
+    """The one sequence under ``namespace`` of a bag (validated); InputError naming the namespaces present
+    when it is not there."""
+    path = Path(path)
+    assemblers = assemble(path)
+    present = sorted(ns for ns, asm in assemblers.items() if asm.info is not None)
+    if namespace not in present:
+        what = f"the bag has {', '.join(present)}" if present else "the bag holds no sequence"
+        raise InputError(path, f"no sequence under {namespace}; {what}", "--namespace")
+    try:
+        seq = assemblers[namespace].to_sequence()
+    except InputError as exc:
+        raise InputError(path, exc.problem, exc.source) from None
+    return seq.validate(f"{path}:{namespace}")

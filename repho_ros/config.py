@@ -83,7 +83,7 @@ def from_dict(cls: type[T], data: dict | None, source: str = "<dict>") -> T:
         if dataclasses.is_dataclass(typ):
             kwargs[f.name] = from_dict(typ, val, f"{source}.{f.name}")
         else:
-            kwargs[f.name] = _coerce(val, typ, f"{source}.{f.name}")
+            kwargs[f.name] = _coerce(val, typ, f"{source}.{f.name}", _default_of(f))
     return cls(**kwargs)
 
 
@@ -99,16 +99,87 @@ def from_flat(cls: type[T], flat: dict[str, Any], source: str = "<params>") -> T
     return from_dict(cls, nested, source)
 
 
-def _coerce(val: Any, typ: Any, source: str) -> Any:
-    origin = typing.get_origin(typ)
-    if typ is float and isinstance(val, (int, float)) and not isinstance(val, bool):
-        return float(val)
-    if typ is int and isinstance(val, bool):
-        raise InputError(source, f"expected int, got bool {val}")
-    if origin in (list, tuple) and isinstance(val, (list, tuple)):
-        return origin(val)
-    if typ in (int, str, bool) and not isinstance(val, typ):
-        raise InputError(source, f"expected {typ.__name__}, got {type(val).__name__} {val!r}")
+def _default_of(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
+
+
+def _type_text(typ: Any, default: Any = None) -> str:
+    """``float``, ``list of int``, ``tuple of 2 float``: how the error line names a field's type."""
+    origin = typing.get_origin(typ) or typ
+    if origin in (list, tuple):
+        elem = _element_type(typ, default)
+        size = f"{len(default)} " if origin is tuple and isinstance(default, tuple) else ""
+        return f"{origin.__name__} of {size}{elem.__name__ if elem else 'values'}"
+    return getattr(typ, "__name__", str(typ))
+
+
+def _element_type(typ: Any, default: Any) -> type | None:
+    """Element type of a list/tuple field: from ``list[int]`` / ``tuple[float, ...]``, else from the default's items."""
+    args = [a for a in typing.get_args(typ) if a is not Ellipsis]
+    if args and args[0] in (int, float, str, bool):
+        return args[0]
+    kinds = {type(v) for v in (default or ())}
+    if kinds == {int, float}:
+        return float
+    return kinds.pop() if len(kinds) == 1 and next(iter(kinds)) in (int, float, str, bool) else None
+
+
+def _scalar(val: Any, typ: type) -> Any:
+    """``val`` as ``typ`` (int, float, str, bool), or raise ValueError. Numbers in text (YAML reads ``1e-3``
+    as text) are accepted for floats; an integral float for an int; bool is never a number."""
+    if typ is bool:
+        if isinstance(val, bool):
+            return val
+    elif typ is str:
+        if isinstance(val, str):
+            return val
+    elif isinstance(val, bool):
+        pass
+    elif typ is float:
+        if isinstance(val, (int, float)):
+            return float(val)
+        if isinstance(val, str):
+            return float(val.strip())  # ValueError on text that is no number
+    elif typ is int:
+        if isinstance(val, int):
+            return val
+        if isinstance(val, float) and val.is_integer():
+            return int(val)
+    raise ValueError
+
+
+def _coerce(val: Any, typ: Any, source: str, default: Any = None) -> Any:
+    """``val`` as the field type ``typ`` (list/tuple items typed from the annotation or the default), or an
+    InputError naming ``source`` (the parameter), the expected type and the value."""
+    origin = typing.get_origin(typ) or typ
+
+    def fail() -> InputError:
+        return InputError(source, f"expected {_type_text(typ, default)}, got {type(val).__name__} {val!r}")
+
+    if origin in (list, tuple):
+        if not isinstance(val, (list, tuple)):
+            raise fail()
+        elem = _element_type(typ, default)
+        if origin is tuple and isinstance(default, tuple) and len(val) != len(default):
+            raise fail()
+        try:
+            items = [v if elem is None else _scalar(v, elem) for v in val]
+        except ValueError:
+            raise fail() from None
+        return origin(items)
+    if origin is dict:
+        if not isinstance(val, dict):
+            raise fail()
+        return val
+    if typ in (int, float, str, bool):
+        try:
+            return _scalar(val, typ)
+        except ValueError:
+            raise fail() from None
     return val
 
 
@@ -130,6 +201,8 @@ def load_config(cls: type[T], path: str | os.PathLike | None = None, node: str |
         data = yaml.safe_load(path.read_text()) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise InputError(path, f"cannot read YAML config: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError(path, f"expected a YAML mapping of settings, got {type(data).__name__}")
     if node is not None:
         data = data.get(node, data.get("/" + node.lstrip("/"), data.get(node.lstrip("/"), {})))
     data = data.get("ros__parameters", data)

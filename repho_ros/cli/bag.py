@@ -1,8 +1,11 @@
 """``repho bag info|export|import|make-samples``: MCAP bags <-> sequence files (no ROS needed).
 
-- ``info BAG``: topics, types, message counts, the sequences in it.
+- ``info BAG``: topics, types, message counts, the sequences in it (an incomplete sequence is
+  described with what it lacks; a crashed recording's ``.part`` is read up to its last complete chunk).
 - ``export BAG --out SEQ.npz [--namespace NS]``: rebuild one sequence (default: the refined one if
   present, else the kinematic one) and write it in the project format.
+- ``recover FILE.part [--out BAG.mcap]``: a crashed recording -> a finished, indexed bag of everything
+  up to the last complete chunk.
 - ``import SEQ --out BAG.mcap [--namespace NS] [--gt GT]``: write a sequence file (any supported
   format) as a bag of reconstructions the publisher can replay, optionally with the ground truth
   under ``/repho/ground_truth``.
@@ -43,6 +46,10 @@ def add_parser(sub) -> None:
     imp.add_argument("--object-dir", default=None, help="object templates for real formats")
     imp.add_argument("--start-stamp-s", type=float, default=0.0, help="stamp of the first frame [s]")
     imp.add_argument("--markers", action="store_true", help="also store the MarkerArray per frame (larger)")
+    rec = cmds.add_parser("recover", help="crashed recording (.part) -> finished bag up to the last complete chunk")
+    rec.add_argument("part", help="the unfinished recording (OUTPUT.mcap.part)")
+    rec.add_argument("--out", default=None, help="finished bag (default: the name without .part)")
+    rec.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     mk = cmds.add_parser("make-samples", help="write the bundled synthetic sample bags")
     mk.add_argument("--out", default="bags")
     mk.add_argument("--only", nargs="*", default=None, help="sample names to write (default all)")
@@ -50,28 +57,52 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    return {"info": cmd_info, "export": cmd_export, "import": cmd_import, "make-samples": cmd_make_samples}[
-        args.bag_command](args)
+    return {"info": cmd_info, "export": cmd_export, "import": cmd_import, "recover": cmd_recover,
+            "make-samples": cmd_make_samples}[args.bag_command](args)
+
+
+def describe_sequences(path: str) -> dict:
+    """``{namespace: summary}`` of every sequence in a bag; an incomplete one says what it lacks."""
+    from msg_adapters.bagfile import assemble
+
+    out = {}
+    for ns, asm in assemble(path).items():
+        if asm.info is None:
+            continue
+        info = asm.info
+        entry = {"name": info["name"], "frames": int(info["num_frames"]), "fps": float(info["fps"]),
+                 "object": info["obj_name"], "complete": asm.complete, "frames_received": asm.num_frames_received}
+        if asm.complete:
+            seq = asm.to_sequence()
+            entry["valid_frames"] = int(seq.valid.sum())
+        else:
+            entry["missing"] = {k: (len(v) if isinstance(v, list) else "all") for k, v in asm.missing().items()}
+        out[ns] = entry
+    return out
 
 
 def cmd_info(args) -> int:
-    from msg_adapters.bagfile import bag_info, read_sequences
+    from msg_adapters.bagfile import bag_info
 
     info = bag_info(args.bag)
-    seqs = read_sequences(args.bag) if info["sequences"] else {}
-    info["sequence_summary"] = {ns: {"name": s.name, "frames": s.num_frames, "fps": s.fps, "object": s.obj.name,
-                                     "valid_frames": int(s.valid.sum())} for ns, s in seqs.items()}
+    info["sequence_summary"] = describe_sequences(args.bag) if info["sequences"] else {}
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
     dur = 0.0 if info["start_ns"] is None else (info["end_ns"] - info["start_ns"]) / 1e9
-    print(f"{info['path']}: {info['messages']} messages, {dur:.2f} s")
+    state = "" if info["complete"] else " (unfinished recording: read up to its last complete chunk; " \
+                                        "'repho bag recover' writes a finished copy)"
+    print(f"{info['path']}: {info['messages']} messages, {dur:.2f} s{state}")
     width = max([len(t) for t in info["topics"]] + [5])
     for t, v in info["topics"].items():
         print(f"  {t:<{width}}  {v['type']:<40} {v['count']:6d}")
     for ns, s in info["sequence_summary"].items():
-        print(f"  sequence {ns}: {s['name']}, {s['frames']} frames at {s['fps']:g} fps, object {s['object']}, "
-              f"{s['valid_frames']} valid")
+        head = f"  sequence {ns}: {s['name']}, {s['frames']} frames at {s['fps']:g} fps, object {s['object']}"
+        if s["complete"]:
+            print(f"{head}, {s['valid_frames']} valid")
+        else:
+            lacks = ", ".join(f"{k} {v}" if v == "all" else f"{v} {k}" for k, v in s["missing"].items())
+            print(f"{head}, incomplete: {s['frames_received']} of {s['frames']} frames received (missing: {lacks})")
     return 0
 
 
@@ -86,39 +117,52 @@ def pick_namespace(available: list[str], wanted: str | None, source: str) -> str
             return ns
     if len(available) == 1:
         return available[0]
-    raise InputError(source, f"several sequences {available}; choose one with --namespace", "--namespace")
+    if not available:
+        raise InputError(source, "the bag holds no sequence (no <namespace>/sequence_info topic)")
+    raise InputError(source, f"several sequences ({', '.join(available)}); choose one with --namespace",
+                     "--namespace")
 
 
 def cmd_export(args) -> int:
-    from msg_adapters.bagfile import bag_info, read_sequences
+    from msg_adapters.bagfile import bag_info, read_bag_sequence
     from repho_ros.data.io_repho import save_sequence
+    from repho_ros.fileio import check_writable
 
+    check_writable(args.out, "--out")
     ns = pick_namespace(bag_info(args.bag)["sequences"], args.namespace, args.bag)
-    seq = read_sequences(args.bag, [ns])[ns]
+    seq = read_bag_sequence(args.bag, ns)
     out = save_sequence(seq, args.out)
     print(f"wrote {out}: {seq.name} ({ns}), {seq.num_frames} frames")
     return 0
 
 
-def load_input(path: str, object_dir: str | None = None):
-    """Read any supported sequence format (the project's own format until the real loaders exist)."""
-    try:
-        from repho_ros.formats import load_any
-    except ImportError:
-        from repho_ros.data.io_repho import load_sequence
+def load_input(path: str, object_dir: str | None = None, namespace: str = "/repho/kinematic"):
+    """Read any supported sequence file, an MCAP bag included (its ``namespace``)."""
+    from repho_ros.cli.refine import load_input as load
 
-        return load_sequence(path)
-    return load_any(path, object_dir=object_dir)
+    return load(path, object_dir, namespace)
 
 
 def cmd_import(args) -> int:
     from msg_adapters.bagfile import write_sequence_bag
+    from repho_ros.fileio import check_writable
 
+    check_writable(args.out, "--out")
     seqs = {args.namespace: load_input(args.input, args.object_dir)}
     if args.gt:
-        seqs["/repho/ground_truth"] = load_input(args.gt, args.object_dir)
+        seqs["/repho/ground_truth"] = load_input(args.gt, args.object_dir, "/repho/ground_truth")
     out = write_sequence_bag(args.out, seqs, int(round(args.start_stamp_s * 1e9)), with_markers=args.markers)
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB): " + ", ".join(f"{ns} {s.name}" for ns, s in seqs.items()))
+    return 0
+
+
+def cmd_recover(args) -> int:
+    from msg_adapters.bagfile import recover_bag
+
+    r = recover_bag(args.part, args.out, args.overwrite)
+    cut = f"; the last {r['total_bytes'] - r['read_bytes']} bytes (an unfinished chunk) were lost" \
+        if r["read_bytes"] < r["total_bytes"] else ""
+    print(f"wrote {r['output']}: {r['messages']} messages on {len(r['topics'])} topics from {args.part}{cut}")
     return 0
 
 

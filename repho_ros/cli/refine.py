@@ -1,4 +1,9 @@
-"""``repho refine INPUT --out OUT``: train the tracking policies on one sequence and write the result."""
+"""``repho refine INPUT --out OUT``: train the tracking policies on one sequence and write the result.
+
+The run folder and the output are locked for the run (a second run on them exits at once naming the
+first). SIGINT / SIGTERM finish the current iteration, write the best refined output so far and exit
+130 / 143; ``--resume`` then continues from the last checkpoint boundary, exactly as if uninterrupted.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +17,7 @@ from repho_ros.errors import InputError
 def add_parser(sub) -> None:
     p = sub.add_parser("refine", help="refine a noisy reconstruction by RL tracking in MuJoCo",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("input", help="sequence file (project .npz, VisTracker .pkl, BEHAVE/InterCap dir)")
+    p.add_argument("input", help="sequence file (project .npz, VisTracker .pkl, BEHAVE/InterCap dir, MCAP bag)")
     p.add_argument("--out", required=True, help="refined sequence (.npz, project format)")
     p.add_argument("--preset", default="cpu", help="preset in config/refine.yaml (cpu, test)")
     p.add_argument("--config", default=None, help="another refine.yaml")
@@ -29,6 +34,7 @@ def add_parser(sub) -> None:
     p.add_argument("--init-policy", default=None, help="checkpoint to start the policies from (fine-tuning); "
                    "default: the preset's refine.init_policy; 'none' = from scratch")
     p.add_argument("--object-dir", default=None, help="object templates for real formats (BEHAVE layout)")
+    p.add_argument("--namespace", default="/repho/kinematic", help="sequence namespace of an MCAP input")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
     p.set_defaults(func=run)
 
@@ -48,23 +54,41 @@ def format_progress(stats: dict) -> str:
             f" | updated {100 * stats['coverage']:3.0f}% | ETA {eta_txt}")
 
 
-def load_input(path: str, object_dir: str | None = None):
-    """Read any supported sequence format."""
-    try:
-        from repho_ros.formats import load_any
-    except ImportError:  # pragma: no cover - formats always ship; keeps the CLI usable on project files
-        from repho_ros.data.io_repho import load_sequence
+def load_input(path: str, object_dir: str | None = None, namespace: str = "/repho/kinematic"):
+    """Read any supported sequence: project .npz, VisTracker .pkl, BEHAVE/InterCap folder, or the
+    ``namespace`` sequence of an MCAP bag (a crashed recording's ``.part`` up to its last complete chunk)."""
+    if str(path).endswith((".mcap", ".mcap.part")):
+        from msg_adapters.bagfile import read_bag_sequence
 
-        return load_sequence(path)
+        return read_bag_sequence(path, namespace)
+    from repho_ros.formats import load_any
+
     return load_any(path, object_dir=object_dir)
 
 
-def run(args) -> int:
-    from repho_ros.data.io_repho import save_sequence
-    from repho_ros.train.config import load_refine_config
-    from repho_ros.train.refiner import Refiner
+def one_line(exc: InputError) -> InputError:
+    """``exc`` with its problem cut to the first line (+ how many more): torch's state-dict errors span many."""
+    lines = [ln.strip() for ln in exc.problem.splitlines() if ln.strip()]
+    if len(lines) <= 1:
+        return exc
+    more = f" (and {len(lines) - 2} more)" if len(lines) > 2 else ""
+    return InputError(exc.source, f"{lines[0]} {lines[1]}{more}", exc.key)
 
-    seq = load_input(args.input, args.object_dir)
+
+def run(args) -> int:
+    from repho_ros.fileio import check_writable, exclusive_lock
+    from repho_ros.train.config import load_refine_config
+    from repho_ros.cli.stopping import StopSignals
+
+    if args.config and not Path(args.config).is_file():
+        raise InputError(args.config, "config file not found", "--config")
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        out = out.with_name(out.name + ".npz")
+    run_dir = Path(args.run_dir) if args.run_dir else out.with_name(out.stem + ".run")
+    check_writable(out, "--out")
+    check_writable(run_dir, "--run-dir", directory=True)
+    seq = load_input(args.input, args.object_dir, args.namespace)
     overrides: dict = {"refine": {}}
     if args.minutes is not None:
         overrides["refine"].update(max_seconds=60.0 * args.minutes, max_samples=0)
@@ -77,34 +101,69 @@ def run(args) -> int:
     elif args.init_policy is not None:
         overrides["refine"]["init_policy"] = "" if args.init_policy.lower() == "none" else args.init_policy
     cfg, env_cfg = load_refine_config(args.preset, args.config, args.ablation, overrides)
-    out = Path(args.out)
-    run_dir = Path(args.run_dir) if args.run_dir else out.with_name(out.stem + ".run")
-    run_dir.mkdir(parents=True, exist_ok=True)
+    with exclusive_lock(run_dir, "--run-dir", folder=True), exclusive_lock(out, "--out"), StopSignals() as stop:
+        return _refine(args, seq, cfg, env_cfg, out, run_dir, stop)
+
+
+def _refine(args, seq, cfg, env_cfg, out: Path, run_dir: Path, stop) -> int:
+    """Train (or resume) under the held locks; on a stop signal write the best output so far."""
+    from repho_ros.data.io_repho import save_sequence
+    from repho_ros.train.refiner import Refiner
+    from repho_ros.cli.stopping import StopMarker
+
     ckpt = run_dir / "checkpoint.pt"
+    marker = StopMarker(run_dir)
     refiner = Refiner(seq, cfg, env_cfg, seed=args.seed)
     log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
+    every = cfg.checkpoint_interval_iterations
+    stopped = False
     if args.policy:
-        refiner.load_state(args.policy, weights_only=True)
+        try:
+            refiner.load_state(args.policy, weights_only=True)
+        except InputError as exc:
+            raise one_line(exc) from None
     else:
         if args.resume:
-            if not ckpt.exists():
+            if ckpt.exists():
+                try:
+                    refiner.load_state(ckpt)
+                except InputError as exc:
+                    raise one_line(exc) from None
+                log(f"resumed at iteration {refiner.iteration} ({refiner.samples} samples)")
+            elif marker.exists():
+                log(f"no checkpoint yet ({marker.describe()}): starting from the beginning")
+            else:
                 raise InputError(ckpt, "no checkpoint to resume from")
-            refiner.load_state(ckpt)
-            log(f"resumed at iteration {refiner.iteration} ({refiner.samples} samples)")
+        marker.clear()
         log(f"refining {seq.name}: {seq.num_frames} frames, directions {refiner.directions}, "
             f"{cfg.num_envs} worlds x {cfg.num_steps_per_env} steps, budget "
             + (f"{cfg.max_samples} samples" if cfg.max_samples else f"{cfg.max_seconds / 60:.1f} min"))
-        try:
-            refiner.run(progress=lambda st: log(format_progress(st)), checkpoint_path=ckpt)
-        except KeyboardInterrupt:
-            refiner.save(ckpt)
-            print(f"interrupted; checkpoint in {ckpt} (continue with --resume)", file=sys.stderr)
-            return 130
+
+        def progress(stats: dict) -> None:
+            log(format_progress(stats))
+            # Checkpoints only at the run's boundaries (every N iterations, where all worlds restart):
+            # resuming from one reproduces the uninterrupted run exactly, also after a stop signal.
+            if every and refiner.iteration % every == 0:
+                refiner.save(ckpt)
+
+        refiner.run(progress=progress, stop_event=stop.event)
+        stopped = stop.is_set() and not refiner.finished  # a stop during the last iteration changes nothing
+        if not stopped and not (every and refiner.iteration % every == 0):
+            refiner.save(ckpt)  # budget spent off a boundary: the final state
         refiner.curves.write_csv(run_dir / "curves.csv")
         refiner.curves.write_png(run_dir / "curves.png", title=f"{seq.name} ({args.ablation})")
         refiner.buffer.plot(str(run_dir / "buffer.png"), seq.fps)
     refined, result = refiner.refine_sequence()
+    if stopped:
+        refined.meta["stopped_at_iteration"] = refiner.iteration
     save_sequence(refined, out)
-    print(f"wrote {out}: SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, "
-          f"{100 * result['valid_fraction']:.0f}% frames refined; run files in {run_dir}", flush=True)
+    summary = (f"SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, {100 * result['valid_fraction']:.0f}% frames "
+               f"refined; run files in {run_dir}")
+    if stopped:
+        resume_at = (refiner.iteration // every) * every if every else 0
+        marker.write(stop.signal_name, refiner.iteration, resume_at)
+        print(f"stopped by {stop.signal_name} after iteration {refiner.iteration}: wrote the best output so far to "
+              f"{out} ({summary}); --resume continues from iteration {resume_at}", file=sys.stderr, flush=True)
+        return stop.exit_code
+    print(f"wrote {out}: {summary}", flush=True)
     return 0

@@ -5,6 +5,7 @@ Only ``repho_ros/nodes`` imports rclpy; message contents are built and read in `
 
 from __future__ import annotations
 
+import array
 import dataclasses
 import importlib
 import os
@@ -86,7 +87,8 @@ def declare_config(node: Node, cls: type[T], prefix: str = "") -> T:
         value = param.value
         if isinstance(default, list) and value is None:
             value = []
-        values[name] = list(value) if isinstance(value, (list, tuple)) else value
+        # rclpy gives integer/double arrays as array.array: plain lists for the coercion in from_flat
+        values[name] = list(value) if isinstance(value, (list, tuple, array.array)) else value
     return from_flat(cls, values, f"{node.get_fully_qualified_name()} parameters")
 
 

@@ -42,7 +42,7 @@ class RecorderConfig:
     stop_on_topic: str = doc_field("", "finish and exit once this end-of-sequence topic was recorded; empty = run until SIGINT")
     stop_grace_s: float = doc_field(5.0, "after the stop topic, wait at most this long for the remaining frames [s]")
     chunk_size_kb: int = doc_field(256, "MCAP chunk size [KiB] (data is compressed and written chunk by chunk)")
-    flush_period_s: float = doc_field(1.0, "write the open chunk to disk at least this often [s]")
+    flush_period_s: float = doc_field(0.25, "write the open chunk to disk at least this often [s] (a crash loses at most that much)")
 
 
 @dataclass

@@ -9,7 +9,10 @@ Behaviour:
   already-sent frames of transient-local publishers are recorded), the way rosbag2 adapts to offers.
 - The file: ``<output>.part`` while recording, renamed to ``output`` when finished (SIGINT, SIGTERM,
   the stop topic, or shutdown), so a finished bag is always complete; chunks are flushed at least
-  every ``flush_period_s`` so a crash loses at most that much.
+  every ``flush_period_s`` so a crash loses at most that much: ``repho bag recover OUT.part`` (and
+  ``bag info`` / ``bag export``) read a crashed ``.part`` up to its last complete chunk. An existing
+  ``.part`` is never truncated: the recorder refuses with one line, or with ``overwrite`` moves it aside
+  (``<name>.aside-<n>.mcap.part``).
 - Bad input: an existing output without ``overwrite`` -> one error line, exit code 2, the existing
   file untouched. A publisher of another type on a recorded topic -> one error line naming the
   topic and both types; recording goes on with the first type (those messages cannot reach a
@@ -29,6 +32,7 @@ from pathlib import Path
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from repho_ros.errors import InputError
+from repho_ros.fileio import check_writable
 from repho_ros.nodes.common import RephoNode, declare_config, message_class, node_main
 from repho_ros.nodes.configs import RecorderConfig
 from msg_adapters.bagfile import BagWriter, qos_profile_dict
@@ -54,6 +58,23 @@ def resolve_output(output: str) -> Path:
     return path if path.suffix == ".mcap" else path.with_name(path.name + ".mcap")
 
 
+def keep_unfinished(part: Path, overwrite: bool, log=print) -> Path | None:
+    """Never truncate an existing ``.part`` (a crashed recording's only copy): without ``overwrite``
+    refuse with one line; with it, move the file aside to ``<stem>.aside-<n>.mcap.part`` and return that."""
+    if not part.exists():
+        return None
+    if not overwrite:
+        raise InputError(part, "an unfinished recording is in the way (a crashed run?); recover it with "
+                               f"'repho bag recover {part}', or set overwrite:=true to move it aside")
+    base = part.name[: -len(".mcap.part")] if part.name.endswith(".mcap.part") else part.stem
+    n = 1
+    while (aside := part.with_name(f"{base}.aside-{n}.mcap.part")).exists():
+        n += 1
+    os.replace(part, aside)
+    log(f"moved the unfinished recording {part} aside to {aside}")
+    return aside
+
+
 class RecorderNode(RephoNode):
     """Records matching topics; see the module doc."""
 
@@ -63,9 +84,12 @@ class RecorderNode(RephoNode):
         self.output = resolve_output(self.cfg.output)
         if self.output.exists() and not self.cfg.overwrite:
             raise InputError(self.output, "output bag already exists (set overwrite:=true to replace it)")
-        self.output.parent.mkdir(parents=True, exist_ok=True)
+        if not self.cfg.flush_period_s > 0:
+            raise InputError("flush_period_s", f"must be > 0 s, got {self.cfg.flush_period_s}")
+        check_writable(self.output, "output")
         self.part = self.output.with_name(self.output.name + ".part")
-        self.writer = BagWriter(self.part, chunk_size=max(1, self.cfg.chunk_size_kb) * 1024)
+        keep_unfinished(self.part, self.cfg.overwrite, self.get_logger().warning)
+        self.writer = BagWriter(self.part, chunk_size=max(1, self.cfg.chunk_size_kb) * 1024, exclusive=True)
         self.subs: dict[str, tuple[object, str]] = {}
         self.counts: Counter = Counter()
         self._warned: set[tuple[str, str]] = set()
@@ -75,7 +99,7 @@ class RecorderNode(RephoNode):
         self._last_subscribe = time.monotonic()
         self._last_flush = time.monotonic()
         self.create_timer(self.cfg.discovery_period_s, self._discover)
-        self.create_timer(0.1, self._housekeeping)
+        self.create_timer(min(0.1, self.cfg.flush_period_s / 2), self._housekeeping)
         self.get_logger().info(f"recording {self.cfg.topics} to {self.output}")
         self._discover()
 
