@@ -2,8 +2,9 @@
 
 ``repho eval --gt GT --pred A [--pred B ...] [--json OUT.json] [--csv OUT.csv] [--config cfg.yaml]``
 
-GT and each PRED are a sequence file or a directory of sequences; directory members are matched by
-name (file stem). Numbers are pooled over sequences frame-weighted (see ``repho_ros.metrics.totals``).
+GT and each PRED are a sequence file (an MCAP bag included: ``--gt-namespace``, ``--namespace``) or a
+directory of sequences; directory members are matched by name (file stem). Numbers are pooled over
+sequences frame-weighted (see ``repho_ros.metrics.totals``).
 Printed: Table 1 (each reconstruction on its own successful frames) and Table 2 (SR-B, SR-F and the
 3D metrics on the intersection of all reconstructions' successful frames), as in the paper.
 """
@@ -16,12 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from repho_ros.config import load_config
-from repho_ros.data.io_repho import load_sequence
 from repho_ros.errors import InputError
 from repho_ros.metrics import MetricsConfig, MetricTotals, compute_frame_metrics, totals_from_frames
 from repho_ros.metrics.report import TABLE1_KEYS, TABLE2_KEYS, csv_text, json_text, markdown_table, write_atomic
 
-_SEQ_SUFFIXES = (".npz", ".pkl", ".pickle")
+_SEQ_SUFFIXES = (".npz", ".pkl", ".pickle", ".mcap")
 
 
 def add_parser(subparsers) -> None:
@@ -34,33 +34,26 @@ def add_parser(subparsers) -> None:
     p.add_argument("--csv", help="write both tables as CSV here")
     p.add_argument("--config", help="YAML file with MetricsConfig fields (thresholds, sample counts)")
     p.add_argument("--object-dir", help="object templates for formats that need them (passed to load_any)")
+    p.add_argument("--namespace", default="/repho/kinematic", help="sequence namespace of an MCAP --pred")
+    p.add_argument("--gt-namespace", default="/repho/ground_truth", help="sequence namespace of an MCAP --gt")
     p.add_argument("--quiet", action="store_true", help="no per-sequence progress on stderr")
     p.set_defaults(func=run)
 
 
-def _formats():
-    """(load_any, detect_format) from repho_ros.formats when present, else (None, None)."""
-    try:
-        from repho_ros.formats import detect_format, load_any
-    except ImportError:
-        return None, None
-    return load_any, detect_format
+def _load(path: Path, object_dir: str | None, namespace: str = "/repho/kinematic"):
+    """Read one sequence (any format, an MCAP bag's ``namespace`` included)."""
+    from repho_ros.cli.refine import load_input
 
-
-def _load(path: Path, object_dir: str | None):
-    """Read one sequence with repho_ros.formats.load_any when it exists, else the project format."""
-    load_any, _ = _formats()
-    if load_any is None:
-        return load_sequence(path)
-    return load_any(path, object_dir=object_dir)
+    return load_input(str(path), object_dir, namespace)
 
 
 def _is_sequence(path: Path) -> bool:
-    _, detect = _formats()
-    if detect is None:
-        return path.is_file() and path.suffix == ".npz"
+    from repho_ros.formats import detect_format
+
+    if path.is_file() and path.suffix == ".mcap":
+        return True
     try:
-        detect(path)
+        detect_format(path)
     except InputError:
         return False
     return True
@@ -117,6 +110,11 @@ def method_names(preds: list[Path]) -> list[str]:
 
 
 def run(args) -> int:
+    from repho_ros.fileio import check_writable
+
+    for opt, out in (("--json", args.json), ("--csv", args.csv)):
+        if out:
+            check_writable(out, opt)
     cfg = load_config(MetricsConfig, args.config) if args.config else MetricsConfig()
     gt_path, preds = Path(args.gt), [Path(p) for p in args.pred]
     names = method_names(preds)
@@ -126,11 +124,11 @@ def run(args) -> int:
     inter = {n: MetricTotals() for n in names}
     for i, seq_name in enumerate(seq_names):
         gt_file = pairings[0][i][1]
-        gt = _load(gt_file, args.object_dir)
+        gt = _load(gt_file, args.object_dir, args.gt_namespace)
         frame_sets = []
         for name, pairing in zip(names, pairings):
             pred_file = pairing[i][2]
-            pred = _load(pred_file, args.object_dir)
+            pred = _load(pred_file, args.object_dir, args.namespace)
             frame_sets.append(compute_frame_metrics(gt, pred, cfg, str(gt_file), str(pred_file)))
             if not args.quiet:
                 print(f"eval: [{i + 1}/{len(seq_names)}] {seq_name}: {name}", file=sys.stderr)

@@ -9,7 +9,8 @@ convention ``R = obj_angles.T``, ``t = obj_scales * obj_trans``, ``scale = obj_s
 is in the Kinect colour camera frame (k1 for BEHAVE, k0 for InterCap). The project adds an optional
 ``obj_name`` key; without it the object comes from the sequence name.
 
-Pickles can run code when loaded: read only files you trust.
+Pickles can name code to run when loaded: they are read with a restricted unpickler
+(:mod:`repho_ros.formats.safe_pickle`) that admits only arrays, dtypes and plain containers.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from repho_ros.formats.checks import (as_float, check_finite, check_shape, frame
                                       parse_frame_times, repair_rotations, require, text_value, warn)
 from repho_ros.formats.common import (CAMERA_CONVENTION, atomic_write, centred_object, resolve_template,
                                       shared_betas, smplh_poses, usable_rows, write_template)
+from repho_ros.formats.safe_pickle import UnsafePickleError, safe_load
 from repho_ros.formats.templates import is_intercap_name, object_from_sequence_name
 from repho_ros.formats.transform import transform_sequence
 
@@ -45,7 +47,9 @@ def _load_pickle(path: Path) -> dict:
     if not path.is_file():
         raise InputError(path, "file not found")
     try:
-        data = joblib.load(path)
+        data = safe_load(path)
+    except UnsafePickleError:
+        raise
     except Exception as exc:  # truncated/corrupt pickles raise EOFError, UnpicklingError, ValueError, ...
         raise InputError(path, f"not a readable joblib pickle, truncated or corrupt? "
                                f"({exc.__class__.__name__}: {exc})") from None
