@@ -272,13 +272,21 @@ def _raw(path: Path, schema, channel, message) -> RawMessage:
 def read_messages(path: str | os.PathLike, topics: list[str] | None = None) -> Iterator[RawMessage]:
     """All messages (log-time order) of an MCAP file, raw; raises :class:`InputError` on a bad file.
 
-    An unfinished file (a crashed recording's ``.part``, :func:`is_complete` False) is read up to its
-    last complete chunk (:func:`salvage_records`).
+    A crashed recording's ``.part`` (unfinished: :func:`is_complete` False) is read up to its last
+    complete chunk (:func:`salvage_records`); any other unfinished file is an error that points to
+    ``repho bag recover``.
     """
     path = Path(path)
     if not is_complete(path):
-        yield from _salvaged_messages(path, topics)
-        return
+        if path.name.endswith(".part"):
+            yield from _salvaged_messages(path, topics)
+            return
+        try:
+            list(_salvaged_messages(path, topics))
+        except InputError:
+            raise
+        raise InputError(path, "corrupt or truncated MCAP file (no footer); if it is a cut recording, "
+                               "'repho bag recover' reads it up to its last complete chunk")
     try:
         with open(path, "rb") as f:
             reader = make_reader(f)
