@@ -83,6 +83,7 @@ class BagWriter:
             self._stream = output
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile="ros2", library="repho_ros")
+        self._stream.flush()  # the header reaches the file now: even a recorder killed at once leaves a readable .part
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self.message_count = 0

@@ -97,9 +97,9 @@ class RecorderNode(RephoNode):
         self._stop_frames: tuple[str, int] | None = None
         self._finished = False
         self._last_subscribe = time.monotonic()
-        self._last_flush = time.monotonic()
         self.create_timer(self.cfg.discovery_period_s, self._discover)
-        self.create_timer(min(0.1, self.cfg.flush_period_s / 2), self._housekeeping)
+        self.create_timer(0.1, self._housekeeping)
+        self.create_timer(self.cfg.flush_period_s, self._flush)
         self.get_logger().info(f"recording {self.cfg.topics} to {self.output}")
         self._discover()
 
@@ -193,11 +193,13 @@ class RecorderNode(RephoNode):
         return (bool(num_frames) and settled and all(self.counts[t] >= num_frames for t in frame_topics)
                 and all(self.counts[t] > 0 for t in ours))
 
+    def _flush(self) -> None:
+        """Write the open chunk (every ``flush_period_s``: what a SIGKILL can lose)."""
+        if not self._finished:
+            self.writer.flush()
+
     def _housekeeping(self) -> None:
         now = time.monotonic()
-        if now - self._last_flush >= self.cfg.flush_period_s and not self._finished:
-            self.writer.flush()
-            self._last_flush = now
         if self._stop_deadline is not None and (self._frames_complete() or now >= self._stop_deadline):
             if not self._frames_complete():
                 self.get_logger().warning(f"stop topic seen but frames are missing after {self.cfg.stop_grace_s} s: "
