@@ -182,7 +182,9 @@ def make_sample(kind: str, seed: int, seconds: float | None = None):
 def cmd_make_samples(args) -> int:
     from msg_adapters.bagfile import write_sequence_bag
 
-    out_dir = Path(args.out)
+    from repho_ros.fileio import check_writable
+
+    out_dir = check_writable(Path(args.out), "--out", directory=True)
     for stem, kind, seed, seconds in SAMPLES:
         if args.only and stem not in args.only:
             continue

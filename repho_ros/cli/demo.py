@@ -20,8 +20,9 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from repho_ros.nodes.graph_runner import main as graph_main
 
-    out_dir = Path(args.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from repho_ros.fileio import check_writable
+
+    out_dir = check_writable(Path(args.out_dir), "--out-dir", directory=True)
     argv = ["--output", str(out_dir / "refined.mcap"), "--preset", "cpu", "--max-seconds", str(60.0 * args.minutes)]
     if args.source:
         argv += ["--source", args.source]
