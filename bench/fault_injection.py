@@ -50,7 +50,8 @@ def recorder_run(tmp: Path, index: int, flush_s: float, kill_after_s: float, rat
     its own topic: a SIGKILLed subscriber stays matched until its DDS lease runs out."""
     from std_msgs.msg import String
 
-    from msg_adapters.bagfile import read_messages, recover_bag
+    from msg_adapters.bag_recovery import recover_bag
+    from msg_adapters.bagfile import read_messages
     from msg_adapters.schemas import decode
     from repho_ros.errors import InputError
     from repho_ros.nodes.common import STREAM_QOS

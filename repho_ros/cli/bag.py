@@ -157,7 +157,7 @@ def cmd_import(args) -> int:
 
 
 def cmd_recover(args) -> int:
-    from msg_adapters.bagfile import recover_bag
+    from msg_adapters.bag_recovery import recover_bag
 
     r = recover_bag(args.part, args.out, args.overwrite)
     cut = f"; the last {r['total_bytes'] - r['read_bytes']} bytes (an unfinished chunk) were lost" \
