@@ -117,3 +117,4 @@ def test_recover_refuses_junk_with_one_line(tmp_path, capsys):
     code, _, err = run_cli(capsys, "bag", "recover", junk)
     assert code == 2 and "corrupt or truncated" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "junk.mcap").exists()
+

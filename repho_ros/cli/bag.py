@@ -73,8 +73,10 @@ def describe_sequences(path: str) -> dict:
         entry = {"name": info["name"], "frames": int(info["num_frames"]), "fps": float(info["fps"]),
                  "object": info["obj_name"], "complete": asm.complete, "frames_received": asm.num_frames_received}
         if asm.complete:
-            seq = asm.to_sequence()
-            entry["valid_frames"] = int(seq.valid.sum())
+            try:
+                entry["valid_frames"] = int(asm.to_sequence().valid.sum())
+            except InputError as exc:  # all messages there, but the data is bad: say so, describe the rest
+                entry["complete"], entry["missing"], entry["invalid"] = False, {}, exc.problem
         else:
             entry["missing"] = {k: (len(v) if isinstance(v, list) else "all") for k, v in asm.missing().items()}
         out[ns] = entry
@@ -100,6 +102,8 @@ def cmd_info(args) -> int:
         head = f"  sequence {ns}: {s['name']}, {s['frames']} frames at {s['fps']:g} fps, object {s['object']}"
         if s["complete"]:
             print(f"{head}, {s['valid_frames']} valid")
+        elif s.get("invalid"):
+            print(f"{head}, invalid: {s['invalid']}")
         else:
             lacks = ", ".join(f"{k} {v}" if v == "all" else f"{v} {k}" for k, v in s["missing"].items())
             print(f"{head}, incomplete: {s['frames_received']} of {s['frames']} frames received (missing: {lacks})")
