@@ -7,7 +7,8 @@ metadata ``offered_qos_profiles`` (rosbag2 v9 YAML with string policies) and ``t
 message ``log_time`` = receive time, ``publish_time`` = send time [ns]; zstd-compressed chunks.
 
 Readers: :func:`read_messages` (raw), :func:`read_sequences` (every sequence namespace in a bag
-rebuilt into a :class:`HOISequence`), :func:`bag_info`. Bad bags raise one
+rebuilt into a :class:`HOISequence`), :func:`read_bag_sequence`, :func:`bag_info`; crashed recordings:
+:mod:`msg_adapters.bag_recovery`. Bad bags raise one
 :class:`~repho_ros.errors.InputError` naming the file (and topic).
 """
 
@@ -27,6 +28,7 @@ from mcap.writer import CompressionType, Writer
 
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
+from repho_ros.fileio import atomic_write
 from msg_adapters import schemas
 from msg_adapters.stream import SequenceAssembler, SequenceEncoder
 from msg_adapters.topics import FRAMES, LATCHED, SEQUENCE_TOPICS, split_topic
@@ -63,14 +65,24 @@ class BagWriter:
     Args:
         output: file path or binary stream.
         chunk_size: bytes per chunk (smaller = less held in memory before it reaches the file).
+        exclusive: a path must not exist yet (InputError otherwise; it is never truncated).
     """
 
     def __init__(self, output: str | os.PathLike | IO[bytes], chunk_size: int = 256 * 1024,
-                 compression: CompressionType = CompressionType.ZSTD):
+                 compression: CompressionType = CompressionType.ZSTD, exclusive: bool = False):
         self._own = not hasattr(output, "write")
-        self._stream = open(output, "wb") if self._own else output
+        if self._own:
+            try:  # exclusive: never truncate an existing file (a crashed recording's only copy)
+                self._stream = open(output, "xb" if exclusive else "wb")
+            except FileExistsError:
+                raise InputError(output, "already exists; not overwritten") from None
+            except OSError as exc:
+                raise InputError(output, f"cannot write ({exc.strerror})") from None
+        else:
+            self._stream = output
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile="ros2", library="repho_ros")
+        self._stream.flush()  # the header reaches the file now: even a recorder killed at once leaves a readable .part
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self.message_count = 0
@@ -125,24 +137,21 @@ def write_sequence_bag(path: str | os.PathLike, sequences: dict[str, HOISequence
     path = Path(path)
     if path.suffix != ".mcap":
         path = path.with_name(path.name + ".mcap")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".part")
-    writer = BagWriter(tmp)
-    try:
-        for ns, seq in sequences.items():
-            enc = SequenceEncoder(seq.validate(ns), ns, start_stamp_ns, with_markers=with_markers)
-            for msg in enc.all_messages():
-                if not writer.has_topic(msg.topic):
-                    sub = split_topic(msg.topic)[1]
-                    writer.add_topic(msg.topic, msg.type, [sequence_qos(SEQUENCE_TOPICS[sub][1], seq.num_frames)])
-                writer.write(msg.topic, msg.data, msg.stamp_ns)
-        writer.finish()
-        os.replace(tmp, path)
-    finally:
-        writer.finish()
-        if tmp.exists():
-            tmp.unlink()
-    return path
+
+    def write(tmp: Path) -> None:
+        writer = BagWriter(tmp)
+        try:
+            for ns, seq in sequences.items():
+                enc = SequenceEncoder(seq.validate(ns), ns, start_stamp_ns, with_markers=with_markers)
+                for msg in enc.all_messages():
+                    if not writer.has_topic(msg.topic):
+                        sub = split_topic(msg.topic)[1]
+                        writer.add_topic(msg.topic, msg.type, [sequence_qos(SEQUENCE_TOPICS[sub][1], seq.num_frames)])
+                    writer.write(msg.topic, msg.data, msg.stamp_ns)
+        finally:
+            writer.finish()
+
+    return atomic_write(path, write)
 
 
 @dataclass
@@ -155,16 +164,67 @@ class RawMessage:
     schema_text: str
 
 
+_MAGIC = b"\x89MCAP0\r\n"
+_ERRORS = (McapError, ValueError, EOFError, struct.error, OSError, KeyError, IndexError)
+
+
 def _open_error(path: Path, exc: Exception) -> InputError:
     return InputError(path, f"corrupt or truncated MCAP file ({exc.__class__.__name__}: {exc})")
 
 
-def read_messages(path: str | os.PathLike, topics: list[str] | None = None) -> Iterator[RawMessage]:
-    """All messages (log-time order) of an MCAP file, raw; raises :class:`InputError` on a bad file."""
-    path = Path(path)
+def _is_codec_error(exc: Exception) -> bool:
+    """Decompression errors of garbled chunks come in library-specific types."""
+    return exc.__class__.__module__.split(".")[0] in ("zstandard", "zstd", "lz4", "mcap")
+
+
+def _check_path(path: Path) -> None:
+    if path.is_dir():
+        raise InputError(path, "is a folder, expected an MCAP file (.mcap); rosbag2 folders hold one: pass that file")
     if not path.is_file():
         raise InputError(path, "bag file not found")
-    _errors = (McapError, ValueError, EOFError, struct.error, OSError, KeyError, IndexError)
+
+
+def is_complete(path: str | os.PathLike) -> bool:
+    """True if the MCAP file was finished (it ends with the footer's magic); a crashed recording's
+    ``.part`` is not, and is read by :func:`read_messages` up to its last complete chunk."""
+    path = Path(path)
+    _check_path(path)
+    with open(path, "rb") as f:
+        size = f.seek(0, os.SEEK_END)
+        if size < 2 * len(_MAGIC):
+            return False
+        f.seek(size - len(_MAGIC))
+        return f.read(len(_MAGIC)) == _MAGIC
+
+
+def _raw(path: Path, schema, channel, message) -> RawMessage:
+    if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
+        raise InputError(path, f"not a ros2msg/cdr channel (schema encoding {getattr(schema, 'encoding', None)!r}, "
+                               f"message encoding {channel.message_encoding!r})", channel.topic)
+    return RawMessage(channel.topic, schemas.full_type(schema.name), message.log_time, message.publish_time,
+                      message.data, schema.data.decode(errors="replace"))
+
+
+def read_messages(path: str | os.PathLike, topics: list[str] | None = None) -> Iterator[RawMessage]:
+    """All messages (log-time order) of an MCAP file, raw; raises :class:`InputError` on a bad file.
+
+    A crashed recording's ``.part`` (unfinished: :func:`is_complete` False) is read up to its last
+    complete chunk (:func:`msg_adapters.bag_recovery.salvage_records`); any other unfinished file is an error that points to
+    ``repho bag recover``.
+    """
+    path = Path(path)
+    if not is_complete(path):
+        from msg_adapters.bag_recovery import salvaged_messages
+
+        if path.name.endswith(".part"):
+            yield from salvaged_messages(path, topics)
+            return
+        try:
+            list(salvaged_messages(path, topics))
+        except InputError:
+            raise
+        raise InputError(path, "corrupt or truncated MCAP file (no footer); if it is a cut recording, "
+                               "'repho bag recover' reads it up to its last complete chunk")
     try:
         with open(path, "rb") as f:
             reader = make_reader(f)
@@ -172,35 +232,56 @@ def read_messages(path: str | os.PathLike, topics: list[str] | None = None) -> I
             if header.profile != "ros2":
                 raise InputError(path, f"MCAP profile is {header.profile!r}, expected 'ros2'", "header.profile")
             for schema, channel, message in reader.iter_messages(topics=topics):
-                if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
-                    raise InputError(path, f"not a ros2msg/cdr channel (schema encoding "
-                                     f"{getattr(schema, 'encoding', None)!r}, message encoding "
-                                     f"{channel.message_encoding!r})", channel.topic)
-                yield RawMessage(channel.topic, schemas.full_type(schema.name), message.log_time, message.publish_time,
-                                 message.data, schema.data.decode(errors="replace"))
+                yield _raw(path, schema, channel, message)
     except InputError:
         raise
-    except _errors as exc:
+    except _ERRORS as exc:
         raise _open_error(path, exc) from None
-    except Exception as exc:  # decompression errors of garbled chunks come in library-specific types
-        if exc.__class__.__module__.split(".")[0] in ("zstandard", "zstd", "lz4", "mcap"):
+    except Exception as exc:
+        if _is_codec_error(exc):
             raise _open_error(path, exc) from None
         raise
 
 
 def bag_info(path: str | os.PathLike) -> dict:
-    """``{"path", "messages", "start_ns", "end_ns", "topics": {topic: {"type", "count"}}, "sequences": [ns]}``."""
+    """``{"path", "complete", "messages", "start_ns", "end_ns", "topics": {topic: {"type", "count"}},
+    "sequences": [ns]}``; ``complete`` False for an unfinished recording (read up to its last complete chunk)."""
     counts: Counter = Counter()
     types: dict[str, str] = {}
     start = end = None
+    complete = is_complete(path)
     for msg in read_messages(path):
         counts[msg.topic] += 1
         types.setdefault(msg.topic, msg.type)
         start = msg.log_time_ns if start is None else min(start, msg.log_time_ns)
         end = msg.log_time_ns if end is None else max(end, msg.log_time_ns)
     sequences = sorted({s[0] for t in types if (s := split_topic(t)) and s[1] == "sequence_info"})
-    return {"path": str(path), "messages": sum(counts.values()), "start_ns": start, "end_ns": end,
-            "topics": {t: {"type": types[t], "count": counts[t]} for t in sorted(types)}, "sequences": sequences}
+    return {"path": str(path), "complete": complete, "messages": sum(counts.values()), "start_ns": start,
+            "end_ns": end, "topics": {t: {"type": types[t], "count": counts[t]} for t in sorted(types)},
+            "sequences": sequences}
+
+
+def assemble(path: str | os.PathLike, namespaces: list[str] | None = None) -> dict[str, SequenceAssembler]:
+    """Every sequence namespace of a bag fed into a :class:`SequenceAssembler` (complete or not):
+    ``{namespace: assembler}``. Raises InputError for a bad file or a topic of the wrong type."""
+    path = Path(path)
+    assemblers: dict[str, SequenceAssembler] = {}
+    for msg in read_messages(path):
+        split = split_topic(msg.topic)
+        if split is None:
+            continue
+        ns, sub = split
+        if namespaces is not None and ns not in namespaces:
+            continue
+        expected = SEQUENCE_TOPICS[sub][0]
+        if msg.type != expected:
+            raise InputError(path, f"topic has type {msg.type}, expected {expected}", msg.topic)
+        asm = assemblers.setdefault(ns, SequenceAssembler(ns))
+        try:
+            asm.add(msg.topic, msg.data)
+        except InputError as exc:
+            raise InputError(path, exc.problem, msg.topic) from None
+    return assemblers
 
 
 def read_sequences(path: str | os.PathLike, namespaces: list[str] | None = None) -> dict[str, HOISequence]:
@@ -212,26 +293,9 @@ def read_sequences(path: str | os.PathLike, namespaces: list[str] | None = None)
         InputError: bad file; no sequence; a topic with the wrong type; frames missing.
     """
     path = Path(path)
-    assemblers: dict[str, SequenceAssembler] = {}
-    found: set[str] = set()
-    for msg in read_messages(path):
-        split = split_topic(msg.topic)
-        if split is None:
-            continue
-        ns, sub = split
-        if namespaces is not None and ns not in namespaces:
-            continue
-        expected = SEQUENCE_TOPICS[sub][0]
-        if msg.type != expected:
-            raise InputError(path, f"topic has type {msg.type}, expected {expected}", msg.topic)
-        if sub == "sequence_info":
-            found.add(ns)
-        asm = assemblers.setdefault(ns, SequenceAssembler(ns))
-        try:
-            asm.add(msg.topic, msg.data)
-        except InputError as exc:
-            raise InputError(path, exc.problem, msg.topic) from None
-    wanted = namespaces if namespaces is not None else sorted(found)
+    assemblers = assemble(path, namespaces)
+    found = sorted(ns for ns, asm in assemblers.items() if asm.info is not None)
+    wanted = namespaces if namespaces is not None else found
     if not wanted:
         raise InputError(path, "no HOI sequence in this bag (no <namespace>/sequence_info topic); topics: "
                          f"{sorted({m for m in assemblers})}")
@@ -245,3 +309,19 @@ def read_sequences(path: str | os.PathLike, namespaces: list[str] | None = None)
         except InputError as exc:
             raise InputError(path, exc.problem, exc.source) from None
     return out
+
+
+def read_bag_sequence(path: str | os.PathLike, namespace: str = "/repho/kinematic") -> HOISequence:
+    """The one sequence under ``namespace`` of a bag (validated); InputError naming the namespaces present
+    when it is not there."""
+    path = Path(path)
+    assemblers = assemble(path)
+    present = sorted(ns for ns, asm in assemblers.items() if asm.info is not None)
+    if namespace not in present:
+        what = f"the bag has {', '.join(present)}" if present else "the bag holds no sequence"
+        raise InputError(path, f"no sequence under {namespace}; {what}", "--namespace")
+    try:
+        seq = assemblers[namespace].to_sequence()
+    except InputError as exc:
+        raise InputError(path, exc.problem, exc.source) from None
+    return seq.validate(f"{path}:{namespace}")

@@ -1,4 +1,9 @@
-"""``repho refine INPUT --out OUT``: train the tracking policies on one sequence and write the result."""
+"""``repho refine INPUT --out OUT``: train the tracking policies on one sequence and write the result.
+
+The run folder and the output are locked for the run (a second run on them exits at once naming the
+first). SIGINT / SIGTERM finish the current iteration, write the best refined output so far and exit
+130 / 143; ``--resume`` then continues from the last checkpoint boundary, exactly as if uninterrupted.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +17,7 @@ from repho_ros.errors import InputError
 def add_parser(sub) -> None:
     p = sub.add_parser("refine", help="refine a noisy reconstruction by RL tracking in MuJoCo",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("input", help="sequence file (project .npz, VisTracker .pkl, BEHAVE/InterCap dir)")
+    p.add_argument("input", help="sequence file (project .npz, VisTracker .pkl, BEHAVE/InterCap dir, MCAP bag)")
     p.add_argument("--out", required=True, help="refined sequence (.npz, project format)")
     p.add_argument("--preset", default="cpu", help="preset in config/refine.yaml (cpu, test)")
     p.add_argument("--config", default=None, help="another refine.yaml")
@@ -29,6 +34,7 @@ def add_parser(sub) -> None:
     p.add_argument("--init-policy", default=None, help="checkpoint to start the policies from (fine-tuning); "
                    "default: the preset's refine.init_policy; 'none' = from scratch")
     p.add_argument("--object-dir", default=None, help="object templates for real formats (BEHAVE layout)")
+    p.add_argument("--namespace", default="/repho/kinematic", help="sequence namespace of an MCAP input")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
     from repho_ros.formats.world_override import add_world_frame_arguments
 
@@ -51,15 +57,27 @@ def format_progress(stats: dict) -> str:
             f" | updated {100 * stats['coverage']:3.0f}% | ETA {eta_txt}")
 
 
-def load_input(path: str, object_dir: str | None = None, world=None):
-    """Read any supported sequence format."""
-    try:
-        from repho_ros.formats import load_any
-    except ImportError:  # pragma: no cover - formats always ship; keeps the CLI usable on project files
-        from repho_ros.data.io_repho import load_sequence
+def load_input(path: str, object_dir: str | None = None, namespace: str = "/repho/kinematic", world=None):
+    """Read any supported sequence: project .npz, VisTracker .pkl, BEHAVE/InterCap folder, or the
+    ``namespace`` sequence of an MCAP bag (a crashed recording's ``.part`` up to its last complete chunk).
+    ``world`` (:class:`repho_ros.formats.world_override.WorldOverride`) replaces the estimated world frame of
+    camera-frame files."""
+    if str(path).endswith((".mcap", ".mcap.part")):
+        from msg_adapters.bagfile import read_bag_sequence
 
-        return load_sequence(path)
+        return read_bag_sequence(path, namespace)
+    from repho_ros.formats import load_any
+
     return load_any(path, object_dir=object_dir, world_override=world)
+
+
+def one_line(exc: InputError) -> InputError:
+    """``exc`` with its problem cut to the first line (+ how many more): torch's state-dict errors span many."""
+    lines = [ln.strip() for ln in exc.problem.splitlines() if ln.strip()]
+    if len(lines) <= 1:
+        return exc
+    more = f" (and {len(lines) - 2} more)" if len(lines) > 2 else ""
+    return InputError(exc.source, f"{lines[0]} {lines[1]}{more}", exc.key)
 
 
 def budget_overrides(minutes: float | None = None, samples: int | None = None, policy: str | None = None,
@@ -85,66 +103,101 @@ def budget_overrides(minutes: float | None = None, samples: int | None = None, p
 
 
 def refine_run(seq, cfg, env_cfg, run_dir: Path, seed: int = 0, resume: bool = False, policy: str | None = None,
-               title: str = "", log=print, on_iteration=None):
+               title: str = "", log=print, on_iteration=None, stop_event=None):
     """Train on ``seq`` (or load ``policy``) and return ``(refined HOISequence, result dict)``.
 
-    ``run_dir`` receives ``checkpoint.pt`` (every checkpoint interval and at the end), ``curves.csv/png``
-    and ``buffer.png``; ``resume`` continues from its checkpoint. ``log(line)`` gets the progress lines,
-    ``on_iteration(stats)`` (if given) the refiner's statistics after every iteration.
-    On KeyboardInterrupt the checkpoint is written and the interrupt re-raised.
+    ``run_dir`` receives ``checkpoint.pt`` (at every checkpoint boundary, where all worlds restart, so resuming
+    from it reproduces the uninterrupted run exactly; and at the end of the budget), ``curves.csv/png`` and
+    ``buffer.png``; ``resume`` continues from its checkpoint. ``log(line)`` gets the progress lines,
+    ``on_iteration(stats)`` (if given) the refiner's statistics after every iteration. When ``stop_event``
+    (a ``threading.Event``) is set, training ends after the current iteration and the result is the best
+    output so far, with ``result["stopped"]`` True and ``result["resume_iteration"]`` the boundary that
+    ``--resume`` continues from (a :class:`~repho_ros.cli.stopping.StopMarker` in ``run_dir`` records it).
     """
+    from repho_ros.cli.stopping import StopMarker
     from repho_ros.train.refiner import Refiner
 
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     ckpt = run_dir / "checkpoint.pt"
+    marker = StopMarker(run_dir)
     refiner = Refiner(seq, cfg, env_cfg, seed=seed)
+    every = cfg.checkpoint_interval_iterations
+    stopped = False
     if policy:
-        refiner.load_state(policy, weights_only=True)
+        try:
+            refiner.load_state(policy, weights_only=True)
+        except InputError as exc:
+            raise one_line(exc) from None
     else:
         if resume:
-            if not ckpt.exists():
+            if ckpt.exists():
+                try:
+                    refiner.load_state(ckpt)
+                except InputError as exc:
+                    raise one_line(exc) from None
+                log(f"resumed at iteration {refiner.iteration} ({refiner.samples} samples)")
+            elif marker.exists():
+                log(f"no checkpoint yet ({marker.describe()}): starting from the beginning")
+            else:
                 raise InputError(ckpt, "no checkpoint to resume from")
-            refiner.load_state(ckpt)
-            log(f"resumed at iteration {refiner.iteration} ({refiner.samples} samples)")
-        log(f"refining {seq.name}: {seq.num_frames} frames, directions {refiner.directions}, "
-            f"{cfg.num_envs} worlds x {cfg.num_steps_per_env} steps, budget "
-            + (f"{cfg.max_samples} samples" if cfg.max_samples else f"{cfg.max_seconds / 60:.1f} min"))
-        try:
-            def progress(stats: dict) -> None:
-                log(format_progress(stats))
-                if on_iteration is not None:
-                    on_iteration(stats)
+        marker.clear()
 
-            refiner.run(progress=progress, checkpoint_path=ckpt)
-        except KeyboardInterrupt:
-            refiner.save(ckpt)
-            raise
+        def progress(stats: dict) -> None:
+            log(format_progress(stats))
+            # Checkpoints only at the run's boundaries (every N iterations, where all worlds restart):
+            # resuming from one reproduces the uninterrupted run exactly, also after a stop signal.
+            if every and refiner.iteration % every == 0:
+                refiner.save(ckpt)
+            if on_iteration is not None:
+                on_iteration(stats)
+
+        refiner.run(progress=progress, stop_event=stop_event)
+        stopped = stop_event is not None and stop_event.is_set() and not refiner.finished
+        if not stopped and not (every and refiner.iteration % every == 0):
+            refiner.save(ckpt)  # budget spent off a boundary: the final state
         refiner.curves.write_csv(run_dir / "curves.csv")
         refiner.curves.write_png(run_dir / "curves.png", title=title or seq.name)
-        refiner.buffer.plot(str(run_dir / "buffer.png"), seq.fps)
-    return refiner.refine_sequence()
+        refiner.buffer.plot(run_dir / "buffer.png")
+    refined, result = refiner.refine_sequence()
+    result["stopped"] = stopped
+    if stopped:
+        refined.meta["stopped_at_iteration"] = refiner.iteration
+        result["stopped_at_iteration"] = refiner.iteration
+        result["resume_iteration"] = (refiner.iteration // every) * every if every else 0
+    return refined, result
 
 
 def run(args) -> int:
+    from repho_ros.cli.stopping import StopMarker, StopSignals
     from repho_ros.data.io_repho import save_sequence
+    from repho_ros.fileio import check_writable, exclusive_lock
+    from repho_ros.formats.world_override import override_from_args
     from repho_ros.train.config import load_refine_config
 
-    from repho_ros.formats.world_override import override_from_args
-
-    seq = load_input(args.input, args.object_dir, override_from_args(args))
+    if args.config and not Path(args.config).is_file():
+        raise InputError(args.config, "config file not found", "--config")
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        out = out.with_name(out.name + ".npz")
+    run_dir = Path(args.run_dir) if args.run_dir else out.with_name(out.stem + ".run")
+    check_writable(out, "--out")
+    check_writable(run_dir, "--run-dir", directory=True)
+    seq = load_input(args.input, args.object_dir, args.namespace, override_from_args(args))
     overrides = budget_overrides(args.minutes, args.samples, args.policy, args.resume, args.init_policy)
     cfg, env_cfg = load_refine_config(args.preset, args.config, args.ablation, overrides)
-    out = Path(args.out)
-    run_dir = Path(args.run_dir) if args.run_dir else out.with_name(out.stem + ".run")
     log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
-    try:
+    with exclusive_lock(run_dir, "--run-dir", folder=True), exclusive_lock(out, "--out"), StopSignals() as stop:
         refined, result = refine_run(seq, cfg, env_cfg, run_dir, args.seed, args.resume, args.policy,
-                                     f"{seq.name} ({args.ablation})", log)
-    except KeyboardInterrupt:
-        print(f"interrupted; checkpoint in {run_dir / 'checkpoint.pt'} (continue with --resume)", file=sys.stderr)
-        return 130
-    save_sequence(refined, out)
-    print(f"wrote {out}: SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, "
-          f"{100 * result['valid_fraction']:.0f}% frames refined; run files in {run_dir}", flush=True)
+                                     f"{seq.name} ({args.ablation})", log, stop_event=stop.event)
+        save_sequence(refined, out)
+        summary = (f"SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, {100 * result['valid_fraction']:.0f}% "
+                   f"frames refined; run files in {run_dir}")
+        if result["stopped"]:
+            StopMarker(run_dir).write(stop.signal_name, result["stopped_at_iteration"], result["resume_iteration"])
+            print(f"stopped by {stop.signal_name} after iteration {result['stopped_at_iteration']}: wrote the best "
+                  f"output so far to {out} ({summary}); --resume continues from iteration "
+                  f"{result['resume_iteration']}", file=sys.stderr, flush=True)
+            return stop.exit_code
+    print(f"wrote {out}: {summary}", flush=True)
     return 0
