@@ -10,6 +10,8 @@
     refine_preset: "cpu"
     # refine YAML (default: the package's config/refine.yaml)
     refine_config: ""
+    # method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); every node of a graph must use the same
+    method: "preset"
     # load the buffer state from this .npz at start (resume)
     state_in: ""
     # save the buffer state to this .npz periodically and on exit; empty = do not save

@@ -18,3 +18,5 @@
     chunk_size_kb: 256
     # write the open chunk to disk at least this often [s]
     flush_period_s: 1.0
+    # a republished namespace (live results): last = the finished bag keeps its last complete revision | all = every revision
+    keep_revisions: "last"

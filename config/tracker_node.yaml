@@ -20,13 +20,15 @@
     refine_preset: "cpu"
     # refine YAML (default: the package's config/refine.yaml)
     refine_config: ""
+    # method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); every node of a graph must use the same
+    method: "preset"
     # training budget [s]; < 0 = the preset's
     max_seconds: -1.0
     # sample budget of this direction; < 0 = the preset's
     max_samples: -1
     # seed of the environments, sampling and torch (the backward tracker adds 1)
     seed: 0
-    # physics threads of this tracker (0 = all cores); 1 = forward and backward trackers take one core each
+    # physics threads of this tracker (0 = all cores); 1 = forward and backward trackers take one core each (repho_graph gives a lone tracker 0)
     physics_threads: 1
     # exchange rollout reports and updates with the buffer node
     use_buffer_node: true
@@ -40,3 +42,5 @@
     exit_when_done: false
     # period of the /diagnostics status [s]
     diagnostics_period_s: 1.0
+    # live results: republish the refined sequence (a new revision) when the best evaluation improved, at most once per this many seconds (the time counts against max_seconds) [s]; < 0 = only the final result
+    live_period_s: 30.0

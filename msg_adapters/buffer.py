@@ -5,7 +5,7 @@
   ``layout.dim[0].label`` is ``repho-records-1`` (``size`` = byte count). Arrays: the
   :func:`repho_ros.buffer.records.pack_records` keys (``direction``, ``start_frame``, ``terminated``,
   ``lengths``, ``frames``, ``qpos``, ``qvel``, ``reward``), ``meta/sender`` (direction),
-  ``meta/iteration``, and the sender's own start-sampling progress (``<d>/queue``, ``<d>/progress``,
+  ``meta/iteration``, and the start-sampling progress of the directions the sender trains (``<d>/queue``, ``<d>/progress``,
   ``<d>/start_counts``, as in :meth:`AdaptiveBuffer.state_dict`), which only the sender advances.
 - ``/repho/buffer/updates`` (buffer -> trackers, latched, after every report): the same npz
   encoding, label ``repho-buffer-state-1``: :meth:`AdaptiveBuffer.state_dict` plus ``meta/version``
@@ -60,10 +60,13 @@ def sampling_fields(state: dict[str, np.ndarray], direction: str) -> dict[str, n
     return {f"{direction}/{k}": state[f"{direction}/{k}"] for k in _SAMPLING_KEYS if f"{direction}/{k}" in state}
 
 
-def report_msg(records: list[RolloutRecord], sender: str, iteration: int, local_state: dict[str, np.ndarray]) -> dict:
-    """The report message of one training iteration of ``sender``."""
+def report_msg(records: list[RolloutRecord], sender: str, iteration: int, local_state: dict[str, np.ndarray],
+               directions: tuple[str, ...] | None = None) -> dict:
+    """The report message of one training iteration of ``sender``, with the start-sampling progress of
+    the ``directions`` it trains (default: its own)."""
     arrays = pack_records(records)
-    arrays.update(sampling_fields(local_state, sender))
+    for d in directions or (sender,):
+        arrays.update(sampling_fields(local_state, d))
     arrays["meta/sender"] = np.array(sender)
     arrays["meta/iteration"] = np.array(int(iteration))
     return npz_msg(arrays, RECORDS_LABEL)
@@ -84,7 +87,8 @@ def report_from_msg(msg: Any, num_frames: int, source: str = "/repho/buffer/repo
     if int(np.asarray(arrays["lengths"]).sum()) != len(frames):
         raise InputError(source, "record lengths do not add up to the frame count", "lengths")
     records = unpack_records(arrays) if len(arrays["lengths"]) else []
-    return sender, int(arrays["meta/iteration"]), records, sampling_fields(arrays, sender)
+    sampling = {k: v for d in DIRECTIONS for k, v in sampling_fields(arrays, d).items()}
+    return sender, int(arrays["meta/iteration"]), records, sampling
 
 
 def state_msg(state: dict[str, np.ndarray], version: int, acks: dict[str, int]) -> dict:

@@ -5,15 +5,17 @@
 - Object mesh: ``shape_msgs/Mesh`` of the mean-centred template [m] before ``scale``.
 - Sequence info: ``std_msgs/String`` with JSON ``{"format": "repho-sequence-info-1", "name", "fps",
   "num_frames", "frame_times_s", "start_stamp_ns", "betas", "gender", "obj_name", "obj_scale",
-  "world_from_source", "world_convention", "skeleton_pelvis_rest_m", "meta"}``. Frame ``t`` has the
-  stamp ``start_stamp_ns + round(frame_times_s[t] * 1e9)``.
+  "world_from_source", "world_convention", "skeleton_pelvis_rest_m", "meta"}``, plus ``"revision"`` (int)
+  when the namespace is republished as the result improves (``/repho/refined``: live results). Frame
+  ``t`` has the stamp ``start_stamp_ns + round(frame_times_s[t] * 1e9)``.
 - Frame status: ``diagnostic_msgs/DiagnosticArray`` with one status named ``repho/frame``; level OK
   (0) for a valid frame, WARN (1) for an invalid one; key/values ``frame_index``, ``valid`` (0/1),
   ``contact_left_hand``, ``contact_right_hand`` (0/1) and ``hand_object_dist_left_m``,
   ``hand_object_dist_right_m`` (closest hand joint to the object surface, geometric proxy; contact when
-  below ``CONTACT_THRESHOLD_M``).
+  below ``CONTACT_THRESHOLD_M``), plus ``revision`` when the info carries one.
 - End of sequence: ``std_msgs/String`` JSON ``{"format": "repho-end-1", "name", "num_frames",
-  "frames_published", "loop"}``.
+  "frames_published", "loop"}``, plus ``"revision"`` (int) and ``"final"`` (bool: no later revision
+  follows) on a republished namespace. Readers of the ``-1`` formats ignore the extra keys.
 """
 
 from __future__ import annotations
@@ -78,8 +80,8 @@ def mesh_from_msg(msg: Any, source: str = "object_mesh") -> trimesh.Trimesh:
     return trimesh.Trimesh(verts, faces, process=False)
 
 
-def info_msg(seq: HOISequence, start_stamp_ns: int) -> dict:
-    """``std_msgs/String`` dict with the sequence info JSON."""
+def info_msg(seq: HOISequence, start_stamp_ns: int, revision: int | None = None) -> dict:
+    """``std_msgs/String`` dict with the sequence info JSON (``revision``: live-result number, if any)."""
     skel = Skeleton.mean_shape()
     info = {
         "format": INFO_FORMAT, "name": seq.name, "fps": float(seq.fps), "num_frames": seq.num_frames,
@@ -89,6 +91,8 @@ def info_msg(seq: HOISequence, start_stamp_ns: int) -> dict:
         "world_convention": seq.world_convention, "skeleton_pelvis_rest_m": skel.pelvis_rest_m.tolist(),
         "meta": json.loads(json.dumps(seq.meta, default=str)),
     }
+    if revision is not None:
+        info["revision"] = int(revision)
     return {"data": json.dumps(info)}
 
 
@@ -108,10 +112,14 @@ def info_from_msg(msg: Any, source: str = "sequence_info") -> dict:
     return info
 
 
-def end_msg(name: str, num_frames: int, frames_published: int, loop: int = 0) -> dict:
-    """``std_msgs/String`` dict of the end-of-sequence signal."""
-    return {"data": json.dumps({"format": END_FORMAT, "name": name, "num_frames": int(num_frames),
-                                "frames_published": int(frames_published), "loop": int(loop)})}
+def end_msg(name: str, num_frames: int, frames_published: int, loop: int = 0, revision: int | None = None,
+            final: bool = True) -> dict:
+    """``std_msgs/String`` dict of the end-of-sequence signal (``revision`` / ``final`` for live results)."""
+    end = {"format": END_FORMAT, "name": name, "num_frames": int(num_frames),
+           "frames_published": int(frames_published), "loop": int(loop)}
+    if revision is not None:
+        end.update(revision=int(revision), final=bool(final))
+    return {"data": json.dumps(end)}
 
 
 def end_from_msg(msg: Any, source: str = "end_of_sequence") -> dict:
@@ -140,14 +148,18 @@ def hand_object_distances(seq: HOISequence, joints_m: np.ndarray | None = None) 
     return np.stack([dist[:, :n_left].min(axis=1), dist[:, n_left:].min(axis=1)], axis=1)
 
 
-def status_msg(frame_index: int, valid: bool, hand_dist_m: np.ndarray, stamp_ns: int, name: str = "") -> dict:
+def status_msg(frame_index: int, valid: bool, hand_dist_m: np.ndarray, stamp_ns: int, name: str = "",
+               revision: int | None = None) -> dict:
     """``diagnostic_msgs/DiagnosticArray`` dict of one frame's status."""
     contact = np.asarray(hand_dist_m) < CONTACT_THRESHOLD_M
     values = [int(frame_index), int(bool(valid)), int(contact[0]), int(contact[1]),
               float(hand_dist_m[0]), float(hand_dist_m[1])]
+    items = [{"key": k, "value": repr(v)} for k, v in zip(STATUS_KEYS, values)]
+    if revision is not None:
+        items.append({"key": "revision", "value": str(int(revision))})
     return {"header": header(stamp_ns), "status": [{
         "level": 0 if valid else 1, "name": STATUS_NAME, "message": "valid" if valid else "invalid",
-        "hardware_id": name, "values": [{"key": k, "value": repr(v)} for k, v in zip(STATUS_KEYS, values)]}]}
+        "hardware_id": name, "values": items}]}
 
 
 def status_from_msg(msg: Any, source: str = "frame_status") -> dict:
@@ -159,7 +171,8 @@ def status_from_msg(msg: Any, source: str = "frame_status") -> dict:
             if missing:
                 raise InputError(source, f"missing status keys {missing}", "status.values")
             try:
-                return {"frame_index": int(kv["frame_index"]), "valid": kv["valid"] == "1",
+                revision = {"revision": int(kv["revision"])} if "revision" in kv else {}
+                return {**revision, "frame_index": int(kv["frame_index"]), "valid": kv["valid"] == "1",
                         "contact_left_hand": kv["contact_left_hand"] == "1",
                         "contact_right_hand": kv["contact_right_hand"] == "1",
                         "hand_object_dist_left_m": float(kv["hand_object_dist_left_m"]),

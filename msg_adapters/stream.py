@@ -43,11 +43,14 @@ class SequenceEncoder:
         start_stamp_ns: stamp of the sequence start [ns].
         with_markers: also encode the MarkerArray per frame.
         with_joint_states: also encode the JointState per frame.
+        revision: live-result number carried by the info, every frame status and the end signal
+            (None: a one-off sequence, no revision keys); ``final``: no later revision follows.
     """
 
     def __init__(self, seq: HOISequence, namespace: str, start_stamp_ns: int, with_markers: bool = True,
-                 with_joint_states: bool = True):
+                 with_joint_states: bool = True, revision: int | None = None, final: bool = True):
         self.seq, self.namespace = seq, namespace
+        self.revision, self.final = revision, bool(final)
         self.start_stamp_ns = int(start_stamp_ns)
         self.stamps_ns = scene.frame_stamps_ns(start_stamp_ns, seq.frame_times_s)
         self.with_markers, self.with_joint_states = with_markers, with_joint_states
@@ -69,7 +72,7 @@ class SequenceEncoder:
 
     def latched(self) -> list[StreamMessage]:
         """Sequence info and object mesh."""
-        return [self._msg("sequence_info", self.start_stamp_ns, scene.info_msg(self.seq, self.start_stamp_ns)),
+        return [self._msg("sequence_info", self.start_stamp_ns, scene.info_msg(self.seq, self.start_stamp_ns, self.revision)),
                 self._msg("object_mesh", self.start_stamp_ns, scene.mesh_msg(self.seq.obj.mesh))]
 
     def frame(self, t: int) -> list[StreamMessage]:
@@ -82,7 +85,7 @@ class SequenceEncoder:
             out.append(self._msg("human/joint_states", stamp, human.joint_states_msg(seq.human.pose_aa[t], stamp)))
         out.append(self._msg("object/pose", stamp, scene.object_pose_msg(seq.obj.rot[t], seq.obj.trans_m[t], stamp)))
         out.append(self._msg("frame_status", stamp, scene.status_msg(t, bool(seq.valid[t]), self._hand_dist[t], stamp,
-                                                                     seq.name)))
+                                                                     seq.name, self.revision)))
         if self.with_markers:
             if self._triangles is None:
                 self._triangles = markers.template_triangles(seq.obj.mesh.vertices, seq.obj.mesh.faces)
@@ -94,7 +97,8 @@ class SequenceEncoder:
         """The end-of-sequence signal."""
         n = self.num_frames if frames_published is None else frames_published
         last = int(self.stamps_ns[-1])
-        return self._msg("end_of_sequence", last, scene.end_msg(self.seq.name, self.num_frames, n, loop))
+        return self._msg("end_of_sequence", last, scene.end_msg(self.seq.name, self.num_frames, n, loop,
+                                                                       self.revision, self.final))
 
     def all_messages(self, loop: int = 0) -> list[StreamMessage]:
         """Latched, then every frame in order, then the end signal."""

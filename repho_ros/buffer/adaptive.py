@@ -55,7 +55,8 @@ class BufferConfig:
     skip_last_steps: int = doc_field(10, "states this close to a failure are not stored")
     min_rollout_steps: int = doc_field(15, "episodes shorter than this update nothing")
     score_decay: float = doc_field(0.002, "relative decay of stored scores per reported batch")
-    max_episode_steps: int = doc_field(300, "episode time-out used to normalise lengths [control steps]")
+    max_episode_steps: int = doc_field(300, "episode time-out used to normalise lengths [control steps]; a copy of "
+                                       "EnvConfig.max_episode_steps (set there: load_refine_config and Refiner copy it)")
 
 
 class AdaptiveBuffer:

@@ -1,7 +1,9 @@
 """``buffer_node``: the adaptive buffer shared by the forward and backward tracker nodes.
 
 It owns one :class:`~repho_ros.buffer.adaptive.AdaptiveBuffer` (frame count from ``num_frames`` or
-the latched sequence info), folds in the rollout reports the trackers send once per training
+the latched sequence info; settings = the ``buffer`` block that
+:func:`repho_ros.train.config.load_refine_config` gives for ``refine_preset`` + ``method``, the loader
+the trackers and the CLI use, so the graph's nodes agree), folds in the rollout reports the trackers send once per training
 iteration (``/repho/buffer/reports``), and after each report publishes the buffer state
 (``/repho/buffer/updates``: statistics, updated kinematic frames as simulator states) and the
 start distributions (``/repho/buffer/probabilities``), both latched. Message layouts:
@@ -21,10 +23,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from repho_ros.buffer.adaptive import AdaptiveBuffer, BufferConfig
-from repho_ros.config import CONFIG_DIR, from_dict
 from repho_ros.buffer.records import DIRECTIONS
 from repho_ros.errors import InputError
 from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, node_main
@@ -37,17 +37,12 @@ from msg_adapters.topics import BUFFER_TOPICS, NS_BUFFER
 REPORTS, UPDATES, PROBS = f"{NS_BUFFER}/reports", f"{NS_BUFFER}/updates", f"{NS_BUFFER}/probabilities"
 
 
-def load_buffer_config(preset: str, path: str = "") -> BufferConfig:
-    """The buffer settings (``refine.buffer``) of a preset in ``config/refine.yaml`` (or ``path``)."""
-    cfg_path = Path(path) if path else CONFIG_DIR / "refine.yaml"
-    try:
-        data = yaml.safe_load(cfg_path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise InputError(cfg_path, f"cannot read refine config: {exc}") from None
-    if preset not in data:
-        raise InputError(cfg_path, f"unknown preset {preset!r}; known: {sorted(data)}", "refine_preset")
-    block = ((data[preset] or {}).get("refine") or {}).get("buffer") or {}
-    return from_dict(BufferConfig, block, f"{cfg_path}:{preset}.refine.buffer")
+def load_buffer_config(preset: str, path: str = "", method: str = "preset") -> BufferConfig:
+    """The buffer settings of ``preset`` + ``method`` (a Table 3 row or ``preset``), through the one refine
+    loader :func:`repho_ros.train.config.load_refine_config` (``path``: another refine YAML)."""
+    from repho_ros.train.config import load_refine_config
+
+    return load_refine_config(preset, path or None, method)[0].buffer
 
 
 def save_state(buffer: AdaptiveBuffer, path: str | os.PathLike) -> Path:
@@ -75,7 +70,7 @@ class BufferNode(RephoNode):
     def __init__(self, **kwargs):
         super().__init__("buffer_node", **kwargs)
         self.cfg = cfg = declare_config(self, BufferNodeConfig)
-        self.buffer_cfg = load_buffer_config(cfg.refine_preset, cfg.refine_config)
+        self.buffer_cfg = load_buffer_config(cfg.refine_preset, cfg.refine_config, cfg.method)
         self.buffer: AdaptiveBuffer | None = None
         self.version = 0
         self.acks: dict[str, int] = {}
@@ -97,7 +92,9 @@ class BufferNode(RephoNode):
         if self.cfg.state_in:
             load_state(self.buffer, self.cfg.state_in)
             self.get_logger().info(f"loaded buffer state from {self.cfg.state_in}")
-        self.get_logger().info(f"buffer for {num_frames} frames ready")
+        self.get_logger().info(f"buffer for {num_frames} frames ready (method {self.cfg.method} of preset "
+                               f"{self.cfg.refine_preset}: adaptive sampling {self.buffer_cfg.adaptive_sampling}, "
+                               f"kinematic updates {self.buffer_cfg.kinematic_updates})")
         self._publish()
 
     def _on_info(self, data: bytes) -> None:
@@ -121,8 +118,8 @@ class BufferNode(RephoNode):
         except (InputError, ValueError) as exc:
             self.get_logger().error(f"{REPORTS}: report dropped: {exc}")
             return
-        if sampling:  # the sender's own sampling progress (only it draws start frames)
-            self.buffer.load_state_dict(bufmsg.merge_shared_state(self.buffer.state_dict(), sampling, sender))
+        if sampling:  # the sender's own sampling progress (only it draws those start frames)
+            self.buffer.load_state_dict(dict(self.buffer.state_dict(), **sampling))
         self.acks[sender] = iteration
         self._publish()
 

@@ -43,6 +43,8 @@ class RecorderConfig:
     stop_grace_s: float = doc_field(5.0, "after the stop topic, wait at most this long for the remaining frames [s]")
     chunk_size_kb: int = doc_field(256, "MCAP chunk size [KiB] (data is compressed and written chunk by chunk)")
     flush_period_s: float = doc_field(1.0, "write the open chunk to disk at least this often [s]")
+    keep_revisions: str = doc_field("last", "a republished namespace (live results): last = the finished bag keeps "
+                                    "its last complete revision | all = every revision")
 
 
 @dataclass
@@ -53,6 +55,7 @@ class BufferNodeConfig:
     info_topic: str = doc_field("/repho/kinematic/sequence_info", "sequence info topic (frame count)")
     refine_preset: str = doc_field("cpu", "preset in the refine config whose buffer settings apply")
     refine_config: str = doc_field("", "refine YAML (default: the package's config/refine.yaml)")
+    method: str = doc_field("preset", "method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); every node of a graph must use the same")
     state_in: str = doc_field("", "load the buffer state from this .npz at start (resume)")
     state_out: str = doc_field("", "save the buffer state to this .npz periodically and on exit; empty = do not save")
     save_period_s: float = doc_field(30.0, "period of the periodic save [s]")
@@ -73,11 +76,12 @@ class TrackerNodeConfig:
                                  "refine.init_policy, 'none' = from scratch")
     refine_preset: str = doc_field("cpu", "preset in the refine config (cpu, test)")
     refine_config: str = doc_field("", "refine YAML (default: the package's config/refine.yaml)")
+    method: str = doc_field("preset", "method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); every node of a graph must use the same")
     max_seconds: float = doc_field(-1.0, "training budget [s]; < 0 = the preset's")
     max_samples: int = doc_field(-1, "sample budget of this direction; < 0 = the preset's")
     seed: int = doc_field(0, "seed of the environments, sampling and torch (the backward tracker adds 1)")
     physics_threads: int = doc_field(1, "physics threads of this tracker (0 = all cores); 1 = forward and backward "
-                                        "trackers take one core each")
+                                        "trackers take one core each (repho_graph gives a lone tracker 0)")
     use_buffer_node: bool = doc_field(True, "exchange rollout reports and updates with the buffer node")
     buffer_wait_s: float = doc_field(2.0, "wait at most this long for the buffer's update after each report [s]")
     frame_timeout_s: float = doc_field(10.0, "fail when the sequence stops arriving for this long [s]")
@@ -85,6 +89,9 @@ class TrackerNodeConfig:
     exit_when_done: bool = doc_field(False, "exit after publishing, once every refined topic has a subscriber that "
                                             "acknowledged it (at most 10 s); otherwise serve republish requests")
     diagnostics_period_s: float = doc_field(1.0, "period of the /diagnostics status [s]")
+    live_period_s: float = doc_field(30.0, "live results: republish the refined sequence (a new revision) when the "
+                                     "best evaluation improved, at most once per this many seconds (the time counts "
+                                     "against max_seconds) [s]; < 0 = only the final result")
 
 
 #: Node name -> (parameter dataclass, YAML file under config/).
@@ -121,3 +128,30 @@ def write_node_yamls(config_dir) -> list:
         path.write_text(node_yaml(node, cls))
         out.append(path)
     return out
+
+
+def tracker_directions(dual: str, direction: str) -> tuple[str, ...]:
+    """The directions one tracker node trains under a dual mode (``RefineConfig.dual``).
+
+    ``two``: its own direction (one node per direction); ``off``: the forward tracker alone;
+    ``shared``: one policy for both directions, so the forward tracker trains both. Raises
+    :class:`~repho_ros.errors.InputError` for a backward tracker that the method has no use for.
+    """
+    from repho_ros.errors import InputError
+
+    if dual == "two":
+        return (direction,)
+    if direction != "forward":
+        raise InputError("direction", f"the method trains {'the forward policy only' if dual == 'off' else 'one shared policy'} "
+                         f"(dual {dual!r}): no {direction} tracker; run the forward tracker alone")
+    return ("forward",) if dual == "off" else ("forward", "backward")
+
+
+def graph_tracker_nodes(preset: str, method: str, refine_config: str = "") -> tuple[str, ...]:
+    """Directions of the tracker nodes a graph runs for ``preset`` + ``method``: one per policy, so
+    ``("forward", "backward")`` for dual ``two`` and ``("forward",)`` otherwise (that tracker then
+    uses every core)."""
+    from repho_ros.train.config import load_refine_config
+
+    refine_cfg, _ = load_refine_config(preset, refine_config or None, method)
+    return ("forward", "backward") if refine_cfg.dual == "two" else ("forward",)

@@ -15,7 +15,11 @@ Behaviour:
   topic and both types; recording goes on with the first type (those messages cannot reach a
   subscription of the recorded type anyway).
 - ``stop_on_topic``: after a message on that end-of-sequence topic, wait until every per-frame topic
-  of its namespace holds ``num_frames`` messages (or ``stop_grace_s``), then finish and exit 0.
+  of its namespace holds ``num_frames`` messages (or ``stop_grace_s``), then finish and exit 0. On a
+  republished namespace (live results, ``msg_adapters.revisions``) only the end signal with
+  ``final: true`` stops it, once that revision is complete.
+- ``keep_revisions``: ``last`` = the finished bag keeps, of a republished namespace, its last complete
+  revision (the ``.part`` file holds every revision until then); ``all`` = every revision.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from repho_ros.errors import InputError
 from repho_ros.nodes.common import RephoNode, declare_config, message_class, node_main
 from repho_ros.nodes.configs import RecorderConfig
 from msg_adapters.bagfile import BagWriter, qos_profile_dict
+from msg_adapters.revisions import RevisionCollector, keep_last_revision
 from msg_adapters.scene import end_from_msg
 from msg_adapters.schemas import decode
 from msg_adapters.topics import FRAMES, SEQUENCE_TOPICS, matches, split_topic
@@ -60,6 +65,9 @@ class RecorderNode(RephoNode):
     def __init__(self, **kwargs):
         super().__init__("recorder_node", **kwargs)
         self.cfg = declare_config(self, RecorderConfig)
+        if self.cfg.keep_revisions not in ("last", "all"):
+            raise InputError("keep_revisions", f"must be 'last' or 'all', got {self.cfg.keep_revisions!r}")
+        self.revisions: dict[str, RevisionCollector] = {}  # namespace -> live bookkeeping of its revisions
         self.output = resolve_output(self.cfg.output)
         if self.output.exists() and not self.cfg.overwrite:
             raise InputError(self.output, "output bag already exists (set overwrite:=true to replace it)")
@@ -150,12 +158,21 @@ class RecorderNode(RephoNode):
         self.writer.write(topic, data, received, sent or received, self.counts[topic])
         self.counts[topic] += 1
         split = split_topic(topic)
-        if self.cfg.stop_on_topic and topic == self.cfg.stop_on_topic and self._stop_deadline is None:
-            self._stop_deadline = time.monotonic() + self.cfg.stop_grace_s
+        if split is not None:
             try:
-                num_frames = int(end_from_msg(decode(self.subs[topic][1], data, topic), topic)["num_frames"])
+                self.revisions.setdefault(split[0], RevisionCollector(split[0], keep_data=False)).add(
+                    topic, data, received)
+            except InputError:
+                pass  # not a well-formed sequence message; recorded anyway
+        if self.cfg.stop_on_topic and topic == self.cfg.stop_on_topic and self._stop_deadline is None:
+            try:
+                end = end_from_msg(decode(self.subs[topic][1], data, topic), topic)
+                num_frames = int(end["num_frames"])
             except (InputError, KeyError, TypeError, ValueError):
-                num_frames = 0
+                end, num_frames = {}, 0
+            if end.get("final", True) is False:
+                return  # a live revision; the final one follows
+            self._stop_deadline = time.monotonic() + self.cfg.stop_grace_s
             if split is not None:
                 self._stop_frames = (split[0], num_frames)
 
@@ -163,6 +180,9 @@ class RecorderNode(RephoNode):
         if self._stop_frames is None:
             return False
         ns, num_frames = self._stop_frames
+        collector = self.revisions.get(ns)
+        if collector is not None and collector.revisioned():
+            return collector.final_revision() in collector.complete_revisions()
         ours = [t for t in self.subs if (s := split_topic(t)) and s[0] == ns]
         frame_topics = [t for t in ours if SEQUENCE_TOPICS[split_topic(t)[1]][1] == FRAMES]
         settled = time.monotonic() - self._last_subscribe > 0.3  # latched history of new subscriptions arrives
@@ -189,10 +209,23 @@ class RecorderNode(RephoNode):
         for sub, _ in self.subs.values():
             self.destroy_subscription(sub)
         self.writer.finish()
-        os.replace(self.part, self.output)
+        self._move_to_output()
         total = sum(self.counts.values())
         print(f"[recorder_node] wrote {self.output}: {total} messages on {len(self.counts)} topics", flush=True)
         return self.output
+
+    def _move_to_output(self) -> None:
+        """``.part`` -> ``output``; with ``keep_revisions: last`` a republished namespace keeps only its last
+        complete revision (the ``.part`` stays if that rewrite fails, so nothing is lost)."""
+        if self.cfg.keep_revisions == "last" and any(c.revisioned() for c in self.revisions.values()):
+            tmp = self.output.with_name(self.output.name + ".last")
+            kept = keep_last_revision(self.part, tmp)
+            os.replace(tmp, self.output)
+            self.part.unlink()
+            for ns, rev in kept.items():
+                print(f"[recorder_node] {ns}: kept revision {rev} (keep_revisions: last)", flush=True)
+            return
+        os.replace(self.part, self.output)
 
     def on_shutdown(self) -> None:
         self.finish()

@@ -105,9 +105,14 @@ class SequencePublisher:
             self.pubs[topic(namespace, sub)] = node.create_publisher(message_class(typ), topic(namespace, sub),
                                                                      qos_for(kind, num_frames))
 
-    def publish_sequence(self, seq: HOISequence, start_stamp_ns: int) -> int:
-        """Publish ``seq`` (info, mesh, every frame, end signal); returns the number of messages."""
-        enc = SequenceEncoder(seq, self.namespace, start_stamp_ns, with_markers=self.markers)
+    def publish_sequence(self, seq: HOISequence, start_stamp_ns: int, revision: int | None = None,
+                         final: bool = True) -> int:
+        """Publish ``seq`` (info, mesh, every frame, end signal); returns the number of messages.
+
+        ``revision`` / ``final``: live-result number and whether no later revision follows (the keys
+        go into the info, every frame status and the end signal; None = a one-off sequence)."""
+        enc = SequenceEncoder(seq, self.namespace, start_stamp_ns, with_markers=self.markers, revision=revision,
+                              final=final)
         n = 0
         for msg in enc.all_messages():
             if msg.topic in self.pubs:

@@ -1,11 +1,19 @@
 """``tracker_node``: trains one direction's tracking policy on a sequence and publishes the result.
 
+The refine settings come from :func:`repho_ros.train.config.load_refine_config` (``refine_preset``,
+``refine_config``, ``method``), the loader the CLI and the buffer node use. The method's dual mode says
+what this node trains (:func:`repho_ros.nodes.configs.tracker_directions`): ``two`` = its
+``direction``; ``off`` = the forward policy alone; ``shared`` = one policy on both directions.
+
 Phases: *collecting* (the sequence from ``input_namespace``, or ``source`` = a file/bag) ->
-*training* (one :meth:`Refiner.iterate` per step, ``directions=(direction,)``; after each iteration
+*training* (one :meth:`Refiner.iterate` per step; after each iteration
 the finished rollouts go to the buffer node as one report and the node waits up to ``buffer_wait_s``
 for the buffer update that folds it in, then adopts the shared buffer state — keeping its own
-start-sampling progress) -> *refining* (forward only: deterministic rollout, the refined sequence
-published under ``output_namespace`` with the input's stamps) -> *done* (serves the ``~/republish``
+start-sampling progress). *Live results* (forward, ``live_period_s`` >= 0): whenever the best periodic
+evaluation improved (``Refiner.best_revision``), at most once per ``live_period_s``, the current refined
+sequence is published under ``output_namespace`` as a new revision (``revision`` in ``sequence_info``,
+``frame_status`` and ``end_of_sequence``, ``final: false``; transient-local, so a late subscriber gets
+the latest). -> *refining* (forward only: the final refined sequence, ``final: true``) -> *done* (serves the ``~/republish``
 ``std_srvs/Trigger`` service; exits if ``exit_when_done``). ``policy:=<checkpoint>`` skips training.
 Progress goes to ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``, status
 ``repho/tracker/<direction>``) and to the log.
@@ -25,7 +33,7 @@ import numpy as np
 from repho_ros.buffer.records import DIRECTIONS
 from repho_ros.errors import InputError
 from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, node_main
-from repho_ros.nodes.configs import TrackerNodeConfig
+from repho_ros.nodes.configs import TrackerNodeConfig, tracker_directions
 from repho_ros.nodes.sequence_io import SequencePublisher, SequenceSubscriber
 from msg_adapters import buffer as bufmsg
 from msg_adapters import schemas
@@ -33,8 +41,8 @@ from msg_adapters.human import header
 from msg_adapters.topics import BUFFER_TOPICS, DIAGNOSTICS_TOPIC, NS_BUFFER, REPUBLISH_SERVICE
 
 REPORTS, UPDATES = f"{NS_BUFFER}/reports", f"{NS_BUFFER}/updates"
-_STAT_KEYS = ("iteration", "samples", "samples_per_s", "mean_rollout_len", "eval_sr_f", "coverage", "elapsed_s", "eta_s",
-              "exchange_s")
+_STAT_KEYS = ("iteration", "samples", "samples_per_s", "mean_rollout_len", "eval_sr_f", "eval_avg_sr_f", "best_sr_f",
+              "coverage", "updated_frames", "updated_by_others", "elapsed_s", "eta_s", "exchange_s")
 
 
 def progress_line(direction: str, stats: dict) -> str:
@@ -64,6 +72,11 @@ class TrackerNode(RephoNode):
         self.result: dict = {}
         self.refined = None
         self.buffer_version = 0
+        self.directions: tuple[str, ...] = (cfg.direction,)
+        self.revision = 0  # refined sequences published so far (live results and the final one)
+        self._published_best = 0  # Refiner.best_revision at the last live publication
+        self._last_live = -float("inf")
+        self._adopted = {"updated_frames": 0, "updated_by_others": 0}
         self._pending_update = None
         self._acked = -1
         self._last_diag = 0.0
@@ -97,23 +110,25 @@ class TrackerNode(RephoNode):
             over["max_samples"] = int(cfg.max_samples)
         if cfg.direction == "backward":
             over["eval_interval_iterations"] = 0  # evaluation rolls the forward policy out
-        # The graph is the paper's full method (one tracker node per direction, one shared buffer), whatever
-        # the preset's own switches are.
-        refine_cfg, env_cfg = load_refine_config(cfg.refine_preset, cfg.refine_config or None, "full",
-                                                 {"refine": over, "env": {"num_threads": int(cfg.physics_threads)}})
         if cfg.policy:
             over["init_policy"] = ""
         elif cfg.init_policy:
             over["init_policy"] = "" if cfg.init_policy.lower() == "none" else cfg.init_policy
+        refine_cfg, env_cfg = load_refine_config(cfg.refine_preset, cfg.refine_config or None, cfg.method,
+                                                 {"refine": over, "env": {"num_threads": int(cfg.physics_threads)}})
+        self.directions = tracker_directions(refine_cfg.dual, cfg.direction)
         seed = cfg.seed + DIRECTIONS.index(cfg.direction)
-        self.refiner = Refiner(seq, refine_cfg, env_cfg, seed=seed, directions=(cfg.direction,))
+        self.refiner = Refiner(seq, refine_cfg, env_cfg, seed=seed, directions=self.directions)
         if cfg.policy:
             self.refiner.load_state(cfg.policy, weights_only=True)
         if cfg.direction == "forward" and cfg.publish_refined:
             self.output = SequencePublisher(self, cfg.output_namespace, seq.num_frames)
         self.phase = "refining" if cfg.policy else "training"
-        self.get_logger().info(f"{cfg.direction} tracker on {seq.name}: {seq.num_frames} frames, "
-                               f"{refine_cfg.num_envs} worlds, budget "
+        self.get_logger().info(f"{cfg.direction} tracker on {seq.name}: {seq.num_frames} frames, method "
+                               f"{cfg.method} of preset {cfg.refine_preset} (dual {refine_cfg.dual}, adaptive "
+                               f"sampling {refine_cfg.buffer.adaptive_sampling}, kinematic updates "
+                               f"{refine_cfg.buffer.kinematic_updates}), trains {'+'.join(self.directions)}, "
+                               f"{env_cfg.num_threads or 'all'} physics threads, {refine_cfg.num_envs} worlds, budget "
                                + (f"{refine_cfg.max_samples} samples" if refine_cfg.max_samples
                                   else f"{refine_cfg.max_seconds:g} s"))
 
@@ -138,14 +153,20 @@ class TrackerNode(RephoNode):
                                     f"{self.seq.num_frames}; ignored")
             return
         local = self.refiner.buffer.state_dict()
-        self.refiner.apply_buffer_state(bufmsg.merge_shared_state(state, local, self.cfg.direction))
+        for d in self.directions:  # keep this node's own start-sampling progress
+            state = bufmsg.merge_shared_state(state, local, d)
+        self.refiner.apply_buffer_state(state)
+        others = [DIRECTIONS.index(d) for d in DIRECTIONS if d not in self.directions]
+        updated = np.asarray(state["updated"], bool)
+        self._adopted = {"updated_frames": int(updated.sum()), "updated_by_others": int(
+            (updated & np.isin(np.asarray(state["update_source"]), others)).sum())}
 
     def _exchange(self) -> None:
         records = self.refiner.take_reports()
         if not (self.cfg.use_buffer_node and not self.cfg.policy):
             return
         it = self.refiner.iteration
-        msg = bufmsg.report_msg(records, self.cfg.direction, it, self.refiner.buffer.state_dict())
+        msg = bufmsg.report_msg(records, self.cfg.direction, it, self.refiner.buffer.state_dict(), self.directions)
         self.pub_reports.publish(schemas.encode(BUFFER_TOPICS[REPORTS][0], msg))
         if self.pub_reports.get_subscription_count() > 0:
             self.spin_for(self.cfg.buffer_wait_s, lambda: self._acked >= it)
@@ -164,7 +185,12 @@ class TrackerNode(RephoNode):
             t0 = time.perf_counter()
             self._exchange()
             self.stats["exchange_s"] = time.perf_counter() - t0
+            self.stats.update(self._adopted)
+            best = self.refiner.best
+            if best is not None:
+                self.stats["best_sr_f"] = float(best.sr_f)
             self.get_logger().info(progress_line(self.cfg.direction, self.stats))
+            self._maybe_publish_live()
             self._publish_diagnostics(force=True)
         elif self.phase == "refining":
             self._finish()
@@ -176,12 +202,9 @@ class TrackerNode(RephoNode):
             self.refiner.save(cfg.checkpoint)
             self.get_logger().info(f"policy checkpoint written to {cfg.checkpoint}")
         if self.output is not None:
-            self.refined, self.result = self.refiner.refine_sequence()
-            self.refined.meta.update({k: float(v) for k, v in self.result.items() if isinstance(v, (int, float))})
-            n = self.output.publish_sequence(self.refined, self.start_stamp_ns)
-            self.get_logger().info(f"published the refined sequence ({n} messages) under {cfg.output_namespace}: "
-                                   f"SR-B {self.result.get('SR-B', float('nan')):.0f}, "
-                                   f"SR-F {self.result.get('SR-F', float('nan')):.2f}")
+            self._publish_refined(final=True)
+        self.get_logger().info(f"buffer: {self._adopted['updated_frames']} updated frames adopted, "
+                               f"{self._adopted['updated_by_others']} of them from the other direction's tracker")
         self.phase = "done"
         self._publish_diagnostics(force=True)
         if cfg.exit_when_done:
@@ -190,11 +213,37 @@ class TrackerNode(RephoNode):
                                           "acknowledged the sequence (10 s)")
             self.request_shutdown(0)
 
+    def _publish_refined(self, final: bool) -> None:
+        """Roll out the current best policy and publish the refined sequence as the next revision."""
+        self.refined, self.result = self.refiner.refine_sequence()
+        self.refined.meta.update({k: float(v) for k, v in self.result.items() if isinstance(v, (int, float))})
+        self.revision += 1
+        self.refined.meta.update(revision=self.revision, iteration=self.refiner.iteration)
+        n = self.output.publish_sequence(self.refined, self.start_stamp_ns, self.revision, final)
+        self.get_logger().info(f"published the {'final' if final else 'live'} refined sequence (revision "
+                               f"{self.revision}, {n} messages, policy {self.result.get('policy', '?')}) under "
+                               f"{self.cfg.output_namespace}: SR-B {self.result.get('SR-B', float('nan')):.0f}, "
+                               f"SR-F {self.result.get('SR-F', float('nan')):.2f}")
+
+    def _maybe_publish_live(self) -> None:
+        """Live results: a new revision when the best evaluation improved, rate-limited by ``live_period_s``."""
+        if self.output is None or self.cfg.live_period_s < 0 or self.refiner.finished:
+            return  # the final result follows at once when the budget is spent
+        now = time.monotonic()
+        if self.refiner.best_revision <= self._published_best or now - self._last_live < self.cfg.live_period_s:
+            return
+        self._published_best = self.refiner.best_revision
+        t0 = time.perf_counter()
+        self._publish_refined(final=False)
+        self._last_live = time.monotonic()
+        self.refiner.elapsed_s += time.perf_counter() - t0  # live results spend the training budget
+
     def _on_republish(self, request, response):
         if self.refined is None or self.output is None:
             response.success, response.message = False, f"nothing to republish (phase {self.phase})"
         else:
-            n = self.output.publish_sequence(self.refined, self.start_stamp_ns)
+            n = self.output.publish_sequence(self.refined, self.start_stamp_ns, self.revision,
+                                             self.phase == "done")
             response.success, response.message = True, f"republished {n} messages"
         return response
 
@@ -204,7 +253,8 @@ class TrackerNode(RephoNode):
         if not force and now - self._last_diag < self.cfg.diagnostics_period_s:
             return
         self._last_diag = now
-        values = [{"key": "phase", "value": self.phase}, {"key": "buffer_version", "value": str(self.buffer_version)}]
+        values = [{"key": "phase", "value": self.phase}, {"key": "buffer_version", "value": str(self.buffer_version)},
+                  {"key": "revision", "value": str(self.revision)}]
         for key in _STAT_KEYS:
             if key in self.stats:
                 values.append({"key": key, "value": repr(float(self.stats[key]))})

@@ -103,7 +103,11 @@ def load_refine_config(preset: str = "cpu", path: str | None = None, ablation: s
     from repho_ros.sim.config import EnvConfig
 
     cfg_path = path or (CONFIG_DIR / "refine.yaml")
-    data = yaml.safe_load(open(cfg_path)) or {}
+    try:
+        with open(cfg_path) as fh:
+            data = yaml.safe_load(fh) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(cfg_path, f"cannot read refine config: {exc}") from None
     if preset not in data:
         raise InputError(cfg_path, f"unknown preset {preset!r}; known: {sorted(data)}")
     if ablation != PRESET_ROW and ablation not in ABLATIONS:
@@ -114,8 +118,13 @@ def load_refine_config(preset: str = "cpu", path: str | None = None, ablation: s
     if overrides:
         refine_dict = _merge(refine_dict, overrides.get("refine", {}))
         env_dict = _merge(env_dict, overrides.get("env", {}))
-    return from_dict(RefineConfig, refine_dict, f"{cfg_path}:{preset}.refine"), \
-        from_dict(EnvConfig, env_dict, f"{cfg_path}:{preset}.env")
+    if "max_episode_steps" in (refine_dict.get("buffer") or {}):
+        raise InputError(cfg_path, "the episode time-out is set once, as env.max_episode_steps",
+                         f"{preset}.refine.buffer.max_episode_steps")
+    refine_cfg = from_dict(RefineConfig, refine_dict, f"{cfg_path}:{preset}.refine")
+    env_cfg = from_dict(EnvConfig, env_dict, f"{cfg_path}:{preset}.env")
+    refine_cfg.buffer.max_episode_steps = env_cfg.max_episode_steps  # one source: the environment's time-out
+    return refine_cfg, env_cfg
 
 
 __all__ = ["PPOConfig", "RefineConfig", "ABLATIONS", "PRESET_ROW", "DUAL_MODES", "load_refine_config", "load_config"]

@@ -62,6 +62,9 @@ class Refiner:
 
         self.seq, self.cfg, self.seed = seq, cfg or RefineConfig(), int(seed)
         self.env_cfg = env_cfg or EnvConfig()
+        if self.cfg.buffer.max_episode_steps != self.env_cfg.max_episode_steps:  # one source: the env's time-out
+            self.cfg = dataclasses.replace(self.cfg, buffer=dataclasses.replace(
+                self.cfg.buffer, max_episode_steps=self.env_cfg.max_episode_steps))
         self.directions = tuple(directions or self.cfg.directions())
         torch.set_num_threads(max(1, self.cfg.torch_threads))
         saved_rng = torch.get_rng_state()
@@ -88,6 +91,7 @@ class Refiner:
         if self.cfg.final_policy not in FINAL_POLICIES:
             raise ValueError(f"final_policy must be one of {FINAL_POLICIES}, got {self.cfg.final_policy!r}")
         self.best: PolicySnapshot | None = None  # the best-evaluated forward policy (snapshot.py)
+        self.best_revision = 0  # +1 whenever a strictly better ``best`` is taken (live results)
         self.curves = LearningCurves()
         self._reports: list[RolloutRecord] = []
         self._updates_since_refresh = 0
@@ -279,8 +283,11 @@ class Refiner:
         if self.cfg.final_policy != "best" or "forward" not in self.envs:
             return
         if self.best is None or self.best.not_better_than(evaluation):
+            improved = self.best is None or (float(evaluation["SR-F"]), int(evaluation["frames"])) > (
+                self.best.sr_f, self.best.frames)
             self.best = take_snapshot(self.algs["forward"], self.iteration, self.samples, evaluation, self.reference,
                                       averaged)
+            self.best_revision += int(improved)
 
     def refine_sequence(self) -> tuple[HOISequence, dict]:
         """Roll the forward policy out deterministically; returns the refined sequence and SR-B/SR-F.
