@@ -1,15 +1,19 @@
 """Launch the RePHO graph with a full ROS 2 install: ``ros2 launch repho_ros repho_graph.launch.py``.
 
 Arguments: ``source`` (sequence file or bag; empty = bundled sample), ``output`` (recorded bag),
-``preset`` (refine preset, cpu/test), ``params_file`` (default: the package's config/graph.yaml).
-Pip installs without ros2 launch use the equivalent ``repho_graph`` runner.
+``preset`` and ``method`` (refine preset and Table 3 row or ``preset``, passed to every node; empty =
+graph.yaml's ``/**`` block), ``params_file`` (default: the package's config/graph.yaml). The method's
+dual mode decides the trackers, as in ``repho_graph``: ``two`` = forward + backward trackers, one core
+each; otherwise the forward tracker alone on every core. Pip installs without ros2 launch use the
+equivalent ``repho_graph`` runner.
 """
 
 import os
+from types import SimpleNamespace
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -18,26 +22,41 @@ PACKAGE = "repho_ros"
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OMP_WAIT_POLICY": "PASSIVE"}
 
 
+def _nodes(context):
+    from repho_ros.nodes.configs import graph_tracker_nodes
+    from repho_ros.nodes.graph_runner import graph_method
+
+    params = LaunchConfiguration("params_file").perform(context)
+    args = SimpleNamespace(params_file=params, preset=LaunchConfiguration("preset").perform(context) or None,
+                           method=LaunchConfiguration("method").perform(context) or None)
+    preset, method, refine_config = graph_method(args)
+    directions = graph_tracker_nodes(preset, method, refine_config)
+    graph_wide = {"refine_preset": preset, "method": method}
+    alone = {} if "backward" in directions else {"physics_threads": 0}  # a lone tracker uses every core
+    nodes = [
+        Node(package=PACKAGE, executable="recorder_node", name="recorder_node", output="screen",
+             parameters=[params, {"output": LaunchConfiguration("output"), "overwrite": True}]),
+        Node(package=PACKAGE, executable="buffer_node", name="buffer_node", output="screen",
+             parameters=[params, graph_wide]),
+        Node(package=PACKAGE, executable="tracker_node", name="tracker_forward", output="screen",
+             additional_env=THREAD_ENV, parameters=[params, dict(graph_wide, direction="forward", **alone)]),
+    ]
+    if "backward" in directions:
+        nodes.append(Node(package=PACKAGE, executable="tracker_node", name="tracker_backward", output="screen",
+                          additional_env=THREAD_ENV, parameters=[params, dict(graph_wide, direction="backward")]))
+    nodes.append(Node(package=PACKAGE, executable="kinematics_publisher", name="kinematics_publisher", output="screen",
+                      parameters=[params, {"source": LaunchConfiguration("source")}]))
+    return nodes
+
+
 def generate_launch_description():
     share = get_package_share_directory(PACKAGE)
     args = [
         DeclareLaunchArgument("source", default_value="", description="sequence file or MCAP bag to refine"),
         DeclareLaunchArgument("output", default_value="refined.mcap", description="recorded bag of the result"),
-        DeclareLaunchArgument("preset", default_value="cpu", description="refine preset (config/refine.yaml)"),
+        DeclareLaunchArgument("preset", default_value="", description="refine preset (config/refine.yaml); "
+                              "empty = graph.yaml's"),
+        DeclareLaunchArgument("method", default_value="", description="Table 3 row or preset; empty = graph.yaml's"),
         DeclareLaunchArgument("params_file", default_value=os.path.join(share, "config", "graph.yaml")),
     ]
-    params = LaunchConfiguration("params_file")
-    preset = LaunchConfiguration("preset")
-    nodes = [
-        Node(package=PACKAGE, executable="recorder_node", name="recorder_node", output="screen",
-             parameters=[params, {"output": LaunchConfiguration("output"), "overwrite": True}]),
-        Node(package=PACKAGE, executable="buffer_node", name="buffer_node", output="screen",
-             parameters=[params, {"refine_preset": preset}]),
-        Node(package=PACKAGE, executable="tracker_node", name="tracker_forward", output="screen",
-             additional_env=THREAD_ENV, parameters=[params, {"direction": "forward", "refine_preset": preset}]),
-        Node(package=PACKAGE, executable="tracker_node", name="tracker_backward", output="screen",
-             additional_env=THREAD_ENV, parameters=[params, {"direction": "backward", "refine_preset": preset}]),
-        Node(package=PACKAGE, executable="kinematics_publisher", name="kinematics_publisher", output="screen",
-             parameters=[params, {"source": LaunchConfiguration("source")}]),
-    ]
-    return LaunchDescription(args + nodes)
+    return LaunchDescription(args + [OpaqueFunction(function=_nodes)])

@@ -31,13 +31,67 @@ def test_node_yaml_equals_dataclass_defaults(node):
 
 def test_graph_yaml_sets_only_known_parameters():
     data = yaml.safe_load((CONFIG_DIR / "graph.yaml").read_text())
-    assert sorted(k.lstrip("/") for k in data) == sorted(GRAPH_NODES)
+    graph_wide = data.pop("/**")["ros__parameters"]
+    assert sorted(graph_wide) == ["method", "refine_preset"]  # the graph's method, read by every node that trains
+    assert set(k.lstrip("/") for k in data) <= set(GRAPH_NODES)
     for key, block in data.items():
         exe = GRAPH_NODES[key.lstrip("/")]
         cls = NODE_CONFIGS[exe][0]
         cfg = from_flat(cls, block["ros__parameters"], f"graph.yaml {key}")
         assert dataclasses.is_dataclass(cfg)
+        assert not set(graph_wide) & set(block["ros__parameters"]), f"{key} overrides the graph-wide method"
+    for exe in ("tracker_node", "buffer_node"):
+        from_flat(NODE_CONFIGS[exe][0], graph_wide, f"graph.yaml /** for {exe}")
     assert data["/tracker_backward"]["ros__parameters"]["direction"] == "backward"
+
+
+@pytest.mark.parametrize("method,trackers", [("preset", ["tracker_forward"]), ("naive", ["tracker_forward"]),
+                                             ("dual_shared", ["tracker_forward"]),
+                                             ("full", ["tracker_forward", "tracker_backward"])])
+def test_method_decides_the_trackers_and_reaches_every_node(method, trackers):
+    args = build_parser().parse_args(["--preset", "cpu", "--method", method])
+    specs = {s.name: s for s in graph_specs(args)}
+    assert [n for n in specs if n.startswith("tracker_")] == trackers
+    for name in ["buffer_node"] + trackers:
+        assert specs[name].params["method"] == method and specs[name].params["refine_preset"] == "cpu"
+    threads = specs["tracker_forward"].params.get("physics_threads", 1)
+    assert threads == (1 if len(trackers) == 2 else 0)  # a lone tracker takes every core
+    default = {s.name: s for s in graph_specs(build_parser().parse_args([]))}
+    assert default["tracker_forward"].params["method"] == "preset" and "tracker_backward" not in default
+
+
+def test_one_refine_loader_for_every_consumer():
+    from repho_ros.nodes.buffer_node import load_buffer_config
+    from repho_ros.nodes.configs import tracker_directions
+    from repho_ros.train.config import load_refine_config
+
+    for method in ("preset", "naive", "full"):
+        refine_cfg, env_cfg = load_refine_config("cpu", None, method)
+        assert load_buffer_config("cpu", "", method) == refine_cfg.buffer
+        assert refine_cfg.buffer.max_episode_steps == env_cfg.max_episode_steps  # one source: the env's time-out
+    full = load_refine_config("cpu", None, "full")[0]
+    assert full.buffer.kinematic_updates == "init_target" and full.buffer.adaptive_sampling and full.dual == "two"
+    assert load_refine_config("cpu")[0].buffer.kinematic_updates == "off"
+    assert tracker_directions("two", "backward") == ("backward",)
+    assert tracker_directions("shared", "forward") == ("forward", "backward")
+    with pytest.raises(InputError, match="no backward tracker"):
+        tracker_directions("off", "backward")
+    with pytest.raises(InputError, match="unknown ablation 'nonsense'"):
+        load_buffer_config("cpu", "", "nonsense")
+
+
+def test_episode_time_out_is_set_in_one_place(tmp_path):
+    from repho_ros.train.config import load_refine_config
+
+    path = tmp_path / "refine.yaml"
+    path.write_text("p:\n  env:\n    max_episode_steps: 40\n")
+    refine_cfg, env_cfg = load_refine_config("p", str(path))
+    assert env_cfg.max_episode_steps == 40 and refine_cfg.buffer.max_episode_steps == 40
+    path.write_text("p:\n  refine:\n    buffer:\n      max_episode_steps: 40\n")
+    with pytest.raises(InputError, match="set once, as env.max_episode_steps"):
+        load_refine_config("p", str(path))
+    with pytest.raises(InputError, match="cannot read refine config"):
+        load_refine_config("p", str(tmp_path / "missing.yaml"))
 
 
 def test_launch_file_starts_the_runner_graph():

@@ -56,3 +56,35 @@ def test_forward_and_backward_trackers_share_the_buffer_node(tmp_path):
     with np.load(state) as z:
         counts = {d: int(z[f"{d}/report_counts"].sum()) for d in ("forward", "backward")}
     assert counts["forward"] > 0 and counts["backward"] > 0
+
+
+def test_full_method_on_the_cpu_preset_shares_updated_frames_between_trackers(tmp_path):
+    """The shipped cpu preset has kinematic updates off; method full turns them on in every node, so
+    states one tracker finds reach the other one through the buffer node."""
+    src = save_sequence(standing_box_sequence(40), tmp_path / "noisy.npz")
+    state = tmp_path / "buffer_state.npz"
+    method = {"refine_preset": "cpu", "method": "full"}
+    buf = start_node("buffer_node", "buffer_node", dict(method, num_frames=40, state_out=str(state)), tmp_path)
+    # cpu preset: 64 worlds x 32 steps = 2048 samples per iteration; one iteration per tracker (the later
+    # one to report adopts what the other found)
+    trackers = {d: start_node("tracker_node", f"tracker_{d}", dict(
+        method, direction=d, source=str(src), publish_refined=False, exit_when_done=True, max_samples=2048,
+        max_seconds=0.0, buffer_wait_s=10.0), tmp_path) for d in ("forward", "backward")}
+    try:
+        for d, proc in trackers.items():
+            assert wait_exit(proc, 420, dict(trackers, buffer=buf)) == 0, log_text(proc)
+    finally:
+        assert stop(buf) == 0, log_text(buf)
+    assert "kinematic updates init_target" in log_text(buf)
+    with np.load(state) as z:
+        updated, source = z["updated"], z["update_source"]
+    by = {d: int((updated & (source == i)).sum()) for i, d in enumerate(("forward", "backward"))}
+    assert by["forward"] + by["backward"] > 0, by  # the buffer node stored updated frames
+    adopted = {}
+    for d, proc in trackers.items():
+        text = log_text(proc)
+        assert "method full of preset cpu (dual two, adaptive sampling True, kinematic updates init_target)" in text
+        line = [ln for ln in text.splitlines() if "updated frames adopted" in ln][-1]
+        adopted[d] = int(line.split(", ")[-1].split()[0])  # "..., M of them from the other direction's tracker"
+    # at least one tracker got frames the other one found (which one depends on start-up order)
+    assert max(adopted.values()) > 0, adopted

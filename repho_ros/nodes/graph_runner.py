@@ -1,10 +1,15 @@
 """``repho_graph``: the whole RePHO graph as separate processes, for pip installs without ros2 launch.
 
-Starts ``kinematics_publisher``, ``buffer_node``, ``tracker_forward`` and ``tracker_backward``
-(``tracker_node`` with ``direction`` forward/backward, one core each) and ``recorder_node`` with the
+Starts ``kinematics_publisher``, ``buffer_node``, the tracker nodes and ``recorder_node`` with the
 parameters of ``config/graph.yaml`` (plus the command-line overrides), waits until the recorder has
-the refined sequence (or a node fails), then stops every node with SIGINT (SIGKILL after a timeout)
-and, when the source bag holds a ground truth, prints the before/after metric table.
+the final refined sequence (or a node fails), then stops every node with SIGINT (SIGKILL after a
+timeout) and, when the source bag holds a ground truth, prints the before/after metric table.
+
+The method (``refine_preset`` + ``method``: a Table 3 row or ``preset``, from graph.yaml's ``/**``
+block or ``--preset`` / ``--method``) is passed to every node, and it decides the trackers
+(:func:`repho_ros.nodes.configs.graph_tracker_nodes`): dual ``two`` = ``tracker_forward`` and
+``tracker_backward``, one core each; otherwise ``tracker_forward`` alone on every core (a ``shared``
+policy trains both directions there).
 ``launch/repho_graph.launch.py`` starts the same graph for full ROS installs.
 
 Exit code: 0 on success, the failing node's code (2 = bad input) otherwise, 130 on Ctrl-C.
@@ -22,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from repho_ros.config import CONFIG_DIR
+from repho_ros.nodes.configs import graph_tracker_nodes
 
 GRAPH_YAML = CONFIG_DIR / "graph.yaml"
 
@@ -52,24 +58,55 @@ def node_command(spec: NodeSpec, params_file: Path) -> list[str]:
     return cmd
 
 
+def graph_method(args) -> tuple[str, str, str]:
+    """``(refine_preset, method, refine_config)`` of the graph: the command line, else the params file's
+    ``/**`` block (then ``/tracker_forward``), else the tracker node defaults."""
+    import yaml
+
+    from repho_ros.errors import InputError
+    from repho_ros.nodes.configs import TrackerNodeConfig
+
+    path = Path(getattr(args, "params_file", None) or GRAPH_YAML)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(path, f"cannot read the graph parameters: {exc}") from None
+    found = {}
+    for key in ("/tracker_forward", "/**"):  # later wins: a graph-wide setting is the graph's
+        found.update(((data.get(key) or {}).get("ros__parameters") or {}))
+    default = TrackerNodeConfig()
+    preset = getattr(args, "preset", None) or found.get("refine_preset", default.refine_preset)
+    method = getattr(args, "method", None) or found.get("method", default.method)
+    return str(preset), str(method), str(found.get("refine_config", default.refine_config))
+
+
 def graph_specs(args) -> list[NodeSpec]:
     """The graph's processes in start order (the recorder first so it sees everything)."""
+    preset, method, refine_config = graph_method(args)
+    directions = graph_tracker_nodes(preset, method, refine_config)
+    if args.no_backward:
+        directions = ("forward",)
     budget = {}
     if args.max_seconds is not None:
         budget["max_seconds"] = float(args.max_seconds)
     if args.max_samples is not None:
         budget["max_samples"] = int(args.max_samples)
-    common = dict(budget, **({"refine_preset": args.preset} if args.preset else {}))
+    method_params = {"refine_preset": preset, "method": method}
+    common = dict(budget, **method_params)
+    if args.live_period_s is not None:
+        common["live_period_s"] = float(args.live_period_s)
     if args.seed is not None:
         common["seed"] = int(args.seed)
     pub = {"source": args.source} if args.source else {}
     if args.rate is not None:
         pub["rate"] = float(args.rate)
     specs = [NodeSpec("recorder_node", "recorder_node", {"output": str(args.output), "overwrite": True}),
-             NodeSpec("buffer_node", "buffer_node", {"refine_preset": args.preset} if args.preset else {}),
+             NodeSpec("buffer_node", "buffer_node", dict(method_params)),
              NodeSpec("tracker_node", "tracker_forward", dict(common, direction="forward"))]
-    if not args.no_backward:
+    if "backward" in directions:
         specs.append(NodeSpec("tracker_node", "tracker_backward", dict(common, direction="backward")))
+    else:
+        specs[2].params["physics_threads"] = 0  # a lone tracker uses every core
     specs.append(NodeSpec("kinematics_publisher", "kinematics_publisher", pub))
     if args.policy:
         specs[2].params["policy"] = args.policy
@@ -120,7 +157,11 @@ def run_graph(args) -> int:
     code = 0
     try:
         env = node_env()
-        for spec in graph_specs(args):
+        specs = graph_specs(args)
+        preset, method, _ = graph_method(args)
+        trackers = [s.name for s in specs if s.module == "tracker_node"]
+        print(f"[repho_graph] method {method} of preset {preset}: {' + '.join(trackers)}", flush=True)
+        for spec in specs:
             procs[spec.name] = subprocess.Popen(node_command(spec, params_file), env=env,
                                                 start_new_session=True)  # Ctrl-C reaches us, we forward it
         print(f"[repho_graph] started {', '.join(procs)}; recording the refined sequence to {out}", flush=True)
@@ -185,13 +226,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--source", default=None, help="sequence file or bag to refine (default: the bundled sample bag)")
     p.add_argument("--output", default="refined.mcap", help="the recorded bag")
     p.add_argument("--params-file", default=None, help=f"parameters of all nodes (default {GRAPH_YAML})")
-    p.add_argument("--preset", default=None, help="refine preset of the trackers and the buffer (cpu, test)")
+    p.add_argument("--preset", default=None, help="refine preset of every node (cpu, test; default: graph.yaml)")
+    p.add_argument("--method", default=None, help="method of every node: a Table 3 row (naive, adaptive, "
+                   "adaptive_updates, dual_init_only, dual_shared, full) or preset (default: graph.yaml)")
+    p.add_argument("--live-period-s", type=float, default=None,
+                   help="live results: at most one refined revision per this many seconds (< 0 = final only)")
     p.add_argument("--max-seconds", type=float, default=None, help="training budget per tracker [s]")
     p.add_argument("--max-samples", type=int, default=None, help="sample budget per tracker")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--rate", type=float, default=None, help="publisher real-time factor (0 = as fast as possible)")
     p.add_argument("--policy", default=None, help="checkpoint: forward tracker refines by inference only")
-    p.add_argument("--no-backward", action="store_true", help="forward tracker only (no dual propagation)")
+    p.add_argument("--no-backward", action="store_true", help="forward tracker only, whatever the method's dual mode")
     p.add_argument("--no-metrics", action="store_true", help="skip the before/after metric table")
     p.add_argument("--timeout-s", type=float, default=0.0, help="stop the graph after this long (0 = no limit)")
     return p
