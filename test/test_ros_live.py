@@ -1,0 +1,66 @@
+"""Live results: the forward tracker republishes /repho/refined as revisions while it trains; a subscriber
+that joins mid-run gets the latest one from the transient-local history and every later one."""
+
+from __future__ import annotations
+
+import time
+
+from msg_adapters.revisions import RevisionCollector
+from msg_adapters.topics import SEQUENCE_TOPICS, topic
+from repho_ros.data.io_repho import save_sequence
+from test.fixtures import standing_box_sequence
+from test.test_ros_nodes import _stop_leftover_nodes, log_text, ros_node, start_node, stop  # noqa: F401
+
+NUM_FRAMES = 16
+
+
+def test_late_subscriber_gets_complete_revisions_and_progress_carries_sr_f(tmp_path, ros_node):
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from repho_ros.nodes.common import message_class, reader_qos
+
+    src = save_sequence(standing_box_sequence(NUM_FRAMES), tmp_path / "noisy.npz")
+    # test preset: tiny networks, an evaluation every 2 iterations; live_period_s 0 = every improvement
+    trk = start_node("tracker_node", "tracker_forward", {
+        "refine_preset": "test", "source": str(src), "max_samples": 0, "max_seconds": 25.0, "use_buffer_node": False,
+        "live_period_s": 0.0, "exit_when_done": False}, tmp_path)
+    collector = RevisionCollector("/repho/refined")
+    progress: list[dict] = []
+    subs = []
+    try:
+        end = time.monotonic() + 180
+        while "published the live refined sequence (revision 1" not in log_text(trk):  # join mid-run
+            assert trk.poll() is None and time.monotonic() < end, log_text(trk)
+            time.sleep(0.2)
+        assert "published the final" not in log_text(trk), "the run ended before the subscriber joined"
+        for sub, (typ, kind) in SEQUENCE_TOPICS.items():
+            name = topic("/repho/refined", sub)
+            subs.append(ros_node.create_subscription(
+                message_class(typ), name, lambda data, n=name: collector.add(n, data, time.monotonic_ns()),
+                reader_qos(kind, 4 * NUM_FRAMES), raw=True))
+
+        def on_diag(msg):
+            for status in msg.status:
+                if status.name == "repho/tracker/forward":
+                    progress.append({v.key: v.value for v in status.values})
+
+        subs.append(ros_node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10))
+        while collector.final_revision() not in collector.complete_revisions():
+            assert trk.poll() is None and time.monotonic() < end, log_text(trk)
+            rclpy.spin_once(ros_node, timeout_sec=0.1)
+        for _ in range(10):
+            rclpy.spin_once(ros_node, timeout_sec=0.05)
+    finally:
+        assert stop(trk) == 0, log_text(trk)
+    revisions = collector.complete_revisions()
+    assert len(revisions) >= 2, (revisions, log_text(trk)[-3000:])
+    assert revisions == sorted(set(revisions)) and revisions[-1] == collector.final_revision()
+    published = log_text(trk).count("refined sequence (revision")
+    assert revisions[-1] == published  # the final one is the last revision published
+    for rev in revisions:
+        seq = collector.sequence(rev)
+        assert seq.num_frames == NUM_FRAMES and seq.meta["revision"] == rev
+    evaluated = [p for p in progress if p.get("eval_sr_f", "nan") != "nan"]
+    assert evaluated, progress[-3:]
+    assert 0.0 <= float(evaluated[-1]["eval_sr_f"]) <= 1.0 and "best_sr_f" in evaluated[-1]
