@@ -34,13 +34,15 @@ from msg_adapters.topics import FRAMES, SEQUENCE_TOPICS, split_topic, topic
 _FRAME_SUBS = tuple(sub for sub, (_, kind) in SEQUENCE_TOPICS.items() if kind == FRAMES)
 
 
-def header_stamp_ns(data: bytes) -> int:
-    """The ``header.stamp`` [ns] of a CDR message whose first field is a ``std_msgs/Header``
-    (all per-frame topics), read without decoding the rest."""
-    if len(data) < 12:
+def header_stamp_ns(data: bytes, array: bool = False) -> int:
+    """The ``header.stamp`` [ns] of a CDR message whose first field is a ``std_msgs/Header`` (per-frame
+    topics), read without decoding the rest; ``array``: a ``MarkerArray``, whose first element's
+    header is read (after the element count)."""
+    offset = 8 if array else 4
+    if len(data) < offset + 8:
         raise InputError("<cdr>", "message too short for a header")
     fmt = "<iI" if data[1] == 1 else ">iI"  # encapsulation: CDR little / big endian
-    sec, nsec = struct.unpack_from(fmt, data, 4)
+    sec, nsec = struct.unpack_from(fmt, data, offset)
     return int(sec) * 1_000_000_000 + int(nsec)
 
 
@@ -97,7 +99,7 @@ class RevisionCollector:
                     parsed = None
             self._latched[sub].append((msg, parsed if isinstance(parsed, dict) else None))
             return True
-        msg.stamp_ns = header_stamp_ns(data)
+        msg.stamp_ns = header_stamp_ns(data, array=sub == "markers")
         runs = self._runs[sub]
         if not runs or msg.stamp_ns <= runs[-1].msgs[-1].stamp_ns:
             runs.append(_Run())

@@ -21,9 +21,10 @@ def test_late_subscriber_gets_complete_revisions_and_progress_carries_sr_f(tmp_p
     from repho_ros.nodes.common import message_class, reader_qos
 
     src = save_sequence(standing_box_sequence(NUM_FRAMES), tmp_path / "noisy.npz")
-    # test preset: tiny networks, an evaluation every 2 iterations; live_period_s 0 = every improvement
+    # test preset: tiny networks, 4 worlds x 8 steps per iteration (40 iterations), an evaluation every 2;
+    # live_period_s 0 = a revision at every improvement
     trk = start_node("tracker_node", "tracker_forward", {
-        "refine_preset": "test", "source": str(src), "max_samples": 0, "max_seconds": 25.0, "use_buffer_node": False,
+        "refine_preset": "test", "source": str(src), "max_samples": 32 * 40, "max_seconds": 0.0, "use_buffer_node": False,
         "live_period_s": 0.0, "exit_when_done": False}, tmp_path)
     collector = RevisionCollector("/repho/refined")
     progress: list[dict] = []

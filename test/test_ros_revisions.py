@@ -22,7 +22,7 @@ START_NS = 1_000_000_000
 def revision_messages(rev: int, final: bool = False, shift_m: float = 0.0):
     seq = standing_box_sequence(T)
     seq.human.trans_m[:, 0] += shift_m  # each revision differs, so the test sees which one it got
-    return SequenceEncoder(seq, NS, START_NS, with_markers=False, revision=rev, final=final).all_messages()
+    return SequenceEncoder(seq, NS, START_NS, with_markers=True, revision=rev, final=final).all_messages()
 
 
 def test_revision_keys_in_info_status_and_end():
@@ -34,8 +34,9 @@ def test_revision_keys_in_info_status_and_end():
     assert end["revision"] == 3 and end["final"] is True and end["num_frames"] == T
     one_off = {m.topic: m for m in SequenceEncoder(standing_box_sequence(T), NS, START_NS).all_messages()}
     assert "revision" not in json.loads(schemas.decode("std_msgs/msg/String", one_off[f"{NS}/end_of_sequence"].data).data)
-    stamp = header_stamp_ns(msgs[f"{NS}/human/joints"].data)
-    assert stamp == START_NS + round((T - 1) / 30.0 * 1e9)  # the last frame's message was kept per topic
+    stamp = START_NS + round((T - 1) / 30.0 * 1e9)  # the last frame's message was kept per topic
+    assert header_stamp_ns(msgs[f"{NS}/human/joints"].data) == stamp
+    assert header_stamp_ns(msgs[f"{NS}/markers"].data, array=True) == stamp
 
 
 def test_collector_finds_complete_revisions_and_skips_a_mixed_history():
@@ -57,7 +58,7 @@ def test_collector_finds_complete_revisions_and_skips_a_mixed_history():
         col.add(m.topic, m.data, t_ns)
         t_ns += 1000
     t_ns += 1_000_000_000
-    for m in revision_messages(3, final=True, shift_m=0.3)[:-4]:  # no end signal, last frame missing
+    for m in revision_messages(3, final=True, shift_m=0.3)[:-5]:  # no end signal, last frame missing
         col.add(m.topic, m.data, t_ns)
         t_ns += 1000
     assert col.revisioned() and col.complete_revisions() == [2] and col.final_revision() is None
