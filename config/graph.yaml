@@ -3,7 +3,8 @@
 # The method is graph-wide: every node reads refine_preset + method from the /** block through the one
 # refine loader (repho_ros/train/config.py load_refine_config), and the method's dual mode decides the
 # trackers: dual "two" (full, dual_init_only) = tracker_forward + tracker_backward, one core each;
-# otherwise tracker_forward alone, on every core.
+# otherwise tracker_forward alone, on every core. repho_graph and the launch file fold the /** block into
+# the buffer and tracker blocks before starting the nodes (so that command-line overrides still win).
 /**:
   ros__parameters:
     refine_preset: "cpu"

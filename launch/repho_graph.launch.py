@@ -23,13 +23,17 @@ THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
 
 
 def _nodes(context):
-    from repho_ros.nodes.configs import graph_tracker_nodes
-    from repho_ros.nodes.graph_runner import graph_method
+    import tempfile
 
-    params = LaunchConfiguration("params_file").perform(context)
-    args = SimpleNamespace(params_file=params, preset=LaunchConfiguration("preset").perform(context) or None,
+    from repho_ros.nodes.configs import graph_tracker_nodes
+    from repho_ros.nodes.graph_runner import graph_method, resolve_params
+
+    source = LaunchConfiguration("params_file").perform(context)
+    args = SimpleNamespace(params_file=source, preset=LaunchConfiguration("preset").perform(context) or None,
                            method=LaunchConfiguration("method").perform(context) or None)
     preset, method, refine_config = graph_method(args)
+    # the /** block folded into the node blocks, so that the parameters below override the file
+    params = str(resolve_params(source, os.path.join(tempfile.mkdtemp(prefix="repho_launch_"), "graph.yaml")))
     directions = graph_tracker_nodes(preset, method, refine_config)
     graph_wide = {"refine_preset": preset, "method": method}
     alone = {} if "backward" in directions else {"physics_threads": 0}  # a lone tracker uses every core

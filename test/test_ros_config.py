@@ -147,3 +147,14 @@ def test_launch_file_and_runner_use_the_same_thread_settings():
     tree = ast.parse((ROOT / "launch" / "repho_graph.launch.py").read_text())
     assigned = [n for n in ast.walk(tree) if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "THREAD_ENV"]
     assert ast.literal_eval(assigned[0].value) == THREAD_ENV
+
+
+def test_resolved_params_fold_the_graph_wide_block_into_the_nodes(tmp_path):
+    from repho_ros.nodes.graph_runner import resolve_params
+
+    out = yaml.safe_load(resolve_params(CONFIG_DIR / "graph.yaml", tmp_path / "g.yaml").read_text())
+    assert "/**" not in out  # rcl would let a file's node block beat -p overrides merged into it
+    for node in ("/buffer_node", "/tracker_forward", "/tracker_backward"):
+        assert out[node]["ros__parameters"]["method"] == "preset"
+        assert out[node]["ros__parameters"]["refine_preset"] == "cpu"
+    assert "method" not in out["/recorder_node"]["ros__parameters"]

@@ -58,6 +58,34 @@ def node_command(spec: NodeSpec, params_file: Path) -> list[str]:
     return cmd
 
 
+#: Node blocks of graph.yaml that the ``/**`` block is folded into (the nodes that read the method).
+GRAPH_WIDE_NODES = ("buffer_node", "tracker_forward", "tracker_backward")
+
+
+def resolve_params(params_file: str | os.PathLike, out_path: str | os.PathLike) -> Path:
+    """Write ``params_file`` with its ``/**`` block folded into the node blocks of :data:`GRAPH_WIDE_NODES`.
+
+    rcl merges ``-p`` overrides (and launch_ros' dict parameters) into a ``/**`` entry; when the file
+    has one of its own, a node block of the file then beats them. The graph is therefore started
+    with this resolved copy, which has no ``/**`` block (a node block's own value wins over it)."""
+    import yaml
+
+    from repho_ros.errors import InputError
+
+    try:
+        data = yaml.safe_load(Path(params_file).read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(params_file, f"cannot read the graph parameters: {exc}") from None
+    wide = (data.pop("/**", None) or {}).get("ros__parameters") or {}
+    for name in GRAPH_WIDE_NODES:
+        block = data.setdefault(f"/{name}", {}).setdefault("ros__parameters", {})
+        for key, value in wide.items():
+            block.setdefault(key, value)
+    out_path = Path(out_path)
+    out_path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return out_path
+
+
 def graph_method(args) -> tuple[str, str, str]:
     """``(refine_preset, method, refine_config)`` of the graph: the command line, else the params file's
     ``/**`` block (then ``/tracker_forward``), else the tracker node defaults."""
@@ -142,9 +170,12 @@ def stop_all(procs: dict[str, subprocess.Popen], timeout_s: float = 20.0) -> Non
 
 def run_graph(args) -> int:
     """Start the graph, wait for the recorded result, stop everything; returns the exit code."""
-    params_file = Path(args.params_file or GRAPH_YAML)
+    import tempfile
+
     out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)
+    params_dir = tempfile.TemporaryDirectory(prefix="repho_graph_")
+    params_file = resolve_params(args.params_file or GRAPH_YAML, Path(params_dir.name) / "graph.yaml")
     procs: dict[str, subprocess.Popen] = {}
     interrupted = False
 
@@ -184,6 +215,7 @@ def run_graph(args) -> int:
             time.sleep(0.2)
     finally:
         stop_all(procs)
+        params_dir.cleanup()
         for s, h in old.items():
             signal.signal(s, h)
     if interrupted:
