@@ -19,7 +19,7 @@
     direction: "forward"
     max_seconds: 570.0         # training budget (live results included): make demo stays within 12 min on 2 cores
     publish_refined: true
-    live_period_s: 60.0        # a new refined revision at most once a minute while the result improves
+    live_period_s: 120.0       # a new refined revision at most every 2 min while the result improves
     exit_when_done: false      # keeps serving ~/republish until the graph is stopped
     seed: 0
 /tracker_backward:

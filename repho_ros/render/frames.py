@@ -68,9 +68,9 @@ class SequenceRenderer:
         root = np.asarray(seq.human.trans_m) + self.hoi.skeleton.pelvis_rest_m
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self.camera.lookat[:] = [root[:, 0].mean(), root[:, 1].mean(), 0.8]
+        self.camera.lookat[:] = [root[:, 0].mean(), root[:, 1].mean(), 0.9]
         spread = float(np.ptp(root[:, :2], axis=0).max()) if len(root) > 1 else 0.0
-        self.camera.distance = 2.6 + spread
+        self.camera.distance = 3.0 + spread
         self.camera.azimuth, self.camera.elevation = 120.0, -18.0
 
     def qpos(self, seq: HOISequence) -> np.ndarray:
