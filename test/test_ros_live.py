@@ -3,13 +3,15 @@ that joins mid-run gets the latest one from the transient-local history and ever
 
 from __future__ import annotations
 
+import re
 import time
 
+from msg_adapters.bagfile import bag_info, read_sequences
 from msg_adapters.revisions import RevisionCollector
 from msg_adapters.topics import SEQUENCE_TOPICS, topic
 from repho_ros.data.io_repho import save_sequence
 from test.fixtures import standing_box_sequence
-from test.test_ros_nodes import _stop_leftover_nodes, log_text, ros_node, start_node, stop  # noqa: F401
+from test.test_ros_nodes import _stop_leftover_nodes, log_text, ros_node, start_node, stop, wait_exit  # noqa: F401
 
 NUM_FRAMES = 16
 
@@ -21,6 +23,10 @@ def test_late_subscriber_gets_complete_revisions_and_progress_carries_sr_f(tmp_p
     from repho_ros.nodes.common import message_class, reader_qos
 
     src = save_sequence(standing_box_sequence(NUM_FRAMES), tmp_path / "noisy.npz")
+    bag = tmp_path / "refined.mcap"
+    rec = start_node("recorder_node", "recorder_node", {
+        "output": str(bag), "topics": ["/repho/refined"], "stop_on_topic": "/repho/refined/end_of_sequence",
+        "keep_revisions": "last"}, tmp_path)
     # test preset: tiny networks, 4 worlds x 8 steps per iteration (40 iterations), an evaluation every 2;
     # live_period_s 0 = a revision at every improvement
     trk = start_node("tracker_node", "tracker_forward", {
@@ -52,8 +58,10 @@ def test_late_subscriber_gets_complete_revisions_and_progress_carries_sr_f(tmp_p
             rclpy.spin_once(ros_node, timeout_sec=0.1)
         for _ in range(10):
             rclpy.spin_once(ros_node, timeout_sec=0.05)
+        assert wait_exit(rec, 60, {"tracker": trk}) == 0, log_text(rec)  # stops on the final revision only
     finally:
         assert stop(trk) == 0, log_text(trk)
+        stop(rec)
     revisions = collector.complete_revisions()
     assert len(revisions) >= 2, (revisions, log_text(trk)[-3000:])
     assert revisions == sorted(set(revisions)) and revisions[-1] == collector.final_revision()
@@ -62,6 +70,12 @@ def test_late_subscriber_gets_complete_revisions_and_progress_carries_sr_f(tmp_p
     for rev in revisions:
         seq = collector.sequence(rev)
         assert seq.num_frames == NUM_FRAMES and seq.meta["revision"] == rev
+    # the recorder saw every revision and its finished bag keeps the last complete one
+    assert f"kept revision {revisions[-1]}" in log_text(rec)
+    assert bag_info(bag)["topics"]["/repho/refined/human/joints"]["count"] == NUM_FRAMES
+    recorded = int(re.search(r"wrote .*: (\d+) messages", log_text(rec)).group(1))  # every revision
+    assert recorded > bag_info(bag)["messages"]
+    assert read_sequences(bag, ["/repho/refined"])["/repho/refined"].meta["revision"] == revisions[-1]
     evaluated = [p for p in progress if p.get("eval_sr_f", "nan") != "nan"]
     assert evaluated, progress[-3:]
     assert 0.0 <= float(evaluated[-1]["eval_sr_f"]) <= 1.0 and "best_sr_f" in evaluated[-1]

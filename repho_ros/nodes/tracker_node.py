@@ -13,8 +13,8 @@ start-sampling progress). *Live results* (forward, ``live_period_s`` >= 0): when
 evaluation improved (``Refiner.best_revision``), at most once per ``live_period_s``, the current refined
 sequence is published under ``output_namespace`` as a new revision (``revision`` in ``sequence_info``,
 ``frame_status`` and ``end_of_sequence``, ``final: false``; transient-local, so a late subscriber gets
-the latest). -> *refining* (forward only: the final refined sequence, ``final: true``) -> *done* (serves the ``~/republish``
-``std_srvs/Trigger`` service; exits if ``exit_when_done``). ``policy:=<checkpoint>`` skips training.
+the latest). -> *refining* (forward only: the final refined sequence, ``final: true``) -> *done*
+(serves the ``~/republish`` ``std_srvs/Trigger`` service; exits if ``exit_when_done``). ``policy:=<checkpoint>`` skips training.
 Progress goes to ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``, status
 ``repho/tracker/<direction>``) and to the log.
 
