@@ -216,15 +216,21 @@ class RecorderNode(RephoNode):
 
     def _move_to_output(self) -> None:
         """``.part`` -> ``output``; with ``keep_revisions: last`` a republished namespace keeps only its last
-        complete revision (the ``.part`` stays if that rewrite fails, so nothing is lost)."""
+        complete revision (if that rewrite fails, the bag keeps every revision: nothing is lost)."""
         if self.cfg.keep_revisions == "last" and any(c.revisioned() for c in self.revisions.values()):
             tmp = self.output.with_name(self.output.name + ".last")
-            kept = keep_last_revision(self.part, tmp)
-            os.replace(tmp, self.output)
-            self.part.unlink()
-            for ns, rev in kept.items():
-                print(f"[recorder_node] {ns}: kept revision {rev} (keep_revisions: last)", flush=True)
-            return
+            try:
+                kept = keep_last_revision(self.part, tmp)
+                os.replace(tmp, self.output)
+                self.part.unlink()
+            except Exception as exc:  # noqa: BLE001 - any failure: keep the complete recording instead
+                tmp.unlink(missing_ok=True)
+                print(f"[recorder_node] error: {self.output}: keeping every revision, the rewrite failed "
+                      f"({exc.__class__.__name__}: {exc})", file=sys.stderr, flush=True)
+            else:
+                for ns, rev in kept.items():
+                    print(f"[recorder_node] {ns}: kept revision {rev} (keep_revisions: last)", flush=True)
+                return
         os.replace(self.part, self.output)
 
     def on_shutdown(self) -> None:
