@@ -52,3 +52,5 @@ def test_render_without_a_gl_backend_is_one_error_line(tmp_path):
     assert "libegl1" in lines[0] and not (tmp_path / "x.mp4").exists()
     bad = repho("render", str(src), "--out", str(tmp_path / "x.avi"))
     assert bad.returncode == 2 and "must end in .mp4 or .gif" in bad.stderr
+    missing = repho("render", str(tmp_path / "none.npz"), "--out", str(tmp_path / "x.gif"))
+    assert missing.returncode == 2 and missing.stderr.strip() == f"repho render: error: {tmp_path / 'none.npz'}: file not found"

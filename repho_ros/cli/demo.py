@@ -21,8 +21,8 @@ def add_parser(sub) -> None:
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--out-dir", default="out/demo", help="where the recorded bag and the video go")
     p.add_argument("--minutes", type=float, default=DEMO_MINUTES, help="training budget of each tracker")
-    p.add_argument("--source", default=None, help="another bag or sequence file (default: bags/lift_box.mcap)")
-    p.add_argument("--method", default=None, help="Table 3 row or preset (default: config/graph.yaml's)")
+    p.add_argument("--source", default=None, help="another bag or sequence file instead of bags/lift_box.mcap")
+    p.add_argument("--method", default=None, help="Table 3 row or preset instead of config/graph.yaml's")
     p.add_argument("--no-video", action="store_true", help="skip before_after.mp4")
     p.set_defaults(func=run)
 

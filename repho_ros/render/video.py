@@ -10,7 +10,7 @@ Inputs: sequence files of any supported format, or MCAP bags (the namespace give
 ``/repho/refined`` for the refined side and ``/repho/kinematic`` for the input, else the bag's first).
 
 Errors: no working GL backend -> one :class:`~repho_ros.errors.RephoError` line naming the backends
-tried and the system packages that provide them; bad input -> :class:`~repho_ros.errors.InputError`.
+tried and the system packages that provide them; bad input -> one line naming the file.
 """
 
 from __future__ import annotations
@@ -154,9 +154,9 @@ def render_video(input_path: str, out: str, refined: str | None = None, width: i
         if proc.returncode == 0:
             sys.stderr.write(proc.stderr)
             return out_path
-        if proc.returncode == 2:
-            msg = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "bad input"
-            raise InputError(input_path, msg.split("error: ", 1)[-1])
+        if proc.returncode == 2:  # bad input: the worker's one line (it names the file)
+            msg = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"{input_path}: bad input"
+            raise RephoError(msg.split("error: ", 1)[-1])
         last = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"exit code {proc.returncode}"
         tried.append(f"{backend}: {last[:160]}")
     raise RephoError(f"no OpenGL backend for MuJoCo's offscreen renderer (tried {'; '.join(tried)}); "
