@@ -77,7 +77,8 @@ class BufferConfig:
                                            "any completed segment look better than the input")
     survival_ema: float = doc_field(0.2, "EMA rate (per reported batch) of the per-frame survival share of the "
                                     "rollouts that tracked the current target")
-    max_episode_steps: int = doc_field(300, "episode time-out used to normalise lengths [control steps]")
+    max_episode_steps: int = doc_field(300, "episode time-out used to normalise lengths [control steps]; a copy of "
+                                       "EnvConfig.max_episode_steps (set there: load_refine_config and Refiner copy it)")
 
 
 class AdaptiveBuffer:
