@@ -35,15 +35,34 @@ from repho_ros.synth import KINDS, NoiseConfig, apply_noise, generate
 COLUMNS = ("CD-H", "CD-O", "ContRate-h", "ContDist-h", "ContDist-w", "Pen", "ObjFloat", "ObjJerk", "ObjJerk-held")
 #: Calibration targets (issue 3): (low, high), None = unbounded. ObjJerk's target is on held segments.
 TARGETS = {
-    "CD-H": (4.0, 7.0), "CD-O": (7.0, 12.0), "ContRate-h": (0.40, 0.60), "ContDist-h": (6.0, 10.0),
-    "ContDist-w": (6.0, 10.0), "Pen": (3.0, 7.0), "ObjFloat": (0.25, 0.50), "ObjJerk-held": (300.0, None),
+    "CD-H": (4.0, 7.0),
+    "CD-O": (7.0, 12.0),
+    "ContRate-h": (0.40, 0.60),
+    "ContDist-h": (6.0, 10.0),
+    "ContDist-w": (6.0, 10.0),
+    "Pen": (3.0, 7.0),
+    "ObjFloat": (0.25, 0.50),
+    "ObjJerk-held": (300.0, None),
 }
 #: VisTracker on BEHAVE, the paper's Table 1.
-PAPER_VISTRACKER = {"CD-H": 5.39, "CD-O": 8.73, "ContRate-h": 0.52, "ContDist-h": 7.78, "ContDist-w": 7.23,
-                    "Pen": 6.64, "ObjFloat": 0.30, "ObjJerk": 524.9}
+PAPER_VISTRACKER = {
+    "CD-H": 5.39,
+    "CD-O": 8.73,
+    "ContRate-h": 0.52,
+    "ContDist-h": 7.78,
+    "ContDist-w": 7.23,
+    "Pen": 6.64,
+    "ObjFloat": 0.30,
+    "ObjJerk": 524.9,
+}
 #: Bounds the ground truth itself must meet (GT evaluated against itself).
-GT_BOUNDS = {"CD-H": (None, 1e-6), "CD-O": (None, 1e-6), "ContRate-h": (1.0, None), "Pen": (None, 1.0),
-             "ObjFloat": (None, 0.02)}
+GT_BOUNDS = {
+    "CD-H": (None, 1e-6),
+    "CD-O": (None, 1e-6),
+    "ContRate-h": (1.0, None),
+    "Pen": (None, 1.0),
+    "ObjFloat": (None, 0.02),
+}
 #: Seed salt of the noise, as in ``repho synth``.
 NOISE_SALT = 20260
 
@@ -52,7 +71,7 @@ def hold_mask(seq) -> np.ndarray:
     """(T,) bool: frames inside the GT hold segments."""
     mask = np.zeros(seq.num_frames, bool)
     for start, stop in seq.meta.get("hold_segments", []):
-        mask[int(start):int(stop)] = True
+        mask[int(start) : int(stop)] = True
     return mask
 
 
@@ -99,12 +118,19 @@ def calibrate(kinds, seeds, noise: NoiseConfig, metrics: MetricsConfig, progress
             gt_seq[f"{kind}/{seed}"] = _result(g, g_held)
             names.append(gt.name)
             if progress:
-                progress(f"[{len(names)}/{total}] {kind} seed {seed}: {gt.num_frames} frames, "
-                         f"{time.perf_counter() - t0:.1f} s")
+                progress(
+                    f"[{len(names)}/{total}] {kind} seed {seed}: {gt.num_frames} frames, "
+                    f"{time.perf_counter() - t0:.1f} s"
+                )
         per_kind[kind] = _result(k_own, k_held)
         pooled, pooled_held = pooled + k_own, pooled_held + k_held
-    return {"pooled": _result(pooled, pooled_held), "per_kind": per_kind, "gt": _result(gt_tot, gt_held),
-            "gt_per_sequence": gt_seq, "sequences": names}
+    return {
+        "pooled": _result(pooled, pooled_held),
+        "per_kind": per_kind,
+        "gt": _result(gt_tot, gt_held),
+        "gt_per_sequence": gt_seq,
+        "sequences": names,
+    }
 
 
 def gt_violations(result: dict) -> list[str]:
@@ -138,9 +164,14 @@ def markdown(result: dict, seeds) -> str:
 
     pooled = result["pooled"]
     row("target", [_bounds_text(k) if k in TARGETS else "" for k in COLUMNS])
-    row("VisTracker (paper, BEHAVE)", [_fmt(k, PAPER_VISTRACKER.get(k)) if k in PAPER_VISTRACKER else "" for k in COLUMNS])
-    row(f"**noisy vs GT, pooled** ({pooled['sequences']} seq, {pooled['frames']} frames)",
-        [f"**{_fmt(k, pooled[k])}**" for k in COLUMNS])
+    row(
+        "VisTracker (paper, BEHAVE)",
+        [_fmt(k, PAPER_VISTRACKER.get(k)) if k in PAPER_VISTRACKER else "" for k in COLUMNS],
+    )
+    row(
+        f"**noisy vs GT, pooled** ({pooled['sequences']} seq, {pooled['frames']} frames)",
+        [f"**{_fmt(k, pooled[k])}**" for k in COLUMNS],
+    )
     row("in range", [("yes" if in_range(pooled[k], TARGETS[k]) else "**no**") if k in TARGETS else "" for k in COLUMNS])
     for kind, vals in result["per_kind"].items():
         row(f"{kind} ({len(seeds)} seeds)", [_fmt(k, vals[k]) for k in COLUMNS])
@@ -161,9 +192,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--noise-config", help="YAML with NoiseConfig fields (as `repho synth --noise-config`)")
     ap.add_argument("--json", help="write the table and the configuration as JSON here")
     ap.add_argument("--check", action="store_true", help="exit 1 when a pooled value is out of range or the GT fails")
-    ap.add_argument("--fast", action="store_true",
-                    help="fewer metric points (3000 body/object points, 500 Chamfer queries) for quick tuning; "
-                         "CD-H reads ~10%% higher than with the paper's counts")
+    ap.add_argument(
+        "--fast",
+        action="store_true",
+        help="fewer metric points (3000 body/object points, 500 Chamfer queries) for quick tuning; "
+        "CD-H reads ~10%% higher than with the paper's counts",
+    )
     args = ap.parse_args(argv)
     from repho_ros.cli.synth import load_noise_config
 
@@ -186,16 +220,29 @@ def main(argv: list[str] | None = None) -> int:
     bad_gt = gt_violations(result)
     out_of_range = [k for k in TARGETS if not in_range(result["pooled"][k], TARGETS[k])]
     if args.json:
-        payload = {"kinds": kinds, "seeds": seeds, "noise_config": asdict(noise), "metrics_config": asdict(metrics),
-                   "targets": TARGETS, "paper_vistracker": PAPER_VISTRACKER, "out_of_range": out_of_range,
-                   "gt_violations": bad_gt, "elapsed_s": elapsed, **result}
+        payload = {
+            "kinds": kinds,
+            "seeds": seeds,
+            "noise_config": asdict(noise),
+            "metrics_config": asdict(metrics),
+            "targets": TARGETS,
+            "paper_vistracker": PAPER_VISTRACKER,
+            "out_of_range": out_of_range,
+            "gt_violations": bad_gt,
+            "elapsed_s": elapsed,
+            **result,
+        }
         write_atomic(args.json, json.dumps(payload, indent=2, default=float) + "\n")
-    print(f"## Noise calibration: {len(kinds)} kinds x {len(seeds)} seeds, noise "
-          f"{args.noise_config or 'NoiseConfig() defaults'}, metrics {'--fast' if args.fast else 'paper defaults'} "
-          f"({elapsed:.0f} s)\n")
+    print(
+        f"## Noise calibration: {len(kinds)} kinds x {len(seeds)} seeds, noise "
+        f"{args.noise_config or 'NoiseConfig() defaults'}, metrics {'--fast' if args.fast else 'paper defaults'} "
+        f"({elapsed:.0f} s)\n"
+    )
     print(markdown(result, seeds))
-    print(f"\nGT sanity: {'all sequences within bounds' if not bad_gt else '; '.join(bad_gt)} "
-          f"(GT-vs-GT ContDist is the mean distance of the GT contact points, < 1 cm by definition)")
+    print(
+        f"\nGT sanity: {'all sequences within bounds' if not bad_gt else '; '.join(bad_gt)} "
+        f"(GT-vs-GT ContDist is the mean distance of the GT contact points, < 1 cm by definition)"
+    )
     print(f"Pooled out of range: {', '.join(out_of_range) if out_of_range else 'none'}")
     return 1 if args.check and (out_of_range or bad_gt) else 0
 

@@ -67,8 +67,9 @@ class _Env:
         return rate
 
 
-def measure(hoi, ref, n: int, steps: int, threads: int, blocks: int,
-            kernels: bool = True) -> tuple[float, float, float]:
+def measure(
+    hoi, ref, n: int, steps: int, threads: int, blocks: int, kernels: bool = True
+) -> tuple[float, float, float]:
     """Best raw and env rates over ``blocks`` interleaved blocks, and the median per-block ratio.
 
     Interleaving and taking the best block keep other load on the machine out of the ratio.
@@ -121,17 +122,24 @@ def main() -> None:
                 us = python_only(hoi, ref, n, args.threads, kernels=not args.numpy)
                 print(f"{preset:<6} {n:>6d} {us:>35.1f}", flush=True)
         return
-    print(f"cores={os.cpu_count()} physics_threads={threads} steps/block={args.steps} blocks={args.blocks} "
-          f"(control steps/s = worlds x control steps per second; 1 control step = 4 x mj_step)")
-    print(f"{'preset':<6} {'actuators':>9} {'worlds':>6} {'raw steps/s':>12} {'env steps/s':>12} {'ratio':>6} "
-          f"{'median':>7} {'env us/world':>12}")
+    print(
+        f"cores={os.cpu_count()} physics_threads={threads} steps/block={args.steps} blocks={args.blocks} "
+        f"(control steps/s = worlds x control steps per second; 1 control step = 4 x mj_step)"
+    )
+    print(
+        f"{'preset':<6} {'actuators':>9} {'worlds':>6} {'raw steps/s':>12} {'env steps/s':>12} {'ratio':>6} "
+        f"{'median':>7} {'env us/world':>12}"
+    )
     for n in (int(x) for x in args.envs.split(",")):
         for preset in args.presets.split(","):
             hoi = build_model_for(seq, SimConfig(preset=preset))
             ref = Reference.from_sequence(seq, hoi)
             raw, env, med = measure(hoi, ref, n, args.steps, args.threads, args.blocks, not args.numpy)
-            print(f"{preset:<6} {hoi.nu:>9d} {n:>6d} {raw:>12.0f} {env:>12.0f} {env / raw:>6.2f} {med:>7.2f} "
-                  f"{1e6 * (1 / env - 1 / raw):>12.1f}", flush=True)
+            print(
+                f"{preset:<6} {hoi.nu:>9d} {n:>6d} {raw:>12.0f} {env:>12.0f} {env / raw:>6.2f} {med:>7.2f} "
+                f"{1e6 * (1 / env - 1 / raw):>12.1f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -43,7 +43,10 @@ def scene(num_frames: int, seed: int = 0) -> HOISequence:
     mesh.apply_translation(-mesh.vertices.mean(axis=0))
     rot = axis_angle_to_matrix(np.stack([np.zeros_like(t), 0.3 * np.sin(t), 0.1 * t], axis=1))
     return HOISequence(
-        name="bench", fps=30.0, frame_times_s=t, valid=np.ones(num_frames, bool),
+        name="bench",
+        fps=30.0,
+        frame_times_s=t,
+        valid=np.ones(num_frames, bool),
         human=HumanMotion(pose, rng.normal(size=10) * 0.0, trans, "neutral"),
         obj=ObjectMotion("capsule", mesh, rot, centre, 1.0),
     )
@@ -63,11 +66,16 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--threads", type=int, default=MetricsConfig.num_threads)
     ap.add_argument("--body-points", type=int, default=MetricsConfig.body_points)
-    ap.add_argument("--chamfer-queries", type=int, default=MetricsConfig.chamfer_queries,
-                    help="0 = every point queries (full Chamfer sums)")
+    ap.add_argument(
+        "--chamfer-queries",
+        type=int,
+        default=MetricsConfig.chamfer_queries,
+        help="0 = every point queries (full Chamfer sums)",
+    )
     args = ap.parse_args()
-    cfg = dataclasses.replace(MetricsConfig(), num_threads=args.threads, body_points=args.body_points,
-                              chamfer_queries=args.chamfer_queries)
+    cfg = dataclasses.replace(
+        MetricsConfig(), num_threads=args.threads, body_points=args.body_points, chamfer_queries=args.chamfer_queries
+    )
     gt = scene(args.frames)
     pred = noisy(gt)
     t0 = time.perf_counter()
@@ -77,8 +85,10 @@ def main() -> None:
     evaluate(gt, pred, cfg)
     warm = time.perf_counter() - t0
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(f"frames={args.frames} body_points={cfg.body_points} object_points={cfg.object_points} "
-          f"chamfer_queries={cfg.chamfer_queries} threads={cfg.num_threads} cpus={os.cpu_count()} load1={os.getloadavg()[0]:.2f}")
+    print(
+        f"frames={args.frames} body_points={cfg.body_points} object_points={cfg.object_points} "
+        f"chamfer_queries={cfg.chamfer_queries} threads={cfg.num_threads} cpus={os.cpu_count()} load1={os.getloadavg()[0]:.2f}"
+    )
     print(f"cold (SDF built): {cold:.2f} s   warm (SDF cached): {warm:.2f} s   peak RSS: {rss_mb:.0f} MB")
     print("target: <= 10 s, < 2048 MB -> " + ("OK" if cold <= 10.0 and rss_mb < 2048 else "MISSED"))
     print("metrics: " + ", ".join(f"{k}={'-' if v is None else f'{v:.3g}'}" for k, v in res.items()))

@@ -60,11 +60,17 @@ def recorder_run(tmp: Path, index: int, flush_s: float, kill_after_s: float, rat
 
     out = tmp / f"rec{index}.mcap"
     params = tmp / f"rec{index}.yaml"
-    params.write_text(f'/recorder_node:\n  ros__parameters:\n    output: "{out}"\n    topics: ["/bench_faults{index}"]\n'
-                      f"    flush_period_s: {flush_s}\n    discovery_period_s: 0.05\n")
-    rec = subprocess.Popen([sys.executable, "-m", "repho_ros.nodes.recorder_node", "--ros-args", "--params-file",
-                            str(params)], cwd=tmp, env=dict(os.environ, PYTHONPATH=str(ROOT)),
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    params.write_text(
+        f'/recorder_node:\n  ros__parameters:\n    output: "{out}"\n    topics: ["/bench_faults{index}"]\n'
+        f"    flush_period_s: {flush_s}\n    discovery_period_s: 0.05\n"
+    )
+    rec = subprocess.Popen(
+        [sys.executable, "-m", "repho_ros.nodes.recorder_node", "--ros-args", "--params-file", str(params)],
+        cwd=tmp,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         end = time.monotonic() + 60
         while pub.get_subscription_count() == 0 and time.monotonic() < end:
@@ -107,8 +113,16 @@ def recorder_run(tmp: Path, index: int, flush_s: float, kill_after_s: float, rat
         got, readable = [], False
     for f in (part, out):
         f.unlink(missing_ok=True)
-    return {"flush_s": flush_s, "started": True, "readable": readable, "prefix": got == list(range(len(got))),
-            "sent": sent_before, "recovered": len(got), "lost": sent_before - len(got), "worth": worth}
+    return {
+        "flush_s": flush_s,
+        "started": True,
+        "readable": readable,
+        "prefix": got == list(range(len(got))),
+        "sent": sent_before,
+        "recovered": len(got),
+        "lost": sent_before - len(got),
+        "worth": worth,
+    }
 
 
 def bench_recorder(args, rng: np.random.Generator) -> None:
@@ -127,15 +141,23 @@ def bench_recorder(args, rng: np.random.Generator) -> None:
             kill_after = float(rng.uniform(args.min_kill_s, args.max_kill_s))
             row = recorder_run(Path(tmp), i, flush_s, kill_after, args.rate_hz, node)
             rows.append(row)
-            print(f"recorder {i + 1}/{args.recorder_runs}: flush {flush_s:g} s, killed after {kill_after:.2f} s: "
-                  + (f"{row['recovered']}/{row['sent']} recovered, lost {row['lost']} (one flush period: {row['worth']})"
-                     if row["started"] else "did not start") + f" | ETA {eta_text(i + 1, args.recorder_runs, t0)}",
-                  flush=True)
+            print(
+                f"recorder {i + 1}/{args.recorder_runs}: flush {flush_s:g} s, killed after {kill_after:.2f} s: "
+                + (
+                    f"{row['recovered']}/{row['sent']} recovered, lost {row['lost']} (one flush period: {row['worth']})"
+                    if row["started"]
+                    else "did not start"
+                )
+                + f" | ETA {eta_text(i + 1, args.recorder_runs, t0)}",
+                flush=True,
+            )
     node.destroy_node()
     rclpy.shutdown()
     print(f"\n## Recorder SIGKILL + recover ({args.rate_hz:g} msg/s published)\n")
-    print("| flush period [s] | kills | unreadable | not a prefix | lost per kill mean | max | one period's worth "
-          "(mean) | kills over it |")
+    print(
+        "| flush period [s] | kills | unreadable | not a prefix | lost per kill mean | max | one period's worth "
+        "(mean) | kills over it |"
+    )
     print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     for f in args.flush_periods:
         rs = [r for r in rows if r["flush_s"] == f and r["started"]]
@@ -143,8 +165,10 @@ def bench_recorder(args, rng: np.random.Generator) -> None:
             continue
         lost = np.array([r["lost"] for r in rs])
         worth = np.array([r["worth"] for r in rs])
-        print(f"| {f:g} | {len(rs)} | {sum(not r['readable'] for r in rs)} | {sum(not r['prefix'] for r in rs)} | "
-              f"{lost.mean():.1f} | {lost.max()} | {worth.mean():.1f} | {int((lost > worth).sum())} |")
+        print(
+            f"| {f:g} | {len(rs)} | {sum(not r['readable'] for r in rs)} | {sum(not r['prefix'] for r in rs)} | "
+            f"{lost.mean():.1f} | {lost.max()} | {worth.mean():.1f} | {int((lost > worth).sum())} |"
+        )
     missed = sum(not r["started"] for r in rows)
     if missed:
         print(f"\n{missed} recorder(s) did not subscribe within 60 s (not counted)")
@@ -152,8 +176,11 @@ def bench_recorder(args, rng: np.random.Generator) -> None:
 
 # ---------------------------------------------------------------- refine
 def refine_cmd(seq: Path, out: Path, samples: int, seed: int, resume: bool = False) -> list[str]:
-    return REPHO + ["refine", str(seq), "--out", str(out), "--preset", "test", "--samples", str(samples),
-                    "--seed", str(seed)] + (["--resume"] if resume else [])
+    return (
+        REPHO
+        + ["refine", str(seq), "--out", str(out), "--preset", "test", "--samples", str(samples), "--seed", str(seed)]
+        + (["--resume"] if resume else [])
+    )
 
 
 def run_and_signal(cmd: list[str], at_iteration: int, signum: int) -> int:
@@ -180,8 +207,13 @@ def bench_refine(args, rng: np.random.Generator) -> None:
         seq = save_sequence(noisy, tmp / "seq.npz")
         ref = tmp / "ref" / "out.npz"
         t0 = time.monotonic()
-        subprocess.run(refine_cmd(seq, ref, args.refine_samples, args.seed), env=env, check=True,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        subprocess.run(
+            refine_cmd(seq, ref, args.refine_samples, args.seed),
+            env=env,
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         print(f"uninterrupted run: {iterations} iterations in {time.monotonic() - t0:.0f} s", flush=True)
         identical, codes = 0, []
         t0 = time.monotonic()
@@ -192,17 +224,26 @@ def bench_refine(args, rng: np.random.Generator) -> None:
             code = run_and_signal(refine_cmd(seq, out, args.refine_samples, args.seed), at, signum)
             run_dir = out.with_name("out.run")
             resume = (run_dir / "checkpoint.pt").exists() or (run_dir / "stopped.json").exists()
-            done = subprocess.run(refine_cmd(seq, out, args.refine_samples, args.seed, resume), env=env,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
+            done = subprocess.run(
+                refine_cmd(seq, out, args.refine_samples, args.seed, resume),
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            ).returncode
             same = done == 0 and out.exists() and out.read_bytes() == ref.read_bytes()
             identical += same
             codes.append(code)
-            print(f"refine {i + 1}/{args.refine_runs}: {signal.Signals(signum).name} at iteration {at} -> exit {code}, "
-                  f"{'--resume' if resume else 'restart'} -> exit {done}, output "
-                  f"{'identical' if same else 'DIFFERENT'} | ETA {eta_text(i + 1, args.refine_runs, t0)}", flush=True)
+            print(
+                f"refine {i + 1}/{args.refine_runs}: {signal.Signals(signum).name} at iteration {at} -> exit {code}, "
+                f"{'--resume' if resume else 'restart'} -> exit {done}, output "
+                f"{'identical' if same else 'DIFFERENT'} | ETA {eta_text(i + 1, args.refine_runs, t0)}",
+                flush=True,
+            )
     print(f"\n## Refine SIGKILL / SIGTERM + resume ({iterations} iterations, test preset)\n")
-    print(f"identical to the uninterrupted run: {identical} of {args.refine_runs}; exit codes of the interrupted runs: "
-          f"{sorted(set(codes))} (SIGTERM: 143 expected; SIGKILL: -9)")
+    print(
+        f"identical to the uninterrupted run: {identical} of {args.refine_runs}; exit codes of the interrupted runs: "
+        f"{sorted(set(codes))} (SIGTERM: 143 expected; SIGKILL: -9)"
+    )
 
 
 def main() -> int:

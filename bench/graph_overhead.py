@@ -41,10 +41,18 @@ def main() -> int:
     p.add_argument("--preset", default="test")
     p.add_argument("--samples", type=int, default=4096, help="total sample budget (split over the directions)")
     p.add_argument("--mode", choices=("dual", "forward"), default="dual")
-    p.add_argument("--user-env", action="store_true", help="run repho refine with the caller's thread settings "
-                   "instead of repho_graph's (OMP/BLAS 1 thread, passive wait)")
-    p.add_argument("--repeat", type=int, default=1, help="alternate the two runs this often; the fastest of each counts "
-                   "(robust to other jobs on a shared machine)")
+    p.add_argument(
+        "--user-env",
+        action="store_true",
+        help="run repho refine with the caller's thread settings "
+        "instead of repho_graph's (OMP/BLAS 1 thread, passive wait)",
+    )
+    p.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="alternate the two runs this often; the fastest of each counts (robust to other jobs on a shared machine)",
+    )
     args = p.parse_args()
     sys.path.insert(0, str(ROOT))
     from repho_ros.nodes.graph_runner import THREAD_ENV
@@ -64,10 +72,30 @@ def main() -> int:
 
         seq_file = save_sequence(load_source(source), Path(tmp) / "input.npz")
         bin_dir = Path(sys.executable).parent
-        refine = [str(bin_dir / "repho"), "refine", str(seq_file), "--out", str(Path(tmp) / "refined.npz"),
-                  "--preset", args.preset, "--samples", str(args.samples), "--quiet"]
-        graph = [str(bin_dir / "repho_graph"), "--source", str(seq_file), "--output", str(Path(tmp) / "graph.mcap"),
-                 "--preset", args.preset, "--no-metrics", "--max-seconds", "0"]
+        refine = [
+            str(bin_dir / "repho"),
+            "refine",
+            str(seq_file),
+            "--out",
+            str(Path(tmp) / "refined.npz"),
+            "--preset",
+            args.preset,
+            "--samples",
+            str(args.samples),
+            "--quiet",
+        ]
+        graph = [
+            str(bin_dir / "repho_graph"),
+            "--source",
+            str(seq_file),
+            "--output",
+            str(Path(tmp) / "graph.mcap"),
+            "--preset",
+            args.preset,
+            "--no-metrics",
+            "--max-seconds",
+            "0",
+        ]
         if args.mode == "forward":
             refine += ["--ablation", "adaptive_updates"]
             graph += ["--no-backward", "--max-samples", str(args.samples)]
@@ -81,11 +109,17 @@ def main() -> int:
     wall_refine, wall_graph = min(walls_refine), min(walls_graph)
     overhead = wall_graph / wall_refine - 1.0
     if len(walls_refine) > 1:
-        print("runs [s]: refine " + ", ".join(f"{w:.1f}" for w in walls_refine) + " | graph "
-              + ", ".join(f"{w:.1f}" for w in walls_graph))
+        print(
+            "runs [s]: refine "
+            + ", ".join(f"{w:.1f}" for w in walls_refine)
+            + " | graph "
+            + ", ".join(f"{w:.1f}" for w in walls_graph)
+        )
     print(f"sequence {source.name}, preset {args.preset}, {args.samples} samples, mode {args.mode}")
-    print(f"repho refine {wall_refine:7.1f} s | repho_graph {wall_graph:7.1f} s | overhead {100 * overhead:+.1f} % "
-          f"(target < {100 * TARGET:.0f} %)")
+    print(
+        f"repho refine {wall_refine:7.1f} s | repho_graph {wall_graph:7.1f} s | overhead {100 * overhead:+.1f} % "
+        f"(target < {100 * TARGET:.0f} %)"
+    )
     print("PASS" if overhead < TARGET else "ABOVE TARGET")
     return 0 if overhead < TARGET else 1
 

@@ -44,15 +44,20 @@ PADDLES_XML = """
 </mujoco>"""
 
 #: Contact options compared: name -> (cone, impratio, noslip iterations).
-OPTIONS = {"default (pyramidal)": ("pyramidal", 1.0, 0), "elliptic, impratio 10": ("elliptic", 10.0, 0),
-           "noslip 10": ("pyramidal", 1.0, 10)}
+OPTIONS = {
+    "default (pyramidal)": ("pyramidal", 1.0, 0),
+    "elliptic, impratio 10": ("elliptic", 10.0, 0),
+    "noslip 10": ("pyramidal", 1.0, 10),
+}
 
 
-def paddles(force_n: float, mass_kg: float, cone: str, impratio: float, noslip: int, hz: float = 120.0,
-            mu: float = 0.6) -> float:
+def paddles(
+    force_n: float, mass_kg: float, cone: str, impratio: float, noslip: int, hz: float = 120.0, mu: float = 0.6
+) -> float:
     """Drop [m] of the squeezed box after 2 s."""
-    m = mujoco.MjModel.from_xml_string(PADDLES_XML.format(dt=1.0 / hz, cone=cone, imp=impratio, ns=noslip, mu=mu,
-                                                          mass=mass_kg))
+    m = mujoco.MjModel.from_xml_string(
+        PADDLES_XML.format(dt=1.0 / hz, cone=cone, imp=impratio, ns=noslip, mu=mu, mass=mass_kg)
+    )
     d = mujoco.MjData(m)
     d.qpos[0], d.qpos[1] = 0.03, -0.03  # paddle faces on the box faces
     d.ctrl[:] = force_n
@@ -73,8 +78,13 @@ def squeeze_offsets(hoi, data, qpos: np.ndarray, squeeze_m: float, damping_m: fl
     jacp = np.zeros((3, m.nv))
     for side, chain in enumerate(((13, 16, 18), (14, 17, 19))):
         bodies = [int(hoi.body_ids[j]) for j in chain]
-        dofs = np.array([int(m.jnt_dofadr[j]) for j in range(m.njnt)
-                         if m.jnt_bodyid[j] in bodies and m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE])
+        dofs = np.array(
+            [
+                int(m.jnt_dofadr[j])
+                for j in range(m.njnt)
+                if m.jnt_bodyid[j] in bodies and m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+            ]
+        )
         axis = data.xpos[wrists[1 - side]] - data.xpos[wrists[side]]
         delta = squeeze_m * axis / np.linalg.norm(axis)
         mujoco.mj_jacBody(m, data, jacp, None, wrists[side])
@@ -83,8 +93,16 @@ def squeeze_offsets(hoi, data, qpos: np.ndarray, squeeze_m: float, damping_m: fl
     return out
 
 
-def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip: int, mass_kg: float,
-             first: int = 45, last: int = 170) -> dict:
+def humanoid(
+    preset: str,
+    squeeze_m: float,
+    grip_n: float,
+    thumbs: bool,
+    noslip: int,
+    mass_kg: float,
+    first: int = 45,
+    last: int = 170,
+) -> dict:
     """Carry test: the lift_box ground truth from frame ``first`` (object on the floor, hands arriving) to
     ``last``, the pelvis welded to a mocap body that follows the reference (no balance needed; a weld,
     not overwritten coordinates, so the contact forces stay consistent), the hinges PD-tracking the
@@ -107,12 +125,18 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
 
     gt = generate("lift_box", 0)
     hoi = build_model_for(gt, SimConfig(preset=preset, object_mass_kg=mass_kg))
-    xml = hoi.xml.replace("</actuator>", "".join(
-        f'<adhesion name="grip{s}" body="{b}" ctrlrange="0 1" gain="{grip_n}"/>\n'
-        for s, b in enumerate(("left_wrist", "right_wrist"))) + "</actuator>")
+    xml = hoi.xml.replace(
+        "</actuator>",
+        "".join(
+            f'<adhesion name="grip{s}" body="{b}" ctrlrange="0 1" gain="{grip_n}"/>\n'
+            for s, b in enumerate(("left_wrist", "right_wrist"))
+        )
+        + "</actuator>",
+    )
     xml = xml.replace("<worldbody>", '<worldbody>\n    <body name="anchor" mocap="true"/>', 1)
-    xml = xml.replace("</actuator>", '</actuator>\n  <equality><weld body1="anchor" body2="pelvis" solref="0.01 1"/>'
-                      "</equality>", 1)
+    xml = xml.replace(
+        "</actuator>", '</actuator>\n  <equality><weld body1="anchor" body2="pelvis" solref="0.01 1"/></equality>', 1
+    )
     m = mujoco.MjModel.from_xml_string(xml)
     obj_body = m.body("object").id  # the anchor shifts the body ids of hoi
     m.opt.noslip_iterations = noslip
@@ -155,7 +179,7 @@ def humanoid(preset: str, squeeze_m: float, grip_n: float, thumbs: bool, noslip:
         if ref.c[t + 1].all() and t + 1 <= 80:  # the reference grips, up to the end of the lift
             forces.append(total)
         if t + 1 in (80, 110):
-            out[t + 1] = 100 * float(np.linalg.norm(d.qpos[oq:oq + 3] - ref.qpos[t + 1, oq:oq + 3]))
+            out[t + 1] = 100 * float(np.linalg.norm(d.qpos[oq : oq + 3] - ref.qpos[t + 1, oq : oq + 3]))
     out["force"] = float(np.mean(forces)) if forces else 0.0
     return out
 
@@ -183,8 +207,10 @@ def main(argv=None) -> int:
         for mass, force in ((10.9, 100.0), (10.9, 200.0), (10.9, 400.0), (4.0, 200.0)):
             print(f"| {name} | {mass} | {force:.0f} | {100 * paddles(force, mass, cone, imp, ns):.2f} |", flush=True)
     print(f"\n## 2. humanoid ({args.preset} preset): lift_box GT frames 45-170, pelvis welded to the reference\n")
-    print("| case | object error cm, frame 80 | frame 110 | max wrist offset cm (to 110) | hand normal force N (gripping, to 80) |\n"
-          "|---|---|---|---|---|")
+    print(
+        "| case | object error cm, frame 80 | frame 110 | max wrist offset cm (to 110) | hand normal force N (gripping, to 80) |\n"
+        "|---|---|---|---|---|"
+    )
     for label, squeeze, grip, thumbs, noslip, mass in CARRY_CASES:
         r = humanoid(args.preset, squeeze, grip, thumbs, noslip, mass)
         print(f"| {label} | {r[80]:.0f} | {r[110]:.0f} | {r['lag']:.1f} | {r['force']:.0f} |", flush=True)

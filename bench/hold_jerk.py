@@ -39,7 +39,7 @@ CASES = {
 def jerk_m_s3(points_world: np.ndarray, fps: float) -> float:
     """ObjJerk of object points (T, P, 3) [m] at ``fps``: mean ||third difference|| x fps^3 [m/s^3]."""
     d3 = points_world[3:] - 3 * points_world[2:-1] + 3 * points_world[1:-2] - points_world[:-3]
-    return float(np.linalg.norm(d3, axis=-1).mean() * fps ** 3)
+    return float(np.linalg.norm(d3, axis=-1).mean() * fps**3)
 
 
 def object_points(points_m: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
@@ -61,29 +61,33 @@ def hold(sim_overrides: dict, first: int, last: int) -> dict:
     hoi = build_model_for(gt, cfg)
     ref = Reference.from_sequence(gt, hoi)
     xml = hoi.xml.replace("<worldbody>", '<worldbody>\n    <body name="anchor" mocap="true"/>', 1)
-    xml = xml.replace("</actuator>", '</actuator>\n  <equality><weld body1="anchor" body2="pelvis" solref="0.01 1"/>'
-                      "</equality>", 1)
+    xml = xml.replace(
+        "</actuator>", '</actuator>\n  <equality><weld body1="anchor" body2="pelvis" solref="0.01 1"/></equality>', 1
+    )
     m = mujoco.MjModel.from_xml_string(xml)
     d = mujoco.MjData(m)
     d.qpos[:], d.qvel[:] = ref.qpos[first], ref.qvel[first]
     d.mocap_pos[0], d.mocap_quat[0] = ref.qpos[first, :3], ref.qpos[first, 3:7]
     oq, sub = hoi.obj_qpos.start, hoi.substeps
-    poses = [d.qpos[oq:oq + 7].copy()]
+    poses = [d.qpos[oq : oq + 7].copy()]
     for t in range(first, last):
-        d.ctrl[:hoi.nu] = np.clip(ref.qpos[t + 1, hoi.hinge_qpos] + ref.grip[t + 1], *hoi.ctrl_range.T)
+        d.ctrl[: hoi.nu] = np.clip(ref.qpos[t + 1, hoi.hinge_qpos] + ref.grip[t + 1], *hoi.ctrl_range.T)
         for k in range(sub):
             a = (k + 1) / sub
             root = (1 - a) * ref.qpos[t, :7] + a * ref.qpos[t + 1, :7]
             d.mocap_pos[0], d.mocap_quat[0] = root[:3], root[3:] / np.linalg.norm(root[3:])
             mujoco.mj_step(m, d)
-        poses.append(d.qpos[oq:oq + 7].copy())
+        poses.append(d.qpos[oq : oq + 7].copy())
     sim = np.array(poses)
-    refp = ref.qpos[first:last + 1, oq:oq + 7]
+    refp = ref.qpos[first : last + 1, oq : oq + 7]
     pts = hoi.obj.points_m
     sim_pts, ref_pts = object_points(pts, sim[:, :3], sim[:, 3:]), object_points(pts, refp[:, :3], refp[:, 3:])
-    return {"sim": jerk_m_s3(sim_pts, gt.fps), "ref": jerk_m_s3(ref_pts, gt.fps),
-            "err_cm": 100 * float(np.linalg.norm(sim[:, :3] - refp[:, :3], axis=1).mean()),
-            "substeps": sub}
+    return {
+        "sim": jerk_m_s3(sim_pts, gt.fps),
+        "ref": jerk_m_s3(ref_pts, gt.fps),
+        "err_cm": 100 * float(np.linalg.norm(sim[:, :3] - refp[:, :3], axis=1).mean()),
+        "substeps": sub,
+    }
 
 
 def main(argv=None) -> int:

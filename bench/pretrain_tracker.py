@@ -40,8 +40,9 @@ def main() -> int:
     t0 = time.perf_counter()
     for rnd in range(args.rounds):
         for i, (kind, seed) in enumerate(clips):
-            cfg, env_cfg = load_refine_config("cpu", ablation="dual_init_only", overrides={"refine": {
-                "max_seconds": stage_s, "init_policy": ""}})
+            cfg, env_cfg = load_refine_config(
+                "cpu", ablation="dual_init_only", overrides={"refine": {"max_seconds": stage_s, "init_policy": ""}}
+            )
             refiner = Refiner(generate(kind, seed), cfg, env_cfg, seed=args.seed + 100 * rnd + i)
             if rnd or i:
                 refiner.load_state(args.out, weights_only=True)
@@ -54,8 +55,11 @@ def main() -> int:
 
             refiner.run(progress=progress)
             refiner.save(args.out)
-            print(f"stage {kind}:{seed} round {rnd}: eval SR-F {refiner.last_eval.get('SR-F', float('nan')):.2f}, "
-                  f"{refiner.samples} samples, total {(time.perf_counter() - t0) / 60:.1f} min -> {args.out}", flush=True)
+            print(
+                f"stage {kind}:{seed} round {rnd}: eval SR-F {refiner.last_eval.get('SR-F', float('nan')):.2f}, "
+                f"{refiner.samples} samples, total {(time.perf_counter() - t0) / 60:.1f} min -> {args.out}",
+                flush=True,
+            )
     return 0
 
 

@@ -25,8 +25,12 @@ TARGET_MSG_S = 5000.0
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--messages", type=int, default=10000)
-    p.add_argument("--payload", choices=("string", "joints"), default="string",
-                   help="std_msgs/String of a few bytes, or a 52-pose geometry_msgs/PoseArray (~3 KB)")
+    p.add_argument(
+        "--payload",
+        choices=("string", "joints"),
+        default="string",
+        help="std_msgs/String of a few bytes, or a 52-pose geometry_msgs/PoseArray (~3 KB)",
+    )
     args = p.parse_args()
     os.environ.setdefault("FASTDDS_BUILTIN_TRANSPORTS", "SHM")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -49,9 +53,13 @@ def main() -> int:
         out = Path(tmp) / "bench.mcap"
         params = Path(tmp) / "p.yaml"
         params.write_text(f'/recorder_node:\n  ros__parameters:\n    output: "{out}"\n    topics: ["/bench"]\n')
-        rec = subprocess.Popen([sys.executable, "-m", "repho_ros.nodes.recorder_node", "--ros-args", "--params-file",
-                                str(params)], cwd=tmp, env=dict(os.environ, PYTHONPATH=str(ROOT)),
-                               stdout=subprocess.DEVNULL, stderr=None if os.environ.get("BENCH_VERBOSE") else subprocess.DEVNULL)
+        rec = subprocess.Popen(
+            [sys.executable, "-m", "repho_ros.nodes.recorder_node", "--ros-args", "--params-file", str(params)],
+            cwd=tmp,
+            env=dict(os.environ, PYTHONPATH=str(ROOT)),
+            stdout=subprocess.DEVNULL,
+            stderr=None if os.environ.get("BENCH_VERBOSE") else subprocess.DEVNULL,
+        )
         try:
             rclpy.init()
             node = rclpy.create_node("bench_publisher")
@@ -88,11 +96,15 @@ def main() -> int:
     span = (max(log_times) - min(log_times)) / 1e9 if n > 1 else float("nan")
     rx_rate = n / span if span > 0 else float("inf")
     e2e = args.messages / t_ack
-    print(f"payload {args.payload} ({len(payloads[0])} B), {args.messages} messages in a burst "
-          f"({retries} publish retries on a full writer history)")
+    print(
+        f"payload {args.payload} ({len(payloads[0])} B), {args.messages} messages in a burst "
+        f"({retries} publish retries on a full writer history)"
+    )
     print(f"recorded {n} / {args.messages} ({'lossless' if n == args.messages and acked else 'LOST MESSAGES'})")
-    print(f"publish {args.messages / t_pub:8.0f} msg/s | recorder receive {rx_rate:8.0f} msg/s | "
-          f"end-to-end {e2e:8.0f} msg/s (target >= {TARGET_MSG_S:.0f})")
+    print(
+        f"publish {args.messages / t_pub:8.0f} msg/s | recorder receive {rx_rate:8.0f} msg/s | "
+        f"end-to-end {e2e:8.0f} msg/s (target >= {TARGET_MSG_S:.0f})"
+    )
     ok = n == args.messages and acked and e2e >= TARGET_MSG_S
     print("PASS" if ok else "BELOW TARGET")
     return 0 if ok else 1

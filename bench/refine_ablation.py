@@ -20,8 +20,14 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from refine_common import (add_run_arguments, best_eval_sr_f, bundled_clip, metric_table,  # noqa: E402
-                           samples_to_reach, timed_refine)
+from refine_common import (
+    add_run_arguments,
+    best_eval_sr_f,
+    bundled_clip,
+    metric_table,  # noqa: E402
+    samples_to_reach,
+    timed_refine,
+)
 
 from repho_ros.data.io_repho import save_sequence  # noqa: E402
 
@@ -38,8 +44,9 @@ def main() -> int:
     print(f"clip: {args.kind} seed 0, default noise; {budget} per row", flush=True)
     runs, outputs = {}, {}
     for row in args.rows.split(","):
-        refiner, refined, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=row,
-                                                        samples=args.samples, tag=row)
+        refiner, refined, result, wall = timed_refine(
+            noisy, args.minutes, args.seed, ablation=row, samples=args.samples, tag=row
+        )
         runs[row] = (refiner, result, wall)
         outputs[row] = refined
         row_dir = os.path.join(args.out, row)
@@ -59,8 +66,10 @@ def main() -> int:
     print("|---|---|---|---|---|---|---|")
     for row, (refiner, result, wall) in runs.items():
         need = samples_to_reach(refiner.curves.rows, base) if base > 0 else 0
-        print(f"| {row} | {result['SR-B']:.0f} | {result['SR-F']:.2f} | {best_eval_sr_f(refiner.curves.rows):.2f} | {refiner.samples} | "
-              f"{wall / 60:.1f} | {'never' if need is None else need} |")
+        print(
+            f"| {row} | {result['SR-B']:.0f} | {result['SR-F']:.2f} | {best_eval_sr_f(refiner.curves.rows):.2f} | {refiner.samples} | "
+            f"{wall / 60:.1f} | {'never' if need is None else need} |"
+        )
     table, _ = metric_table(gt, {"noisy input": noisy, **outputs})
     print("\nTable 1 metrics of each refined output (on its own valid frames):\n")
     print(table)

@@ -18,8 +18,14 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from refine_common import (HIGHER_IS_BETTER, IMPROVE_KEYS, add_run_arguments, bundled_clip,  # noqa: E402
-                           metric_table, timed_refine)
+from refine_common import (
+    HIGHER_IS_BETTER,
+    IMPROVE_KEYS,
+    add_run_arguments,
+    bundled_clip,  # noqa: E402
+    metric_table,
+    timed_refine,
+)
 
 from repho_ros.data.io_repho import save_sequence  # noqa: E402
 
@@ -29,24 +35,31 @@ def main() -> int:
     add_run_arguments(ap)
     ap.add_argument("--out", default="out/bench_lift_box")
     ap.add_argument("--gt-input", action="store_true", help="refine the clean ground truth, not the noisy copy")
-    ap.add_argument("--ablation", default="preset",
-                    help="Table 3 row (repho_ros.train.config.ABLATIONS); preset = the cpu preset as it is")
+    ap.add_argument(
+        "--ablation",
+        default="preset",
+        help="Table 3 row (repho_ros.train.config.ABLATIONS); preset = the cpu preset as it is",
+    )
     args = ap.parse_args()
     gt, noisy = bundled_clip(args.kind, 0)
     if args.gt_input:
         noisy = gt
-    refiner, refined, result, wall = timed_refine(noisy, args.minutes, args.seed, ablation=args.ablation,
-                                                  tag=args.ablation)
+    refiner, refined, result, wall = timed_refine(
+        noisy, args.minutes, args.seed, ablation=args.ablation, tag=args.ablation
+    )
     os.makedirs(args.out, exist_ok=True)
     save_sequence(refined, os.path.join(args.out, "refined.npz"))
     refiner.curves.write_csv(os.path.join(args.out, "curves.csv"))
     refiner.curves.write_png(os.path.join(args.out, "curves.png"), title=f"{args.kind}, cpu preset, {args.ablation}")
     refiner.buffer.plot(os.path.join(args.out, "buffer.png"))
-    table, values = metric_table(gt, {"GT input" if args.gt_input else "noisy input": noisy,
-                                        "RePHO (refined)": refined})
+    table, values = metric_table(
+        gt, {"GT input" if args.gt_input else "noisy input": noisy, "RePHO (refined)": refined}
+    )
     print(table)
-    print(f"\nwall {wall / 60:.1f} min, {refiner.samples} samples, SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}"
-          f" (target >= 0.8: {'met' if result['SR-F'] >= 0.8 else 'NOT met'})")
+    print(
+        f"\nwall {wall / 60:.1f} min, {refiner.samples} samples, SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}"
+        f" (target >= 0.8: {'met' if result['SR-F'] >= 0.8 else 'NOT met'})"
+    )
     a, b = values["GT input" if args.gt_input else "noisy input"], values["RePHO (refined)"]
     for k in IMPROVE_KEYS:
         if a[k] is None or b[k] is None:

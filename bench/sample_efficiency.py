@@ -74,13 +74,22 @@ def run_variant(job: dict) -> dict:
     first = {}
     for level in LEVELS:
         hit = next((r for r in rows if any(v >= level - 1e-9 for v in eval_values(r))), None)
-        first[str(level)] = None if hit is None else {"samples": hit["samples"], "cpu_s": hit["cpu_s"],
-                                                      "wall_s": hit["wall_s"]}
+        first[str(level)] = (
+            None if hit is None else {"samples": hit["samples"], "cpu_s": hit["cpu_s"], "wall_s": hit["wall_s"]}
+        )
     best = max((v for r in rows for v in eval_values(r)), default=0.0)
-    return {"name": job["name"], "overrides": job["overrides"], "rows": rows, "first": first, "best_eval": best,
-            "output": {"SR-B": result["SR-B"], "SR-F": result["SR-F"], "policy": result["policy"]},
-            "metrics": metrics, "samples": refiner.samples, "cpu_s": rows[-1]["cpu_s"] if rows else 0.0,
-            "wall_s": time.perf_counter() - wall0}
+    return {
+        "name": job["name"],
+        "overrides": job["overrides"],
+        "rows": rows,
+        "first": first,
+        "best_eval": best,
+        "output": {"SR-B": result["SR-B"], "SR-F": result["SR-F"], "policy": result["policy"]},
+        "metrics": metrics,
+        "samples": refiner.samples,
+        "cpu_s": rows[-1]["cpu_s"] if rows else 0.0,
+        "wall_s": time.perf_counter() - wall0,
+    }
 
 
 def plot(results: list[dict], path: str, title: str) -> None:
@@ -127,22 +136,41 @@ def main() -> int:
     jobs = []
     for text in args.variant:
         name, overrides = parse_variant(text)
-        jobs.append({"name": name, "overrides": overrides, "samples": args.samples, "preset": args.preset,
-                     "ablation": args.ablation, "kind": args.kind, "clip_seed": args.clip_seed, "seed": args.seed,
-                     "physics_threads": 1 if args.parallel > 1 else 0})
+        jobs.append(
+            {
+                "name": name,
+                "overrides": overrides,
+                "samples": args.samples,
+                "preset": args.preset,
+                "ablation": args.ablation,
+                "kind": args.kind,
+                "clip_seed": args.clip_seed,
+                "seed": args.seed,
+                "physics_threads": 1 if args.parallel > 1 else 0,
+            }
+        )
     with mp.get_context("spawn").Pool(max(1, args.parallel)) as pool:
         results = pool.map(run_variant, jobs, chunksize=1)
     title = f"{args.kind} (clip seed {args.clip_seed}), training seed {args.seed}, {args.samples // 1000}k samples"
     print(f"\n{title}")
-    print("| variant | " + " | ".join(f"first eval >= {lv} [k samples / CPU s]" for lv in LEVELS)
-          + " | best eval | output SR-B / SR-F | CPU s | wall s |")
+    print(
+        "| variant | "
+        + " | ".join(f"first eval >= {lv} [k samples / CPU s]" for lv in LEVELS)
+        + " | best eval | output SR-B / SR-F | CPU s | wall s |"
+    )
     print("|---" * (len(LEVELS) + 5) + "|")
     for res in results:
-        cells = ["never" if res["first"][str(lv)] is None else
-                 f"{res['first'][str(lv)]['samples'] / 1000:.0f}k / {res['first'][str(lv)]['cpu_s']:.0f}" for lv in LEVELS]
+        cells = [
+            "never"
+            if res["first"][str(lv)] is None
+            else f"{res['first'][str(lv)]['samples'] / 1000:.0f}k / {res['first'][str(lv)]['cpu_s']:.0f}"
+            for lv in LEVELS
+        ]
         out = res["output"]
-        print(f"| {res['name']} | " + " | ".join(cells) + f" | {res['best_eval']:.2f} | {out['SR-B']:.0f} / "
-              f"{out['SR-F']:.2f} | {res['cpu_s']:.0f} | {res['wall_s']:.0f} |")
+        print(
+            f"| {res['name']} | " + " | ".join(cells) + f" | {res['best_eval']:.2f} | {out['SR-B']:.0f} / "
+            f"{out['SR-F']:.2f} | {res['cpu_s']:.0f} | {res['wall_s']:.0f} |"
+        )
         with open(os.path.join(args.out, f"curves_{res['name']}.csv"), "w") as fh:
             keys = sorted({k for r in res["rows"] for k in r})
             fh.write(",".join(keys) + "\n")

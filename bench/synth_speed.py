@@ -29,8 +29,10 @@ def main() -> None:
     if unknown:
         ap.error(f"unknown kinds {unknown}; known: {', '.join(KINDS)}")
     generate("turn_ball", 0)  # warm the caches (hand points, templates)
-    print(f"{'kind':14s} {'gen mean/max [s]':>17s} {'noise [s]':>9s} {'length [s]':>11s} {'variants':12s} "
-          "worst (cm): hand gap, penetration, floor, foot slide, below floor  ok")
+    print(
+        f"{'kind':14s} {'gen mean/max [s]':>17s} {'noise [s]':>9s} {'length [s]':>11s} {'variants':12s} "
+        "worst (cm): hand gap, penetration, floor, foot slide, below floor  ok"
+    )
     start = time.perf_counter()
     for i, kind in enumerate(kinds):
         gen, noise, length, variants, worst = [], [], [], [], {}
@@ -47,11 +49,14 @@ def main() -> None:
             for key, val in measure(seq).items():
                 worst[key] = max(worst.get(key, -np.inf), val)
         ok = all(worst[k] < v for k, v in LIMITS.items())
-        print(f"{kind:14s} {np.mean(gen):8.2f}/{np.max(gen):<8.2f} {np.mean(noise):9.3f} "
-              f"{min(length):5.1f}-{max(length):<5.1f} {np.bincount(variants).tolist()!s:12s} "
-              f"{100 * worst['hand_gap_m']:.2f}, {100 * worst['penetration_m']:.2f}, "
-              f"{100 * worst['floor_error_m']:.2f}, {100 * worst['foot_slide_m']:.2f}, "
-              f"{100 * worst['body_below_floor_m']:.2f}  {'yes' if ok else 'NO'}", flush=True)
+        print(
+            f"{kind:14s} {np.mean(gen):8.2f}/{np.max(gen):<8.2f} {np.mean(noise):9.3f} "
+            f"{min(length):5.1f}-{max(length):<5.1f} {np.bincount(variants).tolist()!s:12s} "
+            f"{100 * worst['hand_gap_m']:.2f}, {100 * worst['penetration_m']:.2f}, "
+            f"{100 * worst['floor_error_m']:.2f}, {100 * worst['foot_slide_m']:.2f}, "
+            f"{100 * worst['body_below_floor_m']:.2f}  {'yes' if ok else 'NO'}",
+            flush=True,
+        )
         done = time.perf_counter() - start
         left = len(kinds) - i - 1
         if left:

@@ -82,8 +82,15 @@ def run_cell(args) -> int:
     d = args.cell_dir
     os.makedirs(d, exist_ok=True)
     gt, noisy = bundled_clip(kind, clip_seed)
-    over = {"refine": {"max_samples": args.samples, "max_seconds": 0.0, "torch_threads": 1,
-                       "update_threads": args.update_threads}, "env": {"num_threads": 1}}
+    over = {
+        "refine": {
+            "max_samples": args.samples,
+            "max_seconds": 0.0,
+            "torch_threads": 1,
+            "update_threads": args.update_threads,
+        },
+        "env": {"num_threads": 1},
+    }
     cfg, env_cfg = load_refine_config(args.preset, ablation=args.cell_row, overrides=over)
     refiner = Refiner(noisy, cfg, env_cfg, seed=args.cell_seed)
     ckpt = os.path.join(d, "checkpoint.pt")
@@ -109,12 +116,23 @@ def run_cell(args) -> int:
     if args.cell_row == args.input_row:  # the noisy input's metrics once per clip
         totals["input"] = totals_from_frames(compute_frame_metrics(gt, noisy))
     curve = [(int(r["samples"]), max(eval_values(r))) for r in refiner.curves.rows if eval_values(r)]
-    out = {"row": args.cell_row, "clip": clip_name(kind, clip_seed), "seed": args.cell_seed, "samples": refiner.samples,
-           "wall_s": time.perf_counter() - t0, "SR-B": result["SR-B"], "SR-F": result["SR-F"], "policy": result["policy"],
-           "best_eval_sr_f": best_eval_sr_f(refiner.curves.rows), "coverage": refiner.buffer.coverage(),
-           "segments": refiner.buffer.target_version,
-           "samples_to_target": samples_to_reach(refiner.curves.rows, args.target), "target": args.target,
-           "eval_curve": curve, "totals": {k: dataclasses.asdict(v) for k, v in totals.items()}}
+    out = {
+        "row": args.cell_row,
+        "clip": clip_name(kind, clip_seed),
+        "seed": args.cell_seed,
+        "samples": refiner.samples,
+        "wall_s": time.perf_counter() - t0,
+        "SR-B": result["SR-B"],
+        "SR-F": result["SR-F"],
+        "policy": result["policy"],
+        "best_eval_sr_f": best_eval_sr_f(refiner.curves.rows),
+        "coverage": refiner.buffer.coverage(),
+        "segments": refiner.buffer.target_version,
+        "samples_to_target": samples_to_reach(refiner.curves.rows, args.target),
+        "target": args.target,
+        "eval_curve": curve,
+        "totals": {k: dataclasses.asdict(v) for k, v in totals.items()},
+    }
     write_atomic(os.path.join(d, "result.json"), json.dumps(out, indent=1) + "\n")
     print(f"[{tag}] done: SR-B {out['SR-B']:.0f} SR-F {out['SR-F']:.2f} in {out['wall_s'] / 60:.1f} min", flush=True)
     return 0
@@ -124,8 +142,10 @@ def run_cell(args) -> int:
 def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
     """Run the unfinished cells, ``--parallel`` at a time, printing progress with an ETA."""
     todo = [c for c in cells if not os.path.exists(os.path.join(cell_dir(args.out, *c), "result.json"))]
-    print(f"{len(cells)} cells, {len(cells) - len(todo)} already done, {len(todo)} to run, {args.parallel} at a time",
-          flush=True)
+    print(
+        f"{len(cells)} cells, {len(cells) - len(todo)} already done, {len(todo)} to run, {args.parallel} at a time",
+        flush=True,
+    )
     env = {**os.environ, **ONE_THREAD}
     running: list[tuple[subprocess.Popen, tuple, float]] = []
     finished, walls, t0 = 0, [], time.perf_counter()
@@ -134,12 +154,32 @@ def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
             c = todo.pop(0)
             d = cell_dir(args.out, *c)
             os.makedirs(d, exist_ok=True)
-            cmd = [sys.executable, os.path.abspath(__file__), "--preset", args.preset, "--samples", str(args.samples),
-                   "--target", str(args.target), "--cell-row", c[0], "--cell-clip", f"{c[1]}:{c[2]}",
-                   "--cell-seed", str(c[3]), "--cell-dir", d, "--input-row", args.input_row,
-                   "--update-threads", "1" if args.parallel > 1 else "2"]
+            cmd = [
+                sys.executable,
+                os.path.abspath(__file__),
+                "--preset",
+                args.preset,
+                "--samples",
+                str(args.samples),
+                "--target",
+                str(args.target),
+                "--cell-row",
+                c[0],
+                "--cell-clip",
+                f"{c[1]}:{c[2]}",
+                "--cell-seed",
+                str(c[3]),
+                "--cell-dir",
+                d,
+                "--input-row",
+                args.input_row,
+                "--update-threads",
+                "1" if args.parallel > 1 else "2",
+            ]
             log = open(os.path.join(d, "log.txt"), "a")
-            running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), c, time.perf_counter()))
+            running.append(
+                (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), c, time.perf_counter())
+            )
             log.close()
         time.sleep(2.0)
         for item in list(running):
@@ -152,9 +192,12 @@ def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
             left = len(todo) + len(running)
             eta = sum(walls) / len(walls) * left / args.parallel
             state = "done" if proc.returncode == 0 else f"FAILED (exit {proc.returncode}, see log.txt)"
-            print(f"cell {c[0]} / {clip_name(c[1], c[2])} / seed {c[3]}: {state} after {walls[-1] / 60:.1f} min | "
-                  f"{finished} finished, {left} left | ETA {eta / 60:.0f} min | {(time.perf_counter() - t0) / 60:.1f} min "
-                  "so far", flush=True)
+            print(
+                f"cell {c[0]} / {clip_name(c[1], c[2])} / seed {c[3]}: {state} after {walls[-1] / 60:.1f} min | "
+                f"{finished} finished, {left} left | ETA {eta / 60:.0f} min | {(time.perf_counter() - t0) / 60:.1f} min "
+                "so far",
+                flush=True,
+            )
 
 
 def load_results(args, cells) -> list[dict]:
@@ -196,11 +239,17 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
     for r in rows:
         got = [c["samples_to_target"] for c in cells_of(r)]
         hit = [g for g in got if g is not None]
-        reach[r] = {"reached": len(hit), "cells": len(got), "mean_samples": float(np.mean(hit)) if hit else None,
-                    "per_cell": {f"{c['clip']}/seed{c['seed']}": c["samples_to_target"] for c in cells_of(r)}}
+        reach[r] = {
+            "reached": len(hit),
+            "cells": len(got),
+            "mean_samples": float(np.mean(hit)) if hit else None,
+            "per_cell": {f"{c['clip']}/seed{c['seed']}": c["samples_to_target"] for c in cells_of(r)},
+        }
     n_seeds = len({c["seed"] for c in results})
-    print(f"\nTable 3: refined-output SR-B / SR-F, mean over {len(clips)} clips x {n_seeds} training seed(s), "
-          f"{args.samples} samples per cell\n")
+    print(
+        f"\nTable 3: refined-output SR-B / SR-F, mean over {len(clips)} clips x {n_seeds} training seed(s), "
+        f"{args.samples} samples per cell\n"
+    )
     print(markdown_table(table3, ("SR-B", "SR-F")))
     print("\nper clip:\n")
     print(markdown_table(per_clip, ("SR-B", "SR-F")))
@@ -211,14 +260,27 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
     for r, v in reach.items():
         mean = "-" if v["mean_samples"] is None else f"{v['mean_samples']:.0f}"
         print(f"| {r} | {v['reached']}/{v['cells']} | {mean} |")
-    tables = {"table3": [(n, v, info.get(n, {})) for n, v in table3],
-              "table3_per_clip": [(n, v, {"sequences": len(cells_of(*n.split(' / ')))}) for n, v in per_clip],
-              "table1_pooled": [(n, v, {"sequences": pooled[n].sequences, "evaluated_frames": pooled[n].evaluated_frames})
-                                for n, v in table1]}
+    tables = {
+        "table3": [(n, v, info.get(n, {})) for n, v in table3],
+        "table3_per_clip": [(n, v, {"sequences": len(cells_of(*n.split(" / ")))}) for n, v in per_clip],
+        "table1_pooled": [
+            (n, v, {"sequences": pooled[n].sequences, "evaluated_frames": pooled[n].evaluated_frames})
+            for n, v in table1
+        ],
+    }
     write_atomic(os.path.join(args.out, "results.csv"), csv_text(tables))
-    summary = {"samples_per_cell": args.samples, "preset": args.preset, "rows": rows, "clips": clips,
-               "table3": dict(table3), "table3_per_clip": dict(per_clip), "table1_pooled": dict(table1),
-               "samples_to_target": reach, "target": args.target, "cells": results}
+    summary = {
+        "samples_per_cell": args.samples,
+        "preset": args.preset,
+        "rows": rows,
+        "clips": clips,
+        "table3": dict(table3),
+        "table3_per_clip": dict(per_clip),
+        "table1_pooled": dict(table1),
+        "samples_to_target": reach,
+        "target": args.target,
+        "cells": results,
+    }
     write_atomic(os.path.join(args.out, "results.json"), json.dumps(summary, indent=1) + "\n")
     plot_curves(os.path.join(args.out, "sr_f_vs_samples.png"), results, rows, args)
     print(f"\nwrote {args.out}/results.json, results.csv, sr_f_vs_samples.png", flush=True)
@@ -238,8 +300,10 @@ def plot_curves(path: str, results: list[dict], rows: list[str], args) -> None:
         curves = [np.array(c["eval_curve"], float) for c in results if c["row"] == r and c["eval_curve"]]
         if not curves:
             continue
-        held = [np.where(grid < cv[0, 0], np.nan, cv[np.maximum(np.searchsorted(cv[:, 0], grid, "right") - 1, 0), 1])
-                for cv in curves]
+        held = [
+            np.where(grid < cv[0, 0], np.nan, cv[np.maximum(np.searchsorted(cv[:, 0], grid, "right") - 1, 0), 1])
+            for cv in curves
+        ]
         with warnings.catch_warnings():  # grid points before a row's first evaluation stay empty (NaN)
             warnings.simplefilter("ignore", RuntimeWarning)
             mean = np.nanmean(np.vstack(held), 0)

@@ -139,20 +139,28 @@ def main() -> int:
     parts["evaluation"] = sec.get("evaluation", 0.0)  # its rollouts run in a separate one-world environment
     parts["other"] = max(wall - sum(parts.values()), 0.0)
     obs_dim = int(refiner.envs["forward"].get_observations()["policy"].shape[-1])
-    print(f"preset {args.preset} ({args.ablation}), {args.kind}, {cfg.num_envs} worlds x {cfg.num_steps_per_env} steps, "
-          f"directions {','.join(refiner.directions)}, obs {obs_dim}, actor {cfg.ppo.actor_hidden_dims}, "
-          f"critic {cfg.ppo.critic_hidden_dims}, epochs {cfg.ppo.num_learning_epochs} x {cfg.ppo.num_mini_batches} "
-          f"mini-batches, overrides {args.set or 'none'}")
-    print(f"per iteration ({samples // iterations} samples), {iterations} iterations in {args.blocks} blocks, "
-          f"wall {wall:.1f} s:")
+    print(
+        f"preset {args.preset} ({args.ablation}), {args.kind}, {cfg.num_envs} worlds x {cfg.num_steps_per_env} steps, "
+        f"directions {','.join(refiner.directions)}, obs {obs_dim}, actor {cfg.ppo.actor_hidden_dims}, "
+        f"critic {cfg.ppo.critic_hidden_dims}, epochs {cfg.ppo.num_learning_epochs} x {cfg.ppo.num_mini_batches} "
+        f"mini-batches, overrides {args.set or 'none'}"
+    )
+    print(
+        f"per iteration ({samples // iterations} samples), {iterations} iterations in {args.blocks} blocks, "
+        f"wall {wall:.1f} s:"
+    )
     for name, t in parts.items():
         print(f"  {name:<20} {t / iterations:7.3f} s  {100 * t / wall:5.1f} %")
     ratios = np.array(train_rates) / np.array(env_rates)
-    print(f"environment alone: {max(env_rates):8.0f} control steps/s, best block (random actions, std {cfg.ppo.init_std})")
+    print(
+        f"environment alone: {max(env_rates):8.0f} control steps/s, best block (random actions, std {cfg.ppo.init_std})"
+    )
     print(f"training loop:     {max(train_rates):8.0f} samples/s, best block ({samples / wall:.0f} overall)")
     ratio = float(np.median(ratios))
-    print(f"training / environment: {ratio:.2f} median of {args.blocks} blocks (best blocks {max(train_rates) / max(env_rates):.2f};"
-          f" target >= 0.6: {'met' if ratio >= 0.6 else 'NOT met'})")
+    print(
+        f"training / environment: {ratio:.2f} median of {args.blocks} blocks (best blocks {max(train_rates) / max(env_rates):.2f};"
+        f" target >= 0.6: {'met' if ratio >= 0.6 else 'NOT met'})"
+    )
     return 0
 
 

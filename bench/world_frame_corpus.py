@@ -49,8 +49,10 @@ def main() -> None:
             results[variant].append(evaluate_clip(rec, variant))
         if (i + 1) % 10 == 0:
             el = time.perf_counter() - t0
-            print(f"  evaluated {i + 1}/{len(recs)} ({el:.0f} s, ETA {el / (i + 1) * (len(recs) - i - 1):.0f} s)",
-                  flush=True)
+            print(
+                f"  evaluated {i + 1}/{len(recs)} ({el:.0f} s, ETA {el / (i + 1) * (len(recs) - i - 1):.0f} s)",
+                flush=True,
+            )
     for variant, res in results.items():
         up = np.array([r["up_err_deg"] for r in res])
         floor = np.array([r["floor_err_m"] for r in res])
@@ -62,16 +64,20 @@ def main() -> None:
         print(_row("|floor error| [cm]", floor, 100))
         print(_row("|first-frame lowest foot| [cm]", first, 100))
         print(_row("|convention - true floor| [cm]", offset, 100))
-        print(f"clips with the first-frame foot beyond 3 cm: {int((np.abs(first) > 0.03).sum())}"
-              f" (min {100 * first.min():.1f} cm, max {100 * first.max():.1f} cm)")
+        print(
+            f"clips with the first-frame foot beyond 3 cm: {int((np.abs(first) > 0.03).sum())}"
+            f" (min {100 * first.min():.1f} cm, max {100 * first.max():.1f} cm)"
+        )
         if variant == "noisy":
             for key in ("kind", "format"):
                 for val in sorted({r[key] for r in res}):
                     sel = [r for r in res if r[key] == val]
                     u = np.array([r["up_err_deg"] for r in sel])
                     f = np.abs([r["floor_err_m"] for r in sel]) * 100
-                    print(f"  {val:16s} n={len(sel):3d} up p95 {np.percentile(u, 95):5.2f} deg, max {u.max():5.2f};"
-                          f" floor p95 {np.percentile(f, 95):5.2f} cm, max {f.max():5.2f}")
+                    print(
+                        f"  {val:16s} n={len(sel):3d} up p95 {np.percentile(u, 95):5.2f} deg, max {u.max():5.2f};"
+                        f" floor p95 {np.percentile(f, 95):5.2f} cm, max {f.max():5.2f}"
+                    )
             ok = np.percentile(up, 95) <= 2.0 and np.percentile(np.abs(floor), 95) <= 0.02
             print(f"target p95 up <= 2 deg and p95 floor <= 2 cm: {'met' if ok else 'NOT met'}")
 

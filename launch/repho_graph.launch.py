@@ -29,8 +29,11 @@ def _nodes(context):
     from repho_ros.nodes.graph_runner import graph_method, resolve_params
 
     source = LaunchConfiguration("params_file").perform(context)
-    args = SimpleNamespace(params_file=source, preset=LaunchConfiguration("preset").perform(context) or None,
-                           method=LaunchConfiguration("method").perform(context) or None)
+    args = SimpleNamespace(
+        params_file=source,
+        preset=LaunchConfiguration("preset").perform(context) or None,
+        method=LaunchConfiguration("method").perform(context) or None,
+    )
     preset, method, refine_config = graph_method(args)
     # the /** block folded into the node blocks, so that the parameters below override the file
     params = str(resolve_params(source, os.path.join(tempfile.mkdtemp(prefix="repho_launch_"), "graph.yaml")))
@@ -38,18 +41,49 @@ def _nodes(context):
     graph_wide = {"refine_preset": preset, "method": method}
     alone = {} if "backward" in directions else {"physics_threads": 0}  # a lone tracker uses every core
     nodes = [
-        Node(package=PACKAGE, executable="recorder_node", name="recorder_node", output="screen",
-             parameters=[params, {"output": LaunchConfiguration("output"), "overwrite": True}]),
-        Node(package=PACKAGE, executable="buffer_node", name="buffer_node", output="screen",
-             parameters=[params, graph_wide]),
-        Node(package=PACKAGE, executable="tracker_node", name="tracker_forward", output="screen",
-             additional_env=THREAD_ENV, parameters=[params, dict(graph_wide, direction="forward", **alone)]),
+        Node(
+            package=PACKAGE,
+            executable="recorder_node",
+            name="recorder_node",
+            output="screen",
+            parameters=[params, {"output": LaunchConfiguration("output"), "overwrite": True}],
+        ),
+        Node(
+            package=PACKAGE,
+            executable="buffer_node",
+            name="buffer_node",
+            output="screen",
+            parameters=[params, graph_wide],
+        ),
+        Node(
+            package=PACKAGE,
+            executable="tracker_node",
+            name="tracker_forward",
+            output="screen",
+            additional_env=THREAD_ENV,
+            parameters=[params, dict(graph_wide, direction="forward", **alone)],
+        ),
     ]
     if "backward" in directions:
-        nodes.append(Node(package=PACKAGE, executable="tracker_node", name="tracker_backward", output="screen",
-                          additional_env=THREAD_ENV, parameters=[params, dict(graph_wide, direction="backward")]))
-    nodes.append(Node(package=PACKAGE, executable="kinematics_publisher", name="kinematics_publisher", output="screen",
-                      parameters=[params, {"source": LaunchConfiguration("source")}]))
+        nodes.append(
+            Node(
+                package=PACKAGE,
+                executable="tracker_node",
+                name="tracker_backward",
+                output="screen",
+                additional_env=THREAD_ENV,
+                parameters=[params, dict(graph_wide, direction="backward")],
+            )
+        )
+    nodes.append(
+        Node(
+            package=PACKAGE,
+            executable="kinematics_publisher",
+            name="kinematics_publisher",
+            output="screen",
+            parameters=[params, {"source": LaunchConfiguration("source")}],
+        )
+    )
     return nodes
 
 
@@ -58,8 +92,9 @@ def generate_launch_description():
     args = [
         DeclareLaunchArgument("source", default_value="", description="sequence file or MCAP bag to refine"),
         DeclareLaunchArgument("output", default_value="refined.mcap", description="recorded bag of the result"),
-        DeclareLaunchArgument("preset", default_value="", description="refine preset (config/refine.yaml); "
-                              "empty = graph.yaml's"),
+        DeclareLaunchArgument(
+            "preset", default_value="", description="refine preset (config/refine.yaml); empty = graph.yaml's"
+        ),
         DeclareLaunchArgument("method", default_value="", description="Table 3 row or preset; empty = graph.yaml's"),
         DeclareLaunchArgument("params_file", default_value=os.path.join(share, "config", "graph.yaml")),
     ]

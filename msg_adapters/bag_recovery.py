@@ -22,12 +22,12 @@ from repho_ros.fileio import atomic_write, check_writable
 class Salvage:
     """What :func:`salvage_records` read from an unfinished MCAP file."""
 
-    schemas: dict      # id -> mcap Schema
-    channels: dict     # id -> mcap Channel
-    messages: list     # mcap Message records of complete chunks, in file order
-    read_bytes: int    # bytes up to the end of the last complete record
+    schemas: dict  # id -> mcap Schema
+    channels: dict  # id -> mcap Channel
+    messages: list  # mcap Message records of complete chunks, in file order
+    read_bytes: int  # bytes up to the end of the last complete record
     total_bytes: int
-    stopped_by: str    # why reading stopped ("" at a clean end)
+    stopped_by: str  # why reading stopped ("" at a clean end)
 
 
 def salvage_records(path: str | os.PathLike) -> Salvage:
@@ -97,8 +97,11 @@ def recover_bag(part: str | os.PathLike, output: str | os.PathLike | None = None
     """
     part = Path(part)
     if output is None:
-        output = part.with_name(part.name[: -len(".part")]) if part.name.endswith(".part") else \
-            part.with_name(part.stem + ".recovered.mcap")
+        output = (
+            part.with_name(part.name[: -len(".part")])
+            if part.name.endswith(".part")
+            else part.with_name(part.stem + ".recovered.mcap")
+        )
     output = Path(output)
     if output.resolve() == part.resolve():
         raise InputError(output, "the recovered file must not replace the .part it is read from", "--out")
@@ -113,8 +116,12 @@ def recover_bag(part: str | os.PathLike, output: str | os.PathLike | None = None
             w = Writer(f, compression=CompressionType.ZSTD)
             w.start(profile="ros2", library="repho_ros recover")
             schema_ids = {sid: w.register_schema(sc.name, sc.encoding, sc.data) for sid, sc in got.schemas.items()}
-            channel_ids = {cid: w.register_channel(ch.topic, ch.message_encoding, schema_ids.get(ch.schema_id, 0),
-                                                   dict(ch.metadata)) for cid, ch in got.channels.items()}
+            channel_ids = {
+                cid: w.register_channel(
+                    ch.topic, ch.message_encoding, schema_ids.get(ch.schema_id, 0), dict(ch.metadata)
+                )
+                for cid, ch in got.channels.items()
+            }
             for i in order:
                 m = got.messages[i]
                 if m.channel_id in channel_ids:
@@ -123,5 +130,11 @@ def recover_bag(part: str | os.PathLike, output: str | os.PathLike | None = None
 
     atomic_write(output, write)
     topics = Counter(got.channels[m.channel_id].topic for m in got.messages if m.channel_id in got.channels)
-    return {"output": str(output), "messages": sum(topics.values()), "topics": dict(topics),
-            "read_bytes": got.read_bytes, "total_bytes": got.total_bytes, "stopped_by": got.stopped_by}
+    return {
+        "output": str(output),
+        "messages": sum(topics.values()),
+        "topics": dict(topics),
+        "read_bytes": got.read_bytes,
+        "total_bytes": got.total_bytes,
+        "stopped_by": got.stopped_by,
+    }

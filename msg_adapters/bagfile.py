@@ -37,12 +37,21 @@ from msg_adapters.topics import FRAMES, LATCHED, SEQUENCE_TOPICS, split_topic
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 
-def qos_profile_dict(reliability: str = "reliable", durability: str = "volatile", history: str = "keep_last",
-                     depth: int = 10) -> dict:
+def qos_profile_dict(
+    reliability: str = "reliable", durability: str = "volatile", history: str = "keep_last", depth: int = 10
+) -> dict:
     """One offered QoS profile as rosbag2 (metadata version 9) serialises it."""
-    return {"history": history, "depth": int(depth), "reliability": reliability, "durability": durability,
-            "deadline": dict(INFINITE), "lifespan": dict(INFINITE), "liveliness": "automatic",
-            "liveliness_lease_duration": dict(INFINITE), "avoid_ros_namespace_conventions": False}
+    return {
+        "history": history,
+        "depth": int(depth),
+        "reliability": reliability,
+        "durability": durability,
+        "deadline": dict(INFINITE),
+        "lifespan": dict(INFINITE),
+        "liveliness": "automatic",
+        "liveliness_lease_duration": dict(INFINITE),
+        "avoid_ros_namespace_conventions": False,
+    }
 
 
 def qos_yaml(profiles: list[dict]) -> str:
@@ -68,8 +77,13 @@ class BagWriter:
         exclusive: a path must not exist yet (InputError otherwise; it is never truncated).
     """
 
-    def __init__(self, output: str | os.PathLike | IO[bytes], chunk_size: int = 256 * 1024,
-                 compression: CompressionType = CompressionType.ZSTD, exclusive: bool = False):
+    def __init__(
+        self,
+        output: str | os.PathLike | IO[bytes],
+        chunk_size: int = 256 * 1024,
+        compression: CompressionType = CompressionType.ZSTD,
+        exclusive: bool = False,
+    ):
         self._own = not hasattr(output, "write")
         if self._own:
             try:  # exclusive: never truncate an existing file (a crashed recording's only copy)
@@ -88,27 +102,38 @@ class BagWriter:
         self.message_count = 0
         self._finished = False
 
-    def add_topic(self, topic: str, type_name: str, qos_profiles: list[dict] | None = None,
-                  type_hash: str | None = None) -> int:
+    def add_topic(
+        self, topic: str, type_name: str, qos_profiles: list[dict] | None = None, type_hash: str | None = None
+    ) -> int:
         """Register ``topic`` (once); returns its channel id."""
         if topic in self._channels:
             return self._channels[topic]
         name = schemas.full_type(type_name)
         if name not in self._schemas:
-            self._schemas[name] = self._writer.register_schema(name, "ros2msg", schemas.message_definition(name).encode())
-        meta = {"offered_qos_profiles": qos_yaml(qos_profiles or []),
-                "topic_type_hash": schemas.type_hash(name) if type_hash is None else type_hash}
+            self._schemas[name] = self._writer.register_schema(
+                name, "ros2msg", schemas.message_definition(name).encode()
+            )
+        meta = {
+            "offered_qos_profiles": qos_yaml(qos_profiles or []),
+            "topic_type_hash": schemas.type_hash(name) if type_hash is None else type_hash,
+        }
         self._channels[topic] = self._writer.register_channel(topic, "cdr", self._schemas[name], meta)
         return self._channels[topic]
 
     def has_topic(self, topic: str) -> bool:
         return topic in self._channels
 
-    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
-              sequence: int = 0) -> None:
+    def write(
+        self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None, sequence: int = 0
+    ) -> None:
         """Append one message's CDR bytes to a registered topic."""
-        self._writer.add_message(self._channels[topic], int(log_time_ns), bytes(data),
-                                 int(log_time_ns if publish_time_ns is None else publish_time_ns), sequence)
+        self._writer.add_message(
+            self._channels[topic],
+            int(log_time_ns),
+            bytes(data),
+            int(log_time_ns if publish_time_ns is None else publish_time_ns),
+            sequence,
+        )
         self.message_count += 1
 
     def flush(self) -> None:
@@ -128,8 +153,9 @@ class BagWriter:
             self._stream.flush()
 
 
-def write_sequence_bag(path: str | os.PathLike, sequences: dict[str, HOISequence], start_stamp_ns: int,
-                       with_markers: bool = False) -> Path:
+def write_sequence_bag(
+    path: str | os.PathLike, sequences: dict[str, HOISequence], start_stamp_ns: int, with_markers: bool = False
+) -> Path:
     """Write sequences (``{namespace: seq}``) as one bag, atomically; log time = message stamp.
 
     Per namespace: info, mesh, per-frame messages, end signal (``msg_adapters.topics``).
@@ -199,10 +225,20 @@ def is_complete(path: str | os.PathLike) -> bool:
 
 def _raw(path: Path, schema, channel, message) -> RawMessage:
     if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
-        raise InputError(path, f"not a ros2msg/cdr channel (schema encoding {getattr(schema, 'encoding', None)!r}, "
-                               f"message encoding {channel.message_encoding!r})", channel.topic)
-    return RawMessage(channel.topic, schemas.full_type(schema.name), message.log_time, message.publish_time,
-                      message.data, schema.data.decode(errors="replace"))
+        raise InputError(
+            path,
+            f"not a ros2msg/cdr channel (schema encoding {getattr(schema, 'encoding', None)!r}, "
+            f"message encoding {channel.message_encoding!r})",
+            channel.topic,
+        )
+    return RawMessage(
+        channel.topic,
+        schemas.full_type(schema.name),
+        message.log_time,
+        message.publish_time,
+        message.data,
+        schema.data.decode(errors="replace"),
+    )
 
 
 def read_messages(path: str | os.PathLike, topics: list[str] | None = None) -> Iterator[RawMessage]:
@@ -223,8 +259,11 @@ def read_messages(path: str | os.PathLike, topics: list[str] | None = None) -> I
             list(salvaged_messages(path, topics))
         except InputError:
             raise
-        raise InputError(path, "corrupt or truncated MCAP file (no footer); if it is a cut recording, "
-                               "'repho bag recover' reads it up to its last complete chunk")
+        raise InputError(
+            path,
+            "corrupt or truncated MCAP file (no footer); if it is a cut recording, "
+            "'repho bag recover' reads it up to its last complete chunk",
+        )
     try:
         with open(path, "rb") as f:
             reader = make_reader(f)
@@ -256,9 +295,15 @@ def bag_info(path: str | os.PathLike) -> dict:
         start = msg.log_time_ns if start is None else min(start, msg.log_time_ns)
         end = msg.log_time_ns if end is None else max(end, msg.log_time_ns)
     sequences = sorted({s[0] for t in types if (s := split_topic(t)) and s[1] == "sequence_info"})
-    return {"path": str(path), "complete": complete, "messages": sum(counts.values()), "start_ns": start,
-            "end_ns": end, "topics": {t: {"type": types[t], "count": counts[t]} for t in sorted(types)},
-            "sequences": sequences}
+    return {
+        "path": str(path),
+        "complete": complete,
+        "messages": sum(counts.values()),
+        "start_ns": start,
+        "end_ns": end,
+        "topics": {t: {"type": types[t], "count": counts[t]} for t in sorted(types)},
+        "sequences": sequences,
+    }
 
 
 def assemble(path: str | os.PathLike, namespaces: list[str] | None = None) -> dict[str, SequenceAssembler]:
@@ -297,8 +342,11 @@ def read_sequences(path: str | os.PathLike, namespaces: list[str] | None = None)
     found = sorted(ns for ns, asm in assemblers.items() if asm.info is not None)
     wanted = namespaces if namespaces is not None else found
     if not wanted:
-        raise InputError(path, "no HOI sequence in this bag (no <namespace>/sequence_info topic); topics: "
-                         f"{sorted({m for m in assemblers})}")
+        raise InputError(
+            path,
+            "no HOI sequence in this bag (no <namespace>/sequence_info topic); topics: "
+            f"{sorted({m for m in assemblers})}",
+        )
     out: dict[str, HOISequence] = {}
     for ns in wanted:
         asm = assemblers.get(ns)

@@ -35,8 +35,10 @@ def npz_msg(arrays: dict[str, np.ndarray], label: str) -> dict:
     bio = io.BytesIO()
     np.savez(bio, **{k: np.asarray(v) for k, v in arrays.items()})
     data = bio.getvalue()
-    return {"layout": {"dim": [{"label": label, "size": len(data), "stride": len(data)}], "data_offset": 0},
-            "data": data}
+    return {
+        "layout": {"dim": [{"label": label, "size": len(data), "stride": len(data)}], "data_offset": 0},
+        "data": data,
+    }
 
 
 def npz_from_msg(msg: Any, label: str, source: str) -> dict[str, np.ndarray]:
@@ -60,8 +62,13 @@ def sampling_fields(state: dict[str, np.ndarray], direction: str) -> dict[str, n
     return {f"{direction}/{k}": state[f"{direction}/{k}"] for k in _SAMPLING_KEYS if f"{direction}/{k}" in state}
 
 
-def report_msg(records: list[RolloutRecord], sender: str, iteration: int, local_state: dict[str, np.ndarray],
-               directions: tuple[str, ...] | None = None) -> dict:
+def report_msg(
+    records: list[RolloutRecord],
+    sender: str,
+    iteration: int,
+    local_state: dict[str, np.ndarray],
+    directions: tuple[str, ...] | None = None,
+) -> dict:
     """The report message of one training iteration of ``sender``, with the start-sampling progress of
     the ``directions`` it trains (default: its own)."""
     arrays = pack_records(records)
@@ -72,7 +79,9 @@ def report_msg(records: list[RolloutRecord], sender: str, iteration: int, local_
     return npz_msg(arrays, RECORDS_LABEL)
 
 
-def report_from_msg(msg: Any, num_frames: int, source: str = "/repho/buffer/reports") -> tuple[str, int, list[RolloutRecord], dict]:
+def report_from_msg(
+    msg: Any, num_frames: int, source: str = "/repho/buffer/reports"
+) -> tuple[str, int, list[RolloutRecord], dict]:
     """``(sender, iteration, records, sampling fields)``; frames outside [0, num_frames) raise :class:`InputError`."""
     arrays = npz_from_msg(msg, RECORDS_LABEL, source)
     for key in ("meta/sender", "meta/iteration", "lengths", "frames"):
@@ -99,7 +108,9 @@ def state_msg(state: dict[str, np.ndarray], version: int, acks: dict[str, int]) 
     return npz_msg(arrays, STATE_LABEL)
 
 
-def state_from_msg(msg: Any, source: str = "/repho/buffer/updates") -> tuple[dict[str, np.ndarray], int, dict[str, int]]:
+def state_from_msg(
+    msg: Any, source: str = "/repho/buffer/updates"
+) -> tuple[dict[str, np.ndarray], int, dict[str, int]]:
     """``(buffer state dict, version, acks)`` of an update message."""
     arrays = npz_from_msg(msg, STATE_LABEL, source)
     if "num_frames" not in arrays or "meta/version" not in arrays:
@@ -113,7 +124,9 @@ def state_from_msg(msg: Any, source: str = "/repho/buffer/updates") -> tuple[dic
     return arrays, version, acks
 
 
-def merge_shared_state(shared: dict[str, np.ndarray], local: dict[str, np.ndarray], direction: str) -> dict[str, np.ndarray]:
+def merge_shared_state(
+    shared: dict[str, np.ndarray], local: dict[str, np.ndarray], direction: str
+) -> dict[str, np.ndarray]:
     """The shared state with ``direction``'s own start-sampling progress kept from ``local``."""
     out = dict(shared)
     out.update(sampling_fields(local, direction))
@@ -124,9 +137,16 @@ def probabilities_msg(probs: dict[str, np.ndarray]) -> dict:
     """``std_msgs/Float64MultiArray`` dict of the per-direction start distributions."""
     dirs = [d for d in DIRECTIONS if d in probs]
     t = len(probs[dirs[0]])
-    return {"layout": {"dim": [{"label": "direction:" + ",".join(dirs), "size": len(dirs), "stride": len(dirs) * t},
-                               {"label": "frame", "size": t, "stride": t}], "data_offset": 0},
-            "data": [float(v) for d in dirs for v in probs[d]]}
+    return {
+        "layout": {
+            "dim": [
+                {"label": "direction:" + ",".join(dirs), "size": len(dirs), "stride": len(dirs) * t},
+                {"label": "frame", "size": t, "stride": t},
+            ],
+            "data_offset": 0,
+        },
+        "data": [float(v) for d in dirs for v in probs[d]],
+    }
 
 
 def probabilities_from_msg(msg: Any, source: str = "/repho/buffer/probabilities") -> dict[str, np.ndarray]:

@@ -48,9 +48,15 @@ def stamp_to_ns(stamp: Any) -> int:
 
 def pose_dict(pos: np.ndarray, quat_wxyz: np.ndarray) -> dict:
     """``geometry_msgs/Pose`` dict from a position (3,) and a (w, x, y, z) quaternion (4,)."""
-    return {"position": {"x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2])},
-            "orientation": {"x": float(quat_wxyz[1]), "y": float(quat_wxyz[2]), "z": float(quat_wxyz[3]),
-                            "w": float(quat_wxyz[0])}}
+    return {
+        "position": {"x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2])},
+        "orientation": {
+            "x": float(quat_wxyz[1]),
+            "y": float(quat_wxyz[2]),
+            "z": float(quat_wxyz[3]),
+            "w": float(quat_wxyz[0]),
+        },
+    }
 
 
 def pose_arrays(pose: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -76,8 +82,13 @@ def joints_msg(pose_aa: np.ndarray, trans_m: np.ndarray, stamp_ns: int, skeleton
 def joint_states_msg(pose_aa: np.ndarray, stamp_ns: int) -> dict:
     """One frame's ``sensor_msgs/JointState``: the 153 hinge angles [rad] of joints 1..51."""
     hinges = _HINGES.aa_to_hinges(np.asarray(pose_aa, float)[1:])
-    return {"header": header(stamp_ns), "name": list(JOINT_STATE_NAMES), "position": [float(v) for v in hinges],
-            "velocity": [], "effort": []}
+    return {
+        "header": header(stamp_ns),
+        "name": list(JOINT_STATE_NAMES),
+        "position": [float(v) for v in hinges],
+        "velocity": [],
+        "effort": [],
+    }
 
 
 def joint_frames_from_msg(msg: Any, source: str = "human/joints") -> tuple[np.ndarray, np.ndarray]:
@@ -92,12 +103,15 @@ def joint_frames_from_msg(msg: Any, source: str = "human/joints") -> tuple[np.nd
         raise InputError(source, "non-finite joint pose", "poses")
     norms = np.linalg.norm(quat, axis=-1)
     if np.any(np.abs(norms - 1.0) > 1e-3):
-        raise InputError(source, f"joint orientation is not a unit quaternion (norm {norms.min():.4g}..{norms.max():.4g})",
-                         "poses")
+        raise InputError(
+            source, f"joint orientation is not a unit quaternion (norm {norms.min():.4g}..{norms.max():.4g})", "poses"
+        )
     return pos, quat_to_matrix(quat)
 
 
-def smplh_from_joint_frames(pos_m: np.ndarray, rot: np.ndarray, skeleton: Skeleton | None = None) -> tuple[np.ndarray, np.ndarray]:
+def smplh_from_joint_frames(
+    pos_m: np.ndarray, rot: np.ndarray, skeleton: Skeleton | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Recover SMPL-H params from world joint frames.
 
     Args:

@@ -32,8 +32,15 @@ def template_triangles(vertices: np.ndarray, faces: np.ndarray) -> list[dict]:
     return [_point(p) for p in tri]
 
 
-def markers_msg(joints_m: np.ndarray, obj_rot: np.ndarray, obj_trans_m: np.ndarray, obj_scale: float,
-                triangles: list[dict], stamp_ns: int, color: tuple = COLORS["kinematic"]) -> dict:
+def markers_msg(
+    joints_m: np.ndarray,
+    obj_rot: np.ndarray,
+    obj_trans_m: np.ndarray,
+    obj_scale: float,
+    triangles: list[dict],
+    stamp_ns: int,
+    color: tuple = COLORS["kinematic"],
+) -> dict:
     """One frame's MarkerArray dict.
 
     Args:
@@ -49,12 +56,34 @@ def markers_msg(joints_m: np.ndarray, obj_rot: np.ndarray, obj_trans_m: np.ndarr
     for j in range(1, len(PARENTS)):
         bones += [_point(joints_m[PARENTS[j]]), _point(joints_m[j])]
     base = {"header": hdr, "ns": "repho", "action": 0, "frame_locked": False}
-    return {"markers": [
-        dict(base, id=0, type=LINE_LIST, pose=ident, scale={"x": 0.01, "y": 0.0, "z": 0.0}, color=_color(color),
-             points=bones),
-        dict(base, id=1, type=SPHERE_LIST, pose=ident, scale={"x": 0.025, "y": 0.025, "z": 0.025},
-             color=_color(color), points=[_point(p) for p in joints_m]),
-        dict(base, id=2, type=TRIANGLE_LIST, pose=pose_dict(np.asarray(obj_trans_m, float), matrix_to_quat(obj_rot)),
-             scale={"x": float(obj_scale), "y": float(obj_scale), "z": float(obj_scale)},
-             color=_color((0.9, 0.6, 0.2, 0.8)), points=triangles),
-    ]}
+    return {
+        "markers": [
+            dict(
+                base,
+                id=0,
+                type=LINE_LIST,
+                pose=ident,
+                scale={"x": 0.01, "y": 0.0, "z": 0.0},
+                color=_color(color),
+                points=bones,
+            ),
+            dict(
+                base,
+                id=1,
+                type=SPHERE_LIST,
+                pose=ident,
+                scale={"x": 0.025, "y": 0.025, "z": 0.025},
+                color=_color(color),
+                points=[_point(p) for p in joints_m],
+            ),
+            dict(
+                base,
+                id=2,
+                type=TRIANGLE_LIST,
+                pose=pose_dict(np.asarray(obj_trans_m, float), matrix_to_quat(obj_rot)),
+                scale={"x": float(obj_scale), "y": float(obj_scale), "z": float(obj_scale)},
+                color=_color((0.9, 0.6, 0.2, 0.8)),
+                points=triangles,
+            ),
+        ]
+    }

@@ -75,8 +75,11 @@ class RevisionCollector:
     def __init__(self, namespace: str, keep_data: bool = True):
         self.namespace = namespace.rstrip("/")
         self.keep_data = keep_data
-        self._latched: dict[str, list[tuple[_Msg, dict | None]]] = {"sequence_info": [], "object_mesh": [],
-                                                                     "end_of_sequence": []}
+        self._latched: dict[str, list[tuple[_Msg, dict | None]]] = {
+            "sequence_info": [],
+            "object_mesh": [],
+            "end_of_sequence": [],
+        }
         self._runs: dict[str, list[_Run]] = {sub: [] for sub in _FRAME_SUBS}
         self._status_revision: dict[int, int] = {}  # message index -> revision tag
         self._count = 0
@@ -132,15 +135,19 @@ class RevisionCollector:
             return None
         info_msg, info = infos[revision]
         num_frames = int(info.get("num_frames", 0))
-        status_runs = [r for r in self._runs["frame_status"]
-                       if {self._status_revision.get(m.index) for m in r.msgs} == {revision}]
+        status_runs = [
+            r for r in self._runs["frame_status"] if {self._status_revision.get(m.index) for m in r.msgs} == {revision}
+        ]
         status_runs = [r for r in status_runs if len(r.msgs) == num_frames]
         if not num_frames or not status_runs:
             return None
         anchor = status_runs[-1]
         stamps = [m.stamp_ns for m in anchor.msgs]
-        members = [info_msg, ends[revision][0], min((m for m, _ in self._latched["object_mesh"]),
-                                                    key=lambda m: abs(m.time_ns - info_msg.time_ns))]
+        members = [
+            info_msg,
+            ends[revision][0],
+            min((m for m, _ in self._latched["object_mesh"]), key=lambda m: abs(m.time_ns - info_msg.time_ns)),
+        ]
         for sub, runs in self._runs.items():
             if not runs:
                 continue  # an optional topic that is not published (markers / joint states off)
@@ -194,7 +201,8 @@ def keep_last_revision(src: str | os.PathLike, dst: str | os.PathLike) -> dict[s
             if split is not None:
                 ns = split[0].rstrip("/")
                 collectors.setdefault(ns, RevisionCollector(ns, keep_data=False)).add(
-                    channel.topic, message.data, message.log_time, i)
+                    channel.topic, message.data, message.log_time, i
+                )
     kept: dict[str, int] = {}
     drop: set[int] = set()
     for ns, col in collectors.items():
@@ -215,13 +223,15 @@ def keep_last_revision(src: str | os.PathLike, dst: str | os.PathLike) -> dict[s
         for sid, schema in (summary.schemas if summary else {}).items():
             schema_ids[sid] = writer.register_schema(schema.name, schema.encoding, schema.data)
         for cid, channel in (summary.channels if summary else {}).items():
-            channel_ids[cid] = writer.register_channel(channel.topic, channel.message_encoding,
-                                                       schema_ids.get(channel.schema_id, 0), dict(channel.metadata))
+            channel_ids[cid] = writer.register_channel(
+                channel.topic, channel.message_encoding, schema_ids.get(channel.schema_id, 0), dict(channel.metadata)
+            )
         for i, (_, channel, message) in enumerate(reader.iter_messages(log_time_order=False)):
             if i in drop:
                 continue
-            writer.add_message(channel_ids[channel.id], message.log_time, message.data, message.publish_time,
-                               message.sequence)
+            writer.add_message(
+                channel_ids[channel.id], message.log_time, message.data, message.publish_time, message.sequence
+            )
         writer.finish()
     return kept
 

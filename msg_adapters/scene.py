@@ -37,8 +37,14 @@ END_FORMAT = "repho-end-1"
 STATUS_NAME = "repho/frame"
 #: A hand is in contact when one of its joints is closer than this to the object surface [m].
 CONTACT_THRESHOLD_M = 0.025
-STATUS_KEYS = ("frame_index", "valid", "contact_left_hand", "contact_right_hand",
-               "hand_object_dist_left_m", "hand_object_dist_right_m")
+STATUS_KEYS = (
+    "frame_index",
+    "valid",
+    "contact_left_hand",
+    "contact_right_hand",
+    "hand_object_dist_left_m",
+    "hand_object_dist_right_m",
+)
 
 
 def frame_stamps_ns(start_stamp_ns: int, frame_times_s: np.ndarray) -> np.ndarray:
@@ -48,7 +54,10 @@ def frame_stamps_ns(start_stamp_ns: int, frame_times_s: np.ndarray) -> np.ndarra
 
 def object_pose_msg(rot: np.ndarray, trans_m: np.ndarray, stamp_ns: int) -> dict:
     """``geometry_msgs/PoseStamped`` dict from R (3, 3) and t (3,) [m]."""
-    return {"header": header(stamp_ns), "pose": pose_dict(np.asarray(trans_m, float), matrix_to_quat(np.asarray(rot, float)))}
+    return {
+        "header": header(stamp_ns),
+        "pose": pose_dict(np.asarray(trans_m, float), matrix_to_quat(np.asarray(rot, float))),
+    }
 
 
 def object_pose_from_msg(msg: Any, source: str = "object/pose") -> tuple[np.ndarray, np.ndarray]:
@@ -57,14 +66,18 @@ def object_pose_from_msg(msg: Any, source: str = "object/pose") -> tuple[np.ndar
     if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))):
         raise InputError(source, "non-finite object pose", "pose")
     if abs(np.linalg.norm(quat) - 1.0) > 1e-3:
-        raise InputError(source, f"object orientation is not a unit quaternion (norm {np.linalg.norm(quat):.4g})", "pose")
+        raise InputError(
+            source, f"object orientation is not a unit quaternion (norm {np.linalg.norm(quat):.4g})", "pose"
+        )
     return quat_to_matrix(quat), pos
 
 
 def mesh_msg(mesh: trimesh.Trimesh) -> dict:
     """``shape_msgs/Mesh`` dict of a template mesh."""
-    return {"triangles": [{"vertex_indices": [int(a), int(b), int(c)]} for a, b, c in np.asarray(mesh.faces)],
-            "vertices": [{"x": float(x), "y": float(y), "z": float(z)} for x, y, z in np.asarray(mesh.vertices, float)]}
+    return {
+        "triangles": [{"vertex_indices": [int(a), int(b), int(c)]} for a, b, c in np.asarray(mesh.faces)],
+        "vertices": [{"x": float(x), "y": float(y), "z": float(z)} for x, y, z in np.asarray(mesh.vertices, float)],
+    }
 
 
 def mesh_from_msg(msg: Any, source: str = "object_mesh") -> trimesh.Trimesh:
@@ -84,11 +97,19 @@ def info_msg(seq: HOISequence, start_stamp_ns: int, revision: int | None = None)
     """``std_msgs/String`` dict with the sequence info JSON (``revision``: live-result number, if any)."""
     skel = Skeleton.mean_shape()
     info = {
-        "format": INFO_FORMAT, "name": seq.name, "fps": float(seq.fps), "num_frames": seq.num_frames,
-        "frame_times_s": [float(t) for t in seq.frame_times_s], "start_stamp_ns": int(start_stamp_ns),
-        "betas": [float(b) for b in seq.human.betas], "gender": seq.human.gender, "obj_name": seq.obj.name,
-        "obj_scale": float(seq.obj.scale), "world_from_source": np.asarray(seq.world_from_source, float).tolist(),
-        "world_convention": seq.world_convention, "skeleton_pelvis_rest_m": skel.pelvis_rest_m.tolist(),
+        "format": INFO_FORMAT,
+        "name": seq.name,
+        "fps": float(seq.fps),
+        "num_frames": seq.num_frames,
+        "frame_times_s": [float(t) for t in seq.frame_times_s],
+        "start_stamp_ns": int(start_stamp_ns),
+        "betas": [float(b) for b in seq.human.betas],
+        "gender": seq.human.gender,
+        "obj_name": seq.obj.name,
+        "obj_scale": float(seq.obj.scale),
+        "world_from_source": np.asarray(seq.world_from_source, float).tolist(),
+        "world_convention": seq.world_convention,
+        "skeleton_pelvis_rest_m": skel.pelvis_rest_m.tolist(),
         "meta": json.loads(json.dumps(seq.meta, default=str)),
     }
     if revision is not None:
@@ -108,15 +129,23 @@ def info_from_msg(msg: Any, source: str = "sequence_info") -> dict:
         if key not in info:
             raise InputError(source, "missing key", key)
     if len(info["frame_times_s"]) != info["num_frames"]:
-        raise InputError(source, f"{len(info['frame_times_s'])} frame times for {info['num_frames']} frames", "frame_times_s")
+        raise InputError(
+            source, f"{len(info['frame_times_s'])} frame times for {info['num_frames']} frames", "frame_times_s"
+        )
     return info
 
 
-def end_msg(name: str, num_frames: int, frames_published: int, loop: int = 0, revision: int | None = None,
-            final: bool = True) -> dict:
+def end_msg(
+    name: str, num_frames: int, frames_published: int, loop: int = 0, revision: int | None = None, final: bool = True
+) -> dict:
     """``std_msgs/String`` dict of the end-of-sequence signal (``revision`` / ``final`` for live results)."""
-    end = {"format": END_FORMAT, "name": name, "num_frames": int(num_frames),
-           "frames_published": int(frames_published), "loop": int(loop)}
+    end = {
+        "format": END_FORMAT,
+        "name": name,
+        "num_frames": int(num_frames),
+        "frames_published": int(frames_published),
+        "loop": int(loop),
+    }
     if revision is not None:
         end.update(revision=int(revision), final=bool(final))
     return {"data": json.dumps(end)}
@@ -148,18 +177,34 @@ def hand_object_distances(seq: HOISequence, joints_m: np.ndarray | None = None) 
     return np.stack([dist[:, :n_left].min(axis=1), dist[:, n_left:].min(axis=1)], axis=1)
 
 
-def status_msg(frame_index: int, valid: bool, hand_dist_m: np.ndarray, stamp_ns: int, name: str = "",
-               revision: int | None = None) -> dict:
+def status_msg(
+    frame_index: int, valid: bool, hand_dist_m: np.ndarray, stamp_ns: int, name: str = "", revision: int | None = None
+) -> dict:
     """``diagnostic_msgs/DiagnosticArray`` dict of one frame's status."""
     contact = np.asarray(hand_dist_m) < CONTACT_THRESHOLD_M
-    values = [int(frame_index), int(bool(valid)), int(contact[0]), int(contact[1]),
-              float(hand_dist_m[0]), float(hand_dist_m[1])]
+    values = [
+        int(frame_index),
+        int(bool(valid)),
+        int(contact[0]),
+        int(contact[1]),
+        float(hand_dist_m[0]),
+        float(hand_dist_m[1]),
+    ]
     items = [{"key": k, "value": repr(v)} for k, v in zip(STATUS_KEYS, values)]
     if revision is not None:
         items.append({"key": "revision", "value": str(int(revision))})
-    return {"header": header(stamp_ns), "status": [{
-        "level": 0 if valid else 1, "name": STATUS_NAME, "message": "valid" if valid else "invalid",
-        "hardware_id": name, "values": items}]}
+    return {
+        "header": header(stamp_ns),
+        "status": [
+            {
+                "level": 0 if valid else 1,
+                "name": STATUS_NAME,
+                "message": "valid" if valid else "invalid",
+                "hardware_id": name,
+                "values": items,
+            }
+        ],
+    }
 
 
 def status_from_msg(msg: Any, source: str = "frame_status") -> dict:
@@ -172,11 +217,15 @@ def status_from_msg(msg: Any, source: str = "frame_status") -> dict:
                 raise InputError(source, f"missing status keys {missing}", "status.values")
             try:
                 revision = {"revision": int(kv["revision"])} if "revision" in kv else {}
-                return {**revision, "frame_index": int(kv["frame_index"]), "valid": kv["valid"] == "1",
-                        "contact_left_hand": kv["contact_left_hand"] == "1",
-                        "contact_right_hand": kv["contact_right_hand"] == "1",
-                        "hand_object_dist_left_m": float(kv["hand_object_dist_left_m"]),
-                        "hand_object_dist_right_m": float(kv["hand_object_dist_right_m"])}
+                return {
+                    **revision,
+                    "frame_index": int(kv["frame_index"]),
+                    "valid": kv["valid"] == "1",
+                    "contact_left_hand": kv["contact_left_hand"] == "1",
+                    "contact_right_hand": kv["contact_right_hand"] == "1",
+                    "hand_object_dist_left_m": float(kv["hand_object_dist_left_m"]),
+                    "hand_object_dist_right_m": float(kv["hand_object_dist_right_m"]),
+                }
             except ValueError as exc:
                 raise InputError(source, f"bad status value: {exc}", "status.values") from None
     raise InputError(source, f"no status named {STATUS_NAME!r}", "status")

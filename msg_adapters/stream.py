@@ -47,8 +47,16 @@ class SequenceEncoder:
             (None: a one-off sequence, no revision keys); ``final``: no later revision follows.
     """
 
-    def __init__(self, seq: HOISequence, namespace: str, start_stamp_ns: int, with_markers: bool = True,
-                 with_joint_states: bool = True, revision: int | None = None, final: bool = True):
+    def __init__(
+        self,
+        seq: HOISequence,
+        namespace: str,
+        start_stamp_ns: int,
+        with_markers: bool = True,
+        with_joint_states: bool = True,
+        revision: int | None = None,
+        final: bool = True,
+    ):
         self.seq, self.namespace = seq, namespace
         self.revision, self.final = revision, bool(final)
         self.start_stamp_ns = int(start_stamp_ns)
@@ -72,33 +80,58 @@ class SequenceEncoder:
 
     def latched(self) -> list[StreamMessage]:
         """Sequence info and object mesh."""
-        return [self._msg("sequence_info", self.start_stamp_ns, scene.info_msg(self.seq, self.start_stamp_ns, self.revision)),
-                self._msg("object_mesh", self.start_stamp_ns, scene.mesh_msg(self.seq.obj.mesh))]
+        return [
+            self._msg(
+                "sequence_info", self.start_stamp_ns, scene.info_msg(self.seq, self.start_stamp_ns, self.revision)
+            ),
+            self._msg("object_mesh", self.start_stamp_ns, scene.mesh_msg(self.seq.obj.mesh)),
+        ]
 
     def frame(self, t: int) -> list[StreamMessage]:
         """The per-frame messages of frame ``t`` (all with the same stamp)."""
         seq, stamp = self.seq, int(self.stamps_ns[t])
-        joints = {"header": human.header(stamp),
-                  "poses": [human.pose_dict(self._pos[t, j], self._quat[t, j]) for j in range(self._pos.shape[1])]}
+        joints = {
+            "header": human.header(stamp),
+            "poses": [human.pose_dict(self._pos[t, j], self._quat[t, j]) for j in range(self._pos.shape[1])],
+        }
         out = [self._msg("human/joints", stamp, joints)]
         if self.with_joint_states:
             out.append(self._msg("human/joint_states", stamp, human.joint_states_msg(seq.human.pose_aa[t], stamp)))
         out.append(self._msg("object/pose", stamp, scene.object_pose_msg(seq.obj.rot[t], seq.obj.trans_m[t], stamp)))
-        out.append(self._msg("frame_status", stamp, scene.status_msg(t, bool(seq.valid[t]), self._hand_dist[t], stamp,
-                                                                     seq.name, self.revision)))
+        out.append(
+            self._msg(
+                "frame_status",
+                stamp,
+                scene.status_msg(t, bool(seq.valid[t]), self._hand_dist[t], stamp, seq.name, self.revision),
+            )
+        )
         if self.with_markers:
             if self._triangles is None:
                 self._triangles = markers.template_triangles(seq.obj.mesh.vertices, seq.obj.mesh.faces)
-            out.append(self._msg("markers", stamp, markers.markers_msg(
-                self._pos[t], seq.obj.rot[t], seq.obj.trans_m[t], seq.obj.scale, self._triangles, stamp, self._color)))
+            out.append(
+                self._msg(
+                    "markers",
+                    stamp,
+                    markers.markers_msg(
+                        self._pos[t],
+                        seq.obj.rot[t],
+                        seq.obj.trans_m[t],
+                        seq.obj.scale,
+                        self._triangles,
+                        stamp,
+                        self._color,
+                    ),
+                )
+            )
         return out
 
     def end(self, frames_published: int | None = None, loop: int = 0) -> StreamMessage:
         """The end-of-sequence signal."""
         n = self.num_frames if frames_published is None else frames_published
         last = int(self.stamps_ns[-1])
-        return self._msg("end_of_sequence", last, scene.end_msg(self.seq.name, self.num_frames, n, loop,
-                                                                       self.revision, self.final))
+        return self._msg(
+            "end_of_sequence", last, scene.end_msg(self.seq.name, self.num_frames, n, loop, self.revision, self.final)
+        )
 
     def all_messages(self, loop: int = 0) -> list[StreamMessage]:
         """Latched, then every frame in order, then the end signal."""
@@ -190,8 +223,14 @@ class SequenceAssembler:
         stamps = self.frame_stamps_ns()
         if stamps is None:
             return 0
-        return sum(1 for s in stamps if (f := self._by_stamp.get(int(s))) is not None
-                   and f.pose_aa is not None and f.obj is not None and f.status is not None)
+        return sum(
+            1
+            for s in stamps
+            if (f := self._by_stamp.get(int(s))) is not None
+            and f.pose_aa is not None
+            and f.obj is not None
+            and f.status is not None
+        )
 
     @property
     def complete(self) -> bool:
@@ -202,19 +241,33 @@ class SequenceAssembler:
         missing = self.missing()
         if missing:
             sub, frames = next(iter(missing.items()))
-            what = "never received" if frames is True else (
-                f"missing {len(frames)} of {self.info['num_frames']} frames (first {frames[:5]})")
+            what = (
+                "never received"
+                if frames is True
+                else (f"missing {len(frames)} of {self.info['num_frames']} frames (first {frames[:5]})")
+            )
             raise InputError(topic(self.namespace, sub), what)
         info = self.info
         frames = [self._by_stamp[int(s)] for s in self.frame_stamps_ns()]
         pose_aa = np.stack([f.pose_aa for f in frames])
         seq = HOISequence(
-            name=str(info["name"]), fps=float(info["fps"]), frame_times_s=np.asarray(info["frame_times_s"], float),
+            name=str(info["name"]),
+            fps=float(info["fps"]),
+            frame_times_s=np.asarray(info["frame_times_s"], float),
             valid=np.array([f.status["valid"] for f in frames], bool),
-            human=HumanMotion(pose_aa, np.asarray(info["betas"], float), np.stack([f.trans_m for f in frames]),
-                              str(info.get("gender", "neutral"))),
-            obj=ObjectMotion(str(info["obj_name"]), self.mesh, np.stack([f.obj[0] for f in frames]),
-                             np.stack([f.obj[1] for f in frames]), float(info["obj_scale"])),
+            human=HumanMotion(
+                pose_aa,
+                np.asarray(info["betas"], float),
+                np.stack([f.trans_m for f in frames]),
+                str(info.get("gender", "neutral")),
+            ),
+            obj=ObjectMotion(
+                str(info["obj_name"]),
+                self.mesh,
+                np.stack([f.obj[0] for f in frames]),
+                np.stack([f.obj[1] for f in frames]),
+                float(info["obj_scale"]),
+            ),
             world_from_source=np.asarray(info.get("world_from_source", np.eye(4)), float),
             meta=dict(info.get("meta", {})),
         )

@@ -183,8 +183,9 @@ def _coerce(val: Any, typ: Any, source: str, default: Any = None) -> Any:
     return val
 
 
-def load_config(cls: type[T], path: str | os.PathLike | None = None, node: str | None = None,
-                section: str | None = None) -> T:
+def load_config(
+    cls: type[T], path: str | os.PathLike | None = None, node: str | None = None, section: str | None = None
+) -> T:
     """Load ``cls`` from a YAML file.
 
     Args:

@@ -32,9 +32,15 @@ from repho_ros.errors import InputError
 
 def _os_problem(exc: OSError) -> str:
     """An OSError as a short phrase without the path (the InputError names it)."""
-    return {errno.EACCES: "permission denied", errno.EPERM: "permission denied", errno.EROFS: "read-only file system",
-            errno.ENOTDIR: "a parent is a file, not a folder", errno.ENOSPC: "no space left on the device",
-            errno.EISDIR: "is a folder", errno.EDQUOT: "disk quota exceeded"}.get(exc.errno, exc.strerror or str(exc))
+    return {
+        errno.EACCES: "permission denied",
+        errno.EPERM: "permission denied",
+        errno.EROFS: "read-only file system",
+        errno.ENOTDIR: "a parent is a file, not a folder",
+        errno.ENOSPC: "no space left on the device",
+        errno.EISDIR: "is a folder",
+        errno.EDQUOT: "disk quota exceeded",
+    }.get(exc.errno, exc.strerror or str(exc))
 
 
 def atomic_write(path: str | os.PathLike, data: bytes | str | Callable[[Path], object]) -> Path:
@@ -128,8 +134,9 @@ def _read_holder(f) -> dict:
 
 
 @contextlib.contextmanager
-def exclusive_lock(path: str | os.PathLike, what: str = "output", folder: bool = False,
-                   log: Callable[[str], None] | None = None) -> Iterator[Path]:
+def exclusive_lock(
+    path: str | os.PathLike, what: str = "output", folder: bool = False, log: Callable[[str], None] | None = None
+) -> Iterator[Path]:
     """Hold the exclusive lock of ``path`` (a file or a run folder) for the ``with`` block.
 
     The lock file (:func:`lock_path_of`) holds JSON ``{pid, host, command, started}`` of the holder. A
@@ -164,8 +171,9 @@ def exclusive_lock(path: str | os.PathLike, what: str = "output", folder: bool =
         except BlockingIOError:
             holder = _read_holder(f)
             f.close()
-            raise LockedError(path, f"in use by another run: {_holder_text(holder)}; wait for it or use "
-                                    f"another output", what) from None
+            raise LockedError(
+                path, f"in use by another run: {_holder_text(holder)}; wait for it or use another output", what
+            ) from None
         try:  # the previous holder may have removed the file between our open and our flock: retry
             same = os.fstat(f.fileno()).st_ino == os.stat(lock).st_ino
         except FileNotFoundError:
@@ -176,8 +184,12 @@ def exclusive_lock(path: str | os.PathLike, what: str = "output", folder: bool =
     previous = _read_holder(f)
     if previous.get("pid"):
         log(f"{lock}: taking over a stale lock of {_holder_text(previous)}, which is no longer running")
-    info = {"pid": os.getpid(), "host": socket.gethostname(), "command": " ".join(map(str, sys.argv))[:300],
-            "started": time.time()}
+    info = {
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "command": " ".join(map(str, sys.argv))[:300],
+        "started": time.time(),
+    }
     f.seek(0)
     f.truncate()
     f.write(json.dumps(info))

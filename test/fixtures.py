@@ -29,7 +29,10 @@ def standing_box_sequence(num_frames: int = 20, box_size_m: float = 0.3) -> HOIS
     rot = np.tile(np.eye(3), (num_frames, 1, 1))
     obj_t = np.tile([0.0, -0.6, box_size_m / 2], (num_frames, 1))
     return HOISequence(
-        name="fixture_box", fps=30.0, frame_times_s=np.arange(num_frames) / 30.0,
-        valid=np.ones(num_frames, bool), human=HumanMotion(pose, np.zeros(10), trans, "neutral"),
+        name="fixture_box",
+        fps=30.0,
+        frame_times_s=np.arange(num_frames) / 30.0,
+        valid=np.ones(num_frames, bool),
+        human=HumanMotion(pose, np.zeros(10), trans, "neutral"),
         obj=ObjectMotion("boxmedium", mesh, rot, obj_t, 1.0),
     )

@@ -86,8 +86,9 @@ def _smooth_steps(t: np.ndarray, events: list[tuple[float, float, float, float]]
     return np.clip(out, 0, 1)
 
 
-def _local_rotations(body: Body, t: np.ndarray, depth: np.ndarray, lift: np.ndarray, yaw: float,
-                     rng: np.random.Generator) -> np.ndarray:
+def _local_rotations(
+    body: Body, t: np.ndarray, depth: np.ndarray, lift: np.ndarray, yaw: float, rng: np.random.Generator
+) -> np.ndarray:
     """(T, 52, 3, 3) local rotations; planted feet flat (ankles solved from the chain above them)."""
     n = len(t)
     thigh_max, shin_max = np.radians(rng.uniform(95, 110)), np.radians(rng.uniform(25, 40))
@@ -109,7 +110,9 @@ def _local_rotations(body: Body, t: np.ndarray, depth: np.ndarray, lift: np.ndar
     reach = np.radians(40) * depth
     local[:, 16] = Rotation.from_rotvec(np.stack([-reach, 0 * t, -arm], 1)).as_matrix()
     local[:, 17] = Rotation.from_rotvec(np.stack([-reach, 0 * t, arm], 1)).as_matrix()
-    local[:, 18] = Rotation.from_rotvec(np.outer(-np.radians(rng.uniform(20, 60)) * np.ones(n), [0, 1.0, 0])).as_matrix()
+    local[:, 18] = Rotation.from_rotvec(
+        np.outer(-np.radians(rng.uniform(20, 60)) * np.ones(n), [0, 1.0, 0])
+    ).as_matrix()
     local[:, 19] = Rotation.from_rotvec(np.outer(np.radians(rng.uniform(20, 60)) * np.ones(n), [0, 1.0, 0])).as_matrix()
     # flat feet: the ankle undoes the chain above it (a lifted foot points its toes down a little)
     pos, glob = fk(body, local, np.zeros((n, 3)))
@@ -172,7 +175,7 @@ def make_clip(kind: str, rng: np.random.Generator) -> dict:
     root = np.zeros((n, 3))
     for i in range(n):
         a = anchor[i]
-        sp = sole_points(body, pos[i:i + 1], rot[i:i + 1], _LEG["ankle"][a])[0]
+        sp = sole_points(body, pos[i : i + 1], rot[i : i + 1], _LEG["ankle"][a])[0]
         shift = np.r_[feet_xy[a][:2] - pos[i, _LEG["ankle"][a], :2], -sp[:, 2].min()]
         root[i] = shift
     pos, rot = fk(body, local, root)
@@ -201,9 +204,23 @@ def make_clip(kind: str, rng: np.random.Generator) -> dict:
         obj_t[:] = wrists + heading @ [0, -0.12, 0.05]
     else:
         obj_t[:] = np.r_[(heading @ [rng.uniform(-0.6, 0.6), -rng.uniform(0.5, 0.9), 0])[:2], size[2] / 2]
-    return {"kind": kind, "body": body, "t": t, "local": local, "root": root, "pos": pos, "rot": rot,
-            "planted": planted, "upright": upright, "lifts": lifts, "obj_name": name, "mesh": mesh,
-            "obj_rot": obj_rot, "obj_t": obj_t, "held": held}
+    return {
+        "kind": kind,
+        "body": body,
+        "t": t,
+        "local": local,
+        "root": root,
+        "pos": pos,
+        "rot": rot,
+        "planted": planted,
+        "upright": upright,
+        "lifts": lifts,
+        "obj_name": name,
+        "mesh": mesh,
+        "obj_rot": obj_rot,
+        "obj_t": obj_t,
+        "held": held,
+    }
 
 
 def random_camera(rng: np.random.Generator, target: np.ndarray) -> np.ndarray:
@@ -243,12 +260,17 @@ def to_camera(clip: dict, cam_from_world: np.ndarray, rng: np.random.Generator |
     obj_rot = rot_cw @ clip["obj_rot"]
     obj_t = clip["obj_t"] @ rot_cw.T + t_cw
     if rng is not None:
-        body_noise = (_smooth_noise(rng, (n, 22, 3), np.radians(1.5), 0.15)
-                      + rng.normal(scale=np.radians(0.5), size=(n, 22, 3)))
+        body_noise = _smooth_noise(rng, (n, 22, 3), np.radians(1.5), 0.15) + rng.normal(
+            scale=np.radians(0.5), size=(n, 22, 3)
+        )
         local[:, :22] = local[:, :22] @ Rotation.from_rotvec(body_noise.reshape(-1, 3)).as_matrix().reshape(n, 22, 3, 3)
         ray = pelvis / np.linalg.norm(pelvis, axis=1, keepdims=True)
-        pelvis = (pelvis + rng.normal(scale=0.008, size=(n, 3)) + _smooth_noise(rng, (n, 3), 0.01, 0.2)
-                  + ray * _smooth_noise(rng, (n, 1), 0.03, 1.0))
+        pelvis = (
+            pelvis
+            + rng.normal(scale=0.008, size=(n, 3))
+            + _smooth_noise(rng, (n, 3), 0.01, 0.2)
+            + ray * _smooth_noise(rng, (n, 1), 0.03, 1.0)
+        )
         obj_noise = _smooth_noise(rng, (n, 3), np.radians(4.0), 0.2) + rng.normal(scale=np.radians(2.0), size=(n, 3))
         obj_rot = obj_rot @ Rotation.from_rotvec(obj_noise).as_matrix()
         oray = obj_t / np.linalg.norm(obj_t, axis=1, keepdims=True)
@@ -267,11 +289,20 @@ def write_behave_dir(root: Path, name: str, clip: dict, cam: dict, keep: np.ndar
     d.mkdir(parents=True, exist_ok=True)
     names = _frame_names(clip["t"][keep] + 1.0)
     k = int(keep.sum())
-    np.savez(d / "smpl_fit_all.npz", poses=cam["poses"][keep].astype(np.float32),
-             betas=np.tile(betas, (k, 1)).astype(np.float32), trans=cam["trans"][keep].astype(np.float32),
-             gender=np.array("male"), frame_times=names)
-    np.savez(d / "object_fit_all.npz", angles=Rotation.from_matrix(cam["obj_rot"][keep]).as_rotvec().astype(np.float32),
-             trans=cam["obj_t"][keep].astype(np.float32), frame_times=names)
+    np.savez(
+        d / "smpl_fit_all.npz",
+        poses=cam["poses"][keep].astype(np.float32),
+        betas=np.tile(betas, (k, 1)).astype(np.float32),
+        trans=cam["trans"][keep].astype(np.float32),
+        gender=np.array("male"),
+        frame_times=names,
+    )
+    np.savez(
+        d / "object_fit_all.npz",
+        angles=Rotation.from_matrix(cam["obj_rot"][keep]).as_rotvec().astype(np.float32),
+        trans=cam["obj_t"][keep].astype(np.float32),
+        frame_times=names,
+    )
     (d / "info.json").write_text(json.dumps({"cat": clip["obj_name"], "gender": "male"}))
     return d
 
@@ -280,13 +311,19 @@ def write_vistracker_pkl(root: Path, name: str, clip: dict, cam: dict, keep: np.
     """``root/recon_indep/<name>_k1.pkl``; frames not in ``keep`` have ``recon_exist`` False and NaN values."""
     n = len(keep)
     nan = np.where(keep[:, None], 1.0, np.nan)
-    data = {"poses": (cam["poses"] * nan).astype(np.float32), "betas": np.tile(betas, (n, 1)).astype(np.float32),
-            "trans": (cam["trans"] * nan).astype(np.float32),
-            "root_joints": ((cam["trans"] + clip["body"].pelvis_rest_m) * nan).astype(np.float32),
-            "obj_angles": np.swapaxes(cam["obj_rot"], 1, 2).astype(np.float32) * nan[:, :, None].astype(np.float32),
-            "obj_trans": (cam["obj_t"] * nan).astype(np.float32), "obj_scales": np.ones(n, np.float32),
-            "recon_exist": keep.copy(), "frames": _frame_names(clip["t"] + 1.0), "gender": "male",
-            "obj_name": clip["obj_name"]}
+    data = {
+        "poses": (cam["poses"] * nan).astype(np.float32),
+        "betas": np.tile(betas, (n, 1)).astype(np.float32),
+        "trans": (cam["trans"] * nan).astype(np.float32),
+        "root_joints": ((cam["trans"] + clip["body"].pelvis_rest_m) * nan).astype(np.float32),
+        "obj_angles": np.swapaxes(cam["obj_rot"], 1, 2).astype(np.float32) * nan[:, :, None].astype(np.float32),
+        "obj_trans": (cam["obj_t"] * nan).astype(np.float32),
+        "obj_scales": np.ones(n, np.float32),
+        "recon_exist": keep.copy(),
+        "frames": _frame_names(clip["t"] + 1.0),
+        "gender": "male",
+        "obj_name": clip["obj_name"],
+    }
     path = root / "recon_indep" / f"{name}_k1.pkl"
     path.parent.mkdir(parents=True, exist_ok=True)
     joblib.dump(data, path)
@@ -311,10 +348,19 @@ def write_corpus(out: Path, count: int, seed: int = 0, clean: bool = True) -> li
         keep[rng.choice(np.arange(1, n), size=max(1, round(0.02 * n)), replace=False)] = False
         fmt = "behave" if i % 2 == 0 else "vistracker"
         writer = write_behave_dir if fmt == "behave" else write_vistracker_pkl
-        rec = {"name": name, "kind": kind, "format": fmt, "camera_from_world": cam_from_world.tolist(),
-               "scale": clip["body"].scale, "num_frames": n, "dropped": int((~keep).sum()),
-               "lifts": clip["lifts"], "planted": clip["planted"].astype(int).tolist(),
-               "upright": clip["upright"].astype(int).tolist(), "held": clip["held"].astype(int).tolist()}
+        rec = {
+            "name": name,
+            "kind": kind,
+            "format": fmt,
+            "camera_from_world": cam_from_world.tolist(),
+            "scale": clip["body"].scale,
+            "num_frames": n,
+            "dropped": int((~keep).sum()),
+            "lifts": clip["lifts"],
+            "planted": clip["planted"].astype(int).tolist(),
+            "upright": clip["upright"].astype(int).tolist(),
+            "held": clip["held"].astype(int).tolist(),
+        }
         for variant, noise_rng, mask in (("noisy", rng, keep), ("clean", None, np.ones(n, bool)))[: 2 if clean else 1]:
             root = out / variant / f"clip{i:03d}"  # one folder per clip: its own box template
             clip["mesh"].export(_template_path(root, clip["obj_name"]))
@@ -335,14 +381,17 @@ def _foot_box_corners(skel: Skeleton) -> list[tuple[int, np.ndarray]]:
     from repho_ros.body.geometry import build_shapes
 
     signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
-    return [(s.body, np.asarray(s.p0) + signs * np.asarray(s.size)) for s in build_shapes(skel)
-            if s.kind == "box" and s.body in (7, 8, 10, 11)]
+    return [
+        (s.body, np.asarray(s.p0) + signs * np.asarray(s.size))
+        for s in build_shapes(skel)
+        if s.kind == "box" and s.body in (7, 8, 10, 11)
+    ]
 
 
 def lowest_foot_z(seq, frame: int, skel: Skeleton | None = None) -> float:
     """Lowest foot-box corner height [m] of the built-in skeleton at ``frame`` of a world sequence."""
     skel = skel or Skeleton.mean_shape()
-    pos, rot = skel.forward_kinematics(seq.human.pose_aa[frame:frame + 1], seq.human.trans_m[frame:frame + 1])
+    pos, rot = skel.forward_kinematics(seq.human.pose_aa[frame : frame + 1], seq.human.trans_m[frame : frame + 1])
     return float(min((rot[0, b] @ c.T + pos[0, b, :, None])[2].min() for b, c in _foot_box_corners(skel)))
 
 
@@ -387,7 +436,14 @@ def evaluate_clip(rec: dict, variant: str = "noisy") -> dict:
     q = p - (up_est @ p - floor_est) * up_est
     floor_err = float((world_from_cam[:3, :3] @ q + world_from_cam[:3, 3])[2] - ref)
     first = int(np.flatnonzero(np.asarray(seq.valid, bool))[0])
-    return {"name": rec["name"], "kind": rec["kind"], "format": rec["format"], "up_err_deg": up_err,
-            "floor_err_m": floor_err, "convention_offset_m": ref, "first_foot_z_m": lowest_foot_z(seq, first),
-            "confidence": info.get("confidence", float("nan")),
-            "warned": sum("world_frame" in str(w.message) for w in caught)}
+    return {
+        "name": rec["name"],
+        "kind": rec["kind"],
+        "format": rec["format"],
+        "up_err_deg": up_err,
+        "floor_err_m": floor_err,
+        "convention_offset_m": ref,
+        "first_foot_z_m": lowest_foot_z(seq, first),
+        "confidence": info.get("confidence", float("nan")),
+        "warned": sum("world_frame" in str(w.message) for w in caught),
+    }

@@ -55,8 +55,15 @@ def local_ray():
     import ray
 
     os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
-    ray.init(address="local", num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1",
-             log_to_driver=False, logging_level=logging.WARNING, object_store_memory=128 * 1024 * 1024)
+    ray.init(
+        address="local",
+        num_cpus=2,
+        include_dashboard=False,
+        _node_ip_address="127.0.0.1",
+        log_to_driver=False,
+        logging_level=logging.WARNING,
+        object_store_memory=128 * 1024 * 1024,
+    )
     yield ray
     ray.shutdown()
 
@@ -75,8 +82,11 @@ def test_discovery_names_every_format_and_keeps_unreadable_files(tmp_path):
     paths = _write_inputs(tmp_path)
     units = {u.name: u for u in discover([paths["in"]])}
     assert {n: u.kind for n, u in units.items()} == {
-        "seq_npz": "repho", "Date01_Sub01_boxmedium": "vistracker", "Date02_Sub02_boxmedium": "behave",
-        "broken": "other"}
+        "seq_npz": "repho",
+        "Date01_Sub01_boxmedium": "vistracker",
+        "Date02_Sub02_boxmedium": "behave",
+        "broken": "other",
+    }
     assert units["Date02_Sub02_boxmedium"].object_dir == str(paths["in"] / "behave_root" / "objects")
     save_sequence(_seq("seq_npz"), tmp_path / "other" / "b.npz")
     with pytest.raises(InputError, match="also the name of"):
@@ -154,12 +164,25 @@ def test_a_killed_batch_resumes_without_redoing_finished_sequences(tmp_path, loc
     # 10 iterations of 64 samples each, a checkpoint every 2
     args = ["batch", str(tmp_path / "in"), "--out", str(out), "--preset", "test", "--samples", "640", "--workers", "1"]
     env = dict(os.environ, PYTHONPATH=str(ROOT), RAY_USAGE_STATS_ENABLED="0")
-    proc = subprocess.Popen([sys.executable, "-m", "repho_ros.cli.main", *args], cwd=tmp_path, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "repho_ros.cli.main", *args],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
     try:
-        _wait_for(lambda: sorted(_states(out).values()) == ["done", "running"]
-                  and any((out / n / "run" / "checkpoint.pt").is_file() for n, s in _states(out).items() if s == "running"),
-                  240, "one sequence done and the other checkpointed")
+        _wait_for(
+            lambda: (
+                sorted(_states(out).values()) == ["done", "running"]
+                and any(
+                    (out / n / "run" / "checkpoint.pt").is_file() for n, s in _states(out).items() if s == "running"
+                )
+            ),
+            240,
+            "one sequence done and the other checkpointed",
+        )
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the batch process and the local Ray instance it started
         proc.wait(30)
@@ -195,7 +218,9 @@ def test_a_worker_that_dies_is_retried_and_resumes_from_its_checkpoint(tmp_path,
     out = tmp_path / "out"
     opts = BatchOptions(out, RefineSettings(preset="test", samples=960), workers=1, retries=1)
     result: list[int] = []
-    runner = threading.Thread(target=lambda: result.append(run_batch([str(tmp_path / "in")], opts, echo=lambda s: None)))
+    runner = threading.Thread(
+        target=lambda: result.append(run_batch([str(tmp_path / "in")], opts, echo=lambda s: None))
+    )
     runner.start()
     log = out / "seq_retry" / "log.txt"
     _wait_for(lambda: (out / "seq_retry" / "run" / "checkpoint.pt").is_file(), 240, "the first checkpoint")

@@ -12,9 +12,16 @@ from repho_ros.buffer.records import RolloutRecord, pack_records, unpack_records
 def _record(direction, start, steps, terminated=True, reward=1.0, nq=3, nv=2, fidelity=None):
     sign = 1 if direction == "forward" else -1
     frames = start + sign * np.arange(steps + 1)
-    return RolloutRecord(direction, start, frames, np.tile(frames[:, None], (1, nq)).astype(float) + 0.5,
-                         np.ones((steps + 1, nv)), np.full(steps + 1, reward), terminated,
-                         None if fidelity is None else np.full(steps + 1, fidelity))
+    return RolloutRecord(
+        direction,
+        start,
+        frames,
+        np.tile(frames[:, None], (1, nq)).astype(float) + 0.5,
+        np.ones((steps + 1, nv)),
+        np.full(steps + 1, reward),
+        terminated,
+        None if fidelity is None else np.full(steps + 1, fidelity),
+    )
 
 
 def test_traverse_rsi_visits_every_frame_equally_often():
@@ -58,8 +65,15 @@ def test_uniform_sampling_when_adaptive_is_off():
 
 def test_slot_replaces_only_with_a_better_score():
     """One simulated slot per frame (start_slots 2): a non-terminated rollout scores its fidelity."""
-    cfg = BufferConfig(start_slots=2, min_update_score=0.5, skip_first_steps=0, skip_last_steps=0,
-                       min_rollout_steps=1, score_decay=0.0, kinematic_updates="init")
+    cfg = BufferConfig(
+        start_slots=2,
+        min_update_score=0.5,
+        skip_first_steps=0,
+        skip_last_steps=0,
+        min_rollout_steps=1,
+        score_decay=0.0,
+        kinematic_updates="init",
+    )
     buf = AdaptiveBuffer(40, cfg, ("forward",))
     assert buf.report([_record("forward", 0, 20, terminated=False, fidelity=0.6)]) == 21
     has, qpos, _ = buf.initial_states(np.arange(40))
@@ -99,9 +113,16 @@ def test_backward_slot_states_land_on_the_unreversed_frames():
 
 
 def test_update_far_from_the_input_frame_is_not_stored():
-    cfg = BufferConfig(min_update_score=0.5, skip_first_steps=0, skip_last_steps=0, min_rollout_steps=1,
-                       score_decay=0.0, max_update_root_offset_m=0.1, max_update_object_offset_m=0.25,
-                       kinematic_updates="init")
+    cfg = BufferConfig(
+        min_update_score=0.5,
+        skip_first_steps=0,
+        skip_last_steps=0,
+        min_rollout_steps=1,
+        score_decay=0.0,
+        max_update_root_offset_m=0.1,
+        max_update_object_offset_m=0.25,
+        kinematic_updates="init",
+    )
     anchor = np.tile(np.arange(12.0)[:, None], (1, 6)) + 0.5  # equals _record's qpos: every state 0 m off
     buf = AdaptiveBuffer(12, cfg, ("forward",), anchor_qpos=anchor, root_column=0, object_column=3)
     rec = _record("forward", 0, 10, terminated=False, fidelity=0.9, nq=6)
@@ -142,7 +163,10 @@ def test_state_dict_round_trip_continues_identically(tmp_path):
     assert np.array_equal(a.probabilities("backward"), b.probabilities("backward"))
     assert np.array_equal(a.slots.qpos, b.slots.qpos) and np.array_equal(a.slots.score, b.slots.score)
     assert np.array_equal(a.targets.survival, b.targets.survival) and a.target_version == b.target_version
-    sa, sb = a.start_states(np.arange(20), np.random.default_rng(2)), b.start_states(np.arange(20), np.random.default_rng(2))
+    sa, sb = (
+        a.start_states(np.arange(20), np.random.default_rng(2)),
+        b.start_states(np.arange(20), np.random.default_rng(2)),
+    )
     assert all(np.array_equal(x, y) for x, y in zip(sa, sb))
 
 
@@ -157,7 +181,9 @@ def test_pack_unpack_records_round_trip():
     recs = [_record("forward", 2, 5), _record("backward", 9, 3, terminated=False)]
     back = unpack_records(pack_records(recs))
     assert [(r.direction, r.start_frame, r.terminated, r.length) for r in back] == [
-        ("forward", 2, True, 5), ("backward", 9, False, 3)]
+        ("forward", 2, True, 5),
+        ("backward", 9, False, 3),
+    ]
     assert np.array_equal(back[1].frames, [9, 8, 7, 6]) and np.array_equal(back[0].qpos, recs[0].qpos)
     assert back[0].fidelity is None and "fidelity" not in pack_records(recs)
     recs[0].fidelity, recs[1].fidelity = np.linspace(0, 1, 6), np.full(4, 0.25)

@@ -33,13 +33,31 @@ def _rollout(direction, start, steps, offset_m=0.0, fidelity=0.9, terminated=Fal
     qpos = _original()[frames]
     qpos[:, 0] += offset_m
     qpos[:, 11] += offset_m
-    return RolloutRecord(direction, start, frames, qpos, np.zeros((steps + 1, NV)), np.ones(steps + 1), terminated,
-                         np.full(steps + 1, fidelity))
+    return RolloutRecord(
+        direction,
+        start,
+        frames,
+        qpos,
+        np.zeros((steps + 1, NV)),
+        np.ones(steps + 1),
+        terminated,
+        np.full(steps + 1, fidelity),
+    )
 
 
 def _buffer(**kw) -> AdaptiveBuffer:
-    cfg = dict(skip_first_steps=0, skip_last_steps=0, min_rollout_steps=1, score_decay=0.0, min_segment_frames=3,
-               blend_frames=2, target_margin=0.05, survival_ema=0.2, min_update_score=0.5, target_warmup_reports=0)
+    cfg = dict(
+        skip_first_steps=0,
+        skip_last_steps=0,
+        min_rollout_steps=1,
+        score_decay=0.0,
+        min_segment_frames=3,
+        blend_frames=2,
+        target_margin=0.05,
+        survival_ema=0.2,
+        min_update_score=0.5,
+        target_warmup_reports=0,
+    )
     cfg.update(kw)
     return AdaptiveBuffer(T, BufferConfig(**cfg))
 

@@ -23,8 +23,16 @@ CONFIG = Path(__file__).resolve().parent.parent / "config" / "noise.yaml"
 #: Fewer points than the paper's 10k: CD reads ~10 % higher, contact terms barely change.
 FAST = MetricsConfig(body_points=2000, object_points=2000, chamfer_queries=300, sdf_samples=10000)
 #: The calibration targets (bench/calibrate_noise.py TARGETS), widened for one sequence.
-WIDENED = {"CD-H": (3.5, 8.0), "CD-O": (6.0, 13.0), "ContRate-h": (0.35, 0.7), "ContDist-h": (5.0, 11.0),
-           "ContDist-w": (5.0, 11.0), "Pen": (2.5, 8.0), "ObjFloat": (0.15, 0.6), "ObjJerk-held": (250.0, np.inf)}
+WIDENED = {
+    "CD-H": (3.5, 8.0),
+    "CD-O": (6.0, 13.0),
+    "ContRate-h": (0.35, 0.7),
+    "ContDist-h": (5.0, 11.0),
+    "ContDist-w": (5.0, 11.0),
+    "Pen": (2.5, 8.0),
+    "ObjFloat": (0.15, 0.6),
+    "ObjJerk-held": (250.0, np.inf),
+}
 
 
 @lru_cache(maxsize=None)

@@ -48,8 +48,9 @@ def crashed_recording(path: Path, frames_flushed: int, num_frames: int = 20) -> 
     w.add_topic("/repho/kinematic/blob", "std_msgs/msg/String", [qos_profile_dict()])
     rng = np.random.default_rng(0)
     for i in range(20):  # incompressible, so the cut lands inside this chunk
-        w.write("/repho/kinematic/blob", schemas.encode("std_msgs/msg/String",
-                                                        {"data": rng.bytes(2000).hex()}), 10**12 + i)
+        w.write(
+            "/repho/kinematic/blob", schemas.encode("std_msgs/msg/String", {"data": rng.bytes(2000).hex()}), 10**12 + i
+        )
     w.flush()
     full = path.read_bytes()
     path.write_bytes(full[: flushed_size + (len(full) - flushed_size) // 2])
@@ -117,4 +118,3 @@ def test_recover_refuses_junk_with_one_line(tmp_path, capsys):
     code, _, err = run_cli(capsys, "bag", "recover", junk)
     assert code == 2 and "corrupt or truncated" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "junk.mcap").exists()
-

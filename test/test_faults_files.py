@@ -51,8 +51,9 @@ def hold_lock_in_child(target: Path, folder: bool) -> subprocess.Popen:
             print("held", flush=True)
             time.sleep(120)
     """)
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT))
+    )
     assert proc.stdout.readline().strip() == "held"
     return proc
 
@@ -120,8 +121,9 @@ def test_second_refine_on_a_locked_output_exits_at_once(tmp_path, seq_file, caps
     out = tmp_path / "out.npz"
     holder = hold_lock_in_child(out, folder=False)
     try:
-        code, err = run_cli(capsys, "refine", seq_file, "--out", out, "--run-dir", tmp_path / "other.run",
-                            "--preset", "test", "--quiet")
+        code, err = run_cli(
+            capsys, "refine", seq_file, "--out", out, "--run-dir", tmp_path / "other.run", "--preset", "test", "--quiet"
+        )
     finally:
         holder.kill()
         holder.wait(10)
@@ -198,13 +200,24 @@ def test_unwritable_refine_outputs_fail_before_any_work(tmp_path, seq_file, caps
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
     run_dir = tmp_path / "writable.run"
-    code, err = run_cli(capsys, "refine", seq_file, "--out", blocker / "out.npz", "--run-dir", run_dir,
-                        "--preset", "test", "--quiet")
+    code, err = run_cli(
+        capsys, "refine", seq_file, "--out", blocker / "out.npz", "--run-dir", run_dir, "--preset", "test", "--quiet"
+    )
     assert code == 2
     assert_one_line(err, "out.npz", "a_file is a file")
     assert not run_dir.exists() or not any(run_dir.iterdir())  # nothing trained
-    code, err = run_cli(capsys, "refine", seq_file, "--out", tmp_path / "ok.npz", "--run-dir", blocker / "run",
-                        "--preset", "test", "--quiet")
+    code, err = run_cli(
+        capsys,
+        "refine",
+        seq_file,
+        "--out",
+        tmp_path / "ok.npz",
+        "--run-dir",
+        blocker / "run",
+        "--preset",
+        "test",
+        "--quiet",
+    )
     assert code == 2
     assert_one_line(err, "--run-dir")
     (tmp_path / "d.npz").mkdir()
@@ -231,10 +244,12 @@ def test_eval_and_bag_writers_check_their_outputs_first(tmp_path, seq_file, caps
     bag = tmp_path / "seq.mcap"
     assert main(["bag", "import", str(seq_file), "--out", str(bag)]) == 0
     capsys.readouterr()
-    for argv in (["eval", "--gt", seq_file, "--pred", seq_file, "--json", blocker / "m.json", "--quiet"],
-                 ["eval", "--gt", seq_file, "--pred", seq_file, "--csv", blocker / "m.csv", "--quiet"],
-                 ["bag", "export", bag, "--out", blocker / "x.npz"],
-                 ["bag", "import", seq_file, "--out", blocker / "x.mcap"]):
+    for argv in (
+        ["eval", "--gt", seq_file, "--pred", seq_file, "--json", blocker / "m.json", "--quiet"],
+        ["eval", "--gt", seq_file, "--pred", seq_file, "--csv", blocker / "m.csv", "--quiet"],
+        ["bag", "export", bag, "--out", blocker / "x.npz"],
+        ["bag", "import", seq_file, "--out", blocker / "x.mcap"],
+    ):
         code, err = run_cli(capsys, *argv)
         assert code == 2, argv
         assert_one_line(err, "a_file is a file")
@@ -271,8 +286,15 @@ def test_restricted_unpickler_reads_what_vistracker_writes(tmp_path):
 
     from repho_ros.formats.safe_pickle import safe_load
 
-    data = {"poses": np.random.default_rng(0).normal(size=(4, 156)).astype(np.float32), "frames": np.array(["t0001.000"]),
-            "recon_exist": np.ones(4, bool), "gender": "male", "n": 3, "nested": [1.5, (2, "a")], "s": np.float32(2.0)}
+    data = {
+        "poses": np.random.default_rng(0).normal(size=(4, 156)).astype(np.float32),
+        "frames": np.array(["t0001.000"]),
+        "recon_exist": np.ones(4, bool),
+        "gender": "male",
+        "n": 3,
+        "nested": [1.5, (2, "a")],
+        "s": np.float32(2.0),
+    }
     for compress in (0, 3):
         path = tmp_path / f"ok{compress}.pkl"
         joblib.dump(data, path, compress=compress)
@@ -297,7 +319,8 @@ def test_eval_and_refine_read_an_mcap_bag(tmp_path, capsys):
     got = load_input(str(bag))
     assert np.allclose(got.human.trans_m, noisy.human.trans_m, atol=1e-6)
     capsys.readouterr()
-    code, err = run_cli(capsys, "refine", bag, "--namespace", "/repho/refined", "--out", tmp_path / "o.npz",
-                        "--preset", "test")
+    code, err = run_cli(
+        capsys, "refine", bag, "--namespace", "/repho/refined", "--out", tmp_path / "o.npz", "--preset", "test"
+    )
     assert code == 2
     assert_one_line(err, "no sequence under /repho/refined", "/repho/ground_truth, /repho/kinematic")

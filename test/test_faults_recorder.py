@@ -9,8 +9,15 @@ import threading
 import time
 
 from repho_ros.cli.main import main
-from test.test_ros_nodes import (_stop_leftover_nodes, error_lines, log_text, ros_node, start_node,  # noqa: F401
-                                 stop, wait_until)
+from test.test_ros_nodes import (
+    _stop_leftover_nodes,
+    error_lines,
+    log_text,
+    ros_node,
+    start_node,  # noqa: F401
+    stop,
+    wait_until,
+)
 
 
 def test_recorder_never_truncates_an_unfinished_part(tmp_path):
@@ -34,13 +41,20 @@ def test_recorder_never_truncates_an_unfinished_part(tmp_path):
 def test_bad_recorder_and_publisher_parameters_are_one_line(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
-    cases = [("recorder_node", {"output": str(tmp_path / "t.mcap"), "topics": 5},
-              "topics: expected list of str, got int 5"),
-             ("recorder_node", {"output": str(tmp_path / "f.mcap"), "flush_period_s": "often"},
-              "flush_period_s: expected float, got str 'often'"),
-             ("recorder_node", {"output": str(blocker / "r.mcap")}, "a_file is a file"),
-             ("kinematics_publisher", {"source": str(tmp_path / "none.npz"), "rate": "fast"},
-              "rate: expected float, got str 'fast'")]
+    cases = [
+        ("recorder_node", {"output": str(tmp_path / "t.mcap"), "topics": 5}, "topics: expected list of str, got int 5"),
+        (
+            "recorder_node",
+            {"output": str(tmp_path / "f.mcap"), "flush_period_s": "often"},
+            "flush_period_s: expected float, got str 'often'",
+        ),
+        ("recorder_node", {"output": str(blocker / "r.mcap")}, "a_file is a file"),
+        (
+            "kinematics_publisher",
+            {"source": str(tmp_path / "none.npz"), "rate": "fast"},
+            "rate: expected float, got str 'fast'",
+        ),
+    ]
     procs = [start_node(module, module, params, tmp_path, f"c{i}") for i, (module, params, _) in enumerate(cases)]
     for proc, (module, _, problem) in zip(procs, cases):
         assert proc.wait(40) == 2, log_text(proc)
@@ -58,8 +72,12 @@ def test_sigkilled_recorder_part_is_recovered(tmp_path, ros_node, capsys):
 
     out = tmp_path / "killed.mcap"
     flush_s, period_s = 0.2, 0.005
-    rec = start_node("recorder_node", "recorder_node", {"output": str(out), "topics": ["/repho/refined"],
-                                                        "flush_period_s": flush_s}, tmp_path)
+    rec = start_node(
+        "recorder_node",
+        "recorder_node",
+        {"output": str(out), "topics": ["/repho/refined"], "flush_period_s": flush_s},
+        tmp_path,
+    )
     pub = ros_node.create_publisher(String, "/repho/refined/chatter", 1000)
     sent: list[float] = []
     done = threading.Event()

@@ -22,8 +22,20 @@ SAMPLES = 384
 
 
 def refine_argv(source: Path, out: Path, *extra) -> list[str]:
-    return ["refine", str(source), "--out", str(out), "--preset", "test", "--samples", str(SAMPLES), "--seed", "5",
-            "--quiet", *map(str, extra)]
+    return [
+        "refine",
+        str(source),
+        "--out",
+        str(out),
+        "--preset",
+        "test",
+        "--samples",
+        str(SAMPLES),
+        "--seed",
+        "5",
+        "--quiet",
+        *map(str, extra),
+    ]
 
 
 def signal_after_checkpoint(run_dir: Path, signum: int, after_iteration: int) -> threading.Thread:
@@ -100,11 +112,14 @@ def test_resume_with_another_model_is_one_line(bag, uninterrupted, tmp_path, cap
     assert len(lines) == 1 and "checkpoint.pt" in lines[0] and "does not fit" in lines[0], err
 
 
-@pytest.mark.parametrize("key, value, expected", [
-    ("max_seconds", "soon", "expected float, got str 'soon'"),
-    ("ppo.actor_hidden_dims", 32, "expected list of int, got int 32"),
-    ("ppo.actor_hidden_dims", [32, "wide"], "expected list of int, got list [32, 'wide']"),
-])
+@pytest.mark.parametrize(
+    "key, value, expected",
+    [
+        ("max_seconds", "soon", "expected float, got str 'soon'"),
+        ("ppo.actor_hidden_dims", 32, "expected list of int, got int 32"),
+        ("ppo.actor_hidden_dims", [32, "wide"], "expected list of int, got list [32, 'wide']"),
+    ],
+)
 def test_wrong_types_in_a_refine_yaml_are_one_line(tmp_path, capsys, key, value, expected):
     cfg = yaml.safe_load((CONFIG_DIR / "refine.yaml").read_text())
     block = cfg["test"]["refine"]
@@ -135,11 +150,15 @@ def test_typed_coercion_of_floats_lists_and_tuples():
     cfg = from_dict(RefineConfig, {"max_seconds": 60, "ppo": {"actor_hidden_dims": [64, 32.0]}}, "x")
     assert cfg.max_seconds == 60.0 and isinstance(cfg.max_seconds, float)
     assert cfg.ppo.actor_hidden_dims == [64, 32] and all(type(v) is int for v in cfg.ppo.actor_hidden_dims)
-    assert from_dict(RefineConfig, {"max_seconds": "1e-3"}, "x").max_seconds == pytest.approx(1e-3)  # YAML reads 1e-3 as text
+    assert from_dict(RefineConfig, {"max_seconds": "1e-3"}, "x").max_seconds == pytest.approx(
+        1e-3
+    )  # YAML reads 1e-3 as text
     assert from_dict(CameraConfig, {"distance_m": [2, 3]}, "c").distance_m == (2.0, 3.0)
-    for data, message in (({"max_seconds": True}, "x.max_seconds: expected float, got bool True"),
-                          ({"max_seconds": [1.0]}, "x.max_seconds: expected float, got list [1.0]"),
-                          ({"num_envs": 2.5}, "x.num_envs: expected int, got float 2.5")):
+    for data, message in (
+        ({"max_seconds": True}, "x.max_seconds: expected float, got bool True"),
+        ({"max_seconds": [1.0]}, "x.max_seconds: expected float, got list [1.0]"),
+        ({"num_envs": 2.5}, "x.num_envs: expected int, got float 2.5"),
+    ):
         with pytest.raises(InputError, match=message.replace("[", r"\[").replace("]", r"\]")):
             from_dict(RefineConfig, data, "x")
     with pytest.raises(InputError, match=r"c.distance_m: expected tuple of 2 float, got list \[1, 2, 3\]"):

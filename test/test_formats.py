@@ -13,9 +13,18 @@ import trimesh
 
 from repho_ros.data.io_repho import save_sequence
 from repho_ros.data.rotations import axis_angle_to_matrix
-from repho_ros.formats import (FormatWarning, detect_format, invert_rigid, load_any, load_template,
-                               object_from_sequence_name, template_filename, transform_sequence, write_behave,
-                               write_vistracker)
+from repho_ros.formats import (
+    FormatWarning,
+    detect_format,
+    invert_rigid,
+    load_any,
+    load_template,
+    object_from_sequence_name,
+    template_filename,
+    transform_sequence,
+    write_behave,
+    write_vistracker,
+)
 from repho_ros.formats.behave import OBJECT_FILE, SMPL_FILE
 from test.test_formats_data import edit_npz, edit_pickle, moving_sequence, random_camera, random_pose_sequence
 
@@ -97,8 +106,9 @@ def test_behave_frames_missing_from_one_file_are_invalid(tmp_path, rng):
     seq_dir = write_behave(seq, tmp_path, random_camera(rng))
     with np.load(seq_dir / OBJECT_FILE) as z:
         keep = np.r_[0:5, 8:20]  # object not registered in frames 5..7
-        edit_npz(seq_dir / OBJECT_FILE, angles=z["angles"][keep], trans=z["trans"][keep],
-                 frame_times=z["frame_times"][keep])
+        edit_npz(
+            seq_dir / OBJECT_FILE, angles=z["angles"][keep], trans=z["trans"][keep], frame_times=z["frame_times"][keep]
+        )
     back = load_any(seq_dir)
     assert back.num_frames == 20
     assert np.flatnonzero(~back.valid).tolist() == [5, 6, 7]

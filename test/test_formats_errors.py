@@ -77,8 +77,9 @@ def test_missing_parameter_file(behave_dir):
         load_any(behave_dir)
 
 
-@pytest.mark.parametrize("key,value", [("poses", np.zeros((20, 100))), ("obj_angles", np.zeros((20, 3))),
-                                       ("trans", np.zeros((20, 2)))])
+@pytest.mark.parametrize(
+    "key,value", [("poses", np.zeros((20, 100))), ("obj_angles", np.zeros((20, 3))), ("trans", np.zeros((20, 2)))]
+)
 def test_wrong_shape(pkl, key, value):
     edit_pickle(pkl, **{key: value})
     with _raises(InputError, pkl, key, "expected shape"):

@@ -9,8 +9,17 @@ from repho_ros.body.geometry import sample_body_surface
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.rotations import axis_angle_to_matrix
 from repho_ros.errors import InputError
-from repho_ros.formats import (WorldFrameConfig, estimate_world_frame, fit_floor, invert_rigid, load_any, rigid,
-                               transform_sequence, write_behave, write_vistracker)
+from repho_ros.formats import (
+    WorldFrameConfig,
+    estimate_world_frame,
+    fit_floor,
+    invert_rigid,
+    load_any,
+    rigid,
+    transform_sequence,
+    write_behave,
+    write_vistracker,
+)
 from test.fixtures import STAND_PELVIS_Z
 from test.test_formats_data import moving_sequence, random_camera
 

@@ -77,9 +77,13 @@ def test_sequence_file_round_trip_is_exact(tmp_path, box_sequence, rng):
     path = save_sequence(seq, tmp_path / "s")
     back = load_sequence(path)
     assert back.name == seq.name and back.fps == seq.fps and back.meta == seq.meta
-    for a, b in ((back.human.pose_aa, seq.human.pose_aa), (back.obj.rot, seq.obj.rot),
-                 (back.obj.trans_m, seq.obj.trans_m), (back.valid, seq.valid),
-                 (back.obj.mesh.vertices, seq.obj.mesh.vertices)):
+    for a, b in (
+        (back.human.pose_aa, seq.human.pose_aa),
+        (back.obj.rot, seq.obj.rot),
+        (back.obj.trans_m, seq.obj.trans_m),
+        (back.valid, seq.valid),
+        (back.obj.mesh.vertices, seq.obj.mesh.vertices),
+    ):
         assert np.array_equal(a, b)
 
 

@@ -36,8 +36,24 @@ def dirs(tmp_path):
 
 def test_eval_directories_tables_json_csv(dirs, tmp_path, capsys):
     js, cs = tmp_path / "res" / "out.json", tmp_path / "out.csv"
-    rc = main(["eval", "--gt", str(dirs["gt"]), "--pred", str(dirs["good"]), "--pred", str(dirs["low"]),
-               "--json", str(js), "--csv", str(cs), "--config", str(dirs["cfg"]), "--quiet"])
+    rc = main(
+        [
+            "eval",
+            "--gt",
+            str(dirs["gt"]),
+            "--pred",
+            str(dirs["good"]),
+            "--pred",
+            str(dirs["low"]),
+            "--json",
+            str(js),
+            "--csv",
+            str(cs),
+            "--config",
+            str(dirs["cfg"]),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     text = capsys.readouterr().out
     assert "Table 1" in text and "Table 2" in text and "| good |" in text and "| low |" in text
@@ -51,7 +67,11 @@ def test_eval_directories_tables_json_csv(dirs, tmp_path, capsys):
     assert res["low"]["SR-B"] == 0.5 and res["low"]["SR-F"] == pytest.approx(6 / 16)
     rows = list(csv.DictReader(cs.open()))
     assert [(r["table"], r["method"]) for r in rows] == [
-        ("table1", "good"), ("table1", "low"), ("table2", "good"), ("table2", "low")]
+        ("table1", "good"),
+        ("table1", "low"),
+        ("table2", "good"),
+        ("table2", "low"),
+    ]
     assert rows[0]["evaluated_frames"] == "16" and rows[2]["evaluated_frames"] == "13"  # intersection
     assert float(rows[3]["ContDist-h"]) == pytest.approx(2.0, abs=1e-6)
 
@@ -59,24 +79,67 @@ def test_eval_directories_tables_json_csv(dirs, tmp_path, capsys):
 def test_eval_single_files_and_null_for_undefined(dirs, tmp_path, capsys):
     js = tmp_path / "one.json"
     pred = dirs["good"] / "seq_a.npz"
-    assert main(["eval", "--gt", str(dirs["gt"] / "seq_a.npz"), "--pred", str(pred), "--pred", str(pred),
-                 "--json", str(js), "--config", str(dirs["cfg"]), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--gt",
+                str(dirs["gt"] / "seq_a.npz"),
+                "--pred",
+                str(pred),
+                "--pred",
+                str(pred),
+                "--json",
+                str(js),
+                "--config",
+                str(dirs["cfg"]),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     res = json.loads(js.read_text())
     assert list(res) == ["seq_a", "seq_a-2"]  # names made unique
     assert res["seq_a"]["Pen"] == 0.0
     capsys.readouterr()
     # A floor box never leaves the ground: ObjFloat is undefined -> null.
     from test.fixtures import standing_box_sequence
+
     save_sequence(standing_box_sequence(5), tmp_path / "floor.npz")
-    assert main(["eval", "--gt", str(tmp_path / "floor.npz"), "--pred", str(tmp_path / "floor.npz"),
-                 "--json", str(js), "--config", str(dirs["cfg"]), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--gt",
+                str(tmp_path / "floor.npz"),
+                "--pred",
+                str(tmp_path / "floor.npz"),
+                "--json",
+                str(js),
+                "--config",
+                str(dirs["cfg"]),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert json.loads(js.read_text())["floor"]["ObjFloat"] is None
 
 
 def test_eval_errors_are_one_line_exit_2(dirs, tmp_path, capsys):
     save_sequence(palm_box(4), tmp_path / "short" / "seq_a.npz")
-    rc = main(["eval", "--gt", str(dirs["gt"] / "seq_a.npz"), "--pred", str(tmp_path / "short" / "seq_a.npz"),
-               "--config", str(dirs["cfg"]), "--quiet"])
+    rc = main(
+        [
+            "eval",
+            "--gt",
+            str(dirs["gt"] / "seq_a.npz"),
+            "--pred",
+            str(tmp_path / "short" / "seq_a.npz"),
+            "--config",
+            str(dirs["cfg"]),
+            "--quiet",
+        ]
+    )
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "frames" in err and len(err.splitlines()) == 1
     (tmp_path / "partial").mkdir()

@@ -105,6 +105,7 @@ def test_grouped_posing_matches_foundation_surface():
     bp = body_points(MetricsConfig(body_points=500))
     ours = bp.pose(seq, slice(0, 3))
     from repho_ros.body.geometry import sample_body_surface
+
     surf = sample_body_surface(bp.skel, 500, 0)
     pos, rot = bp.skel.forward_kinematics(seq.human.pose_aa, seq.human.trans_m)
     ref, _ = surf.world(pos, rot)

@@ -48,7 +48,10 @@ def sequence_with_object(mesh: trimesh.Trimesh, obj_trans_m: np.ndarray, name: s
     t = len(obj_trans_m)
     pose, trans = standing_pose(t)
     return HOISequence(
-        name=name, fps=30.0, frame_times_s=np.arange(t) / 30.0, valid=np.ones(t, bool),
+        name=name,
+        fps=30.0,
+        frame_times_s=np.arange(t) / 30.0,
+        valid=np.ones(t, bool),
         human=HumanMotion(pose, np.zeros(10), trans, "neutral"),
         obj=ObjectMotion("box", mesh, np.tile(np.eye(3), (t, 1, 1)), np.asarray(obj_trans_m, float), 1.0),
     )

@@ -32,8 +32,20 @@ def resolve_like_ros2_run(package: str, executable: str, ament_prefix_path: str)
 def test_colcon_build_and_ros2_run_resolution(tmp_path):
     env = dict(os.environ, PATH=f"{VENV_BIN}{os.pathsep}{os.environ.get('PATH', '')}")
     base = tmp_path / "ws"
-    cmd = ["colcon", "--log-base", str(base / "log"), "build", "--base-paths", str(ROOT), "--packages-select",
-           "repho_ros", "--build-base", str(base / "build"), "--install-base", str(base / "install")]
+    cmd = [
+        "colcon",
+        "--log-base",
+        str(base / "log"),
+        "build",
+        "--base-paths",
+        str(ROOT),
+        "--packages-select",
+        "repho_ros",
+        "--build-base",
+        str(base / "build"),
+        "--install-base",
+        str(base / "install"),
+    ]
     proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     log = next((base / "log").glob("build_*/logger_all.log")).read_text()
@@ -49,8 +61,9 @@ def test_colcon_build_and_ros2_run_resolution(tmp_path):
         resolve_like_ros2_run("no_such_pkg", "repho", str(prefix))
     site = next((prefix / "lib").glob("python3*/site-packages"))
     run_env = dict(env, AMENT_PREFIX_PATH=str(prefix), PYTHONPATH=str(site))
-    out = subprocess.run([str(exe), "bag", "--help"], cwd=tmp_path, env=run_env, capture_output=True, text=True,
-                         timeout=60)
+    out = subprocess.run(
+        [str(exe), "bag", "--help"], cwd=tmp_path, env=run_env, capture_output=True, text=True, timeout=60
+    )
     assert out.returncode == 0 and "make-samples" in out.stdout, out.stderr[-2000:]
 
 
@@ -89,7 +102,13 @@ BLOCKER = textwrap.dedent("""
 
 def test_core_imports_without_ros():
     # normal interpreter start (the ROS wheels re-exec once through a .pth; never `python -S`)
-    proc = subprocess.run([sys.executable, "-c", BLOCKER], cwd=ROOT, capture_output=True, text=True, timeout=120,
-                          env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    proc = subprocess.run(
+        [sys.executable, "-c", BLOCKER],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     assert int(proc.stdout.split()[0]) >= 20

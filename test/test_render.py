@@ -17,8 +17,13 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def repho(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "repho_ros.cli.main", *args], capture_output=True, text=True,
-                          timeout=240, env=dict(os.environ, PYTHONPATH=str(ROOT), **(env or {})))
+    return subprocess.run(
+        [sys.executable, "-m", "repho_ros.cli.main", *args],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env=dict(os.environ, PYTHONPATH=str(ROOT), **(env or {})),
+    )
 
 
 @pytest.mark.parametrize("suffix", [".mp4", ".gif"])
@@ -30,11 +35,26 @@ def test_render_writes_a_decodable_side_by_side_video(tmp_path, suffix):
     refined.valid[6:] = False  # the strip and the counter show it
     src, ref = save_sequence(seq, tmp_path / "in.npz"), save_sequence(refined, tmp_path / "ref.npz")
     out = tmp_path / f"clip{suffix}"
-    proc = repho("render", str(src), "--refined", str(ref), "--out", str(out), "--max-frames", "4",
-                 "--width", "160", "--height", "128")
+    proc = repho(
+        "render",
+        str(src),
+        "--refined",
+        str(ref),
+        "--out",
+        str(out),
+        "--max-frames",
+        "4",
+        "--width",
+        "160",
+        "--height",
+        "128",
+    )
     assert proc.returncode == 0, proc.stderr
-    frames = [np.asarray(f)[..., :3] for f in imageio.mimread(out)] if suffix == ".gif" else \
-        [f for f in imageio.get_reader(out)]
+    frames = (
+        [np.asarray(f)[..., :3] for f in imageio.mimread(out)]
+        if suffix == ".gif"
+        else [f for f in imageio.get_reader(out)]
+    )
     assert len(frames) == 4 and frames[0].shape == (128, 320, 3)
     strip = frames[0][-3].astype(int)  # a row of the validity strips (first panel, then second)
     green, red = np.array([40, 170, 60]), np.array([200, 40, 40])
@@ -53,4 +73,7 @@ def test_render_without_a_gl_backend_is_one_error_line(tmp_path):
     bad = repho("render", str(src), "--out", str(tmp_path / "x.avi"))
     assert bad.returncode == 2 and "must end in .mp4 or .gif" in bad.stderr
     missing = repho("render", str(tmp_path / "none.npz"), "--out", str(tmp_path / "x.gif"))
-    assert missing.returncode == 2 and missing.stderr.strip() == f"repho render: error: {tmp_path / 'none.npz'}: file not found"
+    assert (
+        missing.returncode == 2
+        and missing.stderr.strip() == f"repho render: error: {tmp_path / 'none.npz'}: file not found"
+    )

@@ -26,8 +26,10 @@ def test_joint_frames_recover_smplh_params(rng):
     skel = Skeleton.mean_shape()
     pose = random_pose(rng)[0]
     trans = np.array([0.3, -1.2, 0.05])
-    msg = schemas.decode("geometry_msgs/msg/PoseArray", schemas.encode("geometry_msgs/msg/PoseArray",
-                                                                         human.joints_msg(pose, trans, START_NS)))
+    msg = schemas.decode(
+        "geometry_msgs/msg/PoseArray",
+        schemas.encode("geometry_msgs/msg/PoseArray", human.joints_msg(pose, trans, START_NS)),
+    )
     assert msg.header.frame_id == "world" and human.stamp_to_ns(msg.header.stamp) == START_NS
     pos, rot = human.joint_frames_from_msg(msg)
     pose_back, trans_back = human.smplh_from_joint_frames(pos, rot)
@@ -43,29 +45,38 @@ def test_joint_frames_recover_smplh_params(rng):
 
 def test_joint_states_are_the_hinge_angles(rng):
     pose = random_pose(rng, max_angle=3.0)[0]
-    msg = schemas.decode("sensor_msgs/msg/JointState", schemas.encode("sensor_msgs/msg/JointState",
-                                                                        human.joint_states_msg(pose, START_NS)))
+    msg = schemas.decode(
+        "sensor_msgs/msg/JointState",
+        schemas.encode("sensor_msgs/msg/JointState", human.joint_states_msg(pose, START_NS)),
+    )
     assert list(msg.name[:4]) == ["left_hip_x", "left_hip_z", "left_hip_y", "right_hip_x"] and len(msg.name) == 153
     back = human.pose_aa_from_joint_states(msg, pose[0])
     angle = rotation_angle_between(axis_angle_to_matrix(back), axis_angle_to_matrix(pose))
     assert angle.max() < 1e-6
     # hand-checkable: 0.4 rad about the left knee's x axis is hinge (0.4, 0, 0) (joint 4 = 4th hinge triple)
     pose[4] = [0.4, 0.0, 0.0]
-    knee = human.hinges_from_joint_states(schemas.decode("sensor_msgs/msg/JointState", schemas.encode(
-        "sensor_msgs/msg/JointState", human.joint_states_msg(pose, START_NS))))[9:12]
+    knee = human.hinges_from_joint_states(
+        schemas.decode(
+            "sensor_msgs/msg/JointState",
+            schemas.encode("sensor_msgs/msg/JointState", human.joint_states_msg(pose, START_NS)),
+        )
+    )[9:12]
     assert np.abs(knee - [0.4, 0.0, 0.0]).max() < 1e-12
 
 
 def test_joint_states_missing_joint_is_named():
-    msg = schemas.decode("sensor_msgs/msg/JointState", schemas.encode(
-        "sensor_msgs/msg/JointState", {"name": ["pelvis_x"], "position": [0.0]}))
+    msg = schemas.decode(
+        "sensor_msgs/msg/JointState",
+        schemas.encode("sensor_msgs/msg/JointState", {"name": ["pelvis_x"], "position": [0.0]}),
+    )
     with pytest.raises(InputError, match=r"joint_states \[name\]: missing joint names"):
         human.hinges_from_joint_states(msg, "joint_states")
 
 
 def test_pose_array_wrong_count_and_bad_quaternion_are_errors():
-    msg = schemas.decode("geometry_msgs/msg/PoseArray", schemas.encode("geometry_msgs/msg/PoseArray",
-                                                                         {"poses": [{}] * 3}))
+    msg = schemas.decode(
+        "geometry_msgs/msg/PoseArray", schemas.encode("geometry_msgs/msg/PoseArray", {"poses": [{}] * 3})
+    )
     with pytest.raises(InputError, match="expected 52 joint poses, got 3"):
         human.joint_frames_from_msg(msg, "/t")
     bad = {"poses": [{"orientation": {"w": 2.0}}] * 52}
@@ -77,21 +88,28 @@ def test_pose_array_wrong_count_and_bad_quaternion_are_errors():
 def test_object_pose_mesh_info_end_round_trip(rng):
     seq = standing_box_sequence(5)
     rot = axis_angle_to_matrix(np.array([0.3, -0.2, 1.1]))
-    msg = schemas.decode("geometry_msgs/msg/PoseStamped", schemas.encode(
-        "geometry_msgs/msg/PoseStamped", scene.object_pose_msg(rot, np.array([1.0, 2.0, 0.15]), START_NS)))
+    msg = schemas.decode(
+        "geometry_msgs/msg/PoseStamped",
+        schemas.encode(
+            "geometry_msgs/msg/PoseStamped", scene.object_pose_msg(rot, np.array([1.0, 2.0, 0.15]), START_NS)
+        ),
+    )
     rot2, t2 = scene.object_pose_from_msg(msg)
     assert np.abs(rot2 - rot).max() < 1e-12 and np.array_equal(t2, [1.0, 2.0, 0.15])
-    mesh = scene.mesh_from_msg(schemas.decode("shape_msgs/msg/Mesh", schemas.encode(
-        "shape_msgs/msg/Mesh", scene.mesh_msg(seq.obj.mesh))))
+    mesh = scene.mesh_from_msg(
+        schemas.decode("shape_msgs/msg/Mesh", schemas.encode("shape_msgs/msg/Mesh", scene.mesh_msg(seq.obj.mesh)))
+    )
     np.testing.assert_array_equal(mesh.vertices, seq.obj.mesh.vertices)
     np.testing.assert_array_equal(mesh.faces, seq.obj.mesh.faces)
     seq.human.betas = rng.normal(size=10)
-    info = scene.info_from_msg(schemas.decode("std_msgs/msg/String", schemas.encode(
-        "std_msgs/msg/String", scene.info_msg(seq, START_NS))))
+    info = scene.info_from_msg(
+        schemas.decode("std_msgs/msg/String", schemas.encode("std_msgs/msg/String", scene.info_msg(seq, START_NS)))
+    )
     assert info["num_frames"] == 5 and info["start_stamp_ns"] == START_NS and info["obj_name"] == "boxmedium"
     np.testing.assert_array_equal(info["betas"], seq.human.betas)  # JSON keeps float64 exactly
-    end = scene.end_from_msg(schemas.decode("std_msgs/msg/String", schemas.encode(
-        "std_msgs/msg/String", scene.end_msg("x", 5, 5))))
+    end = scene.end_from_msg(
+        schemas.decode("std_msgs/msg/String", schemas.encode("std_msgs/msg/String", scene.end_msg("x", 5, 5)))
+    )
     assert end["num_frames"] == 5 and end["frames_published"] == 5
 
 
@@ -110,10 +128,22 @@ def test_hand_contact_distance_against_a_box_above_the_left_hand():
     dist = scene.hand_object_distances(seq, joints)
     assert dist[0, 0] == pytest.approx(0.04, abs=1e-9)
     assert dist[0, 1] > 0.3  # the right hand is on the other side of the body
-    status = scene.status_from_msg(schemas.decode("diagnostic_msgs/msg/DiagnosticArray", schemas.encode(
-        "diagnostic_msgs/msg/DiagnosticArray", scene.status_msg(7, False, np.array([0.01, 0.4]), START_NS))))
-    assert status == {"frame_index": 7, "valid": False, "contact_left_hand": True, "contact_right_hand": False,
-                      "hand_object_dist_left_m": 0.01, "hand_object_dist_right_m": 0.4}
+    status = scene.status_from_msg(
+        schemas.decode(
+            "diagnostic_msgs/msg/DiagnosticArray",
+            schemas.encode(
+                "diagnostic_msgs/msg/DiagnosticArray", scene.status_msg(7, False, np.array([0.01, 0.4]), START_NS)
+            ),
+        )
+    )
+    assert status == {
+        "frame_index": 7,
+        "valid": False,
+        "contact_left_hand": True,
+        "contact_right_hand": False,
+        "hand_object_dist_left_m": 0.01,
+        "hand_object_dist_right_m": 0.4,
+    }
 
 
 def test_sequence_stream_round_trip_any_order(rng):
@@ -131,7 +161,7 @@ def test_sequence_stream_round_trip_any_order(rng):
     for i in order[: len(msgs) // 2]:
         asm.add(msgs[i].topic, msgs[i].data)
     assert not asm.complete
-    for i in order[len(msgs) // 2:]:
+    for i in order[len(msgs) // 2 :]:
         asm.add(msgs[i].topic, msgs[i].data)
     assert asm.complete and asm.end["num_frames"] == 12
     out = asm.to_sequence()

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from msg_adapters import schemas
-from msg_adapters.bagfile import BagWriter, bag_info, qos_profile_dict, read_messages, read_sequences, write_sequence_bag
+from msg_adapters.bagfile import (
+    BagWriter,
+    bag_info,
+    qos_profile_dict,
+    read_messages,
+    read_sequences,
+    write_sequence_bag,
+)
 from repho_ros.cli.main import main as repho_main
 from repho_ros.data.io_repho import load_sequence, save_sequence
 from repho_ros.errors import InputError
@@ -31,7 +38,9 @@ def test_sequence_bag_round_trip_and_layout(bag):
     path, seq, gt = bag
     out = read_sequences(path)
     assert sorted(out) == ["/repho/ground_truth", "/repho/kinematic"]
-    assert np.abs(out["/repho/kinematic"].human.pose_aa - seq.human.pose_aa).max() < 1e-9  # via the joint frames (quaternions)
+    assert (
+        np.abs(out["/repho/kinematic"].human.pose_aa - seq.human.pose_aa).max() < 1e-9
+    )  # via the joint frames (quaternions)
     assert np.abs(out["/repho/kinematic"].human.trans_m - seq.human.trans_m).max() < 1e-12
     info = bag_info(path)
     # per namespace: info + mesh + end, and 4 per-frame topics x 10 frames (markers off in bags)
@@ -102,8 +111,11 @@ def test_bag_without_sequence_and_wrong_type_topic(tmp_path):
     w.add_topic("/repho/kinematic/sequence_info", "std_msgs/msg/Int32")
     w.write("/repho/kinematic/sequence_info", schemas.encode("std_msgs/msg/Int32", {"data": 3}), 5)
     w.finish()
-    with pytest.raises(InputError, match=r"\[/repho/kinematic/sequence_info\]: topic has type std_msgs/msg/Int32, "
-                                         r"expected std_msgs/msg/String"):
+    with pytest.raises(
+        InputError,
+        match=r"\[/repho/kinematic/sequence_info\]: topic has type std_msgs/msg/Int32, "
+        r"expected std_msgs/msg/String",
+    ):
         read_sequences(wrong)
 
 
@@ -118,8 +130,10 @@ def test_cli_import_info_export(tmp_path, capsys):
     assert repho_main(["bag", "export", str(out_bag), "--out", str(tmp_path / "back.npz")]) == 0
     back = load_sequence(tmp_path / "back.npz")
     assert np.abs(back.human.pose_aa - seq.human.pose_aa).max() < 1e-9  # via the joint frames (quaternions)
-    assert repho_main(["bag", "export", str(out_bag), "--out", str(tmp_path / "x.npz"),
-                       "--namespace", "/repho/refined"]) == 2
+    assert (
+        repho_main(["bag", "export", str(out_bag), "--out", str(tmp_path / "x.npz"), "--namespace", "/repho/refined"])
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no sequence under /repho/refined" in err[0]
 

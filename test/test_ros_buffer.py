@@ -18,8 +18,15 @@ NQ, NV = 4, 3
 def record(direction: str, start: int, length: int, terminated: bool = False) -> RolloutRecord:
     step = 1 if direction == "forward" else -1
     frames = start + step * np.arange(length + 1)
-    return RolloutRecord(direction, start, frames, np.full((length + 1, NQ), float(start)),
-                         np.zeros((length + 1, NV)), np.r_[0.0, np.full(length, 0.9)], terminated)
+    return RolloutRecord(
+        direction,
+        start,
+        frames,
+        np.full((length + 1, NQ), float(start)),
+        np.zeros((length + 1, NV)),
+        np.r_[0.0, np.full(length, 0.9)],
+        terminated,
+    )
 
 
 def roundtrip(typ: str, payload: dict):
@@ -43,8 +50,9 @@ def test_report_errors_name_the_problem():
     msg = roundtrip("std_msgs/msg/UInt8MultiArray", bufmsg.report_msg([record("backward", 25, 10)], "backward", 1, {}))
     with pytest.raises(InputError, match=r"frame index 25 outside a 20-frame sequence"):
         bufmsg.report_from_msg(msg, 20, "/repho/buffer/reports")
-    junk = roundtrip("std_msgs/msg/UInt8MultiArray", {"layout": {"dim": [{"label": "repho-records-1", "size": 3}]},
-                                                      "data": b"abc"})
+    junk = roundtrip(
+        "std_msgs/msg/UInt8MultiArray", {"layout": {"dim": [{"label": "repho-records-1", "size": 3}]}, "data": b"abc"}
+    )
     with pytest.raises(InputError, match="not a readable npz archive"):
         bufmsg.report_from_msg(junk, 20)
     other = roundtrip("std_msgs/msg/UInt8MultiArray", bufmsg.npz_msg({"x": np.zeros(2)}, "something-else"))
@@ -65,7 +73,9 @@ def test_merge_keeps_own_sampling_progress_and_shared_statistics():
 
 def test_state_and_probabilities_messages():
     buf = AdaptiveBuffer(6, BufferConfig())
-    msg = roundtrip("std_msgs/msg/UInt8MultiArray", bufmsg.state_msg(buf.state_dict(), 7, {"forward": 3, "backward": 2}))
+    msg = roundtrip(
+        "std_msgs/msg/UInt8MultiArray", bufmsg.state_msg(buf.state_dict(), 7, {"forward": 3, "backward": 2})
+    )
     state, version, acks = bufmsg.state_from_msg(msg)
     assert version == 7 and acks == {"forward": 3, "backward": 2} and int(state["num_frames"]) == 6
     probs = {d: buf.probabilities(d) for d in ("forward", "backward")}
@@ -81,14 +91,19 @@ def test_buffer_node_folds_reports_of_both_senders(tmp_path):
     from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS
 
     state_out = tmp_path / "buffer_state.npz"
-    node_proc = start_node("buffer_node", "buffer_node", {"num_frames": 20, "refine_preset": "test",
-                                                          "state_out": str(state_out)}, tmp_path)
+    node_proc = start_node(
+        "buffer_node", "buffer_node", {"num_frames": 20, "refine_preset": "test", "state_out": str(state_out)}, tmp_path
+    )
     rclpy.init()
     node = rclpy.create_node("fake_trackers")
     updates = []
-    node.create_subscription(UInt8MultiArray, "/repho/buffer/updates",
-                             lambda d: updates.append(bufmsg.state_from_msg(schemas.decode(
-                                 "std_msgs/msg/UInt8MultiArray", d))), LATCHED_QOS, raw=True)
+    node.create_subscription(
+        UInt8MultiArray,
+        "/repho/buffer/updates",
+        lambda d: updates.append(bufmsg.state_from_msg(schemas.decode("std_msgs/msg/UInt8MultiArray", d))),
+        LATCHED_QOS,
+        raw=True,
+    )
     pub = node.create_publisher(UInt8MultiArray, "/repho/buffer/reports", STREAM_QOS)
 
     def spin_until(pred, timeout=30.0):
@@ -121,17 +136,25 @@ def test_buffer_node_folds_reports_of_both_senders(tmp_path):
         saved.load_state_dict({k: z[k] for k in z.files})
     assert saved.report_counts["backward"][15] == 1
     # a new buffer node resumes from the saved state and publishes it
-    resumed = start_node("buffer_node", "buffer_node", {"num_frames": 20, "refine_preset": "test",
-                                                        "state_in": str(state_out)}, tmp_path, "resumed")
+    resumed = start_node(
+        "buffer_node",
+        "buffer_node",
+        {"num_frames": 20, "refine_preset": "test", "state_in": str(state_out)},
+        tmp_path,
+        "resumed",
+    )
     rclpy.init()
     node = rclpy.create_node("resume_check")
     got = []
-    node.create_subscription(UInt8MultiArray, "/repho/buffer/updates",
-                             lambda d: got.append(bufmsg.state_from_msg(schemas.decode(
-                                 "std_msgs/msg/UInt8MultiArray", d))[0]), LATCHED_QOS, raw=True)
+    node.create_subscription(
+        UInt8MultiArray,
+        "/repho/buffer/updates",
+        lambda d: got.append(bufmsg.state_from_msg(schemas.decode("std_msgs/msg/UInt8MultiArray", d))[0]),
+        LATCHED_QOS,
+        raw=True,
+    )
     try:
-        assert wait_until(lambda: (rclpy.spin_once(node, timeout_sec=0.02), bool(got))[1], 30, 0.0), \
-            log_text(resumed)
+        assert wait_until(lambda: (rclpy.spin_once(node, timeout_sec=0.02), bool(got))[1], 30, 0.0), log_text(resumed)
     finally:
         node.destroy_node()
         rclpy.shutdown()

@@ -15,8 +15,13 @@ from repho_ros.nodes.configs import NODE_CONFIGS, PublisherConfig, TrackerNodeCo
 from repho_ros.nodes.graph_runner import build_parser, graph_specs, node_command, ros_value
 
 ROOT = Path(__file__).resolve().parent.parent
-GRAPH_NODES = {"kinematics_publisher": "kinematics_publisher", "buffer_node": "buffer_node",
-               "tracker_forward": "tracker_node", "tracker_backward": "tracker_node", "recorder_node": "recorder_node"}
+GRAPH_NODES = {
+    "kinematics_publisher": "kinematics_publisher",
+    "buffer_node": "buffer_node",
+    "tracker_forward": "tracker_node",
+    "tracker_backward": "tracker_node",
+    "recorder_node": "recorder_node",
+}
 
 
 @pytest.mark.parametrize("node", sorted(NODE_CONFIGS))
@@ -45,9 +50,15 @@ def test_graph_yaml_sets_only_known_parameters():
     assert data["/tracker_backward"]["ros__parameters"]["direction"] == "backward"
 
 
-@pytest.mark.parametrize("method,trackers", [("preset", ["tracker_forward"]), ("naive", ["tracker_forward"]),
-                                             ("dual_shared", ["tracker_forward"]),
-                                             ("full", ["tracker_forward", "tracker_backward"])])
+@pytest.mark.parametrize(
+    "method,trackers",
+    [
+        ("preset", ["tracker_forward"]),
+        ("naive", ["tracker_forward"]),
+        ("dual_shared", ["tracker_forward"]),
+        ("full", ["tracker_forward", "tracker_backward"]),
+    ],
+)
 def test_method_decides_the_trackers_and_reaches_every_node(method, trackers):
     args = build_parser().parse_args(["--preset", "cpu", "--method", method])
     specs = {s.name: s for s in graph_specs(args)}
@@ -129,7 +140,9 @@ def test_declared_parameters_are_coerced_and_checked():
 
     rclpy.init()
     try:
-        node = rclpy.create_node("cfg_test", parameter_overrides=[Parameter("rate", value=2), Parameter("loop", value=True)])
+        node = rclpy.create_node(
+            "cfg_test", parameter_overrides=[Parameter("rate", value=2), Parameter("loop", value=True)]
+        )
         cfg = declare_config(node, PublisherConfig)
         assert cfg.rate == 2.0 and isinstance(cfg.rate, float) and cfg.loop is True
         desc = node.describe_parameter("rate").description
@@ -145,7 +158,9 @@ def test_launch_file_and_runner_use_the_same_thread_settings():
     from repho_ros.nodes.graph_runner import THREAD_ENV
 
     tree = ast.parse((ROOT / "launch" / "repho_graph.launch.py").read_text())
-    assigned = [n for n in ast.walk(tree) if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "THREAD_ENV"]
+    assigned = [
+        n for n in ast.walk(tree) if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "THREAD_ENV"
+    ]
     assert ast.literal_eval(assigned[0].value) == THREAD_ENV
 
 

@@ -33,11 +33,21 @@ def test_forward_and_backward_trackers_share_the_buffer_node(tmp_path):
     out = tmp_path / "buffer.mcap"
     state = tmp_path / "buffer_state.npz"
     rec = start_node("recorder_node", "recorder_node", {"output": str(out), "topics": ["/repho/buffer"]}, tmp_path)
-    buf = start_node("buffer_node", "buffer_node", {"refine_preset": "test", "num_frames": NUM_FRAMES,
-                                                    "state_out": str(state)}, tmp_path)
-    trackers = {d: start_node("tracker_node", f"tracker_{d}", dict(
-        TRACKER, direction=d, source=str(src), publish_refined=False, exit_when_done=True), tmp_path)
-        for d in ("forward", "backward")}
+    buf = start_node(
+        "buffer_node",
+        "buffer_node",
+        {"refine_preset": "test", "num_frames": NUM_FRAMES, "state_out": str(state)},
+        tmp_path,
+    )
+    trackers = {
+        d: start_node(
+            "tracker_node",
+            f"tracker_{d}",
+            dict(TRACKER, direction=d, source=str(src), publish_refined=False, exit_when_done=True),
+            tmp_path,
+        )
+        for d in ("forward", "backward")
+    }
     try:
         for d, proc in trackers.items():
             assert wait_exit(proc, 120, dict(trackers, buffer=buf)) == 0, log_text(proc)
@@ -45,8 +55,10 @@ def test_forward_and_backward_trackers_share_the_buffer_node(tmp_path):
         assert stop(buf) == 0, log_text(buf)
         assert stop(rec) == 0, log_text(rec)
     senders, acks = buffer_traffic(out)
-    probs = [bufmsg.probabilities_from_msg(schemas.decode(m.type, m.data))
-             for m in read_messages(out, ["/repho/buffer/probabilities"])]
+    probs = [
+        bufmsg.probabilities_from_msg(schemas.decode(m.type, m.data))
+        for m in read_messages(out, ["/repho/buffer/probabilities"])
+    ]
     assert probs and all(abs(p[d].sum() - 1.0) < 1e-9 for p in probs for d in ("forward", "backward"))
     assert probs[-1]["forward"][-1] == 0.0 and probs[-1]["backward"][0] == 0.0  # no step left from there
     assert senders == {"forward", "backward"}
@@ -67,9 +79,24 @@ def test_full_method_on_the_cpu_preset_shares_updated_frames_between_trackers(tm
     buf = start_node("buffer_node", "buffer_node", dict(method, num_frames=40, state_out=str(state)), tmp_path)
     # cpu preset: 64 worlds x 32 steps = 2048 samples per iteration; one iteration per tracker (the later
     # one to report adopts what the other found)
-    trackers = {d: start_node("tracker_node", f"tracker_{d}", dict(
-        method, direction=d, source=str(src), publish_refined=False, exit_when_done=True, max_samples=2048,
-        max_seconds=0.0, buffer_wait_s=10.0), tmp_path) for d in ("forward", "backward")}
+    trackers = {
+        d: start_node(
+            "tracker_node",
+            f"tracker_{d}",
+            dict(
+                method,
+                direction=d,
+                source=str(src),
+                publish_refined=False,
+                exit_when_done=True,
+                max_samples=2048,
+                max_seconds=0.0,
+                buffer_wait_s=10.0,
+            ),
+            tmp_path,
+        )
+        for d in ("forward", "backward")
+    }
     try:
         for d, proc in trackers.items():
             assert wait_exit(proc, 420, dict(trackers, buffer=buf)) == 0, log_text(proc)

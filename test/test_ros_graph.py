@@ -13,8 +13,14 @@ from msg_adapters.bagfile import bag_info, read_messages, read_sequences
 from repho_ros.data.io_repho import save_sequence
 from test.fixtures import standing_box_sequence
 from test.test_ros_exchange import NUM_FRAMES, TRACKER, buffer_traffic
-from test.test_ros_nodes import (_stop_leftover_nodes, assert_both_readers_open, log_text,  # noqa: F401
-                                 start_node, stop, wait_exit)
+from test.test_ros_nodes import (
+    _stop_leftover_nodes,
+    assert_both_readers_open,
+    log_text,  # noqa: F401
+    start_node,
+    stop,
+    wait_exit,
+)
 
 
 def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):
@@ -23,17 +29,24 @@ def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):
     out = tmp_path / "refined.mcap"
     ckpt = tmp_path / "forward.pt"
     procs = {
-        "rec": start_node("recorder_node", "recorder_node", {
-            "output": str(out), "topics": ["/repho/refined", "/repho/buffer", "/repho/kinematic/sequence_info",
-                                           "/diagnostics"],
-            "stop_on_topic": "/repho/refined/end_of_sequence"}, tmp_path),
+        "rec": start_node(
+            "recorder_node",
+            "recorder_node",
+            {
+                "output": str(out),
+                "topics": ["/repho/refined", "/repho/buffer", "/repho/kinematic/sequence_info", "/diagnostics"],
+                "stop_on_topic": "/repho/refined/end_of_sequence",
+            },
+            tmp_path,
+        ),
         "buf": start_node("buffer_node", "buffer_node", {"refine_preset": "test"}, tmp_path),
-        "fwd": start_node("tracker_node", "tracker_forward", dict(TRACKER, direction="forward",
-                                                                  checkpoint=str(ckpt)), tmp_path),
-        "bwd": start_node("tracker_node", "tracker_backward", dict(TRACKER, direction="backward",
-                                                                   publish_refined=False), tmp_path),
-        "pub": start_node("kinematics_publisher", "kinematics_publisher", {"source": str(src), "rate": 0.0},
-                          tmp_path),
+        "fwd": start_node(
+            "tracker_node", "tracker_forward", dict(TRACKER, direction="forward", checkpoint=str(ckpt)), tmp_path
+        ),
+        "bwd": start_node(
+            "tracker_node", "tracker_backward", dict(TRACKER, direction="backward", publish_refined=False), tmp_path
+        ),
+        "pub": start_node("kinematics_publisher", "kinematics_publisher", {"source": str(src), "rate": 0.0}, tmp_path),
     }
     try:
         assert wait_exit(procs["rec"], 150, procs) == 0, log_text(procs["rec"])
@@ -95,10 +108,18 @@ def test_inference_only_tracker_from_a_file(tmp_path):
     cfg, env_cfg = load_refine_config("test")
     ckpt = Refiner(seq, cfg, env_cfg, seed=0, directions=("forward",)).save(tmp_path / "policy.pt")
     out = tmp_path / "inference.mcap"
-    rec = start_node("recorder_node", "recorder_node", {
-        "output": str(out), "topics": ["/repho/refined"], "stop_on_topic": "/repho/refined/end_of_sequence"}, tmp_path)
-    trk = start_node("tracker_node", "tracker_node", {"source": str(src), "policy": str(ckpt), "refine_preset": "test",
-                                                      "exit_when_done": True}, tmp_path)
+    rec = start_node(
+        "recorder_node",
+        "recorder_node",
+        {"output": str(out), "topics": ["/repho/refined"], "stop_on_topic": "/repho/refined/end_of_sequence"},
+        tmp_path,
+    )
+    trk = start_node(
+        "tracker_node",
+        "tracker_node",
+        {"source": str(src), "policy": str(ckpt), "refine_preset": "test", "exit_when_done": True},
+        tmp_path,
+    )
     try:
         assert wait_exit(rec, 120, {"tracker": trk}) == 0, log_text(rec)
         assert trk.wait(60) == 0, log_text(trk)

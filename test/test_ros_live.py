@@ -24,14 +24,33 @@ def test_late_subscriber_gets_complete_revisions_and_progress_carries_sr_f(tmp_p
 
     src = save_sequence(standing_box_sequence(NUM_FRAMES), tmp_path / "noisy.npz")
     bag = tmp_path / "refined.mcap"
-    rec = start_node("recorder_node", "recorder_node", {
-        "output": str(bag), "topics": ["/repho/refined"], "stop_on_topic": "/repho/refined/end_of_sequence",
-        "keep_revisions": "last"}, tmp_path)
+    rec = start_node(
+        "recorder_node",
+        "recorder_node",
+        {
+            "output": str(bag),
+            "topics": ["/repho/refined"],
+            "stop_on_topic": "/repho/refined/end_of_sequence",
+            "keep_revisions": "last",
+        },
+        tmp_path,
+    )
     # test preset: tiny networks, 4 worlds x 8 steps per iteration (40 iterations), an evaluation every 2;
     # live_period_s 0 = a revision at every improvement
-    trk = start_node("tracker_node", "tracker_forward", {
-        "refine_preset": "test", "source": str(src), "max_samples": 32 * 40, "max_seconds": 0.0, "use_buffer_node": False,
-        "live_period_s": 0.0, "exit_when_done": False}, tmp_path)
+    trk = start_node(
+        "tracker_node",
+        "tracker_forward",
+        {
+            "refine_preset": "test",
+            "source": str(src),
+            "max_samples": 32 * 40,
+            "max_seconds": 0.0,
+            "use_buffer_node": False,
+            "live_period_s": 0.0,
+            "exit_when_done": False,
+        },
+        tmp_path,
+    )
     collector = RevisionCollector("/repho/refined")
     progress: list[dict] = []
     subs = []
@@ -43,9 +62,15 @@ def test_late_subscriber_gets_complete_revisions_and_progress_carries_sr_f(tmp_p
         assert "published the final" not in log_text(trk), "the run ended before the subscriber joined"
         for sub, (typ, kind) in SEQUENCE_TOPICS.items():
             name = topic("/repho/refined", sub)
-            subs.append(ros_node.create_subscription(
-                message_class(typ), name, lambda data, n=name: collector.add(n, data, time.monotonic_ns()),
-                reader_qos(kind, 4 * NUM_FRAMES), raw=True))
+            subs.append(
+                ros_node.create_subscription(
+                    message_class(typ),
+                    name,
+                    lambda data, n=name: collector.add(n, data, time.monotonic_ns()),
+                    reader_qos(kind, 4 * NUM_FRAMES),
+                    raw=True,
+                )
+            )
 
         def on_diag(msg):
             for status in msg.status:

@@ -46,9 +46,22 @@ def start_node(module: str, node: str, params: dict, tmp_path: Path, tag: str = 
     tag = tag or node
     pfile = write_params(tmp_path / f"{tag}.params.yaml", node, params)
     log = open(tmp_path / f"{tag}.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", f"repho_ros.nodes.{module}", "--ros-args", "-r", f"__node:={node}",
-                             "--params-file", str(pfile)], cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
-                            env=dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1"))
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            f"repho_ros.nodes.{module}",
+            "--ros-args",
+            "-r",
+            f"__node:={node}",
+            "--params-file",
+            str(pfile),
+        ],
+        cwd=tmp_path,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env=dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1"),
+    )
     proc.log_path = tmp_path / f"{tag}.log"
     _STARTED.append(proc)
     return proc
@@ -89,8 +102,10 @@ def wait_exit(proc, timeout: float, watch: dict | None = None) -> int:
             if other.poll() not in (None, 0):
                 raise AssertionError(f"{name} exited with {other.returncode}:\n{log_text(other)[-4000:]}")
         time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout} s:\n" + "\n".join(
-        f"== {n}\n{log_text(p)[-2000:]}" for n, p in dict(watch or {}, main=proc).items()))
+    raise AssertionError(
+        f"timed out after {timeout} s:\n"
+        + "\n".join(f"== {n}\n{log_text(p)[-2000:]}" for n, p in dict(watch or {}, main=proc).items())
+    )
 
 
 def error_lines(text: str) -> list[str]:
@@ -128,11 +143,18 @@ def test_publisher_to_recorder(tmp_path):
     seq.valid[5] = False
     src = save_sequence(seq, tmp_path / "seq.npz")
     out = tmp_path / "kin.mcap"
-    rec = start_node("recorder_node", "recorder_node", {
-        "output": str(out), "topics": ["/repho/kinematic"], "stop_on_topic": "/repho/kinematic/end_of_sequence"},
-        tmp_path)
-    pub = start_node("kinematics_publisher", "kinematics_publisher", {
-        "source": str(src), "rate": 0.0, "start_stamp_ns": 5_000_000_000}, tmp_path)
+    rec = start_node(
+        "recorder_node",
+        "recorder_node",
+        {"output": str(out), "topics": ["/repho/kinematic"], "stop_on_topic": "/repho/kinematic/end_of_sequence"},
+        tmp_path,
+    )
+    pub = start_node(
+        "kinematics_publisher",
+        "kinematics_publisher",
+        {"source": str(src), "rate": 0.0, "start_stamp_ns": 5_000_000_000},
+        tmp_path,
+    )
     try:
         assert rec.wait(60) == 0, log_text(rec)
     finally:
@@ -178,8 +200,12 @@ def test_sigint_mid_run_leaves_a_bag_both_readers_open(tmp_path, ros_node):
 
     out = tmp_path / "mid.mcap"
     ctx = other = None
-    rec = start_node("recorder_node", "recorder_node", {"output": str(out), "topics": ["/repho/refined"],
-                                                        "chunk_size_kb": 4}, tmp_path)
+    rec = start_node(
+        "recorder_node",
+        "recorder_node",
+        {"output": str(out), "topics": ["/repho/refined"], "chunk_size_kb": 4},
+        tmp_path,
+    )
     pub = ros_node.create_publisher(String, "/repho/refined/chatter", 10)
     stop_flag = threading.Event()
     sent = []
@@ -235,10 +261,15 @@ def test_publisher_bad_sources_exit_2_with_one_line(tmp_path):
     from msg_adapters.bagfile import write_sequence_bag
 
     other = write_sequence_bag(tmp_path / "gt_only.mcap", {"/repho/ground_truth": standing_box_sequence(4)}, 0)
-    cases = [(bad, "corrupt or truncated MCAP"), (other, "namespace not in the bag"),
-             (tmp_path / "missing.npz", "no such file")]
-    procs = [start_node("kinematics_publisher", "kinematics_publisher", {"source": str(src)}, tmp_path, f"p{i}")
-             for i, (src, _) in enumerate(cases)]
+    cases = [
+        (bad, "corrupt or truncated MCAP"),
+        (other, "namespace not in the bag"),
+        (tmp_path / "missing.npz", "no such file"),
+    ]
+    procs = [
+        start_node("kinematics_publisher", "kinematics_publisher", {"source": str(src)}, tmp_path, f"p{i}")
+        for i, (src, _) in enumerate(cases)
+    ]
     for proc, (src, problem) in zip(procs, cases):
         assert proc.wait(30) == 2, log_text(proc)
         errors = error_lines(log_text(proc))
@@ -254,11 +285,18 @@ def test_publisher_replays_a_bag_in_real_time(tmp_path):
     seq = standing_box_sequence(16)  # 0.5 s at 30 fps
     src = write_sequence_bag(tmp_path / "src.mcap", {"/repho/kinematic": seq, "/repho/ground_truth": seq}, 0)
     out = tmp_path / "replay.mcap"
-    rec = start_node("recorder_node", "recorder_node", {
-        "output": str(out), "topics": ["/repho/kinematic"], "stop_on_topic": "/repho/kinematic/end_of_sequence"},
-        tmp_path)
-    pub = start_node("kinematics_publisher", "kinematics_publisher", {
-        "source": str(src), "rate": 1.0, "wait_for_subscribers": 1, "markers": False}, tmp_path)
+    rec = start_node(
+        "recorder_node",
+        "recorder_node",
+        {"output": str(out), "topics": ["/repho/kinematic"], "stop_on_topic": "/repho/kinematic/end_of_sequence"},
+        tmp_path,
+    )
+    pub = start_node(
+        "kinematics_publisher",
+        "kinematics_publisher",
+        {"source": str(src), "rate": 1.0, "wait_for_subscribers": 1, "markers": False},
+        tmp_path,
+    )
     try:
         assert rec.wait(60) == 0, log_text(rec)
     finally:
@@ -278,11 +316,18 @@ def test_publisher_loop_restarts_with_new_stamps(tmp_path):
 
     src = save_sequence(standing_box_sequence(4), tmp_path / "short.npz")
     out = tmp_path / "loop.mcap"
-    rec = start_node("recorder_node", "recorder_node", {
-        "output": str(out), "topics": ["/repho/kinematic/end_of_sequence", "/repho/kinematic/sequence_info"]},
-        tmp_path)
-    pub = start_node("kinematics_publisher", "kinematics_publisher", {
-        "source": str(src), "rate": 4.0, "loop": True, "markers": False, "wait_for_subscribers": 0}, tmp_path)
+    rec = start_node(
+        "recorder_node",
+        "recorder_node",
+        {"output": str(out), "topics": ["/repho/kinematic/end_of_sequence", "/repho/kinematic/sequence_info"]},
+        tmp_path,
+    )
+    pub = start_node(
+        "kinematics_publisher",
+        "kinematics_publisher",
+        {"source": str(src), "rate": 4.0, "loop": True, "markers": False, "wait_for_subscribers": 0},
+        tmp_path,
+    )
     try:
         # 4 frames at 30 fps x4 real time: a loop every ~25 ms; wait for a few
         assert wait_until(lambda: log_text(pub).count("published 4 frames") >= 4, 30), log_text(pub)

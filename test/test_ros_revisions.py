@@ -33,7 +33,9 @@ def test_revision_keys_in_info_status_and_end():
     end = end_from_msg(decode("end_of_sequence"))
     assert end["revision"] == 3 and end["final"] is True and end["num_frames"] == T
     one_off = {m.topic: m for m in SequenceEncoder(standing_box_sequence(T), NS, START_NS).all_messages()}
-    assert "revision" not in json.loads(schemas.decode("std_msgs/msg/String", one_off[f"{NS}/end_of_sequence"].data).data)
+    assert "revision" not in json.loads(
+        schemas.decode("std_msgs/msg/String", one_off[f"{NS}/end_of_sequence"].data).data
+    )
     stamp = START_NS + round((T - 1) / 30.0 * 1e9)  # the last frame's message was kept per topic
     assert header_stamp_ns(msgs[f"{NS}/human/joints"].data) == stamp
     assert header_stamp_ns(msgs[f"{NS}/markers"].data, array=True) == stamp

@@ -15,9 +15,14 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def run_graph(tmp_path: Path, *args: str, timeout: float = 240.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "repho_ros.nodes.graph_runner", *args], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=timeout,
-                          env=dict(os.environ, PYTHONPATH=str(ROOT), REPHO_TEST_MARK=str(tmp_path)))
+    return subprocess.run(
+        [sys.executable, "-m", "repho_ros.nodes.graph_runner", *args],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=dict(os.environ, PYTHONPATH=str(ROOT), REPHO_TEST_MARK=str(tmp_path)),
+    )
 
 
 def node_processes(marker: str) -> list[str]:
@@ -39,8 +44,19 @@ def node_processes(marker: str) -> list[str]:
 def test_runner_refines_a_file_and_stops_every_node(tmp_path):
     src = save_sequence(standing_box_sequence(16), tmp_path / "noisy.npz")
     out = tmp_path / "out" / "refined.mcap"
-    proc = run_graph(tmp_path, "--source", str(src), "--output", str(out), "--preset", "test", "--max-samples", "64",
-                     "--max-seconds", "0")
+    proc = run_graph(
+        tmp_path,
+        "--source",
+        str(src),
+        "--output",
+        str(out),
+        "--preset",
+        "test",
+        "--max-samples",
+        "64",
+        "--max-seconds",
+        "0",
+    )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "done in" in proc.stdout and "no ground truth in the source" in proc.stdout
     assert read_sequences(out, ["/repho/refined"])["/repho/refined"].num_frames == 16
@@ -49,8 +65,9 @@ def test_runner_refines_a_file_and_stops_every_node(tmp_path):
 
 def test_runner_stops_the_graph_when_a_node_fails(tmp_path):
     bad = tmp_path / "missing.mcap"
-    proc = run_graph(tmp_path, "--source", str(bad), "--output", str(tmp_path / "x.mcap"), "--preset", "test",
-                     timeout=120)
+    proc = run_graph(
+        tmp_path, "--source", str(bad), "--output", str(tmp_path / "x.mcap"), "--preset", "test", timeout=120
+    )
     assert proc.returncode == 2
     assert "kinematics_publisher exited with code 2; stopping the graph" in proc.stderr
     assert "missing.mcap" in proc.stderr

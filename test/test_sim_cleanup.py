@@ -7,8 +7,13 @@ import pytest
 
 from repho_ros.data.rotations import axis_angle_to_matrix, matrix_to_quat, quat_to_matrix, rot_z
 from repho_ros.sim import Reference, SimConfig, build_model_for, seq_to_qpos
-from repho_ros.sim.cleanup import (clean_object_poses, fade_corrections, push_out_of_body, settle_rotations,
-                                   stable_down_directions)
+from repho_ros.sim.cleanup import (
+    clean_object_poses,
+    fade_corrections,
+    push_out_of_body,
+    settle_rotations,
+    stable_down_directions,
+)
 from test.fixtures import standing_box_sequence
 
 
@@ -24,7 +29,7 @@ def hoi(seq):
 
 def _obj(hoi, qpos):
     o = hoi.obj_qpos.start
-    return qpos[:, o:o + 3], quat_to_matrix(qpos[:, o + 3:o + 7])
+    return qpos[:, o : o + 3], quat_to_matrix(qpos[:, o + 3 : o + 7])
 
 
 def test_clean_sequence_is_unchanged(seq, hoi):
@@ -48,7 +53,7 @@ def test_tilted_resting_box_is_turned_onto_a_face_keeping_its_heading(seq, hoi):
     q = seq_to_qpos(seq, hoi)
     o = hoi.obj_qpos.start
     tilt = rot_z(np.full(4, 0.7)) @ axis_angle_to_matrix(np.tile([0.35, 0.0, 0.0], (4, 1)))  # 20 deg, yaw 0.7
-    q[:, o + 3:o + 7] = matrix_to_quat(tilt)
+    q[:, o + 3 : o + 7] = matrix_to_quat(tilt)
     pos, rot = _obj(hoi, clean_object_poses(hoi, q, seq.obj.mesh, 1.0))
     np.testing.assert_allclose(rot, rot_z(np.full(4, 0.7)), atol=1e-6)  # upright, the same heading
     np.testing.assert_allclose(pos[:, 2], 0.15, atol=1e-6)  # on a face: centre 15 cm up
@@ -66,7 +71,7 @@ def test_one_resting_pose_per_spell(seq):
 def test_object_around_the_feet_is_slid_out_horizontally(seq, hoi):
     q = seq_to_qpos(seq, hoi)[:1]
     o = hoi.obj_qpos.start
-    q[0, o:o + 3] = [0.0, -0.12, 0.15]  # the cube's near face 3 cm into the legs
+    q[0, o : o + 3] = [0.0, -0.12, 0.15]  # the cube's near face 3 cm into the legs
     out = push_out_of_body(hoi, q)
     assert out[0, o + 2] == q[0, o + 2]  # horizontal only
     assert -(out[0, o + 1] - q[0, o + 1]) == pytest.approx(0.12)  # pushed forward (-y) by the 12 cm cap
@@ -110,8 +115,12 @@ def _min_body_gap_m(hoi, q):
     hands = {int(g) for side in hoi.hand_geom_ids for g in side}
     obj = np.flatnonzero(m.geom_bodyid == hoi.obj_body_id)
     fromto = np.zeros(6)
-    return min(mujoco.mj_geomDistance(m, data, g, int(k), 1.0, fromto) for g in range(m.ngeom) for k in obj
-               if m.geom_bodyid[g] not in (0, hoi.obj_body_id) and g not in hands and m.geom_bodyid[g] not in arms)
+    return min(
+        mujoco.mj_geomDistance(m, data, g, int(k), 1.0, fromto)
+        for g in range(m.ngeom)
+        for k in obj
+        if m.geom_bodyid[g] not in (0, hoi.obj_body_id) and g not in hands and m.geom_bodyid[g] not in arms
+    )
 
 
 def test_untouched_resting_object_holds_one_pose_clear_of_the_body():
@@ -122,7 +131,7 @@ def test_untouched_resting_object_holds_one_pose_clear_of_the_body():
     wander = np.array([0.00, 0.02, -0.01, 0.03, 0.01, -0.02, 0.02, 0.0, 0.01])
     q[:, o] += wander  # a reconstruction's resting cube wanders by centimetres
     out = clean_object_poses(hoi, q, seq.obj.mesh, 1.0)
-    np.testing.assert_allclose(out[:, o:o + 7], np.tile(out[4, o:o + 7], (9, 1)), atol=1e-12)  # one pose
+    np.testing.assert_allclose(out[:, o : o + 7], np.tile(out[4, o : o + 7], (9, 1)), atol=1e-12)  # one pose
     assert out[0, o] == pytest.approx(q[0, o] - wander[0] + np.median(wander))  # the median position
     # the same cube 3 cm from the legs is slid away until they are 6 cm clear (horizontally)
     close = seq_to_qpos(seq, hoi)

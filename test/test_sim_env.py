@@ -52,12 +52,21 @@ def test_rsl_rl_ppo_collects_and_updates(setup):
     _, hoi, ref = setup
     env = TrackingEnv(hoi, ref, EnvConfig(), num_envs=N, seed=0)
     mlp = {"class_name": "rsl_rl.models.MLPModel", "hidden_dims": [32], "activation": "elu", "obs_normalization": True}
-    cfg = {"num_steps_per_env": 4, "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
-           "actor": {**mlp, "distribution_cfg": {"class_name": "rsl_rl.modules.distribution:GaussianDistribution",
-                                                 "init_std": 0.3, "std_type": "scalar"}},
-           "critic": dict(mlp),
-           "algorithm": {"class_name": "rsl_rl.algorithms.PPO", "num_learning_epochs": 1, "num_mini_batches": 1},
-           "multi_gpu": None}
+    cfg = {
+        "num_steps_per_env": 4,
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "actor": {
+            **mlp,
+            "distribution_cfg": {
+                "class_name": "rsl_rl.modules.distribution:GaussianDistribution",
+                "init_std": 0.3,
+                "std_type": "scalar",
+            },
+        },
+        "critic": dict(mlp),
+        "algorithm": {"class_name": "rsl_rl.algorithms.PPO", "num_learning_epochs": 1, "num_mini_batches": 1},
+        "multi_gpu": None,
+    }
     alg = PPO.construct_algorithm(env.get_observations(), env, cfg, "cpu")
     obs = env.get_observations()
     with torch.inference_mode():

@@ -75,8 +75,9 @@ def test_grip_offsets_move_the_wrist_targets_toward_each_other(open_hands):
 def test_reference_carries_the_grip_and_switches_turn_it_off(open_hands):
     seq, _, _ = open_hands
     on = Reference.from_sequence(seq, build_model_for(seq, SimConfig(preset="body")))
-    off = Reference.from_sequence(seq, build_model_for(seq, SimConfig(preset="body", grasp_snap=False,
-                                                                      grasp_squeeze_m=0.0)))
+    off = Reference.from_sequence(
+        seq, build_model_for(seq, SimConfig(preset="body", grasp_snap=False, grasp_squeeze_m=0.0))
+    )
     assert on.grip.any() and not off.grip.any()
     assert on.hand_dist.max() < off.hand_dist.min()  # snapped hands are closer to the box
     rev = on.reversed()

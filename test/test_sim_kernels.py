@@ -49,8 +49,14 @@ def test_surface_vectors_match_the_kdtree_query():
     # by hand: a unit-cube corner at the origin of an object shifted by +2 x and turned 90 deg about z
     one = np.zeros((1, 3))
     vec = np.empty((1, 1, 3))
-    surface_vectors(*PointTree(one).arrays, one, np.array([[[2.0, 1.0, 0.5]]]), np.array([[2.0, 0.0, 0.0]]),
-                    rot_z(np.array([np.pi / 2])), vec)
+    surface_vectors(
+        *PointTree(one).arrays,
+        one,
+        np.array([[[2.0, 1.0, 0.5]]]),
+        np.array([[2.0, 0.0, 0.0]]),
+        rot_z(np.array([np.pi / 2])),
+        vec,
+    )
     np.testing.assert_allclose(vec[0, 0], [0.0, -1.0, -0.5], atol=1e-12)
 
 
@@ -58,22 +64,50 @@ def test_surface_vectors_match_the_kdtree_query():
 def test_observation_kernel_matches_numpy():
     rng = np.random.default_rng(1)
     n, j, t = 7, 5, 11
-    sim = [rng.normal(size=(n, j, 3)), _rot(rng, n, j), rng.normal(size=(n, 3)), _rot(rng, n),
-           rng.normal(size=(n, j, 3)) * 0.3, rng.integers(0, 2, (n, 2)).astype(float), rng.normal(size=(n, j, 3)),
-           rng.normal(size=(n, j, 3)), rng.normal(size=(n, 3)), rng.normal(size=(n, 3))]
+    sim = [
+        rng.normal(size=(n, j, 3)),
+        _rot(rng, n, j),
+        rng.normal(size=(n, 3)),
+        _rot(rng, n),
+        rng.normal(size=(n, j, 3)) * 0.3,
+        rng.integers(0, 2, (n, 2)).astype(float),
+        rng.normal(size=(n, j, 3)),
+        rng.normal(size=(n, j, 3)),
+        rng.normal(size=(n, 3)),
+        rng.normal(size=(n, 3)),
+    ]
     sim[0][0, 3, 2] = 1e3  # joint 3 of world 0 1 km up: its relative z (heading-free) is clipped
     sim[6][1, 2, 0] = np.nan  # -> 0
-    tab = [rng.normal(size=(t, j, 3)), _rot(rng, t, j), rng.normal(size=(t, 3)), _rot(rng, t),
-           encode_d(rng.normal(size=(t, j, 3)), 5.0), rng.integers(0, 2, (t, 2)).astype(float)]
+    tab = [
+        rng.normal(size=(t, j, 3)),
+        _rot(rng, t, j),
+        rng.normal(size=(t, 3)),
+        _rot(rng, t),
+        encode_d(rng.normal(size=(t, j, 3)), 5.0),
+        rng.integers(0, 2, (t, 2)).astype(float),
+    ]
     rows = rng.integers(0, t, (2, n))
-    want = observation(ObsState(*sim[:4], encode_d(sim[4], 5.0), *sim[5:]),
-                       [ObsState(*(a[r] for a in tab)) for r in rows])
+    want = observation(
+        ObsState(*sim[:4], encode_d(sim[4], 5.0), *sim[5:]), [ObsState(*(a[r] for a in tab)) for r in rows]
+    )
     extra = rng.normal(size=(n, 3)) * 200.0
     out = np.full((n, want.shape[1] + 3), 7.0, np.float32)
     policy = np.empty((n, want.shape[1]), np.float32)
-    observation_kernel(*sim, 5.0, tab[0], np.ascontiguousarray(tab[1][..., :2]), tab[2],
-                       np.ascontiguousarray(tab[3][..., :2]), *tab[4:], rows, extra, 100.0, out, policy)
-    np.testing.assert_array_equal(policy, out[:, :want.shape[1]])
+    observation_kernel(
+        *sim,
+        5.0,
+        tab[0],
+        np.ascontiguousarray(tab[1][..., :2]),
+        tab[2],
+        np.ascontiguousarray(tab[3][..., :2]),
+        *tab[4:],
+        rows,
+        extra,
+        100.0,
+        out,
+        policy,
+    )
+    np.testing.assert_array_equal(policy, out[:, : want.shape[1]])
     want = np.nan_to_num(np.concatenate([want, extra], 1).astype(np.float32), nan=0.0)
     np.testing.assert_allclose(out, np.clip(want, -100.0, 100.0), rtol=0, atol=1e-6)
     assert out[0, 1 + 3 * 3 + 2] == 100.0 and out[0, 0] == np.float32(sim[0][0, 0, 2])
@@ -81,17 +115,37 @@ def test_observation_kernel_matches_numpy():
 
 # ----------------------------------------------------------------- rewards and terminations
 def _outcome_inputs(rng, n=6, t=9, j=7, nkey=4, nh=5, npt=8):
-    sim = dict(pos=rng.normal(size=(n, j, 3)) * 0.3, rot=_rot(rng, n, j), lin=rng.normal(size=(n, j, 3)),
-               ang=rng.normal(size=(n, j, 3)), opos=rng.normal(size=(n, 3)) * 0.3, orot=_rot(rng, n),
-               olin=rng.normal(size=(n, 3)), oang=rng.normal(size=(n, 3)),
-               c=rng.integers(0, 2, (n, 2)).astype(float), hd=rng.uniform(0, 0.2, (n, 2)),
-               d=rng.normal(size=(n, j, 3)) * 0.2, qvel=rng.normal(size=(n, nh + 3)), prev_h=rng.normal(size=(n, nh)),
-               prev_olin=rng.normal(size=(n, 3)), prev_oang=rng.normal(size=(n, 3)), force=rng.uniform(0, 300, n))
-    ref = dict(pos=rng.normal(size=(t, nkey, 3)) * 0.3, rot=_rot(rng, t, nkey), lin=rng.normal(size=(t, nkey, 3)),
-               ang=rng.normal(size=(t, nkey, 3)), opos=rng.normal(size=(t, 3)) * 0.3, orot=_rot(rng, t),
-               olin=rng.normal(size=(t, 3)), oang=rng.normal(size=(t, 3)),
-               c=rng.integers(0, 2, (t, 2)).astype(float), hd=rng.uniform(0, 0.2, (t, 2)),
-               d=rng.normal(size=(t, j, 3)) * 0.2)
+    sim = dict(
+        pos=rng.normal(size=(n, j, 3)) * 0.3,
+        rot=_rot(rng, n, j),
+        lin=rng.normal(size=(n, j, 3)),
+        ang=rng.normal(size=(n, j, 3)),
+        opos=rng.normal(size=(n, 3)) * 0.3,
+        orot=_rot(rng, n),
+        olin=rng.normal(size=(n, 3)),
+        oang=rng.normal(size=(n, 3)),
+        c=rng.integers(0, 2, (n, 2)).astype(float),
+        hd=rng.uniform(0, 0.2, (n, 2)),
+        d=rng.normal(size=(n, j, 3)) * 0.2,
+        qvel=rng.normal(size=(n, nh + 3)),
+        prev_h=rng.normal(size=(n, nh)),
+        prev_olin=rng.normal(size=(n, 3)),
+        prev_oang=rng.normal(size=(n, 3)),
+        force=rng.uniform(0, 300, n),
+    )
+    ref = dict(
+        pos=rng.normal(size=(t, nkey, 3)) * 0.3,
+        rot=_rot(rng, t, nkey),
+        lin=rng.normal(size=(t, nkey, 3)),
+        ang=rng.normal(size=(t, nkey, 3)),
+        opos=rng.normal(size=(t, 3)) * 0.3,
+        orot=_rot(rng, t),
+        olin=rng.normal(size=(t, 3)),
+        oang=rng.normal(size=(t, 3)),
+        c=rng.integers(0, 2, (t, 2)).astype(float),
+        hd=rng.uniform(0, 0.2, (t, 2)),
+        d=rng.normal(size=(t, j, 3)) * 0.2,
+    )
     pts = rng.normal(size=(npt, 3)) * 0.2
     return sim, ref, pts, rng.integers(0, t, n), rng.integers(0, 12, n)
 
@@ -99,20 +153,37 @@ def _outcome_inputs(rng, n=6, t=9, j=7, nkey=4, nh=5, npt=8):
 def _outcome_numpy(sim, ref, pts, rows, lost, rc: RewardConfig, tc: TerminationConfig, nkey=4, fps=30.0):
     s, r, k = sim, {a: v[rows] for a, v in ref.items()}, slice(0, nkey)
     w_ref = rewards.interaction_weights(r["d"], rc.interaction_min_sq_m2)
-    terms = [rewards.body_reward(s["pos"][:, k], r["pos"], s["rot"][:, k], r["rot"], s["lin"][:, k], r["lin"],
-                                 s["ang"][:, k], r["ang"], rc),
-             rewards.object_reward(s["opos"], r["opos"], s["orot"], r["orot"], s["olin"], r["olin"], s["oang"],
-                                   r["oang"], rc),
-             rewards.contact_reward(s["c"], r["c"], s["hd"], r["hd"], rc),
-             rewards.interaction_reward(s["d"], r["d"], rc, w_ref),
-             rewards.energy_reward((s["qvel"][:, 3:] - s["prev_h"]) * fps, (s["olin"] - s["prev_olin"]) * fps,
-                                   (s["oang"] - s["prev_oang"]) * fps, s["force"], rc)]
+    terms = [
+        rewards.body_reward(
+            s["pos"][:, k], r["pos"], s["rot"][:, k], r["rot"], s["lin"][:, k], r["lin"], s["ang"][:, k], r["ang"], rc
+        ),
+        rewards.object_reward(
+            s["opos"], r["opos"], s["orot"], r["orot"], s["olin"], r["olin"], s["oang"], r["oang"], rc
+        ),
+        rewards.contact_reward(s["c"], r["c"], s["hd"], r["hd"], rc),
+        rewards.interaction_reward(s["d"], r["d"], rc, w_ref),
+        rewards.energy_reward(
+            (s["qvel"][:, 3:] - s["prev_h"]) * fps,
+            (s["olin"] - s["prev_olin"]) * fps,
+            (s["oang"] - s["prev_oang"]) * fps,
+            s["force"],
+            rc,
+        ),
+    ]
     terms.append(np.prod(terms, axis=0))
     lost = termination.update_contact_loss(lost, s["c"], r["c"])
-    flags = termination.evaluate(tc, s["pos"][:, 0, 2], s["pos"][:, k], r["pos"],
-                                 object_points_world(pts, s["opos"], s["orot"]),
-                                 object_points_world(pts, r["opos"], r["orot"]), s["d"], r["d"], lost,
-                                 rc.interaction_min_sq_m2)
+    flags = termination.evaluate(
+        tc,
+        s["pos"][:, 0, 2],
+        s["pos"][:, k],
+        r["pos"],
+        object_points_world(pts, s["opos"], s["orot"]),
+        object_points_world(pts, r["opos"], r["orot"]),
+        s["d"],
+        r["d"],
+        lost,
+        rc.interaction_min_sq_m2,
+    )
     return np.stack(terms, 1), np.stack([flags[x] for x in termination.RULES], 1), lost
 
 
@@ -121,11 +192,49 @@ def _outcome_compiled(sim, ref, pts, rows, lost, rc, tc, nkey=4, fps=30.0):
     w_ref, den = termination.reference_terms(r["d"], rc.interaction_min_sq_m2)
     n = rows.size
     terms, flags, lost = np.empty((n, len(TERMS))), np.empty((n, 5), bool), lost.copy()
-    outcome_kernel(rows, nkey, s["pos"], s["rot"], s["lin"], s["ang"], r["pos"], r["rot"], r["lin"], r["ang"],
-                   s["opos"], s["orot"], s["olin"], s["oang"], r["opos"], r["orot"], r["olin"], r["oang"],
-                   s["c"], r["c"], s["hd"], r["hd"], s["d"], r["d"], w_ref, den, s["qvel"], 3, s["prev_h"], s["prev_olin"],
-                   s["prev_oang"], s["force"], fps, pts, object_points_world(pts, r["opos"], r["orot"]), lost,
-                   p.reward, p.enabled, p.limits, terms, flags)
+    outcome_kernel(
+        rows,
+        nkey,
+        s["pos"],
+        s["rot"],
+        s["lin"],
+        s["ang"],
+        r["pos"],
+        r["rot"],
+        r["lin"],
+        r["ang"],
+        s["opos"],
+        s["orot"],
+        s["olin"],
+        s["oang"],
+        r["opos"],
+        r["orot"],
+        r["olin"],
+        r["oang"],
+        s["c"],
+        r["c"],
+        s["hd"],
+        r["hd"],
+        s["d"],
+        r["d"],
+        w_ref,
+        den,
+        s["qvel"],
+        3,
+        s["prev_h"],
+        s["prev_olin"],
+        s["prev_oang"],
+        s["force"],
+        fps,
+        pts,
+        object_points_world(pts, r["opos"], r["orot"]),
+        lost,
+        p.reward,
+        p.enabled,
+        p.limits,
+        terms,
+        flags,
+    )
     return terms, flags, lost
 
 
@@ -133,8 +242,14 @@ def _outcome_compiled(sim, ref, pts, rows, lost, rc, tc, nkey=4, fps=30.0):
 def test_outcome_kernel_matches_numpy(seed):
     rng = np.random.default_rng(seed)
     rc = RewardConfig(body_vel=float(seed), body_angvel=0.5 * seed, obj_angvel=0.1, contact_energy=1e-6)
-    tc = TerminationConfig(max_body_error_m=0.4, max_object_error_m=0.4, max_contact_loss_steps=5,
-                           min_root_height_m=0.0, object_error=seed != 1, interaction=seed != 2)
+    tc = TerminationConfig(
+        max_body_error_m=0.4,
+        max_object_error_m=0.4,
+        max_contact_loss_steps=5,
+        min_root_height_m=0.0,
+        object_error=seed != 1,
+        interaction=seed != 2,
+    )
     args = _outcome_inputs(rng)
     want_t, want_f, want_l = _outcome_numpy(*args, rc, tc)
     got_t, got_f, got_l = _outcome_compiled(*args, rc, tc)
@@ -156,13 +271,15 @@ def test_outcome_kernel_by_hand():
     sim["qvel"][:, 3:], sim["force"][:] = sim["prev_h"], 0.0
     sim["pos"][0, 0, 2] = 0.9
     ref["pos"][0, 0, 2] = 0.9
-    terms, flags, lost = _outcome_compiled(sim, ref, pts, np.zeros(1, np.int64), np.array([3]), RewardConfig(),
-                                           TerminationConfig())
+    terms, flags, lost = _outcome_compiled(
+        sim, ref, pts, np.zeros(1, np.int64), np.array([3]), RewardConfig(), TerminationConfig()
+    )
     np.testing.assert_allclose(terms, 1.0, atol=1e-7)  # arccos near 1 loses ~1e-8 rad
     assert not flags.any() and lost[0] == 0
     sim["pos"][0, 0, 2] = 0.2  # pelvis below 0.3 m; moved 0.7 m / 4 bodies = 0.175 m mean error
-    terms, flags, _ = _outcome_compiled(sim, ref, pts, np.zeros(1, np.int64), np.zeros(1, np.int64), RewardConfig(),
-                                        TerminationConfig())
+    terms, flags, _ = _outcome_compiled(
+        sim, ref, pts, np.zeros(1, np.int64), np.zeros(1, np.int64), RewardConfig(), TerminationConfig()
+    )
     assert flags[0].tolist() == [True, False, False, False, False]
     assert terms[0, 0] == pytest.approx(np.exp(-30.0 * 0.49 / 4), rel=1e-6)
 

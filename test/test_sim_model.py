@@ -49,8 +49,9 @@ def test_masses(full, body, seq):
 
 
 def test_object_mass_override_and_contact_options(seq):
-    hoi = build_model_for(seq, SimConfig(preset="body", object_mass_kg=2.5, contact_cone="elliptic", impratio=10.0,
-                                         noslip_iterations=4))
+    hoi = build_model_for(
+        seq, SimConfig(preset="body", object_mass_kg=2.5, contact_cone="elliptic", impratio=10.0, noslip_iterations=4)
+    )
     assert hoi.obj_mass_kg == pytest.approx(2.5, rel=1e-6)  # instead of boxmedium's 1.5 kg
     m = hoi.model
     assert (m.opt.cone, m.opt.impratio, m.opt.noslip_iterations) == (1, 10.0, 4)  # 1 = mjCONE_ELLIPTIC
@@ -66,9 +67,17 @@ def test_actuators_follow_qpos_order_with_group_gains(full):
     m = full.model
     for i in range(m.nu):
         assert m.jnt_qposadr[m.actuator_trnid[i, 0]] == 7 + i
-    expect = {"left_hip": (800, 80), "right_knee": (800, 80), "left_foot": (500, 50), "spine2": (1000, 100),
-              "head": (500, 50), "left_collar": (500, 50), "right_elbow": (500, 50), "left_wrist": (300, 30),
-              "right_thumb3": (100, 10)}
+    expect = {
+        "left_hip": (800, 80),
+        "right_knee": (800, 80),
+        "left_foot": (500, 50),
+        "spine2": (1000, 100),
+        "head": (500, 50),
+        "left_collar": (500, 50),
+        "right_elbow": (500, 50),
+        "left_wrist": (300, 30),
+        "right_thumb3": (100, 10),
+    }
     for name, (kp, kd) in expect.items():
         a = m.actuator(f"{name}_b")
         assert a.gainprm[0] == kp and a.biasprm[1] == -kp and a.biasprm[2] == -kd, name

@@ -65,7 +65,9 @@ def test_d_points_to_the_object_surface():
 
 
 def test_hand_contact_markers():
-    held = Reference.from_sequence(holding := holding_box_sequence(8), build_model_for(holding, SimConfig(preset="body")))
+    held = Reference.from_sequence(
+        holding := holding_box_sequence(8), build_model_for(holding, SimConfig(preset="body"))
+    )
     assert held.c.min() == 1.0 and held.hand_dist.max() < 0.03
     far = standing_box_sequence(4)
     ref = Reference.from_sequence(far, build_model_for(far, SimConfig(preset="body")))
@@ -140,4 +142,3 @@ def test_sequence_validation_errors_name_the_key():
     seq.human.pose_aa[2, 3, 0] = np.nan
     with pytest.raises(InputError, match="pose_aa"):
         Reference.from_sequence(seq, hoi)
-

@@ -111,11 +111,30 @@ def test_interaction_rule():
     np.testing.assert_allclose(w[0], [100 / 101, 1 / 101])
     np.testing.assert_allclose(den, 3 / 101)
     np.testing.assert_array_equal(termination.interaction_ratio(d, d_ref, 0.01, 0.1, w, den), ratio)
-    flags = termination.evaluate(TC, np.ones(3), np.zeros((3, 1, 3)), np.zeros((3, 1, 3)), np.zeros((3, 1, 3)),
-                                 np.zeros((3, 1, 3)), d, d_ref, np.zeros(3))
+    flags = termination.evaluate(
+        TC,
+        np.ones(3),
+        np.zeros((3, 1, 3)),
+        np.zeros((3, 1, 3)),
+        np.zeros((3, 1, 3)),
+        np.zeros((3, 1, 3)),
+        d,
+        d_ref,
+        np.zeros(3),
+    )
     np.testing.assert_array_equal(flags["interaction"], [False, True, False])
-    flags = termination.evaluate(TC, np.ones(3), np.zeros((3, 1, 3)), np.zeros((3, 1, 3)), np.zeros((3, 1, 3)),
-                                 np.zeros((3, 1, 3)), d, d_ref, np.zeros(3), d_ref_terms=(w, den))
+    flags = termination.evaluate(
+        TC,
+        np.ones(3),
+        np.zeros((3, 1, 3)),
+        np.zeros((3, 1, 3)),
+        np.zeros((3, 1, 3)),
+        np.zeros((3, 1, 3)),
+        d,
+        d_ref,
+        np.zeros(3),
+        d_ref_terms=(w, den),
+    )
     np.testing.assert_array_equal(flags["interaction"], [False, True, False])
 
 
@@ -125,19 +144,38 @@ def test_contact_loss_counter_and_rule():
     for _ in range(11):
         lost = termination.update_contact_loss(lost, np.zeros((2, 2)), c_ref)
     np.testing.assert_array_equal(lost, [11, 0])  # only world 0 misses a reference contact
-    flags = termination.evaluate(TC, np.ones(2), np.zeros((2, 1, 3)), np.zeros((2, 1, 3)), np.zeros((2, 1, 3)),
-                                 np.zeros((2, 1, 3)), np.ones((2, 1, 3)), np.ones((2, 1, 3)), lost)
+    flags = termination.evaluate(
+        TC,
+        np.ones(2),
+        np.zeros((2, 1, 3)),
+        np.zeros((2, 1, 3)),
+        np.zeros((2, 1, 3)),
+        np.zeros((2, 1, 3)),
+        np.ones((2, 1, 3)),
+        np.ones((2, 1, 3)),
+        lost,
+    )
     np.testing.assert_array_equal(flags["contact_loss"], [True, False])
     lost = termination.update_contact_loss(lost, np.array([[1.0, 0.0], [0.0, 0.0]]), c_ref)
     np.testing.assert_array_equal(lost, [0, 0])  # contact back: the count restarts
-    at_ten = termination.evaluate(TC, np.ones(1), np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), np.zeros((1, 1, 3)),
-                                  np.zeros((1, 1, 3)), np.ones((1, 1, 3)), np.ones((1, 1, 3)), np.array([10]))
+    at_ten = termination.evaluate(
+        TC,
+        np.ones(1),
+        np.zeros((1, 1, 3)),
+        np.zeros((1, 1, 3)),
+        np.zeros((1, 1, 3)),
+        np.zeros((1, 1, 3)),
+        np.ones((1, 1, 3)),
+        np.ones((1, 1, 3)),
+        np.array([10]),
+    )
     assert not at_ten["contact_loss"][0]  # > 10 consecutive steps, not >= 10
 
 
 def test_rules_can_be_switched_off():
-    off = TerminationConfig(root_height=False, body_error=False, object_error=False, interaction=False,
-                            contact_loss=False)
+    off = TerminationConfig(
+        root_height=False, body_error=False, object_error=False, interaction=False, contact_loss=False
+    )
     far = np.full((1, 2, 3), 5.0)
     flags = termination.evaluate(off, np.zeros(1), far, -far, far, -far, far, -far, np.array([99]))
     assert set(flags) == set(termination.RULES) and not any(f[0] for f in flags.values())

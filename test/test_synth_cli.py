@@ -25,21 +25,37 @@ def test_writes_gt_and_noisy_in_the_project_format(tmp_path, capsys):
 
 def test_noise_yaml_is_applied(tmp_path):
     cfg = tmp_path / "noise.yaml"
-    keys = ["joint_rot_std_rad", "finger_rot_std_rad", "global_orient_std_rad", "root_jitter_m", "depth_drift_m",
-            "obj_depth_drift_m", "obj_trans_jitter_m", "obj_rot_jitter_rad", "occlusion_rate_hz", "hand_offset_m",
-            "floor_offset_m", "dropout_rate"]
+    keys = [
+        "joint_rot_std_rad",
+        "finger_rot_std_rad",
+        "global_orient_std_rad",
+        "root_jitter_m",
+        "depth_drift_m",
+        "obj_depth_drift_m",
+        "obj_trans_jitter_m",
+        "obj_rot_jitter_rad",
+        "occlusion_rate_hz",
+        "hand_offset_m",
+        "floor_offset_m",
+        "dropout_rate",
+    ]
     cfg.write_text("/synth:\n  ros__parameters:\n    noise:\n" + "".join(f"      {k}: 0.0\n" for k in keys))
-    assert main(["synth", "--kind", "sit_stool", "--seed", "0", "--out", str(tmp_path / "o"),
-                 "--noise-config", str(cfg)]) == 0
+    assert (
+        main(["synth", "--kind", "sit_stool", "--seed", "0", "--out", str(tmp_path / "o"), "--noise-config", str(cfg)])
+        == 0
+    )
     gt, noisy = load_sequence(tmp_path / "o" / "gt.npz"), load_sequence(tmp_path / "o" / "noisy.npz")
     assert np.array_equal(gt.human.pose_aa, noisy.human.pose_aa) and np.array_equal(gt.obj.trans_m, noisy.obj.trans_m)
 
 
-@pytest.mark.parametrize("argv, needle", [
-    (["synth", "--kind", "juggle", "--out", "X"], "unknown kind 'juggle'"),
-    (["synth", "--out", "X"], "--kind"),
-    (["synth", "--kind", "lift_box"], "--out"),
-])
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["synth", "--kind", "juggle", "--out", "X"], "unknown kind 'juggle'"),
+        (["synth", "--out", "X"], "--kind"),
+        (["synth", "--kind", "lift_box"], "--out"),
+    ],
+)
 def test_bad_arguments_exit_2_with_one_line(argv, needle, tmp_path, capsys):
     argv = [str(tmp_path / a) if a == "X" else a for a in argv]
     assert main(argv) == 2

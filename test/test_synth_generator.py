@@ -78,8 +78,10 @@ def test_object_rests_on_the_floor_when_not_held(kind):
         lowest = seq.obj.vertices()[..., 2].min(axis=1)
         free = ~_mask(seq.meta["hold_segments"], seq.num_frames)
         support = _mask(seq.meta["support_segments"], seq.num_frames)
-        assert np.array_equal(support | _mask(seq.meta["hold_segments"], seq.num_frames),
-                              np.ones(seq.num_frames, bool)) or kind == "push_box"
+        assert (
+            np.array_equal(support | _mask(seq.meta["hold_segments"], seq.num_frames), np.ones(seq.num_frames, bool))
+            or kind == "push_box"
+        )
         for m in (free, support):
             if m.any():
                 assert np.abs(lowest[m]).max() < 0.005  # touching the floor, at most 5 mm into it

@@ -99,8 +99,9 @@ def test_squat_pickup_stands_in_place_squats_deeply_heels_down_and_ends_holding(
         assert not hold[0] and hold[-1]  # from the floor into the hands, held to the end
         lowest = seq.obj.vertices()[..., 2].min(axis=1)
         assert abs(lowest[0]) < 0.005 and lowest[-1] > 0.4
-        heading = np.arctan2(pos[-1, 2, 1] - pos[-1, 1, 1], pos[-1, 2, 0] - pos[-1, 1, 0]) \
-            - np.arctan2(pos[0, 2, 1] - pos[0, 1, 1], pos[0, 2, 0] - pos[0, 1, 0])
+        heading = np.arctan2(pos[-1, 2, 1] - pos[-1, 1, 1], pos[-1, 2, 0] - pos[-1, 1, 0]) - np.arctan2(
+            pos[0, 2, 1] - pos[0, 1, 1], pos[0, 2, 0] - pos[0, 1, 0]
+        )
         assert 0.15 < abs(np.angle(np.exp(1j * heading))) < 0.55  # the hips twist by 0.2-0.5 rad
 
 
@@ -211,8 +212,11 @@ def test_noisy_files_load_through_the_normal_loaders(kind, fmt, tmp_path):
     from repho_ros.formats import load_any
 
     assert main(["synth", "--kind", kind, "--seed", "1", "--out", str(tmp_path), "--format", fmt]) == 0
-    path = tmp_path / "noisy.npz" if fmt == "repho" else next((tmp_path / "noisy").rglob("*.pkl" if fmt == "vistracker"
-                                                                                           else "smpl_fit_all.npz"))
+    path = (
+        tmp_path / "noisy.npz"
+        if fmt == "repho"
+        else next((tmp_path / "noisy").rglob("*.pkl" if fmt == "vistracker" else "smpl_fit_all.npz"))
+    )
     noisy = load_any(path if fmt != "behave" else path.parent)
     gt = seq_of(kind, 1)
     assert noisy.obj.name == gt.obj.name and noisy.num_frames == gt.num_frames

@@ -88,8 +88,9 @@ def test_depth_drift_moves_along_the_camera_rays():
 
 def test_joint_jitter_is_temporally_correlated_and_of_the_set_size():
     noisy = apply_noise(gt(), only(joint_rot_std_rad=0.05, rot_cutoff_hz=2.0), 5)
-    err = rotation_angle_between(axis_angle_to_matrix(gt().human.pose_aa[:, 1:22]),
-                                 axis_angle_to_matrix(noisy.human.pose_aa[:, 1:22]))
+    err = rotation_angle_between(
+        axis_angle_to_matrix(gt().human.pose_aa[:, 1:22]), axis_angle_to_matrix(noisy.human.pose_aa[:, 1:22])
+    )
     assert 0.02 < np.sqrt(np.mean(err**2)) < 0.1
     e = err - err.mean(axis=0)
     lag1 = np.sum(e[1:] * e[:-1]) / np.sum(e * e)
@@ -109,8 +110,9 @@ def test_root_and_object_jitter_change_only_their_targets():
 
 
 def test_occlusion_freeze_holds_the_object_then_recovers():
-    cfg = only(occlusion_rate_hz=0.5, occlusion_freeze_prob=1.0, occlusion_duration_s=(0.5, 0.5),
-               occlusion_recover_s=0.2)
+    cfg = only(
+        occlusion_rate_hz=0.5, occlusion_freeze_prob=1.0, occlusion_duration_s=(0.5, 0.5), occlusion_recover_s=0.2
+    )
     noisy = apply_noise(gt(), cfg, 11)
     segs = noisy.meta["occlusions"]
     assert segs and all(s["mode"] == "freeze" for s in segs)
@@ -120,14 +122,15 @@ def test_occlusion_freeze_holds_the_object_then_recovers():
     assert np.allclose(noisy.obj.rot[a:b], gt().obj.rot[a])
     untouched = np.ones(noisy.num_frames, bool)  # 0.2 s (6 frames) after an occlusion: tracking again
     for seg in segs:
-        untouched[seg["start"]:seg["stop"] + 6] = False
+        untouched[seg["start"] : seg["stop"] + 6] = False
     assert untouched.sum() > 30
     assert np.allclose(noisy.obj.trans_m[untouched], gt().obj.trans_m[untouched])
 
 
 def test_occlusion_drift_moves_the_object_away():
-    cfg = only(occlusion_rate_hz=0.5, occlusion_freeze_prob=0.0, occlusion_duration_s=(0.6, 0.6),
-               occlusion_drift_mps=0.3)
+    cfg = only(
+        occlusion_rate_hz=0.5, occlusion_freeze_prob=0.0, occlusion_duration_s=(0.6, 0.6), occlusion_drift_mps=0.3
+    )
     noisy = apply_noise(gt(), cfg, 0)
     segs = sorted(noisy.meta["occlusions"], key=lambda s: s["start"])
     a, b = segs[0]["start"], segs[0]["stop"]
@@ -152,7 +155,7 @@ def test_hand_offsets_only_where_the_hands_touch():
     d = np.linalg.norm(noisy.obj.trans_m - gt().obj.trans_m, axis=1)
     a, b = gt().meta["hold_segments"][0]
     assert np.allclose(d[:5], 0.0, atol=1e-9)  # standing apart at the start
-    assert d[a + 10:b - 10].max() > 0.005
+    assert d[a + 10 : b - 10].max() > 0.005
 
 
 def test_a_sequence_without_a_camera_gets_one(box_sequence):
@@ -197,8 +200,9 @@ def test_arm_miss_moves_each_touching_hand_out_along_the_surface_normal_by_the_s
 
 
 def test_held_object_depth_drift_is_scaled_by_the_touch_factor():
-    full, half, none = (apply_noise(gt(), only(obj_depth_drift_m=0.1, obj_depth_touch_factor=f), 4)
-                        for f in (1.0, 0.5, 0.0))
+    full, half, none = (
+        apply_noise(gt(), only(obj_depth_drift_m=0.1, obj_depth_touch_factor=f), 4) for f in (1.0, 0.5, 0.0)
+    )
     off = [s.obj.trans_m - gt().obj.trans_m for s in (full, half, none)]
     held = _held_both_hands()
     assert np.abs(off[0][held]).max() > 0.01

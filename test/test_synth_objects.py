@@ -5,15 +5,33 @@ import pytest
 import trimesh
 
 from repho_ros.errors import InputError
-from repho_ros.synth.objects import (BEHAVE_OBJECT_NAMES, INTERCAP_OBJECT_NAMES, KNOWN_OBJECT_NAMES, OBJECT_NAMES,
-                                     Part, make_object, template, template_sdf, union_of_boxes_mesh)
+from repho_ros.synth.objects import (
+    BEHAVE_OBJECT_NAMES,
+    INTERCAP_OBJECT_NAMES,
+    KNOWN_OBJECT_NAMES,
+    OBJECT_NAMES,
+    Part,
+    make_object,
+    template,
+    template_sdf,
+    union_of_boxes_mesh,
+)
 
 
 def test_names_cover_behave_and_intercap():
     assert len(BEHAVE_OBJECT_NAMES) == 20 and len(INTERCAP_OBJECT_NAMES) == 10
     assert len(KNOWN_OBJECT_NAMES) == 27  # suitcase, toolbox and stool are in both
-    for name in ("boxsmall", "boxmedium", "boxlarge", "boxlong", "boxtiny", "stool", "basketball", "yogaball",
-                 "suitcase"):
+    for name in (
+        "boxsmall",
+        "boxmedium",
+        "boxlarge",
+        "boxlong",
+        "boxtiny",
+        "stool",
+        "basketball",
+        "yogaball",
+        "suitcase",
+    ):
         assert name in OBJECT_NAMES
     assert set(OBJECT_NAMES) <= set(KNOWN_OBJECT_NAMES)
 

@@ -25,8 +25,10 @@ def seq():
 
 
 def _weights(refiner):
-    return {n: {k: v.clone() for k, v in refiner._alg_by_name(n).get_policy().state_dict().items()}
-            for n in refiner._policy_names()}
+    return {
+        n: {k: v.clone() for k, v in refiner._alg_by_name(n).get_policy().state_dict().items()}
+        for n in refiner._policy_names()
+    }
 
 
 def test_iteration_collects_the_configured_samples_and_reports_to_the_buffer(seq):
@@ -61,13 +63,19 @@ def test_ablation_switches_change_what_is_trained(seq):
 def test_ablation_rows_do_not_depend_on_the_preset(tmp_path):
     """A row sets all three switches; 'preset' keeps the preset's own (here a forward-only one)."""
     path = tmp_path / "refine.yaml"
-    path.write_text("fwd:\n  refine:\n    dual: 'off'\n    buffer: {adaptive_sampling: false, kinematic_updates: 'off'}\n")
+    path.write_text(
+        "fwd:\n  refine:\n    dual: 'off'\n    buffer: {adaptive_sampling: false, kinematic_updates: 'off'}\n"
+    )
     own, _ = load_refine_config("fwd", str(path))
     assert (own.dual, own.buffer.adaptive_sampling, own.buffer.kinematic_updates) == ("off", False, "off")
     full, _ = load_refine_config("fwd", str(path), ablation="full")
     assert (full.dual, full.buffer.adaptive_sampling, full.buffer.kinematic_updates) == ("two", True, "init_target")
     init_only, _ = load_refine_config("fwd", str(path), ablation="dual_init_only")
-    assert (init_only.dual, init_only.buffer.adaptive_sampling, init_only.buffer.kinematic_updates) == ("two", True, "init")
+    assert (init_only.dual, init_only.buffer.adaptive_sampling, init_only.buffer.kinematic_updates) == (
+        "two",
+        True,
+        "init",
+    )
     with pytest.raises(InputError, match="unknown ablation"):
         load_refine_config("fwd", str(path), ablation="fastest")
 
@@ -166,6 +174,7 @@ def test_best_evaluated_policy_is_kept_checkpointed_and_used(seq, tmp_path):
         return seq.copy(), {"SR-F": float(seen[-1]), "valid_fraction": 1.0}
 
     import repho_ros.train.refiner as refiner_mod
+
     real = refiner_mod.assemble_refined
     refiner_mod.assemble_refined = fake_assemble
     try:
@@ -193,9 +202,20 @@ def test_evaluation_names_the_rule_that_ended_it(seq):
     assert ev["frames"] == 2 and ev["last_frame"] == 1  # the start state and the one failed step
     from repho_ros.cli.refine import format_progress
 
-    line = format_progress({"iteration": 3, "samples": 100, "samples_per_s": 10.0, "mean_rollout_len": 1.0,
-                            "eval_sr_f": 0.0, "evaluated": 1, "eval_last_frame": 1, "eval_failed_by": "root_height",
-                            "coverage": 0.0, "eta_s": 5.0})
+    line = format_progress(
+        {
+            "iteration": 3,
+            "samples": 100,
+            "samples_per_s": 10.0,
+            "mean_rollout_len": 1.0,
+            "eval_sr_f": 0.0,
+            "evaluated": 1,
+            "eval_last_frame": 1,
+            "eval_failed_by": "root_height",
+            "coverage": 0.0,
+            "eta_s": 5.0,
+        }
+    )
     assert "(ends f1 root_height)" in line
 
 
@@ -238,8 +258,9 @@ def test_actor_average_is_the_hand_computed_moving_average():
 
 
 def test_averaged_actor_is_evaluated_snapshotted_and_resumed(seq, tmp_path):
-    cfg, env_cfg = _cfgs(max_samples=4 * 64, eval_interval_iterations=1, average_decay=0.5,
-                         checkpoint_interval_iterations=2)
+    cfg, env_cfg = _cfgs(
+        max_samples=4 * 64, eval_interval_iterations=1, average_decay=0.5, checkpoint_interval_iterations=2
+    )
     r = Refiner(seq, cfg, env_cfg, seed=0)
     w0 = _weights(r)["forward"]
     r.iterate()
@@ -258,8 +279,9 @@ def test_averaged_actor_is_evaluated_snapshotted_and_resumed(seq, tmp_path):
     # resume: the average travels with the checkpoint, and a resumed run ends with the same one
     full = Refiner(seq, cfg, env_cfg, seed=0)
     full.run(checkpoint_path=tmp_path / "full.pt")
-    half_cfg, _ = _cfgs(max_samples=2 * 64, eval_interval_iterations=1, average_decay=0.5,
-                        checkpoint_interval_iterations=2)
+    half_cfg, _ = _cfgs(
+        max_samples=2 * 64, eval_interval_iterations=1, average_decay=0.5, checkpoint_interval_iterations=2
+    )
     Refiner(seq, half_cfg, env_cfg, seed=0).run(checkpoint_path=tmp_path / "half.pt")
     resumed = Refiner(seq, cfg, env_cfg, seed=0)
     resumed.load_state(tmp_path / "half.pt")

@@ -49,7 +49,7 @@ def test_states_are_scored_against_the_original_input(seq):
     shifted[:, 0] += 0.03  # pelvis (so every body) 3 cm along x
     shifted[:, r.hoi_model.obj_qpos.start] += 0.03  # the object 3 cm along x
     # exp(-(30 * 0.03^2 + 5 * 0.03^2)): the reward's body and object position coefficients, no rotation error
-    assert r.fidelity(frames, shifted) == pytest.approx(np.exp(-35 * 0.03 ** 2), abs=1e-6)
+    assert r.fidelity(frames, shifted) == pytest.approx(np.exp(-35 * 0.03**2), abs=1e-6)
     assert r.fidelity(frames, base.qpos[frames]) == pytest.approx(1.0)
     r.iterate()
     records = r.take_reports()
@@ -111,10 +111,15 @@ def test_failing_split_gives_the_failing_direction_more_samples():
         for d in collection_schedule(cfg, ("forward", "backward"), fail, done):
             done[d] += cfg.num_envs * cfg.num_steps_per_env
     assert done["forward"] / sum(done.values()) == pytest.approx(0.9 / 1.15, abs=0.01)
-    equal = collection_schedule(cfg, ("forward", "backward"), {"forward": 0.0, "backward": 0.0}, {"forward": 0, "backward": 0})
+    equal = collection_schedule(
+        cfg, ("forward", "backward"), {"forward": 0.0, "backward": 0.0}, {"forward": 0, "backward": 0}
+    )
     assert equal == ["forward", "backward"]
     cfg.direction_split = "halves"
-    assert collection_schedule(cfg, ("forward", "backward"), fail, {"forward": 10 ** 6, "backward": 0}) == ["forward", "backward"]
+    assert collection_schedule(cfg, ("forward", "backward"), fail, {"forward": 10**6, "backward": 0}) == [
+        "forward",
+        "backward",
+    ]
 
 
 def test_failing_split_runs_and_counts_samples_per_direction(seq):

@@ -14,9 +14,16 @@ from repho_ros.errors import InputError
 from repho_ros.formats import load_any
 from repho_ros.formats.checks import FormatWarning
 from repho_ros.formats.world_frame import estimate_world_frame
-from repho_ros.formats.world_override import (WorldOverride, load_extrinsics, override_from_values, parse_up)
-from test.independent_corpus import (KINDS, evaluate_clip, lowest_foot_z, make_clip, random_camera, sole_points,
-                                     write_corpus)
+from repho_ros.formats.world_override import WorldOverride, load_extrinsics, override_from_values, parse_up
+from test.independent_corpus import (
+    KINDS,
+    evaluate_clip,
+    lowest_foot_z,
+    make_clip,
+    random_camera,
+    sole_points,
+    write_corpus,
+)
 
 SAMPLE = 8  # clips 0..7 of seed 0: every kind, BEHAVE folders and VisTracker pickles
 
@@ -66,8 +73,11 @@ def test_the_simulated_reference_starts_where_the_loaded_sequence_does(corpus):
     mujoco.mj_kinematics(m, d)
     feet = {int(hoi.body_ids[j]) for j in (7, 8, 10, 11)}
     signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
-    low = min(float((d.geom_xpos[g] + (signs * m.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T)[:, 2].min())
-              for g in range(m.ngeom) if m.geom_bodyid[g] in feet and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX)
+    low = min(
+        float((d.geom_xpos[g] + (signs * m.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T)[:, 2].min())
+        for g in range(m.ngeom)
+        if m.geom_bodyid[g] in feet and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+    )
     first = int(np.flatnonzero(seq.valid)[0])
     assert first == 0
     assert abs(low - lowest_foot_z(seq, 0)) < 1e-6
@@ -162,9 +172,12 @@ def test_extrinsics_file_gives_the_true_world(corpus, tmp_path, world):
     data = {"rotation": world_from_cam[:3, :3].reshape(-1).tolist(), "translation": world_from_cam[:3, 3].tolist()}
     if world == "behave_y_down":  # a y-down world with the floor at y = 1.5 (the calibration's own frame)
         swap = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # z-up world -> y-down world
-        data = {"rotation": (swap @ world_from_cam[:3, :3]).tolist(),
-                "translation": (swap @ world_from_cam[:3, 3] + [0, 1.5, 0]).tolist(), "up": [0, -1, 0],
-                "floor_m": -1.5}
+        data = {
+            "rotation": (swap @ world_from_cam[:3, :3]).tolist(),
+            "translation": (swap @ world_from_cam[:3, 3] + [0, 1.5, 0]).tolist(),
+            "up": [0, -1, 0],
+            "floor_m": -1.5,
+        }
     path = tmp_path / "config.json"
     path.write_text(json.dumps(data))
     seq = load_any(rec["noisy"], world_override=load_extrinsics(path))

@@ -10,5 +10,16 @@ from repho_ros.batch.manifest import Manifest, OutputLock
 from repho_ros.batch.runner import BatchOptions, run_batch
 from repho_ros.batch.task import RefineSettings, refine_task
 
-__all__ = ["BatchOptions", "Manifest", "OutputLock", "RefineSettings", "SequenceInput", "discover",
-           "ground_truth_index", "load_unit", "match_ground_truth", "refine_task", "run_batch"]
+__all__ = [
+    "BatchOptions",
+    "Manifest",
+    "OutputLock",
+    "RefineSettings",
+    "SequenceInput",
+    "discover",
+    "ground_truth_index",
+    "load_unit",
+    "match_ground_truth",
+    "refine_task",
+    "run_batch",
+]

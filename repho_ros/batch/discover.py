@@ -147,15 +147,21 @@ def discover(inputs: list[str | os.PathLike]) -> list[SequenceInput]:
             before = len(found)
             _walk(p, None, found)
             if len(found) == before:
-                raise InputError(p, f"folder holds no sequences (searched for {', '.join(SEQUENCE_SUFFIXES)} "
-                                    "files and BEHAVE sequence folders)")
+                raise InputError(
+                    p,
+                    f"folder holds no sequences (searched for {', '.join(SEQUENCE_SUFFIXES)} "
+                    "files and BEHAVE sequence folders)",
+                )
         else:
             found.append(describe_file(p))
     seen: dict[str, SequenceInput] = {}
     for unit in found:
         if unit.name in seen and Path(seen[unit.name].path).resolve() != Path(unit.path).resolve():
-            raise InputError(unit.path, f"sequence name {unit.name!r} is also the name of {seen[unit.name].path}; "
-                                        "every sequence of a batch needs its own name")
+            raise InputError(
+                unit.path,
+                f"sequence name {unit.name!r} is also the name of {seen[unit.name].path}; "
+                "every sequence of a batch needs its own name",
+            )
         seen.setdefault(unit.name, unit)
     return list(seen.values())
 
@@ -172,8 +178,10 @@ def load_unit(unit: SequenceInput, world_override=None):
             names = _bag_names(Path(unit.path))
             if not names:
                 read_sequences(unit.path)  # raises the reader's own error line
-            raise InputError(unit.path, f"no input sequence: namespaces {sorted(names)} (expected "
-                                        f"{BAG_INPUT_NAMESPACE} or exactly one other)")
+            raise InputError(
+                unit.path,
+                f"no input sequence: namespaces {sorted(names)} (expected {BAG_INPUT_NAMESPACE} or exactly one other)",
+            )
         return read_sequences(unit.path, [unit.namespace])[unit.namespace]
     from repho_ros.formats import load_any
 

@@ -51,14 +51,25 @@ class Manifest:
             if data.get("settings") != self.settings:
                 old = data.get("settings") or {}
                 diff = ", ".join(f"{k} {old.get(k)!r} -> {v!r}" for k, v in self.settings.items() if old.get(k) != v)
-                raise InputError(self.path, f"written with other settings ({diff}); use another --out "
-                                            "or the same settings")
+                raise InputError(
+                    self.path, f"written with other settings ({diff}); use another --out or the same settings"
+                )
             self.sequences = dict(data.get("sequences") or {})
 
     def add(self, name: str, source: str, kind: str) -> dict:
         """The entry of ``name`` (a new ``pending`` one if the manifest does not have it yet)."""
-        entry = self.sequences.setdefault(name, {"state": "pending", "source": source, "kind": kind, "error": None,
-                                                 "attempts": 0, "wall_s": None, "result": None})
+        entry = self.sequences.setdefault(
+            name,
+            {
+                "state": "pending",
+                "source": source,
+                "kind": kind,
+                "error": None,
+                "attempts": 0,
+                "wall_s": None,
+                "result": None,
+            },
+        )
         entry["source"], entry["kind"] = source, kind
         return entry
 
@@ -70,8 +81,11 @@ class Manifest:
         self.save()
 
     def save(self) -> Path:
-        return write_atomic(self.path, json.dumps({"format": MANIFEST_FORMAT, "settings": self.settings,
-                                                    "sequences": self.sequences}, indent=2) + "\n")
+        return write_atomic(
+            self.path,
+            json.dumps({"format": MANIFEST_FORMAT, "settings": self.settings, "sequences": self.sequences}, indent=2)
+            + "\n",
+        )
 
     def counts(self) -> dict[str, int]:
         return {s: sum(e["state"] == s for e in self.sequences.values()) for s in STATES}

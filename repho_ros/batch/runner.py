@@ -76,8 +76,9 @@ def error_line(exc: BaseException) -> str:
         exc = exc.cause
     if isinstance(exc, RephoError):
         text = str(exc)
-    elif isinstance(exc, (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError,
-                          ray.exceptions.LocalRayletDiedError)):
+    elif isinstance(
+        exc, (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError, ray.exceptions.LocalRayletDiedError)
+    ):
         text = f"the worker process died ({exc.__class__.__name__}) on every attempt"
     else:
         text = f"{exc.__class__.__name__}: {exc}"
@@ -109,8 +110,9 @@ class Progress:
             per_seq = sum(e + r for e, r in own) / len(own)
         else:
             return float("nan")
-        left = pending * per_seq + sum(r if r is not None and r == r else max(per_seq - e, 0.1 * per_seq)
-                                       for e, r in running)
+        left = pending * per_seq + sum(
+            r if r is not None and r == r else max(per_seq - e, 0.1 * per_seq) for e, r in running
+        )
         return left / min(self.workers, max(1, pending + len(running)))
 
     def line(self, counts: dict, running: list[tuple[float, float | None]]) -> None:
@@ -118,9 +120,11 @@ class Progress:
         width = 20
         fill = int(width * finished / max(self.total, 1))
         eta = self.eta_s(counts["pending"], running) if counts["pending"] or running else 0.0
-        self.echo(f"batch [{'#' * fill}{'.' * (width - fill)}] {finished}/{self.total}: {counts['done']} done, "
-                  f"{counts['failed']} failed, {counts['running']} running, {counts['pending']} pending | "
-                  f"{_fmt_s(time.monotonic() - self.start)} elapsed | ETA {_fmt_s(eta)}")
+        self.echo(
+            f"batch [{'#' * fill}{'.' * (width - fill)}] {finished}/{self.total}: {counts['done']} done, "
+            f"{counts['failed']} failed, {counts['running']} running, {counts['pending']} pending | "
+            f"{_fmt_s(time.monotonic() - self.start)} elapsed | ETA {_fmt_s(eta)}"
+        )
         self.last_line = time.monotonic()
 
 
@@ -135,8 +139,12 @@ def check_reachable(address: str, timeout_s: float = 5.0) -> None:
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
     except OSError as exc:
-        raise InputError(address, f"no Ray cluster answers there ({exc.__class__.__name__}: {exc}); start one with "
-                                  "`ray start --head` or leave --address out to run locally", "--address") from None
+        raise InputError(
+            address,
+            f"no Ray cluster answers there ({exc.__class__.__name__}: {exc}); start one with "
+            "`ray start --head` or leave --address out to run locally",
+            "--address",
+        ) from None
 
 
 def start_ray(address: str | None, num_cpus: int) -> bool:
@@ -154,12 +162,21 @@ def start_ray(address: str | None, num_cpus: int) -> bool:
         try:
             ray.init(address=address, **common)
         except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise InputError(address, f"cannot join the Ray cluster ({exc.__class__.__name__}: "
-                                      f"{str(exc).strip().splitlines()[0] if str(exc).strip() else ''})",
-                             "--address") from None
+            raise InputError(
+                address,
+                f"cannot join the Ray cluster ({exc.__class__.__name__}: "
+                f"{str(exc).strip().splitlines()[0] if str(exc).strip() else ''})",
+                "--address",
+            ) from None
         return True
-    ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, _node_ip_address="127.0.0.1",
-             object_store_memory=LOCAL_OBJECT_STORE_BYTES, **common)
+    ray.init(
+        address="local",
+        num_cpus=num_cpus,
+        include_dashboard=False,
+        _node_ip_address="127.0.0.1",
+        object_store_memory=LOCAL_OBJECT_STORE_BYTES,
+        **common,
+    )
     return True
 
 
@@ -178,8 +195,9 @@ def _finished(out_dir: Path, name: str, entry: dict) -> bool:
 def _gt_unit_for(unit: SequenceInput, index: dict) -> SequenceInput | None:
     """The ground truth matched to ``unit`` by name, unless it is the input itself."""
     gt_unit = match_ground_truth(unit.name, index)
-    if gt_unit is None or (Path(gt_unit.path).resolve() == Path(unit.path).resolve()
-                           and gt_unit.namespace == unit.namespace):
+    if gt_unit is None or (
+        Path(gt_unit.path).resolve() == Path(unit.path).resolve() and gt_unit.namespace == unit.namespace
+    ):
         return None
     return gt_unit
 
@@ -209,8 +227,10 @@ def _save_outputs(seq_dir: Path, out: dict, gt_unit: SequenceInput | None) -> No
 
     save_sequence(out["refined"], seq_dir / REFINED_NAME)
     if out["metrics"] is not None:
-        write_atomic(seq_dir / METRICS_NAME, json.dumps({"ground_truth": gt_unit.path if gt_unit else None,
-                                                         "totals": out["metrics"]}, indent=2) + "\n")
+        write_atomic(
+            seq_dir / METRICS_NAME,
+            json.dumps({"ground_truth": gt_unit.path if gt_unit else None, "totals": out["metrics"]}, indent=2) + "\n",
+        )
 
 
 def _metrics_of(out_dir: Path, unit: SequenceInput, index: dict, echo, world_override=None) -> dict | None:
@@ -227,9 +247,11 @@ def _metrics_of(out_dir: Path, unit: SequenceInput, index: dict, echo, world_ove
         if data.get("ground_truth") == gt_unit.path:
             return data["totals"]
     echo(f"batch: evaluating {unit.name} against {gt_unit.path}")
-    totals = sequence_totals(load_unit(gt_unit, world_override), {"input": load_unit(unit, world_override),
-                                                 "refined": load_sequence(out_dir / unit.name / REFINED_NAME)},
-                             gt_source=gt_unit.path)
+    totals = sequence_totals(
+        load_unit(gt_unit, world_override),
+        {"input": load_unit(unit, world_override), "refined": load_sequence(out_dir / unit.name / REFINED_NAME)},
+        gt_source=gt_unit.path,
+    )
     write_atomic(path, json.dumps({"ground_truth": gt_unit.path, "totals": totals}, indent=2) + "\n")
     return totals
 
@@ -286,8 +308,9 @@ def run_batch(inputs: list[str], opts: BatchOptions, echo=None) -> int:
     return 1 if counts["failed"] else 0
 
 
-def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: Manifest, out_dir: Path,
-               gt_index: dict, echo) -> None:
+def _run_tasks(
+    todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: Manifest, out_dir: Path, gt_index: dict, echo
+) -> None:
     import ray
 
     workers = opts.workers or max(1, (os.cpu_count() or 1) // c)
@@ -312,8 +335,13 @@ def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: 
             now = time.monotonic()
             return [(now - t0, task_eta_s(out_dir / u.name)) for u, _, t0 in running.values()]
 
-        where = f"the cluster at {opts.address}" if opts.address else \
-            "this process's Ray instance" if preinitialised else "a local Ray instance"
+        where = (
+            f"the cluster at {opts.address}"
+            if opts.address
+            else "this process's Ray instance"
+            if preinitialised
+            else "a local Ray instance"
+        )
         echo(f"batch: {workers} at a time, {c} CPU(s) each, on {where} ({cluster_cpus} CPUs)")
         while queue or running:
             while queue and len(running) < workers:
@@ -329,8 +357,9 @@ def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: 
                 seq_dir = out_dir / unit.name
                 for stale in (PROGRESS_NAME, METRICS_NAME):  # rewritten by this attempt
                     (seq_dir / stale).unlink(missing_ok=True)
-                ref = remote.options(num_cpus=c, max_retries=int(opts.retries), retry_exceptions=False,
-                                     name=f"refine {unit.name}").remote(seq, gt, opts.settings, c, str(seq_dir))
+                ref = remote.options(
+                    num_cpus=c, max_retries=int(opts.retries), retry_exceptions=False, name=f"refine {unit.name}"
+                ).remote(seq, gt, opts.settings, c, str(seq_dir))
                 running[ref] = (unit, gt_unit, time.monotonic())
                 manifest.set(unit.name, state="running", error=None, attempts=entry.get("attempts", 0) + 1)
                 progress.last_line = 0.0  # a line after this round of submissions
@@ -349,11 +378,19 @@ def _run_tasks(todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: 
                     continue
                 _save_outputs(out_dir / unit.name, out, gt_unit)
                 progress.durations.append(time.monotonic() - t0)
-                manifest.set(unit.name, state="done", error=None, wall_s=out["wall_s"], result=out["result"],
-                             resumed=out["resumed"])
+                manifest.set(
+                    unit.name,
+                    state="done",
+                    error=None,
+                    wall_s=out["wall_s"],
+                    result=out["result"],
+                    resumed=out["resumed"],
+                )
                 r = out["result"]
-                echo(f"batch: done {unit.name}: SR-B {r['SR-B']:.0f}, SR-F {r['SR-F']:.2f}, "
-                     f"{_fmt_s(out['wall_s'])}{' (resumed)' if out['resumed'] else ''}")
+                echo(
+                    f"batch: done {unit.name}: SR-B {r['SR-B']:.0f}, SR-F {r['SR-F']:.2f}, "
+                    f"{_fmt_s(out['wall_s'])}{' (resumed)' if out['resumed'] else ''}"
+                )
                 if out.get("metrics_error"):
                     echo(f"batch: {unit.name}: not evaluated: {out['metrics_error']}")
             if ready or time.monotonic() - progress.last_line >= PROGRESS_INTERVAL_S:

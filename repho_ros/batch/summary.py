@@ -32,9 +32,13 @@ def sequence_totals(gt, methods: dict, cfg: MetricsConfig | None = None, gt_sour
     cfg = cfg or MetricsConfig()
     frames = {name: compute_frame_metrics(gt, seq, cfg, gt_source, name) for name, seq in methods.items()}
     common = np.logical_and.reduce([fm.alignable for fm in frames.values()])
-    return {name: {"own": dataclasses.asdict(totals_from_frames(fm, None, cfg)),
-                   "inter": dataclasses.asdict(totals_from_frames(fm, common, cfg))}
-            for name, fm in frames.items()}
+    return {
+        name: {
+            "own": dataclasses.asdict(totals_from_frames(fm, None, cfg)),
+            "inter": dataclasses.asdict(totals_from_frames(fm, common, cfg)),
+        }
+        for name, fm in frames.items()
+    }
 
 
 def pool(per_sequence: list[dict]) -> tuple[dict[str, MetricTotals], dict[str, MetricTotals]]:
@@ -57,14 +61,18 @@ def _fmt_s(seconds: float | None) -> str:
 
 def sequence_table(sequences: dict[str, dict]) -> str:
     """Markdown table: per sequence its state, SR-B, SR-F, refined frames and wall time (error if failed)."""
-    lines = ["| Sequence | State | SR-B ↑ | SR-F ↑ | Refined frames | Wall time | Error |",
-             "|---|---|---:|---:|---:|---:|---|"]
+    lines = [
+        "| Sequence | State | SR-B ↑ | SR-F ↑ | Refined frames | Wall time | Error |",
+        "|---|---|---:|---:|---:|---:|---|",
+    ]
     for name, s in sequences.items():
         r = s.get("result") or {}
         frames = "-" if r.get("valid_fraction") is None else f"{100 * r['valid_fraction']:.0f}%"
         err = (s.get("error") or "").replace("|", "/")
-        lines.append(f"| {name} | {s['state']} | {format_value('SR-B', r.get('SR-B'))} | "
-                     f"{format_value('SR-F', r.get('SR-F'))} | {frames} | {_fmt_s(s.get('wall_s'))} | {err} |")
+        lines.append(
+            f"| {name} | {s['state']} | {format_value('SR-B', r.get('SR-B'))} | "
+            f"{format_value('SR-F', r.get('SR-F'))} | {frames} | {_fmt_s(s.get('wall_s'))} | {err} |"
+        )
     return "\n".join(lines)
 
 
@@ -78,21 +86,33 @@ def build_summary(sequences: dict[str, dict], metrics: dict[str, dict], batch_wa
     """
     done = sum(s["state"] == "done" for s in sequences.values())
     failed = sum(s["state"] == "failed" for s in sequences.values())
-    md = [f"# Batch summary\n\n{len(sequences)} sequences: {done} done, {failed} failed"
-          + (f"; this run took {_fmt_s(batch_wall_s)}" if batch_wall_s is not None else "") + ".\n",
-          sequence_table(sequences)]
-    out: dict = {"sequences": {n: {k: s.get(k) for k in ("state", "source", "error", "wall_s", "result")}
-                               for n, s in sequences.items()},
-                 "batch_wall_s": batch_wall_s, "table1": None, "table2": None}
+    md = [
+        f"# Batch summary\n\n{len(sequences)} sequences: {done} done, {failed} failed"
+        + (f"; this run took {_fmt_s(batch_wall_s)}" if batch_wall_s is not None else "")
+        + ".\n",
+        sequence_table(sequences),
+    ]
+    out: dict = {
+        "sequences": {
+            n: {k: s.get(k) for k in ("state", "source", "error", "wall_s", "result")} for n, s in sequences.items()
+        },
+        "batch_wall_s": batch_wall_s,
+        "table1": None,
+        "table2": None,
+    }
     if metrics:
         own, inter = pool(list(metrics.values()))
         table1 = [(m, own[m].result()) for m in METHODS]
         table2 = [(m, inter[m].result()) for m in METHODS]
         frames1 = ", ".join(f"{m}: {own[m].evaluated_frames}" for m in METHODS)
-        md += [f"\n## Table 1: each reconstruction on its own successful frames ({len(metrics)} sequences; "
-               f"frames {frames1})\n", markdown_table(table1, TABLE1_KEYS),
-               f"\n## Table 2: success rates; 3D metrics on the intersection of successful frames "
-               f"({inter[METHODS[0]].evaluated_frames} frames)\n", markdown_table(table2, TABLE2_KEYS)]
+        md += [
+            f"\n## Table 1: each reconstruction on its own successful frames ({len(metrics)} sequences; "
+            f"frames {frames1})\n",
+            markdown_table(table1, TABLE1_KEYS),
+            f"\n## Table 2: success rates; 3D metrics on the intersection of successful frames "
+            f"({inter[METHODS[0]].evaluated_frames} frames)\n",
+            markdown_table(table2, TABLE2_KEYS),
+        ]
         out["table1"] = json.loads(json_text(dict(table1)))
         out["table2"] = json.loads(json_text(dict(table2)))
         out["evaluated_sequences"] = sorted(metrics)
@@ -101,5 +121,7 @@ def build_summary(sequences: dict[str, dict], metrics: dict[str, dict], batch_wa
 
 def write_summary(out_dir: Path, markdown: str, data: dict) -> tuple[Path, Path]:
     """Write ``summary.md`` and ``summary.json`` (atomically) into ``out_dir``."""
-    return (write_atomic(out_dir / "summary.md", markdown),
-            write_atomic(out_dir / "summary.json", json.dumps(data, indent=2, default=float) + "\n"))
+    return (
+        write_atomic(out_dir / "summary.md", markdown),
+        write_atomic(out_dir / "summary.json", json.dumps(data, indent=2, default=float) + "\n"),
+    )

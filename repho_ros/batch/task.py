@@ -91,28 +91,49 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
     resume = (run_dir / CHECKPOINT_NAME).is_file()
     seq_dir.mkdir(parents=True, exist_ok=True)
     with open(seq_dir / LOG_NAME, "a", buffering=1) as log_file:
+
         def log(line: str) -> None:
             log_file.write(line + "\n")
 
         def report(stats: dict) -> None:
-            write_atomic(seq_dir / PROGRESS_NAME, json.dumps(
-                {"iteration": int(stats["iteration"]), "samples": int(stats["samples"]),
-                 "eta_s": float(stats.get("eta_s", float("nan")))}) + "\n")
+            write_atomic(
+                seq_dir / PROGRESS_NAME,
+                json.dumps(
+                    {
+                        "iteration": int(stats["iteration"]),
+                        "samples": int(stats["samples"]),
+                        "eta_s": float(stats.get("eta_s", float("nan"))),
+                    }
+                )
+                + "\n",
+            )
 
-        log(f"== {time.strftime('%Y-%m-%d %H:%M:%S')} pid {os.getpid()} {'resuming' if resume else 'starting'} "
-            f"{seq.name} with {settings.as_dict()}, {threads} threads")
+        log(
+            f"== {time.strftime('%Y-%m-%d %H:%M:%S')} pid {os.getpid()} {'resuming' if resume else 'starting'} "
+            f"{seq.name} with {settings.as_dict()}, {threads} threads"
+        )
         try:
             overrides = budget_overrides(settings.minutes, settings.samples, resume=resume)
             overrides["refine"]["update_threads"] = int(threads)
             overrides["env"] = {"num_threads": int(threads)}
             cfg, env_cfg = load_refine_config(settings.preset, settings.config, settings.ablation, overrides)
-            refined, result = refine_run(seq, cfg, env_cfg, run_dir, settings.seed, resume,
-                                         title=f"{seq.name} ({settings.ablation})", log=log, on_iteration=report)
+            refined, result = refine_run(
+                seq,
+                cfg,
+                env_cfg,
+                run_dir,
+                settings.seed,
+                resume,
+                title=f"{seq.name} ({settings.ablation})",
+                log=log,
+                on_iteration=report,
+            )
             metrics, metrics_error = None, None
             if gt is not None:
                 try:
-                    metrics = sequence_totals(gt, {"input": seq, "refined": refined},
-                                              gt_source=f"ground truth of {seq.name}")
+                    metrics = sequence_totals(
+                        gt, {"input": seq, "refined": refined}, gt_source=f"ground truth of {seq.name}"
+                    )
                 except RephoError as exc:  # the refined result is kept; only its evaluation is missing
                     metrics_error = str(exc)
                     log(f"not evaluated: {exc}")
@@ -120,7 +141,15 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
             log(traceback.format_exc().rstrip())
             raise
         wall_s = time.monotonic() - start
-        log(f"finished: SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, "
-            f"{100 * result['valid_fraction']:.0f}% frames refined, {wall_s:.1f} s")
-    return {"refined": refined, "wall_s": wall_s, "resumed": resume, "metrics": metrics, "metrics_error": metrics_error,
-            "result": {k: float(result[k]) for k in ("SR-B", "SR-F", "valid_fraction")}}
+        log(
+            f"finished: SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, "
+            f"{100 * result['valid_fraction']:.0f}% frames refined, {wall_s:.1f} s"
+        )
+    return {
+        "refined": refined,
+        "wall_s": wall_s,
+        "resumed": resume,
+        "metrics": metrics,
+        "metrics_error": metrics_error,
+        "result": {k: float(result[k]) for k in ("SR-B", "SR-F", "valid_fraction")},
+    }

@@ -46,11 +46,25 @@ def build_shapes(skel: Skeleton) -> list[Shape]:
         shapes.append(_cap(knee, 0.06 * off[ankle], 0.88 * off[ankle], 0.05))
         # The foot box spans heel to toe base; its sole is 9 cm below the ankle joint.
         fz = off[foot][2]
-        shapes.append(Shape(ankle, "box", (off[foot][0] * 0.5, -0.055, 0.5 * (fz - 0.06)), (0, 0, 0),
-                            (0.045, 0.035, 0.5 * (fz + 0.06))))
+        shapes.append(
+            Shape(
+                ankle,
+                "box",
+                (off[foot][0] * 0.5, -0.055, 0.5 * (fz - 0.06)),
+                (0, 0, 0),
+                (0.045, 0.035, 0.5 * (fz + 0.06)),
+            )
+        )
         toe_bottom = -0.09 - off[foot][1]
-        shapes.append(Shape(foot, "box", (0.0, 0.5 * toe_bottom + 0.005, 0.03), (0, 0, 0),
-                            (0.045, 0.5 * abs(toe_bottom) + 0.005, 0.03)))
+        shapes.append(
+            Shape(
+                foot,
+                "box",
+                (0.0, 0.5 * toe_bottom + 0.005, 0.03),
+                (0, 0, 0),
+                (0.045, 0.5 * abs(toe_bottom) + 0.005, 0.03),
+            )
+        )
     shapes.append(_cap(3, (-0.065, 0.05, -0.005), (0.065, 0.05, -0.005), 0.08))
     shapes.append(_cap(6, (-0.07, 0.04, 0.0), (0.07, 0.04, 0.0), 0.085))
     shapes.append(_cap(9, (-0.08, 0.09, -0.01), (0.08, 0.09, -0.01), 0.08))
@@ -174,11 +188,9 @@ def sample_body_surface(skel: Skeleton, num_points: int = 3000, seed: int = 0) -
         nrm.append(q)
     joint_arr = np.concatenate(joint)
     hand = set(LEFT_HAND) | set(RIGHT_HAND)
-    return BodySurface(joint_arr, np.concatenate(pos), np.concatenate(nrm),
-                       np.isin(joint_arr, sorted(hand)))
+    return BodySurface(joint_arr, np.concatenate(pos), np.concatenate(nrm), np.isin(joint_arr, sorted(hand)))
 
 
 def total_volume(skel: Skeleton) -> float:
     """Sum of shape volumes [m^3] (overlaps counted twice), for setting a density."""
     return float(sum(shape_volume(s) for s in build_shapes(skel)))
-

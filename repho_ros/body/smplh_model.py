@@ -38,7 +38,9 @@ def load_smplh(model_dir: str | Path, gender: str = "neutral"):
     try:
         import smplx
     except ImportError:
-        raise InputError(path, "reading SMPL-H model files needs the optional package smplx (pip install smplx)") from None
+        raise InputError(
+            path, "reading SMPL-H model files needs the optional package smplx (pip install smplx)"
+        ) from None
     return smplx.SMPLH(model_path=str(path), gender=gender, use_pca=False, flat_hand_mean=True, ext=path.suffix[1:])
 
 

@@ -55,30 +55,47 @@ class BufferConfig:
     sharpness: float = doc_field(2.0, "exponent on the normalised rollout length in the adaptive weights")
     ramp_rollouts: int = doc_field(2000, "rollouts over which the adaptive weight ramps in after traversal")
     length_ema: float = doc_field(0.3, "EMA rate of the per-frame normalised rollout length")
-    kinematic_updates: str = doc_field("init_target", "off | init (start slots only) | init_target (start slots "
-                                       "and segment updates of the tracking targets)")
+    kinematic_updates: str = doc_field(
+        "init_target",
+        "off | init (start slots only) | init_target (start slots and segment updates of the tracking targets)",
+    )
     start_slots: int = doc_field(3, "start-state slots per frame, slot 0 the original input frame (InterMimic: 3)")
     min_update_score: float = doc_field(0.5, "a state must score (survival share x fidelity) above this to fill a slot")
-    max_update_root_offset_m: float = doc_field(0.0, "a state whose pelvis is farther than this from the input "
-                                                "frame's is not used (a correction of noise, not another motion) [m]; "
-                                                "0 = no check (the default: 0.1 and 0.2 lowered lift_box's SR-F)")
+    max_update_root_offset_m: float = doc_field(
+        0.0,
+        "a state whose pelvis is farther than this from the input "
+        "frame's is not used (a correction of noise, not another motion) [m]; "
+        "0 = no check (the default: 0.1 and 0.2 lowered lift_box's SR-F)",
+    )
     max_update_object_offset_m: float = doc_field(0.0, "the same for the object position [m]; 0 = no check")
     skip_first_steps: int = doc_field(5, "states this close to the episode start are not used (settling transient)")
     skip_last_steps: int = doc_field(10, "states this close to a failure are not stored (the collapse)")
     min_rollout_steps: int = doc_field(15, "episodes shorter than this update nothing")
     score_decay: float = doc_field(0.002, "relative decay of the simulated slots' scores per reported batch")
-    target_margin: float = doc_field(0.05, "per-frame score a segment must gain over the current target "
-                                     "(scores vs the original input, in [0, 1])")
-    min_segment_frames: int = doc_field(10, "shortest segment of one rollout that may replace tracking targets [frames]")
-    blend_frames: int = doc_field(5, "frames over which each inner end of an accepted segment is blended into "
-                                  "the neighbouring targets")
-    target_warmup_reports: int = doc_field(60, "reported batches (one per direction and iteration) before tracking "
-                                           "targets may change: survival measured with an untrained policy makes "
-                                           "any completed segment look better than the input")
-    survival_ema: float = doc_field(0.2, "EMA rate (per reported batch) of the per-frame survival share of the "
-                                    "rollouts that tracked the current target")
-    max_episode_steps: int = doc_field(300, "episode time-out used to normalise lengths [control steps]; a copy of "
-                                       "EnvConfig.max_episode_steps (set there: load_refine_config and Refiner copy it)")
+    target_margin: float = doc_field(
+        0.05, "per-frame score a segment must gain over the current target (scores vs the original input, in [0, 1])"
+    )
+    min_segment_frames: int = doc_field(
+        10, "shortest segment of one rollout that may replace tracking targets [frames]"
+    )
+    blend_frames: int = doc_field(
+        5, "frames over which each inner end of an accepted segment is blended into the neighbouring targets"
+    )
+    target_warmup_reports: int = doc_field(
+        60,
+        "reported batches (one per direction and iteration) before tracking "
+        "targets may change: survival measured with an untrained policy makes "
+        "any completed segment look better than the input",
+    )
+    survival_ema: float = doc_field(
+        0.2,
+        "EMA rate (per reported batch) of the per-frame survival share of the rollouts that tracked the current target",
+    )
+    max_episode_steps: int = doc_field(
+        300,
+        "episode time-out used to normalise lengths [control steps]; a copy of "
+        "EnvConfig.max_episode_steps (set there: load_refine_config and Refiner copy it)",
+    )
 
 
 class AdaptiveBuffer:
@@ -93,9 +110,15 @@ class AdaptiveBuffer:
             ``cfg.max_update_root_offset_m`` / ``max_update_object_offset_m`` never updates it.
     """
 
-    def __init__(self, num_frames: int, cfg: BufferConfig | None = None, directions: tuple[str, ...] = DIRECTIONS,
-                 anchor_qpos: np.ndarray | None = None, root_column: int | None = None,
-                 object_column: int | None = None):
+    def __init__(
+        self,
+        num_frames: int,
+        cfg: BufferConfig | None = None,
+        directions: tuple[str, ...] = DIRECTIONS,
+        anchor_qpos: np.ndarray | None = None,
+        root_column: int | None = None,
+        object_column: int | None = None,
+    ):
         if num_frames < 2:
             raise ValueError(f"a buffer needs at least 2 frames, got {num_frames}")
         self.cfg = cfg or BufferConfig()
@@ -114,9 +137,14 @@ class AdaptiveBuffer:
         self.targets = TrackingTargets(t)
         self.num_reports = 0
         self.anchor_qpos = None if anchor_qpos is None else np.asarray(anchor_qpos, np.float64)
-        self.anchor_limits = tuple((int(c), lim) for c, lim in ((root_column, self.cfg.max_update_root_offset_m),
-                                                                (object_column, self.cfg.max_update_object_offset_m))
-                                   if c is not None and lim > 0)
+        self.anchor_limits = tuple(
+            (int(c), lim)
+            for c, lim in (
+                (root_column, self.cfg.max_update_root_offset_m),
+                (object_column, self.cfg.max_update_object_offset_m),
+            )
+            if c is not None and lim > 0
+        )
         if self.anchor_qpos is not None and len(self.anchor_qpos) != t:
             raise ValueError(f"anchor_qpos has {len(self.anchor_qpos)} frames, the buffer {t}")
 
@@ -162,7 +190,7 @@ class AdaptiveBuffer:
                 self._queue[direction] = rng.permutation(self.start_frames(direction))
                 self._passes_drawn[direction] += 1
             take = min(n - filled, len(self._queue[direction]))
-            out[filled:filled + take] = self._queue[direction][:take]
+            out[filled : filled + take] = self._queue[direction][:take]
             self._queue[direction] = self._queue[direction][take:]
             filled += take
         if filled < n:
@@ -171,8 +199,9 @@ class AdaptiveBuffer:
         np.add.at(self.start_counts[direction], out, 1)
         return out
 
-    def start_states(self, frames: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None,
-                                                                               np.ndarray | None]:
+    def start_states(
+        self, frames: np.ndarray, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """A start slot per frame (probability proportional to the slot scores): ``(simulated (n,), qpos
         (n, nq), qvel (n, nv))``; rows with ``simulated`` False start from the original input (slot 0).
         With updates off nothing is drawn from ``rng``."""
@@ -211,8 +240,9 @@ class AdaptiveBuffer:
             survival, usable_slot, usable_seg, informative = self._survival(rec)
             fidelity = self._fidelity(rec)
             scores = np.where(usable_slot, survival * fidelity, -1.0)
-            changed += self.slots.offer(np.asarray(rec.frames, np.int64), rec.qpos, rec.qvel, scores,
-                                        self.cfg.min_update_score)
+            changed += self.slots.offer(
+                np.asarray(rec.frames, np.int64), rec.qpos, rec.qvel, scores, self.cfg.min_update_score
+            )
             surv_frames.append((d, np.asarray(rec.frames, np.int64)[informative]))
             surv_values.append(survival[informative])
             scored.append((rec, fidelity, usable_seg))
@@ -221,11 +251,16 @@ class AdaptiveBuffer:
             for d in self.directions:
                 mine = [i for i, (rd, _) in enumerate(surv_frames) if rd == d]
                 if mine:
-                    self.targets.observe(np.concatenate([surv_frames[i][1] for i in mine]),
-                                         np.concatenate([surv_values[i] for i in mine]), self.cfg.survival_ema, d)
-            for rec, fidelity, usable in (scored if self.num_reports >= self.cfg.target_warmup_reports else []):
-                changed += self.targets.propose(rec, fidelity, usable, self.cfg.target_margin,
-                                                self.cfg.min_segment_frames, self.cfg.blend_frames)
+                    self.targets.observe(
+                        np.concatenate([surv_frames[i][1] for i in mine]),
+                        np.concatenate([surv_values[i] for i in mine]),
+                        self.cfg.survival_ema,
+                        d,
+                    )
+            for rec, fidelity, usable in scored if self.num_reports >= self.cfg.target_warmup_reports else []:
+                changed += self.targets.propose(
+                    rec, fidelity, usable, self.cfg.target_margin, self.cfg.min_segment_frames, self.cfg.blend_frames
+                )
         self.num_reports += 1
         return changed
 
@@ -282,7 +317,7 @@ class AdaptiveBuffer:
         if self.anchor_qpos is None:
             return ok
         for c, limit in self.anchor_limits:
-            ok &= np.linalg.norm(qpos[:, c:c + 3] - self.anchor_qpos[frames, c:c + 3], axis=1) <= limit
+            ok &= np.linalg.norm(qpos[:, c : c + 3] - self.anchor_qpos[frames, c : c + 3], axis=1) <= limit
         return ok
 
     @property
@@ -306,9 +341,11 @@ class AdaptiveBuffer:
     def state_dict(self) -> dict[str, np.ndarray]:
         """All statistics and states as numpy arrays (npz- and message-friendly)."""
         out: dict[str, np.ndarray] = {
-            "num_frames": np.array(self.num_frames), "num_reports": np.array(self.num_reports),
+            "num_frames": np.array(self.num_frames),
+            "num_reports": np.array(self.num_reports),
             "directions": np.array(",".join(self.directions)),
-            **self.slots.state_dict(), **self.targets.state_dict(),
+            **self.slots.state_dict(),
+            **self.targets.state_dict(),
         }
         for d in self.directions:
             out[f"{d}/rho"] = self.rho[d]

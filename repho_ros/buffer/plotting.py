@@ -26,12 +26,16 @@ def plot_buffer(buffer, path: str | os.PathLike, fps: float = 30.0) -> str:
     targets = buffer.targets
     axes[2].fill_between(t, 0, targets.weight, step="mid", alpha=0.4, label="target share of simulated segments")
     axes[2].plot(t, targets.scores(), label="target score vs input")
-    axes[2].plot(t, buffer.slots.score[:, 1:].max(1) if buffer.slots.num_slots > 1 else 0 * t, label="best start slot score")
+    axes[2].plot(
+        t, buffer.slots.score[:, 1:].max(1) if buffer.slots.num_slots > 1 else 0 * t, label="best start slot score"
+    )
     axes[2].set_ylabel("score / share")
     axes[2].set_ylim(-0.02, 1.02)
     axes[2].set_xlabel("time [s]")
-    axes[2].set_title(f"kinematic updates ({buffer.cfg.kinematic_updates}): {100 * buffer.coverage():.0f}% of frames, "
-                      f"{targets.version} segments")
+    axes[2].set_title(
+        f"kinematic updates ({buffer.cfg.kinematic_updates}): {100 * buffer.coverage():.0f}% of frames, "
+        f"{targets.version} segments"
+    )
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)

@@ -58,10 +58,16 @@ def pack_records(records: list[RolloutRecord]) -> dict[str, np.ndarray]:
     and ``fidelity`` (S,) when every record has one.
     """
     if not records:
-        return {"direction": np.zeros(0, np.int8), "start_frame": np.zeros(0, np.int64),
-                "terminated": np.zeros(0, bool), "lengths": np.zeros(0, np.int64),
-                "frames": np.zeros(0, np.int64), "qpos": np.zeros((0, 0)), "qvel": np.zeros((0, 0)),
-                "reward": np.zeros(0)}
+        return {
+            "direction": np.zeros(0, np.int8),
+            "start_frame": np.zeros(0, np.int64),
+            "terminated": np.zeros(0, bool),
+            "lengths": np.zeros(0, np.int64),
+            "frames": np.zeros(0, np.int64),
+            "qpos": np.zeros((0, 0)),
+            "qvel": np.zeros((0, 0)),
+            "reward": np.zeros(0),
+        }
     out = {
         "direction": np.array([DIRECTIONS.index(r.direction) for r in records], np.int8),
         "start_frame": np.array([r.start_frame for r in records], np.int64),
@@ -83,9 +89,17 @@ def unpack_records(arrays: dict[str, np.ndarray]) -> list[RolloutRecord]:
     fidelity = arrays.get("fidelity")
     for i, n in enumerate(np.asarray(arrays["lengths"], np.int64)):
         sl = slice(pos, pos + int(n))
-        out.append(RolloutRecord(DIRECTIONS[int(arrays["direction"][i])], int(arrays["start_frame"][i]),
-                                 arrays["frames"][sl], arrays["qpos"][sl], arrays["qvel"][sl],
-                                 arrays["reward"][sl], bool(arrays["terminated"][i]),
-                                 None if fidelity is None else fidelity[sl]))
+        out.append(
+            RolloutRecord(
+                DIRECTIONS[int(arrays["direction"][i])],
+                int(arrays["start_frame"][i]),
+                arrays["frames"][sl],
+                arrays["qpos"][sl],
+                arrays["qvel"][sl],
+                arrays["reward"][sl],
+                bool(arrays["terminated"][i]),
+                None if fidelity is None else fidelity[sl],
+            )
+        )
         pos += int(n)
     return out

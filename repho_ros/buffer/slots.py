@@ -32,8 +32,9 @@ class StartSlots:
         self.qpos: np.ndarray | None = None
         self.qvel: np.ndarray | None = None
 
-    def offer(self, frames: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, scores: np.ndarray,
-              min_score: float) -> int:
+    def offer(
+        self, frames: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, scores: np.ndarray, min_score: float
+    ) -> int:
         """Offer states (n, nq), (n, nv) at distinct ``frames`` (n,) with ``scores`` (n,); returns how many
         were stored (each replaces its frame's lowest-scored simulated slot if it beats it)."""
         if self.num_slots < 2:
@@ -58,7 +59,9 @@ class StartSlots:
         if rate > 0:
             self.score[:, 1:] *= 1.0 - rate
 
-    def sample(self, frames: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    def sample(
+        self, frames: np.ndarray, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """Pick a slot per frame (probability proportional to its score): ``(slot (n,), qpos (n, nq), qvel
         (n, nv))``; rows with slot 0 hold zeros (the caller uses the original), None arrays if nothing is stored."""
         frames = np.asarray(frames, np.int64)

@@ -94,8 +94,15 @@ class TrackingTargets:
         self.survival[i, seen] = (1.0 - a) * self.survival[i, seen] + a * mean
         self.visits[i, seen] += 1
 
-    def propose(self, rec: RolloutRecord, fidelity: np.ndarray, usable: np.ndarray, margin: float,
-                min_frames: int, blend_frames: int) -> int:
+    def propose(
+        self,
+        rec: RolloutRecord,
+        fidelity: np.ndarray,
+        usable: np.ndarray,
+        margin: float,
+        min_frames: int,
+        blend_frames: int,
+    ) -> int:
         """Splice the best segment of ``rec`` if it beats the current target; returns the frames spliced.
 
         Args:
@@ -142,9 +149,13 @@ class TrackingTargets:
         return self.weight.copy(), self.qpos.copy(), self.qvel.copy()
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        out = {"targets/weight": self.weight.copy(), "targets/fidelity": self.fidelity.copy(),
-               "targets/survival": self.survival.copy(), "targets/visits": self.visits.copy(),
-               "targets/version": np.array(self.version)}
+        out = {
+            "targets/weight": self.weight.copy(),
+            "targets/fidelity": self.fidelity.copy(),
+            "targets/survival": self.survival.copy(),
+            "targets/visits": self.visits.copy(),
+            "targets/version": np.array(self.version),
+        }
         if self.qpos is not None:
             out["targets/qpos"], out["targets/qvel"] = self.qpos.copy(), self.qvel.copy()
         return out

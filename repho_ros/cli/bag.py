@@ -57,8 +57,13 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    return {"info": cmd_info, "export": cmd_export, "import": cmd_import, "recover": cmd_recover,
-            "make-samples": cmd_make_samples}[args.bag_command](args)
+    return {
+        "info": cmd_info,
+        "export": cmd_export,
+        "import": cmd_import,
+        "recover": cmd_recover,
+        "make-samples": cmd_make_samples,
+    }[args.bag_command](args)
 
 
 def describe_sequences(path: str) -> dict:
@@ -70,8 +75,14 @@ def describe_sequences(path: str) -> dict:
         if asm.info is None:
             continue
         info = asm.info
-        entry = {"name": info["name"], "frames": int(info["num_frames"]), "fps": float(info["fps"]),
-                 "object": info["obj_name"], "complete": asm.complete, "frames_received": asm.num_frames_received}
+        entry = {
+            "name": info["name"],
+            "frames": int(info["num_frames"]),
+            "fps": float(info["fps"]),
+            "object": info["obj_name"],
+            "complete": asm.complete,
+            "frames_received": asm.num_frames_received,
+        }
         if asm.complete:
             try:
                 entry["valid_frames"] = int(asm.to_sequence().valid.sum())
@@ -92,8 +103,11 @@ def cmd_info(args) -> int:
         print(json.dumps(info, indent=2))
         return 0
     dur = 0.0 if info["start_ns"] is None else (info["end_ns"] - info["start_ns"]) / 1e9
-    state = "" if info["complete"] else " (unfinished recording: read up to its last complete chunk; " \
-                                        "'repho bag recover' writes a finished copy)"
+    state = (
+        ""
+        if info["complete"]
+        else " (unfinished recording: read up to its last complete chunk; 'repho bag recover' writes a finished copy)"
+    )
     print(f"{info['path']}: {info['messages']} messages, {dur:.2f} s{state}")
     width = max([len(t) for t in info["topics"]] + [5])
     for t, v in info["topics"].items():
@@ -123,8 +137,7 @@ def pick_namespace(available: list[str], wanted: str | None, source: str) -> str
         return available[0]
     if not available:
         raise InputError(source, "the bag holds no sequence (no <namespace>/sequence_info topic)")
-    raise InputError(source, f"several sequences ({', '.join(available)}); choose one with --namespace",
-                     "--namespace")
+    raise InputError(source, f"several sequences ({', '.join(available)}); choose one with --namespace", "--namespace")
 
 
 def cmd_export(args) -> int:
@@ -156,7 +169,9 @@ def cmd_import(args) -> int:
     if args.gt:
         seqs["/repho/ground_truth"] = load_input(args.gt, args.object_dir, "/repho/ground_truth")
     out = write_sequence_bag(args.out, seqs, int(round(args.start_stamp_s * 1e9)), with_markers=args.markers)
-    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB): " + ", ".join(f"{ns} {s.name}" for ns, s in seqs.items()))
+    print(
+        f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB): " + ", ".join(f"{ns} {s.name}" for ns, s in seqs.items())
+    )
     return 0
 
 
@@ -164,8 +179,11 @@ def cmd_recover(args) -> int:
     from msg_adapters.bag_recovery import recover_bag
 
     r = recover_bag(args.part, args.out, args.overwrite)
-    cut = f"; the last {r['total_bytes'] - r['read_bytes']} bytes (an unfinished chunk) were lost" \
-        if r["read_bytes"] < r["total_bytes"] else ""
+    cut = (
+        f"; the last {r['total_bytes'] - r['read_bytes']} bytes (an unfinished chunk) were lost"
+        if r["read_bytes"] < r["total_bytes"]
+        else ""
+    )
     print(f"wrote {r['output']}: {r['messages']} messages on {len(r['topics'])} topics from {args.part}{cut}")
     return 0
 

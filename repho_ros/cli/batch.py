@@ -15,8 +15,12 @@ import sys
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("batch", help="refine a whole data set on Ray (local, or a cluster by --address)",
-                       description=__doc__.split("\n\n")[1], formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = sub.add_parser(
+        "batch",
+        help="refine a whole data set on Ray (local, or a cluster by --address)",
+        description=__doc__.split("\n\n")[1],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="sequence files or folders (searched recursively)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--preset", default="cpu", help="preset in config/refine.yaml (cpu, test)")
@@ -26,11 +30,19 @@ def add_parser(sub) -> None:
     budget.add_argument("--minutes", type=float, default=None, help="wall-clock budget per sequence")
     budget.add_argument("--samples", type=int, default=None, help="sample budget per sequence")
     p.add_argument("--seed", type=int, default=0, help="training seed of every sequence")
-    p.add_argument("--gt", default=None, metavar="GT_ROOT",
-                   help="ground-truth file or folder, matched by sequence name (a synthetic '<name>_noisy' "
-                        "input matches '<name>'): Tables 1 and 2 of input and refined over the set")
-    p.add_argument("--workers", type=int, default=None,
-                   help="sequences at once (unset: CPUs // --cpus-per-sequence, of this machine or the cluster)")
+    p.add_argument(
+        "--gt",
+        default=None,
+        metavar="GT_ROOT",
+        help="ground-truth file or folder, matched by sequence name (a synthetic '<name>_noisy' "
+        "input matches '<name>'): Tables 1 and 2 of input and refined over the set",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="sequences at once (unset: CPUs // --cpus-per-sequence, of this machine or the cluster)",
+    )
     p.add_argument("--cpus-per-sequence", type=int, default=1, help="CPUs each sequence reserves and uses")
     p.add_argument("--address", default=None, help="join this Ray cluster (host:port) instead of starting Ray here")
     p.add_argument("--retries", type=int, default=2, help="attempts after a worker process dies")
@@ -49,17 +61,29 @@ def run(args) -> int:
     for name in ("workers", "cpus_per_sequence", "retries", "samples"):
         value = getattr(args, name)
         if value is not None and value < (0 if name == "retries" else 1):
-            raise InputError(f"--{name.replace('_', '-')}", f"must be {'>= 0' if name == 'retries' else '>= 1'}, got {value}")
+            raise InputError(
+                f"--{name.replace('_', '-')}", f"must be {'>= 0' if name == 'retries' else '>= 1'}, got {value}"
+            )
     if args.minutes is not None and not args.minutes > 0:
         raise InputError("--minutes", f"must be > 0, got {args.minutes}")
     settings = RefineSettings(args.preset, args.config, args.ablation, args.minutes, args.samples, args.seed)
     from repho_ros.formats.world_override import override_from_args
 
-    opts = BatchOptions(Path(args.out), settings, args.gt, args.workers, args.cpus_per_sequence, args.address,
-                        args.retries, override_from_args(args))
+    opts = BatchOptions(
+        Path(args.out),
+        settings,
+        args.gt,
+        args.workers,
+        args.cpus_per_sequence,
+        args.address,
+        args.retries,
+        override_from_args(args),
+    )
     try:
         return run_batch(args.inputs, opts)
     except KeyboardInterrupt:
-        print(f"repho batch: interrupted; run the same command again to resume ({Path(args.out) / 'batch.json'})",
-              file=sys.stderr)
+        print(
+            f"repho batch: interrupted; run the same command again to resume ({Path(args.out) / 'batch.json'})",
+            file=sys.stderr,
+        )
         return 130

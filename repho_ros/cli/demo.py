@@ -17,8 +17,11 @@ DEMO_MINUTES = 9.5
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("demo", help="run the whole graph on the bundled sample bag",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = sub.add_parser(
+        "demo",
+        help="run the whole graph on the bundled sample bag",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("--out-dir", default="out/demo", help="where the recorded bag and the video go")
     p.add_argument("--minutes", type=float, default=DEMO_MINUTES, help="training budget of each tracker")
     p.add_argument("--source", default=None, help="another bag or sequence file instead of bags/lift_box.mcap")

@@ -25,11 +25,15 @@ _SEQ_SUFFIXES = (".npz", ".pkl", ".pickle", ".mcap")
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("eval", help="evaluate reconstructions against ground truth (paper Tables 1-2)",
-                              description=__doc__.split("\n\n")[1])
+    p = subparsers.add_parser(
+        "eval",
+        help="evaluate reconstructions against ground truth (paper Tables 1-2)",
+        description=__doc__.split("\n\n")[1],
+    )
     p.add_argument("--gt", required=True, help="ground-truth sequence file or directory of sequences")
-    p.add_argument("--pred", required=True, action="append",
-                   help="reconstruction file or directory (repeat for several methods)")
+    p.add_argument(
+        "--pred", required=True, action="append", help="reconstruction file or directory (repeat for several methods)"
+    )
     p.add_argument("--json", help="write {name: {metric: value|null}} (Table 1 frames + SR) here")
     p.add_argument("--csv", help="write both tables as CSV here")
     p.add_argument("--config", help="YAML file with MetricsConfig fields (thresholds, sample counts)")
@@ -91,12 +95,15 @@ def _pairs(gt: Path, pred: Path) -> list[tuple[str, Path, Path]]:
     if pred_members is None:
         if len(gt_members) != 1:
             raise InputError(pred, f"is one sequence but the ground truth {gt} holds {len(gt_members)}")
-        (name, g), = gt_members.items()
+        ((name, g),) = gt_members.items()
         return [(name, g, pred)]
     missing = sorted(set(gt_members) - set(pred_members))
     if missing:
-        raise InputError(pred, f"missing reconstructions for {len(missing)} ground-truth sequence(s): "
-                         f"{', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}")
+        raise InputError(
+            pred,
+            f"missing reconstructions for {len(missing)} ground-truth sequence(s): "
+            f"{', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}",
+        )
     return [(n, gt_members[n], pred_members[n]) for n in gt_members]
 
 
@@ -145,17 +152,22 @@ def run(args) -> int:
     table1 = [(n, own[n].result()) for n in names]
     table2 = [(n, inter[n].result()) for n in names]
     frames1 = ", ".join(f"{n}: {own[n].evaluated_frames}" for n in names)
-    print(f"## Table 1: each reconstruction on its own successful frames ({len(seq_names)} sequences; "
-          f"frames {frames1})\n")
+    print(
+        f"## Table 1: each reconstruction on its own successful frames ({len(seq_names)} sequences; frames {frames1})\n"
+    )
     print(markdown_table(table1, TABLE1_KEYS))
-    print(f"\n## Table 2: success rates; 3D metrics on the intersection of successful frames "
-          f"({inter[names[0]].evaluated_frames} frames)\n")
+    print(
+        f"\n## Table 2: success rates; 3D metrics on the intersection of successful frames "
+        f"({inter[names[0]].evaluated_frames} frames)\n"
+    )
     print(markdown_table(table2, TABLE2_KEYS))
     if args.json:
         write_atomic(args.json, json_text(dict(table1)))
     if args.csv:
         info = {n: {"sequences": own[n].sequences, "evaluated_frames": own[n].evaluated_frames} for n in names}
         info2 = {n: {"sequences": inter[n].sequences, "evaluated_frames": inter[n].evaluated_frames} for n in names}
-        write_atomic(args.csv, csv_text({"table1": [(n, v, info[n]) for n, v in table1],
-                                         "table2": [(n, v, info2[n]) for n, v in table2]}))
+        write_atomic(
+            args.csv,
+            csv_text({"table1": [(n, v, info[n]) for n, v in table1], "table2": [(n, v, info2[n]) for n, v in table2]}),
+        )
     return 0

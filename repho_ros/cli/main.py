@@ -24,7 +24,9 @@ SUBCOMMANDS = ("synth", "eval", "refine", "batch", "bag", "demo", "render")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="repho", description="RePHO: physically plausible HOI from noisy reconstructions.")
+    parser = argparse.ArgumentParser(
+        prog="repho", description="RePHO: physically plausible HOI from noisy reconstructions."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     for name in SUBCOMMANDS:
         try:

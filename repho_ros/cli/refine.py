@@ -15,15 +15,21 @@ from repho_ros.errors import InputError
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("refine", help="refine a noisy reconstruction by RL tracking in MuJoCo",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = sub.add_parser(
+        "refine",
+        help="refine a noisy reconstruction by RL tracking in MuJoCo",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("input", help="sequence file (project .npz, VisTracker .pkl, BEHAVE/InterCap dir, MCAP bag)")
     p.add_argument("--out", required=True, help="refined sequence (.npz, project format)")
     p.add_argument("--preset", default="cpu", help="preset in config/refine.yaml (cpu, test)")
     p.add_argument("--config", default=None, help="another refine.yaml")
-    p.add_argument("--ablation", default="preset",
-                   help="Table 3 row: naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; "
-                        "preset (default) = the preset's own switches")
+    p.add_argument(
+        "--ablation",
+        default="preset",
+        help="Table 3 row: naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; "
+        "preset (default) = the preset's own switches",
+    )
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--minutes", type=float, default=None, help="wall-clock budget")
     budget.add_argument("--samples", type=int, default=None, help="sample budget (all directions); exact with --resume")
@@ -31,8 +37,12 @@ def add_parser(sub) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     p.add_argument("--run-dir", default=None, help="checkpoints, curves, buffer plot (default OUT.run/)")
     p.add_argument("--policy", default=None, help="checkpoint: skip training, refine by inference only")
-    p.add_argument("--init-policy", default=None, help="checkpoint to start the policies from (fine-tuning); "
-                   "default: the preset's refine.init_policy; 'none' = from scratch")
+    p.add_argument(
+        "--init-policy",
+        default=None,
+        help="checkpoint to start the policies from (fine-tuning); "
+        "default: the preset's refine.init_policy; 'none' = from scratch",
+    )
     p.add_argument("--object-dir", default=None, help="object templates for real formats (BEHAVE layout)")
     p.add_argument("--namespace", default="/repho/kinematic", help="sequence namespace of an MCAP input")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
@@ -52,9 +62,11 @@ def format_progress(stats: dict) -> str:
     srf = stats.get("eval_sr_f", float("nan"))
     avg = stats.get("eval_avg_sr_f", float("nan"))
     avg_txt = f" avg {avg:.2f}" if avg == avg and stats.get("evaluated") else ""
-    return (f"it {stats['iteration']:5d} | {stats['samples'] / 1000:8.1f}k samples | {stats['samples_per_s']:6.0f} samples/s"
-            f" | ep len {stats['mean_rollout_len']:6.1f} | SR-F {'  -  ' if srf != srf else f'{srf:.2f}'}{end}{avg_txt}"
-            f" | updated {100 * stats['coverage']:3.0f}% | ETA {eta_txt}")
+    return (
+        f"it {stats['iteration']:5d} | {stats['samples'] / 1000:8.1f}k samples | {stats['samples_per_s']:6.0f} samples/s"
+        f" | ep len {stats['mean_rollout_len']:6.1f} | SR-F {'  -  ' if srf != srf else f'{srf:.2f}'}{end}{avg_txt}"
+        f" | updated {100 * stats['coverage']:3.0f}% | ETA {eta_txt}"
+    )
 
 
 def load_input(path: str, object_dir: str | None = None, namespace: str = "/repho/kinematic", world=None):
@@ -80,8 +92,13 @@ def one_line(exc: InputError) -> InputError:
     return InputError(exc.source, f"{lines[0]} {lines[1]}{more}", exc.key)
 
 
-def budget_overrides(minutes: float | None = None, samples: int | None = None, policy: str | None = None,
-                     resume: bool = False, init_policy: str | None = None) -> dict:
+def budget_overrides(
+    minutes: float | None = None,
+    samples: int | None = None,
+    policy: str | None = None,
+    resume: bool = False,
+    init_policy: str | None = None,
+) -> dict:
     """The ``overrides`` of :func:`load_refine_config` for the budget and policy options.
 
     ``minutes`` (wall clock) or ``samples`` (all directions) replace the preset's budget; ``policy``
@@ -102,8 +119,19 @@ def budget_overrides(minutes: float | None = None, samples: int | None = None, p
     return overrides
 
 
-def refine_run(seq, cfg, env_cfg, run_dir: Path, seed: int = 0, resume: bool = False, policy: str | None = None,
-               title: str = "", log=print, on_iteration=None, stop_event=None):
+def refine_run(
+    seq,
+    cfg,
+    env_cfg,
+    run_dir: Path,
+    seed: int = 0,
+    resume: bool = False,
+    policy: str | None = None,
+    title: str = "",
+    log=print,
+    on_iteration=None,
+    stop_event=None,
+):
     """Train on ``seq`` (or load ``policy``) and return ``(refined HOISequence, result dict)``.
 
     ``run_dir`` receives ``checkpoint.pt`` (at every checkpoint boundary, where all worlds restart, so resuming
@@ -188,16 +216,32 @@ def run(args) -> int:
     cfg, env_cfg = load_refine_config(args.preset, args.config, args.ablation, overrides)
     log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
     with exclusive_lock(run_dir, "--run-dir", folder=True), exclusive_lock(out, "--out"), StopSignals() as stop:
-        refined, result = refine_run(seq, cfg, env_cfg, run_dir, args.seed, args.resume, args.policy,
-                                     f"{seq.name} ({args.ablation})", log, stop_event=stop.event)
+        refined, result = refine_run(
+            seq,
+            cfg,
+            env_cfg,
+            run_dir,
+            args.seed,
+            args.resume,
+            args.policy,
+            f"{seq.name} ({args.ablation})",
+            log,
+            stop_event=stop.event,
+        )
         save_sequence(refined, out)
-        summary = (f"SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, {100 * result['valid_fraction']:.0f}% "
-                   f"frames refined; run files in {run_dir}")
+        summary = (
+            f"SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, {100 * result['valid_fraction']:.0f}% "
+            f"frames refined; run files in {run_dir}"
+        )
         if result["stopped"]:
             StopMarker(run_dir).write(stop.signal_name, result["stopped_at_iteration"], result["resume_iteration"])
-            print(f"stopped by {stop.signal_name} after iteration {result['stopped_at_iteration']}: wrote the best "
-                  f"output so far to {out} ({summary}); --resume continues from iteration "
-                  f"{result['resume_iteration']}", file=sys.stderr, flush=True)
+            print(
+                f"stopped by {stop.signal_name} after iteration {result['stopped_at_iteration']}: wrote the best "
+                f"output so far to {out} ({summary}); --resume continues from iteration "
+                f"{result['resume_iteration']}",
+                file=sys.stderr,
+                flush=True,
+            )
             return stop.exit_code
     print(f"wrote {out}: {summary}", flush=True)
     return 0

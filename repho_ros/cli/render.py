@@ -7,8 +7,12 @@ import argparse
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("render", help="video of a sequence and its refinement side by side",
-                       description=__doc__, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = sub.add_parser(
+        "render",
+        help="video of a sequence and its refinement side by side",
+        description=__doc__,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("input", help="input sequence (file of any supported format, or MCAP bag)")
     p.add_argument("--refined", help="refined sequence (file or bag) shown beside the input")
     p.add_argument("--out", required=True, help="the video (.mp4 or .gif)")
@@ -23,7 +27,15 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from repho_ros.render.video import render_video
 
-    out = render_video(args.input, args.out, args.refined, args.width, args.height, args.max_frames,
-                       args.input_namespace, args.refined_namespace)
+    out = render_video(
+        args.input,
+        args.out,
+        args.refined,
+        args.width,
+        args.height,
+        args.max_frames,
+        args.input_namespace,
+        args.refined_namespace,
+    )
     print(f"wrote {out}")
     return 0

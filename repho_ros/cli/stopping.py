@@ -44,8 +44,10 @@ class StopSignals:
             return
         self.signum = signum
         self.event.set()
-        self._log(f"{self.signal_name} received: finishing the current step, then writing what was done so far "
-                  f"(send it again to stop at once)")
+        self._log(
+            f"{self.signal_name} received: finishing the current step, then writing what was done so far "
+            f"(send it again to stop at once)"
+        )
 
     def __enter__(self) -> "StopSignals":
         if threading.current_thread() is threading.main_thread():
@@ -81,8 +83,18 @@ class StopMarker:
         return self.path.is_file()
 
     def write(self, signal_name: str, iteration: int, resume_iteration: int) -> None:
-        atomic_write(self.path, json.dumps({"signal": signal_name, "iteration": int(iteration),
-                                            "resume_iteration": int(resume_iteration), "time": time.time()}) + "\n")
+        atomic_write(
+            self.path,
+            json.dumps(
+                {
+                    "signal": signal_name,
+                    "iteration": int(iteration),
+                    "resume_iteration": int(resume_iteration),
+                    "time": time.time(),
+                }
+            )
+            + "\n",
+        )
 
     def describe(self) -> str:
         try:

@@ -87,8 +87,10 @@ def run(args) -> int:
 
         write = formats.write_vistracker if args.format == "vistracker" else formats.write_behave
         paths = [write(gt, out / "gt", cam), write(noisy, out / "noisy", cam)]
-    print(f"{args.kind} seed {args.seed}: {gt.obj.name} x{gt.obj.scale:.2f}, {gt.num_frames} frames "
-          f"({gt.num_frames / gt.fps:.1f} s), {int((~noisy.valid).sum())} dropped in the noisy copy")
+    print(
+        f"{args.kind} seed {args.seed}: {gt.obj.name} x{gt.obj.scale:.2f}, {gt.num_frames} frames "
+        f"({gt.num_frames / gt.fps:.1f} s), {int((~noisy.valid).sum())} dropped in the noisy copy"
+    )
     for label, path in zip(("gt", "noisy"), paths):
         print(f"  {label}: {path}")
     return 0

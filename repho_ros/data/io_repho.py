@@ -41,8 +41,23 @@ from repho_ros.errors import InputError
 from repho_ros.fileio import atomic_write
 
 FORMAT_TAG = "repho-hoi-1"
-_REQUIRED = ("format", "name", "fps", "frame_times_s", "valid", "pose_aa", "betas", "trans_m", "gender",
-             "obj_name", "obj_rot", "obj_trans_m", "obj_scale", "mesh_vertices", "mesh_faces")
+_REQUIRED = (
+    "format",
+    "name",
+    "fps",
+    "frame_times_s",
+    "valid",
+    "pose_aa",
+    "betas",
+    "trans_m",
+    "gender",
+    "obj_name",
+    "obj_rot",
+    "obj_trans_m",
+    "obj_scale",
+    "mesh_vertices",
+    "mesh_faces",
+)
 
 
 def save_sequence(seq: HOISequence, path: str | os.PathLike) -> Path:
@@ -51,16 +66,24 @@ def save_sequence(seq: HOISequence, path: str | os.PathLike) -> Path:
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
     arrays = dict(
-        format=np.array(FORMAT_TAG), name=np.array(seq.name), fps=np.float64(seq.fps),
-        frame_times_s=np.asarray(seq.frame_times_s, np.float64), valid=np.asarray(seq.valid, bool),
-        pose_aa=np.asarray(seq.human.pose_aa, np.float64), betas=np.asarray(seq.human.betas, np.float64),
-        trans_m=np.asarray(seq.human.trans_m, np.float64), gender=np.array(seq.human.gender),
-        obj_name=np.array(seq.obj.name), obj_rot=np.asarray(seq.obj.rot, np.float64),
-        obj_trans_m=np.asarray(seq.obj.trans_m, np.float64), obj_scale=np.float64(seq.obj.scale),
+        format=np.array(FORMAT_TAG),
+        name=np.array(seq.name),
+        fps=np.float64(seq.fps),
+        frame_times_s=np.asarray(seq.frame_times_s, np.float64),
+        valid=np.asarray(seq.valid, bool),
+        pose_aa=np.asarray(seq.human.pose_aa, np.float64),
+        betas=np.asarray(seq.human.betas, np.float64),
+        trans_m=np.asarray(seq.human.trans_m, np.float64),
+        gender=np.array(seq.human.gender),
+        obj_name=np.array(seq.obj.name),
+        obj_rot=np.asarray(seq.obj.rot, np.float64),
+        obj_trans_m=np.asarray(seq.obj.trans_m, np.float64),
+        obj_scale=np.float64(seq.obj.scale),
         mesh_vertices=np.asarray(seq.obj.mesh.vertices, np.float64),
         mesh_faces=np.asarray(seq.obj.mesh.faces, np.int64),
         world_from_source=np.asarray(seq.world_from_source, np.float64),
-        world_convention=np.array(seq.world_convention), meta_json=np.array(json.dumps(seq.meta, default=str)),
+        world_convention=np.array(seq.world_convention),
+        meta_json=np.array(json.dumps(seq.meta, default=str)),
     )
     atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
     return path
@@ -86,7 +109,9 @@ def load_sequence(path: str | os.PathLike) -> HOISequence:
     except Exception as exc:  # trimesh raises several types on bad arrays
         raise InputError(path, f"bad template mesh: {exc}", "mesh_vertices") from None
     seq = HOISequence(
-        name=str(data["name"]), fps=float(data["fps"]), frame_times_s=data["frame_times_s"],
+        name=str(data["name"]),
+        fps=float(data["fps"]),
+        frame_times_s=data["frame_times_s"],
         valid=data["valid"].astype(bool),
         human=HumanMotion(data["pose_aa"], data["betas"], data["trans_m"], str(data["gender"])),
         obj=ObjectMotion(str(data["obj_name"]), mesh, data["obj_rot"], data["obj_trans_m"], float(data["obj_scale"])),

@@ -125,8 +125,12 @@ class HOISequence:
         steps = np.diff(np.asarray(self.frame_times_s, float))
         if np.any(steps <= 0):
             i = int(np.argmax(steps <= 0)) + 1
-            raise InputError(source, f"frame times must increase: frame {i} at {self.frame_times_s[i]:.6g} s "
-                                     f"follows {self.frame_times_s[i - 1]:.6g} s", "frame_times_s")
+            raise InputError(
+                source,
+                f"frame times must increase: frame {i} at {self.frame_times_s[i]:.6g} s "
+                f"follows {self.frame_times_s[i - 1]:.6g} s",
+                "frame_times_s",
+            )
         if not np.isfinite(self.obj.scale) or self.obj.scale <= 0:
             raise InputError(source, f"object scale must be positive, got {self.obj.scale}", "obj.scale")
         rot = np.asarray(self.obj.rot, float)
@@ -135,8 +139,12 @@ class HOISequence:
         bad = (err > ROTATION_TOL) | (det <= 0)
         if bad.any():
             i = int(np.argmax(bad))
-            raise InputError(source, f"frame {i} is not a rotation (|R^T R - I| = {err[i]:.3g}, tolerance "
-                                     f"{ROTATION_TOL:g}; det {det[i]:.3g}, expected +1)", "obj.rot")
+            raise InputError(
+                source,
+                f"frame {i} is not a rotation (|R^T R - I| = {err[i]:.3g}, tolerance "
+                f"{ROTATION_TOL:g}; det {det[i]:.3g}, expected +1)",
+                "obj.rot",
+            )
         return self
 
     def slice(self, start: int, stop: int) -> "HOISequence":

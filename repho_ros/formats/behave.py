@@ -23,10 +23,29 @@ from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from repho_ros.data.sequence import HOISequence, HumanMotion, ObjectMotion
 from repho_ros.errors import InputError
-from repho_ros.formats.checks import (as_float, check_finite, check_shape, frame_grid, frame_name, gender_value,
-                                      hold_missing, parse_frame_times, repair_rotations, require, text_value)
-from repho_ros.formats.common import (CAMERA_CONVENTION, atomic_write, atomic_write_bytes, centred_object,
-                                      resolve_template, shared_betas, smplh_poses, write_template)
+from repho_ros.formats.checks import (
+    as_float,
+    check_finite,
+    check_shape,
+    frame_grid,
+    frame_name,
+    gender_value,
+    hold_missing,
+    parse_frame_times,
+    repair_rotations,
+    require,
+    text_value,
+)
+from repho_ros.formats.common import (
+    CAMERA_CONVENTION,
+    atomic_write,
+    atomic_write_bytes,
+    centred_object,
+    resolve_template,
+    shared_betas,
+    smplh_poses,
+    write_template,
+)
 from repho_ros.formats.templates import INTERCAP_OBJECTS, is_intercap_name, object_from_sequence_name
 from repho_ros.formats.transform import transform_sequence
 
@@ -53,8 +72,9 @@ def load_npz(path: Path) -> dict:
                 continue
             raise InputError(path, f"not a readable .npz file, truncated or corrupt? ({exc})") from None
         except Exception as exc:  # BadZipFile, EOFError, zlib.error, OSError, ...
-            raise InputError(path, f"not a readable .npz file, truncated or corrupt? "
-                                   f"({exc.__class__.__name__}: {exc})") from None
+            raise InputError(
+                path, f"not a readable .npz file, truncated or corrupt? ({exc.__class__.__name__}: {exc})"
+            ) from None
     raise AssertionError("unreachable")
 
 
@@ -78,14 +98,22 @@ def _object_name(seq_name: str, info: dict, source: str) -> str:
         return cat
     name = object_from_sequence_name(seq_name)
     if not name:
-        raise InputError(source, f"cannot tell the object from the sequence name {seq_name!r} (not like "
-                                 "Date03_Sub03_boxmedium or ICapS01_sub01_obj01_Seg_0) and info.json has no 'cat'; "
-                                 "pass obj_name", "obj_name")
+        raise InputError(
+            source,
+            f"cannot tell the object from the sequence name {seq_name!r} (not like "
+            "Date03_Sub03_boxmedium or ICapS01_sub01_obj01_Seg_0) and info.json has no 'cat'; "
+            "pass obj_name",
+            "obj_name",
+        )
     return name
 
 
-def read_behave(seq_dir: str | os.PathLike, object_dir: str | os.PathLike | None = None,
-                obj_name: str | None = None, skeleton: Skeleton | None = None) -> HOISequence:
+def read_behave(
+    seq_dir: str | os.PathLike,
+    object_dir: str | os.PathLike | None = None,
+    obj_name: str | None = None,
+    skeleton: Skeleton | None = None,
+) -> HOISequence:
     """Read a BEHAVE / InterCap sequence folder into a sequence still in the camera frame.
 
     Raises:
@@ -146,14 +174,24 @@ def read_behave(seq_dir: str | os.PathLike, object_dir: str | os.PathLike | None
     mesh, template_src = resolve_template(name, object_dir, seq_dir, hs)
     intercap = is_intercap_name(seq_dir.name)
     gender = gender_value(h["gender"] if "gender" in h else info.get("gender"), hs)
-    meta = {"source_format": "intercap" if intercap else "behave", "source_path": str(seq_dir),
-            "start_time_s": float(union[0]), "template_source": template_src,
-            "frames_missing_human": int((~has_h).sum()), "frames_missing_object": int((~has_o).sum())}
+    meta = {
+        "source_format": "intercap" if intercap else "behave",
+        "source_path": str(seq_dir),
+        "start_time_s": float(union[0]),
+        "template_source": template_src,
+        "frames_missing_human": int((~has_h).sum()),
+        "frames_missing_object": int((~has_o).sum()),
+    }
     seq = HOISequence(
-        name=seq_dir.name, fps=fps, frame_times_s=np.arange(length) / fps, valid=has_h & has_o,
+        name=seq_dir.name,
+        fps=fps,
+        frame_times_s=np.arange(length) / fps,
+        valid=has_h & has_o,
         human=HumanMotion(grid(pose, slot_h, has_h), betas, grid(trans, slot_h, has_h), gender),
         obj=ObjectMotion(name, mesh, grid(rot, slot_o, has_o), grid(obj_t, slot_o, has_o), 1.0),
-        world_from_source=np.eye(4), meta=meta, world_convention=CAMERA_CONVENTION,
+        world_from_source=np.eye(4),
+        meta=meta,
+        world_convention=CAMERA_CONVENTION,
     )
     return seq.validate(str(seq_dir))
 
@@ -161,12 +199,19 @@ def read_behave(seq_dir: str | os.PathLike, object_dir: str | os.PathLike | None
 def _npz_writer(arrays: dict):
     def write(tmp: str) -> None:
         np.savez(tmp, **arrays)
+
     return write
 
 
-def write_behave(seq: HOISequence, out_dir: str | os.PathLike, camera_from_world: np.ndarray,
-                 drop_invalid: bool = True, template: bool = True, dtype=np.float32,
-                 skeleton: Skeleton | None = None) -> Path:
+def write_behave(
+    seq: HOISequence,
+    out_dir: str | os.PathLike,
+    camera_from_world: np.ndarray,
+    drop_invalid: bool = True,
+    template: bool = True,
+    dtype=np.float32,
+    skeleton: Skeleton | None = None,
+) -> Path:
     """Write ``seq`` (in the world) as a BEHAVE sequence folder in the camera frame.
 
     Writes ``out_dir/<seq.name>/{smpl_fit_all.npz, object_fit_all.npz, info.json}`` and, with
@@ -184,12 +229,18 @@ def write_behave(seq: HOISequence, out_dir: str | os.PathLike, camera_from_world
     start = float(seq.meta.get("start_time_s", 0.0)) if isinstance(seq.meta, dict) else 0.0
     names = np.array([frame_name(start + ft) for ft in cam.frame_times_s[keep]])
     n = int(keep.sum())
-    smpl = {"poses": cam.human.pose_aa[keep].reshape(n, 156).astype(dtype),
-            "betas": np.tile(np.asarray(cam.human.betas, float), (n, 1)).astype(dtype),
-            "trans": cam.human.trans_m[keep].astype(dtype), "gender": np.array(cam.human.gender),
-            "frame_times": names}
-    obj = {"angles": matrix_to_axis_angle(cam.obj.rot[keep]).astype(dtype), "trans": obj_t[keep].astype(dtype),
-           "frame_times": names}
+    smpl = {
+        "poses": cam.human.pose_aa[keep].reshape(n, 156).astype(dtype),
+        "betas": np.tile(np.asarray(cam.human.betas, float), (n, 1)).astype(dtype),
+        "trans": cam.human.trans_m[keep].astype(dtype),
+        "gender": np.array(cam.human.gender),
+        "frame_times": names,
+    }
+    obj = {
+        "angles": matrix_to_axis_angle(cam.obj.rot[keep]).astype(dtype),
+        "trans": obj_t[keep].astype(dtype),
+        "frame_times": names,
+    }
     seq_dir = Path(out_dir) / seq.name
     if template:
         write_template(mesh, cam.obj.name, Path(out_dir) / "objects")

@@ -48,8 +48,14 @@ def as_float(arr: np.ndarray, key: str, source: str | os.PathLike) -> np.ndarray
         raise InputError(source, f"expected numbers, got dtype {np.asarray(arr).dtype}", key) from None
 
 
-def check_shape(arr: np.ndarray, trailing: tuple[int, ...], key: str, source: str | os.PathLike,
-                num_frames: int | None = None, count_key: str | None = None) -> np.ndarray:
+def check_shape(
+    arr: np.ndarray,
+    trailing: tuple[int, ...],
+    key: str,
+    source: str | os.PathLike,
+    num_frames: int | None = None,
+    count_key: str | None = None,
+) -> np.ndarray:
     """Check ``arr`` is (T, *trailing); with ``num_frames`` also check T (a frame-count mismatch)."""
     expected = ("T",) + tuple(trailing)
     if arr.ndim != len(expected) or tuple(arr.shape[1:]) != tuple(trailing):
@@ -75,8 +81,9 @@ def finite_rows(arr: np.ndarray) -> np.ndarray:
     return np.isfinite(arr.reshape(arr.shape[0], -1)).all(axis=1)
 
 
-def repair_rotations(mats: np.ndarray, key: str, source: str | os.PathLike,
-                     rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def repair_rotations(
+    mats: np.ndarray, key: str, source: str | os.PathLike, rows: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Project (T, 3, 3) matrices onto SO(3); warn beyond :data:`ROTATION_WARN_TOL`.
 
     Only the checked ``rows`` (valid frames) can warn or fail: a matrix there with det <= 0 or a
@@ -100,13 +107,20 @@ def repair_rotations(mats: np.ndarray, key: str, source: str | os.PathLike,
     broken = checked & not_rot
     if broken.any():
         t = int(np.argmax(broken))
-        raise InputError(source, f"frame {t} is not a rotation matrix (det {dets[t]:.3g}, distance to the "
-                                 f"nearest rotation {dev[t]:.3g})", key)
+        raise InputError(
+            source,
+            f"frame {t} is not a rotation matrix (det {dets[t]:.3g}, distance to the nearest rotation {dev[t]:.3g})",
+            key,
+        )
     loose = checked & (dev > ROTATION_WARN_TOL)
     if loose.any():
         t = int(np.argmax(np.where(loose, dev, -1.0)))
-        warn(source, key, f"{int(loose.sum())} non-orthonormal rotation matrices (worst: frame {t}, Frobenius "
-                          f"distance {dev[t]:.3g} > {ROTATION_WARN_TOL}); projected to SO(3)")
+        warn(
+            source,
+            key,
+            f"{int(loose.sum())} non-orthonormal rotation matrices (worst: frame {t}, Frobenius "
+            f"distance {dev[t]:.3g} > {ROTATION_WARN_TOL}); projected to SO(3)",
+        )
     out[not_rot] = np.eye(3)
     return out, ~not_rot
 
@@ -149,8 +163,11 @@ def frame_grid(times_s: np.ndarray, key: str, source: str | os.PathLike) -> tupl
     dt = np.diff(times_s)
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))
-        raise InputError(source, f"frame times not strictly increasing at index {i + 1} "
-                                 f"({times_s[i]:.4f} s then {times_s[i + 1]:.4f} s)", key)
+        raise InputError(
+            source,
+            f"frame times not strictly increasing at index {i + 1} ({times_s[i]:.4f} s then {times_s[i + 1]:.4f} s)",
+            key,
+        )
     steps = np.maximum(np.round(dt / np.median(dt)), 1.0)  # frame steps per gap (names are ms-rounded)
     fps = float(steps.sum() / (times_s[-1] - times_s[0]))
     if abs(fps - round(fps)) < 0.01 * fps:
@@ -165,8 +182,12 @@ def frame_grid(times_s: np.ndarray, key: str, source: str | os.PathLike) -> tupl
         raise InputError(source, f"two frames fall on one {fps:g} fps slot (index {i + 1})", key)
     length = int(idx[-1]) + 1
     if length > 4 * len(times_s):
-        raise InputError(source, f"frame times span {length} frames at {fps:g} fps but only {len(times_s)} "
-                                 f"are present; the times look corrupt", key)
+        raise InputError(
+            source,
+            f"frame times span {length} frames at {fps:g} fps but only {len(times_s)} "
+            f"are present; the times look corrupt",
+            key,
+        )
     return fps, idx, length
 
 

@@ -18,8 +18,9 @@ from repho_ros.formats.templates import find_template, load_template, mesh_ply_b
 CAMERA_CONVENTION = "camera_opencv_y_down_z_forward"
 
 
-def smplh_poses(arr: np.ndarray, key: str, source, num_frames: int | None = None,
-                count_key: str | None = None) -> np.ndarray:
+def smplh_poses(
+    arr: np.ndarray, key: str, source, num_frames: int | None = None, count_key: str | None = None
+) -> np.ndarray:
     """(T, 156) / (T, 52, 3) SMPL-H or (T, 72) SMPL axis-angle -> (T, 52, 3).
 
     SMPL poses keep their 22 body joints; the two SMPL hand joints are dropped and the fingers
@@ -29,8 +30,7 @@ def smplh_poses(arr: np.ndarray, key: str, source, num_frames: int | None = None
     if arr.ndim == 3 and arr.shape[1:] == (52, 3):
         arr = arr.reshape(arr.shape[0], 156)
     if arr.ndim != 2 or arr.shape[1] not in (156, 72):
-        raise InputError(source, f"expected shape (T, 156) (SMPL-H axis-angle) or (T, 72) (SMPL), got {arr.shape}",
-                         key)
+        raise InputError(source, f"expected shape (T, 156) (SMPL-H axis-angle) or (T, 72) (SMPL), got {arr.shape}", key)
     if num_frames is not None and arr.shape[0] != num_frames:
         raise InputError(source, f"frame count mismatch: {arr.shape[0]} frames but {count_key} has {num_frames}", key)
     if arr.shape[1] == 72:
@@ -41,8 +41,7 @@ def smplh_poses(arr: np.ndarray, key: str, source, num_frames: int | None = None
     return arr.reshape(-1, 52, 3)
 
 
-def shared_betas(arr: np.ndarray, key: str, source, rows: np.ndarray, num_frames: int,
-                 count_key: str) -> np.ndarray:
+def shared_betas(arr: np.ndarray, key: str, source, rows: np.ndarray, num_frames: int, count_key: str) -> np.ndarray:
     """Per-frame (T, >=10) or shared (>=10,) betas -> (10,) (mean over ``rows``; warns if they vary)."""
     arr = as_float(arr, key, source)
     if arr.ndim == 1:

@@ -46,16 +46,28 @@ def detect_format(path: str | os.PathLike) -> str:
         tag = load_npz(p).get("format")
         if tag is not None and str(tag) == FORMAT_TAG:
             return "repho"
-        raise InputError(p, f"an .npz that is neither a project sequence (format {FORMAT_TAG!r}) nor a BEHAVE "
-                            f"parameter file ({SMPL_FILE} / {OBJECT_FILE})", "format")
-    raise InputError(p, f"unsupported file type {suffix or '(none)'!r}: expected a project .npz, a VisTracker "
-                        ".pkl or a BEHAVE/InterCap sequence folder")
+        raise InputError(
+            p,
+            f"an .npz that is neither a project sequence (format {FORMAT_TAG!r}) nor a BEHAVE "
+            f"parameter file ({SMPL_FILE} / {OBJECT_FILE})",
+            "format",
+        )
+    raise InputError(
+        p,
+        f"unsupported file type {suffix or '(none)'!r}: expected a project .npz, a VisTracker "
+        ".pkl or a BEHAVE/InterCap sequence folder",
+    )
 
 
-def load_any(path: str | os.PathLike, object_dir: str | os.PathLike | None = None,
-             world_from_source: np.ndarray | None = None, world_cfg: WorldFrameConfig | None = None,
-             obj_name: str | None = None, skeleton: Skeleton | None = None,
-             world_override: WorldOverride | None = None) -> HOISequence:
+def load_any(
+    path: str | os.PathLike,
+    object_dir: str | os.PathLike | None = None,
+    world_from_source: np.ndarray | None = None,
+    world_cfg: WorldFrameConfig | None = None,
+    obj_name: str | None = None,
+    skeleton: Skeleton | None = None,
+    world_override: WorldOverride | None = None,
+) -> HOISequence:
     """Load a sequence in any supported format, in the project world (Z up, floor z = 0).
 
     Args:

@@ -21,12 +21,39 @@ from repho_ros.errors import InputError
 ALLOWED_GLOBALS = frozenset(
     [(m, n) for m in ("numpy.core.multiarray", "numpy._core.multiarray") for n in ("_reconstruct", "scalar")]
     + [(m, "_frombuffer") for m in ("numpy.core.numeric", "numpy._core.numeric")]
-    + [("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.dtypes", "StrDType"), ("numpy.dtypes", "BytesDType"),
-       ("numpy.dtypes", "Float32DType"), ("numpy.dtypes", "Float64DType"), ("numpy.dtypes", "Int64DType"),
-       ("numpy.dtypes", "Int32DType"), ("numpy.dtypes", "BoolDType"), ("numpy.dtypes", "ObjectDType"),
-       ("joblib.numpy_pickle", "NumpyArrayWrapper"), ("collections", "OrderedDict"), ("_codecs", "encode")]
-    + [("builtins", n) for n in ("dict", "list", "tuple", "set", "frozenset", "str", "bytes", "bytearray", "int",
-                                 "float", "complex", "bool", "slice")]
+    + [
+        ("numpy", "ndarray"),
+        ("numpy", "dtype"),
+        ("numpy.dtypes", "StrDType"),
+        ("numpy.dtypes", "BytesDType"),
+        ("numpy.dtypes", "Float32DType"),
+        ("numpy.dtypes", "Float64DType"),
+        ("numpy.dtypes", "Int64DType"),
+        ("numpy.dtypes", "Int32DType"),
+        ("numpy.dtypes", "BoolDType"),
+        ("numpy.dtypes", "ObjectDType"),
+        ("joblib.numpy_pickle", "NumpyArrayWrapper"),
+        ("collections", "OrderedDict"),
+        ("_codecs", "encode"),
+    ]
+    + [
+        ("builtins", n)
+        for n in (
+            "dict",
+            "list",
+            "tuple",
+            "set",
+            "frozenset",
+            "str",
+            "bytes",
+            "bytearray",
+            "int",
+            "float",
+            "complex",
+            "bool",
+            "slice",
+        )
+    ]
 )
 
 
@@ -40,8 +67,11 @@ class RestrictedUnpickler(NumpyUnpickler):
 
     def find_class(self, module: str, name: str):
         if (module, name) not in ALLOWED_GLOBALS:
-            raise UnsafePickleError(self.filename, f"refusing to load: the pickle asks for {module}.{name}, which is "
-                                                   "not an array, dtype or plain container (loading it could run code)")
+            raise UnsafePickleError(
+                self.filename,
+                f"refusing to load: the pickle asks for {module}.{name}, which is "
+                "not an array, dtype or plain container (loading it could run code)",
+            )
         return super().find_class(module, name)
 
 

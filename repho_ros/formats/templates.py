@@ -24,8 +24,10 @@ from repho_ros.synth.objects import BEHAVE_OBJECT_NAMES as BEHAVE_OBJECTS
 from repho_ros.synth.objects import INTERCAP_OBJECT_NAMES as INTERCAP_OBJECTS
 
 _SPECIAL_FILES = {
-    "chairblack": "chairblack_f2500.ply", "chairwood": "chairwood_f2500.ply",
-    "tablesquare": "tablesquare_f2000.ply", "monitor": "monitor_closed_f1000.ply",
+    "chairblack": "chairblack_f2500.ply",
+    "chairwood": "chairwood_f2500.ply",
+    "tablesquare": "tablesquare_f2000.ply",
+    "monitor": "monitor_closed_f1000.ply",
 }
 _INTERCAP_NAME = re.compile(r"^ICapS\d+_sub\d+_obj(\d+)(?:_|$)", re.IGNORECASE)
 _BEHAVE_NAME = re.compile(r"^Date\d+_Sub\d+_([A-Za-z]+)")
@@ -121,8 +123,9 @@ def known_object_names(object_dir: str | os.PathLike | None = None) -> list[str]
     return sorted(names)
 
 
-def load_template(name: str, object_dir: str | os.PathLike | None = None,
-                  source: str | os.PathLike = "<template>") -> tuple[trimesh.Trimesh, str]:
+def load_template(
+    name: str, object_dir: str | os.PathLike | None = None, source: str | os.PathLike = "<template>"
+) -> tuple[trimesh.Trimesh, str]:
     """The mean-centred template of ``name`` and where it came from (a file path or ``procedural``).
 
     Raises:
@@ -139,8 +142,12 @@ def load_template(name: str, object_dir: str | os.PathLike | None = None,
         return trimesh.Trimesh(verts - verts.mean(axis=0), np.asarray(mesh.faces), process=False), "procedural"
     where = f" under {object_dir}" if object_dir is not None else ""
     known = known_object_names(object_dir)
-    raise UnknownObjectError(source, f"unknown object {name!r}: no template{where} and no procedural object "
-                                     f"of that name; known: {', '.join(known) or 'none'}", "object")
+    raise UnknownObjectError(
+        source,
+        f"unknown object {name!r}: no template{where} and no procedural object "
+        f"of that name; known: {', '.join(known) or 'none'}",
+        "object",
+    )
 
 
 def mesh_ply_bytes(mesh: trimesh.Trimesh) -> bytes:

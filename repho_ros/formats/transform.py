@@ -44,8 +44,9 @@ def check_rigid(mat: np.ndarray, name: str = "transform", tol: float = 1e-6) -> 
     return mat
 
 
-def transform_sequence(seq: HOISequence, new_from_old: np.ndarray, skeleton: Skeleton | None = None,
-                       convention: str | None = None) -> HOISequence:
+def transform_sequence(
+    seq: HOISequence, new_from_old: np.ndarray, skeleton: Skeleton | None = None, convention: str | None = None
+) -> HOISequence:
     """``seq`` expressed in another frame (a new sequence; the mesh is shared).
 
     Args:

@@ -25,10 +25,30 @@ import numpy as np
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.sequence import HOISequence, HumanMotion, ObjectMotion
 from repho_ros.errors import InputError
-from repho_ros.formats.checks import (as_float, check_finite, check_shape, frame_grid, frame_name, gender_value, hold_missing,
-                                      parse_frame_times, repair_rotations, require, text_value, warn)
-from repho_ros.formats.common import (CAMERA_CONVENTION, atomic_write, centred_object, resolve_template,
-                                      shared_betas, smplh_poses, usable_rows, write_template)
+from repho_ros.formats.checks import (
+    as_float,
+    check_finite,
+    check_shape,
+    frame_grid,
+    frame_name,
+    gender_value,
+    hold_missing,
+    parse_frame_times,
+    repair_rotations,
+    require,
+    text_value,
+    warn,
+)
+from repho_ros.formats.common import (
+    CAMERA_CONVENTION,
+    atomic_write,
+    centred_object,
+    resolve_template,
+    shared_betas,
+    smplh_poses,
+    usable_rows,
+    write_template,
+)
 from repho_ros.formats.safe_pickle import UnsafePickleError, safe_load
 from repho_ros.formats.templates import is_intercap_name, object_from_sequence_name
 from repho_ros.formats.transform import transform_sequence
@@ -51,15 +71,20 @@ def _load_pickle(path: Path) -> dict:
     except UnsafePickleError:
         raise
     except Exception as exc:  # truncated/corrupt pickles raise EOFError, UnpicklingError, ValueError, ...
-        raise InputError(path, f"not a readable joblib pickle, truncated or corrupt? "
-                               f"({exc.__class__.__name__}: {exc})") from None
+        raise InputError(
+            path, f"not a readable joblib pickle, truncated or corrupt? ({exc.__class__.__name__}: {exc})"
+        ) from None
     if not isinstance(data, dict):
         raise InputError(path, f"expected a dict of arrays, got {type(data).__name__}")
     return data
 
 
-def read_vistracker(path: str | os.PathLike, object_dir: str | os.PathLike | None = None,
-                    obj_name: str | None = None, skeleton: Skeleton | None = None) -> HOISequence:
+def read_vistracker(
+    path: str | os.PathLike,
+    object_dir: str | os.PathLike | None = None,
+    obj_name: str | None = None,
+    skeleton: Skeleton | None = None,
+) -> HOISequence:
     """Read a VisTracker pickle into a sequence still in the camera frame.
 
     Frames are placed on a regular grid from their names; frames with ``recon_exist`` False, or
@@ -87,17 +112,20 @@ def read_vistracker(path: str | os.PathLike, object_dir: str | os.PathLike | Non
             raise InputError(src, f"frame count mismatch: {len(valid)} frames but poses has {t}", "recon_exist")
     else:
         valid = np.ones(t, bool)
-    angles = check_shape(as_float(require(data, "obj_angles", src), "obj_angles", src), (3, 3), "obj_angles",
-                         src, t, "poses")
-    obj_trans = check_shape(as_float(require(data, "obj_trans", src), "obj_trans", src), (3,), "obj_trans",
-                            src, t, "poses")
+    angles = check_shape(
+        as_float(require(data, "obj_angles", src), "obj_angles", src), (3, 3), "obj_angles", src, t, "poses"
+    )
+    obj_trans = check_shape(
+        as_float(require(data, "obj_trans", src), "obj_trans", src), (3,), "obj_trans", src, t, "poses"
+    )
     scales = as_float(data.get("obj_scales", 1.0), "obj_scales", src).reshape(-1)
     if scales.size == 1:
         scales = np.full(t, float(scales[0]))
     if scales.shape != (t,):
         raise InputError(src, f"frame count mismatch: {scales.size} scales but poses has {t}", "obj_scales")
-    ok = usable_rows(valid, {"poses": pose, "trans": trans, "obj_angles": angles, "obj_trans": obj_trans,
-                             "obj_scales": scales}, src)
+    ok = usable_rows(
+        valid, {"poses": pose, "trans": trans, "obj_angles": angles, "obj_trans": obj_trans, "obj_scales": scales}, src
+    )
     betas = shared_betas(require(data, "betas", src), "betas", src, valid, t, "poses")
     if np.any(scales[valid] <= 0):
         raise InputError(src, f"object scale must be positive, got {scales[valid].min()}", "obj_scales")
@@ -106,13 +134,18 @@ def read_vistracker(path: str | os.PathLike, object_dir: str | os.PathLike | Non
     ok &= rot_ok & (scales > 0)
     use = valid & ok
     if not use.any():
-        raise InputError(src, "no frame has a usable reconstruction (recon_exist all False or values unusable)",
-                         "recon_exist")
+        raise InputError(
+            src, "no frame has a usable reconstruction (recon_exist all False or values unusable)", "recon_exist"
+        )
     scale = float(np.median(scales[use]))
     spread = float(np.abs(scales[use] - scale).max())
     if spread > 1e-4 * scale:
-        warn(src, "obj_scales", f"object scale varies over frames ({scales[use].min():.4g}..{scales[use].max():.4g}); "
-                                f"using the median {scale:.4g}")
+        warn(
+            src,
+            "obj_scales",
+            f"object scale varies over frames ({scales[use].min():.4g}..{scales[use].max():.4g}); "
+            f"using the median {scale:.4g}",
+        )
     obj_t = obj_trans * scales[:, None]
 
     skel = skeleton or Skeleton.mean_shape()
@@ -125,8 +158,12 @@ def read_vistracker(path: str | os.PathLike, object_dir: str | os.PathLike | Non
             mid = np.median(offset, axis=0)
             drift = float(np.linalg.norm(offset - mid, axis=1).max())
             if drift > 0.01:
-                warn(src, "root_joints", f"root_joints do not follow trans + a fixed pelvis offset (up to "
-                                         f"{drift * 100:.1f} cm off); trans is used")
+                warn(
+                    src,
+                    "root_joints",
+                    f"root_joints do not follow trans + a fixed pelvis offset (up to "
+                    f"{drift * 100:.1f} cm off); trans is used",
+                )
             meta["root_joint_offset_m"] = [float(v) for v in mid]
 
     fps, idx, length = frame_grid(times, "frames", src)
@@ -143,24 +180,45 @@ def read_vistracker(path: str | os.PathLike, object_dir: str | os.PathLike | Non
     seq_name, kinect = sequence_name_of(path)
     name = obj_name or text_value(data.get("obj_name")) or object_from_sequence_name(seq_name)
     if not name:
-        raise InputError(src, f"cannot tell the object from the sequence name {seq_name!r} (not like "
-                              "Date03_Sub03_boxmedium or ICapS01_sub01_obj01_Seg_0) and there is no obj_name key; "
-                              "pass obj_name", "obj_name")
+        raise InputError(
+            src,
+            f"cannot tell the object from the sequence name {seq_name!r} (not like "
+            "Date03_Sub03_boxmedium or ICapS01_sub01_obj01_Seg_0) and there is no obj_name key; "
+            "pass obj_name",
+            "obj_name",
+        )
     mesh, template_src = resolve_template(name, object_dir, path, src)
-    meta.update({"kinect": kinect, "template_source": template_src,
-                 "dataset": "intercap" if is_intercap_name(seq_name) else "behave"})
+    meta.update(
+        {
+            "kinect": kinect,
+            "template_source": template_src,
+            "dataset": "intercap" if is_intercap_name(seq_name) else "behave",
+        }
+    )
     seq = HOISequence(
-        name=seq_name, fps=fps, frame_times_s=np.arange(length) / fps, valid=grid_valid,
+        name=seq_name,
+        fps=fps,
+        frame_times_s=np.arange(length) / fps,
+        valid=grid_valid,
         human=HumanMotion(grid(pose), betas, grid(trans), gender_value(data.get("gender"), src)),
         obj=ObjectMotion(name, mesh, grid(rot), grid(obj_t), scale),
-        world_from_source=np.eye(4), meta=meta, world_convention=CAMERA_CONVENTION,
+        world_from_source=np.eye(4),
+        meta=meta,
+        world_convention=CAMERA_CONVENTION,
     )
     return seq.validate(src)
 
 
-def write_vistracker(seq: HOISequence, out_dir: str | os.PathLike, camera_from_world: np.ndarray,
-                     save_name: str = "repho", kinect: int | None = None, template: bool = True,
-                     dtype=np.float32, skeleton: Skeleton | None = None) -> Path:
+def write_vistracker(
+    seq: HOISequence,
+    out_dir: str | os.PathLike,
+    camera_from_world: np.ndarray,
+    save_name: str = "repho",
+    kinect: int | None = None,
+    template: bool = True,
+    dtype=np.float32,
+    skeleton: Skeleton | None = None,
+) -> Path:
     """Write ``seq`` (in the world) as a VisTracker pickle in the camera frame.
 
     Args:

@@ -79,8 +79,10 @@ def _bottom_corners(skel: Skeleton) -> list[list[tuple[int, np.ndarray]]]:
     """Per foot, (body, (4, 3) local bottom corners) of its heel and toe boxes."""
     boxes = {s.body: s for s in build_shapes(skel) if s.kind == "box"}
     signs = np.array([[i, -1, k] for i in (-1, 1) for k in (-1, 1)], float)
-    return [[(b, np.asarray(boxes[b].p0) + signs * np.asarray(boxes[b].size)) for b in (a, t)]
-            for a, t in zip(_ANKLES, _TOES)]
+    return [
+        [(b, np.asarray(boxes[b].p0) + signs * np.asarray(boxes[b].size)) for b in (a, t)]
+        for a, t in zip(_ANKLES, _TOES)
+    ]
 
 
 def _kabsch_up(rest: np.ndarray, posed: np.ndarray) -> np.ndarray:
@@ -101,8 +103,14 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1) / np.maximum(na * nb, 1e-12), -1, 1)))
 
 
-def foot_samples(pose_aa: np.ndarray, trans_m: np.ndarray, times_s: np.ndarray, skel: Skeleton,
-                 upright_knee_deg: float, upright_trunk_deg: float) -> FootSamples:
+def foot_samples(
+    pose_aa: np.ndarray,
+    trans_m: np.ndarray,
+    times_s: np.ndarray,
+    skel: Skeleton,
+    upright_knee_deg: float,
+    upright_trunk_deg: float,
+) -> FootSamples:
     """Forward kinematics of the chosen frames (pose_aa (F, 52, 3), trans_m (F, 3)) -> :class:`FootSamples`."""
     pos, rot = skel.forward_kinematics(pose_aa, trans_m)
     soles = []
@@ -111,8 +119,9 @@ def foot_samples(pose_aa: np.ndarray, trans_m: np.ndarray, times_s: np.ndarray, 
         soles.append(np.concatenate(pts, axis=1))
     sole = np.stack(soles, axis=1)
     normal = rot[:, list(_ANKLES)][..., 1]
-    knee = np.stack([_angle_deg(pos[:, k] - pos[:, h], pos[:, a] - pos[:, k])
-                     for h, k, a in zip(_HIPS, _KNEES, _ANKLES)], axis=1)
+    knee = np.stack(
+        [_angle_deg(pos[:, k] - pos[:, h], pos[:, a] - pos[:, k]) for h, k, a in zip(_HIPS, _KNEES, _ANKLES)], axis=1
+    )
     legs = pos[:, list(_HIPS)].mean(axis=1) - pos[:, list(_ANKLES)].mean(axis=1)
     trunk = pos[:, _NECK] - pos[:, 0]
     upright = (knee.max(axis=1) < upright_knee_deg) & (_angle_deg(legs, trunk) < upright_trunk_deg)
@@ -171,8 +180,9 @@ def frame_rate(times_s: np.ndarray) -> float:
     return float(1.0 / max(np.median(np.diff(times_s)), 1e-6))
 
 
-def robust_mean_direction(samples: np.ndarray, init: np.ndarray, iterations: int = 5,
-                          scale_floor_deg: float = 0.5) -> tuple[np.ndarray, float, int]:
+def robust_mean_direction(
+    samples: np.ndarray, init: np.ndarray, iterations: int = 5, scale_floor_deg: float = 0.5
+) -> tuple[np.ndarray, float, int]:
     """IRLS (Tukey biweight) mean of unit vectors (N, 3) near ``init``.
 
     Returns the mean direction, the robust per-sample spread [deg] and the number of inliers.
@@ -244,5 +254,6 @@ def roll_cue(sigma_deg: float) -> Cue | None:
     if not sigma_deg or sigma_deg <= 0:
         return None
     x = np.array([1.0, 0.0, 0.0])
-    return Cue("camera_roll", np.outer(x, x) / np.radians(sigma_deg) ** 2, np.array([0.0, -1.0, 0.0]),
-               float(sigma_deg), 1)
+    return Cue(
+        "camera_roll", np.outer(x, x) / np.radians(sigma_deg) ** 2, np.array([0.0, -1.0, 0.0]), float(sigma_deg), 1
+    )

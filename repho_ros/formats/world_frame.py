@@ -33,8 +33,16 @@ from repho_ros.data.sequence import WORLD_CONVENTION, HOISequence
 from repho_ros.errors import InputError
 from repho_ros.formats.checks import warn
 from repho_ros.formats.transform import rigid, transform_sequence
-from repho_ros.formats.world_cues import (Cue, body_cue, direction_cue, feet_cue, foot_plane_cue, foot_samples,
-                                          planted_feet, roll_cue)
+from repho_ros.formats.world_cues import (
+    Cue,
+    body_cue,
+    direction_cue,
+    feet_cue,
+    foot_plane_cue,
+    foot_samples,
+    planted_feet,
+    roll_cue,
+)
 from repho_ros.formats.world_object import object_cue
 from repho_ros.formats.world_override import WorldOverride
 
@@ -45,23 +53,30 @@ class WorldFrameConfig:
 
     planted_speed_mps: float = doc_field(0.15, "a foot slower than this (smoothed sole centre) may be planted [m/s]")
     smooth_s: float = doc_field(0.2, "window of the running median smoothing foot and object tracks [s]")
-    lift_band_m: float = doc_field(0.015, "a foot this much higher than the other (beyond their usual "
-                                          "difference) is lifted [m]")
+    lift_band_m: float = doc_field(
+        0.015, "a foot this much higher than the other (beyond their usual difference) is lifted [m]"
+    )
     high_band_m: float = doc_field(0.08, "a foot this far above its own low level is not on the floor [m]")
     low_quantile: float = doc_field(0.05, "quantile of a foot's smoothed heights taken as its low level")
-    contact_band_m: float = doc_field(0.03, "without planted feet: feet this close above the lowest level count "
-                                            "as on the floor [m]")
-    min_planted: int = doc_field(5, "fewest samples (planted foot-frames, upright frames, resting object "
-                                    "frames) a cue needs")
+    contact_band_m: float = doc_field(
+        0.03, "without planted feet: feet this close above the lowest level count as on the floor [m]"
+    )
+    min_planted: int = doc_field(
+        5, "fewest samples (planted foot-frames, upright frames, resting object frames) a cue needs"
+    )
     correlated_s: float = doc_field(0.5, "samples closer in time than this count as one independent sample [s]")
     foot_bias_deg: float = doc_field(0.5, "systematic error floor of the planted-sole direction [deg]")
     body_sigma_deg: float = doc_field(4.0, "trust in the upright body's vertical (people lean) [deg]")
-    head_sigma_deg: float = doc_field(20.0, "trust in the mean ankles-to-head direction, the fallback when "
-                                            "nothing else tells up (too few frames) [deg]")
-    object_bias_deg: float = doc_field(2.0, "systematic error floor of the resting object's bottom face; 0 "
-                                            "ignores the object [deg]")
-    camera_roll_sigma_deg: float = doc_field(6.0, "trust in a level camera x axis (small Kinect roll); 0 ignores "
-                                                  "it [deg]")
+    head_sigma_deg: float = doc_field(
+        20.0,
+        "trust in the mean ankles-to-head direction, the fallback when nothing else tells up (too few frames) [deg]",
+    )
+    object_bias_deg: float = doc_field(
+        2.0, "systematic error floor of the resting object's bottom face; 0 ignores the object [deg]"
+    )
+    camera_roll_sigma_deg: float = doc_field(
+        6.0, "trust in a level camera x axis (small Kinect roll); 0 ignores it [deg]"
+    )
     min_height_sigma_m: float = doc_field(0.005, "floor points' height noise is taken as at least this [m]")
     upright_knee_deg: float = doc_field(20.0, "upright frames bend neither knee more than this [deg]")
     upright_trunk_deg: float = doc_field(25.0, "upright frames keep the trunk within this of the legs' line [deg]")
@@ -70,8 +85,7 @@ class WorldFrameConfig:
     object_face_deg: float = doc_field(20.0, "object faces within this of facing down form its bottom [deg]")
     object_face_band_m: float = doc_field(0.02, "... and lie within this above its lowest point [m]")
     object_min_face_m2: float = doc_field(0.004, "least bottom face area for an object cue [m^2]")
-    huber_chi: float = doc_field(2.0, "a cue off the fused up by more than this many of its sigmas is "
-                                      "down-weighted")
+    huber_chi: float = doc_field(2.0, "a cue off the fused up by more than this many of its sigmas is down-weighted")
     disagree_chi: float = doc_field(3.0, "... and by more than this many it is reported as disagreeing")
     up_sd_ok_deg: float = doc_field(2.0, "up uncertainty at which the confidence has fallen to 0.61 [deg]")
     floor_sd_ok_m: float = doc_field(0.02, "floor uncertainty at which the confidence has fallen to 0.61 [m]")
@@ -112,8 +126,9 @@ class FloorFit:
     planted_fraction: float = 1.0
 
 
-def fuse_cues(cues: list[Cue], prior: np.ndarray, huber_chi: float, rounds: int = 4
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def fuse_cues(
+    cues: list[Cue], prior: np.ndarray, huber_chi: float, rounds: int = 4
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Robustly fused up (3,) towards ``prior``, per-cue weights (C,), chi = sqrt(n^T A n) (C,) and the
     weighted information matrix (3, 3)."""
     w = np.ones(len(cues))
@@ -152,8 +167,13 @@ def _low_feet(fs, up: np.ndarray, cfg: WorldFrameConfig) -> np.ndarray:
     return low < np.quantile(low, cfg.low_quantile) + cfg.contact_band_m
 
 
-def fit_floor(seq: HOISequence, cfg: WorldFrameConfig | None = None, skeleton: Skeleton | None = None,
-              source: str = "<sequence>", up_given: np.ndarray | None = None) -> FloorFit:
+def fit_floor(
+    seq: HOISequence,
+    cfg: WorldFrameConfig | None = None,
+    skeleton: Skeleton | None = None,
+    source: str = "<sequence>",
+    up_given: np.ndarray | None = None,
+) -> FloorFit:
     """Estimate the up direction and floor height of ``seq`` (any frame) from its cues.
 
     Uses the valid frames (all frames if none is valid). With ``up_given`` (3,) only the floor height
@@ -166,12 +186,17 @@ def fit_floor(seq: HOISequence, cfg: WorldFrameConfig | None = None, skeleton: S
     if len(frames) == 0:
         frames = np.arange(seq.num_frames)
     times = np.asarray(seq.frame_times_s, float)[frames]
-    fs = foot_samples(seq.human.pose_aa[frames], seq.human.trans_m[frames], times, skel,
-                      cfg.upright_knee_deg, cfg.upright_trunk_deg)
+    fs = foot_samples(
+        seq.human.pose_aa[frames], seq.human.trans_m[frames], times, skel, cfg.upright_knee_deg, cfg.upright_trunk_deg
+    )
     mean_up = fs.head_up.mean(axis=0)
     if np.linalg.norm(mean_up) < 0.2:
-        raise InputError(source, "cannot tell up from down: the body's head-to-ankle direction averages to "
-                                 f"{np.linalg.norm(mean_up):.2f} m over the sequence", "human")
+        raise InputError(
+            source,
+            "cannot tell up from down: the body's head-to-ankle direction averages to "
+            f"{np.linalg.norm(mean_up):.2f} m over the sequence",
+            "human",
+        )
     prior = mean_up / np.linalg.norm(mean_up)
     if up_given is not None:
         prior = np.asarray(up_given, float) / np.linalg.norm(up_given)
@@ -193,10 +218,18 @@ def fit_floor(seq: HOISequence, cfg: WorldFrameConfig | None = None, skeleton: S
         if up_given is not None:
             break
         floor, _, _ = _floor_height(fs, down, up, cfg.min_planted)
-        cues = [c for c in (direction_cue("head", prior, cfg.head_sigma_deg, len(frames)),
-                            feet_cue(fs, planted, up, cfg), body_cue(fs, up, cfg),
-                            foot_plane_cue(fs, planted, up, cfg), roll_cue(cfg.camera_roll_sigma_deg),
-                            object_cue(seq.obj, frames, times, up, floor, cfg)) if c is not None]
+        cues = [
+            c
+            for c in (
+                direction_cue("head", prior, cfg.head_sigma_deg, len(frames)),
+                feet_cue(fs, planted, up, cfg),
+                body_cue(fs, up, cfg),
+                foot_plane_cue(fs, planted, up, cfg),
+                roll_cue(cfg.camera_roll_sigma_deg),
+                object_cue(seq.obj, frames, times, up, floor, cfg),
+            )
+            if c is not None
+        ]
         up, w, chi, total = fuse_cues(cues, prior, cfg.huber_chi)
     floor, residual, count = _floor_height(fs, down, up, cfg.min_planted)
     pts = fs.centre[down]
@@ -212,9 +245,17 @@ def fit_floor(seq: HOISequence, cfg: WorldFrameConfig | None = None, skeleton: S
         disagree = [c.name for c, x in zip(cues, chi) if x > cfg.disagree_chi]
         # off_sigmas: how far the fused up is from what the cue wants, in the cue's sigmas; off_deg the
         # same as an angle (for the roll prior: the camera roll the fused up implies)
-        info = {c.name: {"up": [float(v) for v in c.up], "sigma_deg": c.sigma_deg, "weight": float(wi),
-                         "off_sigmas": float(x), "off_deg": float(x * c.sigma_deg), "count": c.count}
-                for c, wi, x in zip(cues, w, chi)}
+        info = {
+            c.name: {
+                "up": [float(v) for v in c.up],
+                "sigma_deg": c.sigma_deg,
+                "weight": float(wi),
+                "off_sigmas": float(x),
+                "off_deg": float(x * c.sigma_deg),
+                "count": c.count,
+            }
+            for c, wi, x in zip(cues, w, chi)
+        }
     n_eff = max(1.0, count / max(1.0, cfg.correlated_s * seq.fps))
     floor_sd = residual / np.sqrt(n_eff)
     conf = float(np.exp(-0.5 * (up_sd / cfg.up_sd_ok_deg) ** 2) * np.exp(-0.5 * (floor_sd / cfg.floor_sd_ok_m) ** 2))
@@ -251,8 +292,13 @@ def _describe(fit: FloorFit) -> str:
     return "; ".join(parts)
 
 
-def estimate_world_frame(seq: HOISequence, cfg: WorldFrameConfig | None = None, skeleton: Skeleton | None = None,
-                         source: str = "<sequence>", override: WorldOverride | None = None) -> HOISequence:
+def estimate_world_frame(
+    seq: HOISequence,
+    cfg: WorldFrameConfig | None = None,
+    skeleton: Skeleton | None = None,
+    source: str = "<sequence>",
+    override: WorldOverride | None = None,
+) -> HOISequence:
     """Map a sequence given in a camera (source) frame into the project world (Z up, floor z = 0).
 
     Args:
@@ -275,8 +321,12 @@ def estimate_world_frame(seq: HOISequence, cfg: WorldFrameConfig | None = None, 
         fit.floor_height_m = float(floor_given)
     method = "fused_cues" if given is None else override.describe()
     if given is None and (fit.confidence < cfg.warn_below or fit.disagreeing):
-        warn(source, "world_frame", f"the up/floor estimate is uncertain ({_describe(fit)}); check it or give "
-                                    "--up X,Y,Z --floor H or --extrinsics FILE.json")
+        warn(
+            source,
+            "world_frame",
+            f"the up/floor estimate is uncertain ({_describe(fit)}); check it or give "
+            "--up X,Y,Z --floor H or --extrinsics FILE.json",
+        )
     valid = np.flatnonzero(np.asarray(seq.valid, bool))
     valid = valid if len(valid) else np.arange(seq.num_frames)
     pelvis = seq.human.trans_m[valid] + skel.pelvis_rest_m
@@ -287,15 +337,23 @@ def estimate_world_frame(seq: HOISequence, cfg: WorldFrameConfig | None = None, 
     elif cfg.origin == "camera":
         origin = np.zeros(3)
     else:
-        raise InputError("WorldFrameConfig", f"unknown origin {cfg.origin!r}; use first_pelvis, mean_pelvis or "
-                                             "camera", "origin")
+        raise InputError(
+            "WorldFrameConfig", f"unknown origin {cfg.origin!r}; use first_pelvis, mean_pelvis or camera", "origin"
+        )
     mat = world_from_floor(fit, origin)
     out = transform_sequence(seq, mat, skel, convention=WORLD_CONVENTION)
     out.meta = dict(out.meta)
     out.meta["world_frame"] = {
-        "method": method, "up_in_source": [float(v) for v in fit.up],
-        "floor_height_m": fit.floor_height_m, "residual_m": fit.residual_m, "num_points": fit.num_points,
-        "spread_m": [float(v) for v in fit.spread_m], "origin": cfg.origin, "confidence": fit.confidence,
-        "up_sd_deg": fit.up_sd_deg, "cues": fit.cues, "disagreeing": list(fit.disagreeing),
+        "method": method,
+        "up_in_source": [float(v) for v in fit.up],
+        "floor_height_m": fit.floor_height_m,
+        "residual_m": fit.residual_m,
+        "num_points": fit.num_points,
+        "spread_m": [float(v) for v in fit.spread_m],
+        "origin": cfg.origin,
+        "confidence": fit.confidence,
+        "up_sd_deg": fit.up_sd_deg,
+        "cues": fit.cues,
+        "disagreeing": list(fit.disagreeing),
     }
     return out

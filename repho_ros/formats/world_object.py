@@ -13,8 +13,9 @@ from repho_ros.data.sequence import ObjectMotion
 from repho_ros.formats.world_cues import Cue, direction_cue, frame_rate, moving_median, robust_mean_direction
 
 
-def resting_frames(obj: ObjectMotion, frames: np.ndarray, times_s: np.ndarray, up: np.ndarray,
-                   floor_height_m: float, cfg) -> np.ndarray:
+def resting_frames(
+    obj: ObjectMotion, frames: np.ndarray, times_s: np.ndarray, up: np.ndarray, floor_height_m: float, cfg
+) -> np.ndarray:
     """(F,) frames of ``frames`` where the object is static (smoothed centre slower than
     ``cfg.object_static_mps``) and its lowest point is within ``cfg.object_floor_band_m`` of the floor."""
     half = max(1, int(round(cfg.smooth_s * frame_rate(times_s) / 2)))
@@ -25,7 +26,9 @@ def resting_frames(obj: ObjectMotion, frames: np.ndarray, times_s: np.ndarray, u
     verts = np.asarray(obj.mesh.vertices) * obj.scale
     step = max(1, len(verts) // 400)
     v = verts[::step]
-    low = np.einsum("fij,vj->fvi", np.asarray(obj.rot)[frames], v) @ up + (np.asarray(obj.trans_m)[frames] @ up)[:, None]
+    low = (
+        np.einsum("fij,vj->fvi", np.asarray(obj.rot)[frames], v) @ up + (np.asarray(obj.trans_m)[frames] @ up)[:, None]
+    )
     lowest = moving_median(low.min(axis=1), half)
     return (speed < cfg.object_static_mps) & (np.abs(lowest - floor_height_m) < cfg.object_floor_band_m)
 
@@ -47,8 +50,9 @@ def bottom_normal_local(obj: ObjectMotion, rot: np.ndarray, up: np.ndarray, cfg)
     return n / np.linalg.norm(n)
 
 
-def object_cue(obj: ObjectMotion, frames: np.ndarray, times_s: np.ndarray, up: np.ndarray,
-               floor_height_m: float, cfg) -> Cue | None:
+def object_cue(
+    obj: ObjectMotion, frames: np.ndarray, times_s: np.ndarray, up: np.ndarray, floor_height_m: float, cfg
+) -> Cue | None:
     """Mean floor normal of the resting object's bottom face; sigma from the spread over the independent
     samples and ``cfg.object_bias_deg``."""
     if cfg.object_bias_deg <= 0:

@@ -68,9 +68,18 @@ class WorldOverride:
         if self.extrinsics is not None:
             return f"extrinsics ({self.source})"
         given = [n for n, v in (("up", self.up), ("floor", self.camera_height_m)) if v is not None]
-        return "given " + " and ".join(given) + f" ({self.source}); " + ("floor from the feet" if self.camera_height_m
-                                                                       is None else "up from the cues" if self.up
-                                                                       is None else "nothing estimated")
+        return (
+            "given "
+            + " and ".join(given)
+            + f" ({self.source}); "
+            + (
+                "floor from the feet"
+                if self.camera_height_m is None
+                else "up from the cues"
+                if self.up is None
+                else "nothing estimated"
+            )
+        )
 
 
 def parse_up(text: str, source: str = "--up") -> np.ndarray:
@@ -120,9 +129,13 @@ def load_extrinsics(path: str | Path) -> WorldOverride:
     return WorldOverride(extrinsics=mat, world_up=up, world_floor_m=floor, source=str(p))
 
 
-def override_from_values(up: str = "", floor_m: float | None = None, extrinsics: str = "",
-                         source: str = "command line", names: tuple[str, str, str] = ("--up", "--floor", "--extrinsics")
-                         ) -> WorldOverride | None:
+def override_from_values(
+    up: str = "",
+    floor_m: float | None = None,
+    extrinsics: str = "",
+    source: str = "command line",
+    names: tuple[str, str, str] = ("--up", "--floor", "--extrinsics"),
+) -> WorldOverride | None:
     """A :class:`WorldOverride` from option values (empty / None = not given), or None.
 
     ``names`` are the option (or parameter) names of up, floor and extrinsics used in messages."""
@@ -131,26 +144,40 @@ def override_from_values(up: str = "", floor_m: float | None = None, extrinsics:
             raise InputError(source, f"give either {names[2]} or {names[0]}/{names[1]}, not both", names[2])
         return load_extrinsics(extrinsics)
     if floor_m is not None and (not np.isfinite(floor_m) or floor_m <= 0):
-        raise InputError(source, f"the floor is the camera's height above it and must be > 0 m, got {floor_m}",
-                         names[1])
-    out = WorldOverride(up=parse_up(up, names[0]) if up else None,
-                        camera_height_m=None if floor_m is None else float(floor_m), source=source)
+        raise InputError(
+            source, f"the floor is the camera's height above it and must be > 0 m, got {floor_m}", names[1]
+        )
+    out = WorldOverride(
+        up=parse_up(up, names[0]) if up else None,
+        camera_height_m=None if floor_m is None else float(floor_m),
+        source=source,
+    )
     return None if out.empty else out
 
 
 def add_world_frame_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``--up``, ``--floor`` and ``--extrinsics`` (camera-frame inputs only) to ``parser``."""
-    g = parser.add_argument_group("world frame of camera-frame inputs (default: estimated from the feet, "
-                                  "body, object and camera roll)")
-    g.add_argument("--up", default="", metavar="X,Y,Z", help="up direction in the camera frame (OpenCV axes; a level "
-                                                             "camera has 0,-1,0)")
+    g = parser.add_argument_group(
+        "world frame of camera-frame inputs (default: estimated from the feet, body, object and camera roll)"
+    )
+    g.add_argument(
+        "--up",
+        default="",
+        metavar="X,Y,Z",
+        help="up direction in the camera frame (OpenCV axes; a level camera has 0,-1,0)",
+    )
     g.add_argument("--floor", type=float, default=None, metavar="H", help="the camera is H metres above the floor")
-    g.add_argument("--extrinsics", default="", metavar="FILE.json",
-                   help="camera pose in a gravity-aligned world: rotation (3x3) and translation (3) as in BEHAVE's "
-                        "calibration config.json, optional up axis and floor_m")
+    g.add_argument(
+        "--extrinsics",
+        default="",
+        metavar="FILE.json",
+        help="camera pose in a gravity-aligned world: rotation (3x3) and translation (3) as in BEHAVE's "
+        "calibration config.json, optional up axis and floor_m",
+    )
 
 
 def override_from_args(args: argparse.Namespace) -> WorldOverride | None:
     """The override the parsed ``--up/--floor/--extrinsics`` give, or None."""
-    return override_from_values(getattr(args, "up", ""), getattr(args, "floor", None), getattr(args, "extrinsics", ""),
-                                "command line")
+    return override_from_values(
+        getattr(args, "up", ""), getattr(args, "floor", None), getattr(args, "extrinsics", ""), "command line"
+    )

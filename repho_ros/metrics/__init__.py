@@ -34,5 +34,16 @@ from repho_ros.metrics.frames import FrameMetrics, check_pair, compute_frame_met
 from repho_ros.metrics.success import longest_run, object_jerk, success_rates
 from repho_ros.metrics.totals import METRIC_KEYS, MetricTotals, totals_from_frames
 
-__all__ = ["METRIC_KEYS", "FrameMetrics", "MetricTotals", "MetricsConfig", "check_pair", "compute_frame_metrics",
-           "evaluate", "longest_run", "object_jerk", "success_rates", "totals_from_frames"]
+__all__ = [
+    "METRIC_KEYS",
+    "FrameMetrics",
+    "MetricTotals",
+    "MetricsConfig",
+    "check_pair",
+    "compute_frame_metrics",
+    "evaluate",
+    "longest_run",
+    "object_jerk",
+    "success_rates",
+    "totals_from_frames",
+]

@@ -35,12 +35,18 @@ class PointStats:
     @staticmethod
     def of(x: np.ndarray, y: np.ndarray) -> "PointStats":
         """Statistics of pairs x, y: (T, N, 3) each."""
-        return PointStats(np.full(x.shape[0], float(x.shape[1])), x.sum(1), y.sum(1),
-                          np.matmul(np.swapaxes(y, 1, 2), x), np.square(x).sum(axis=(1, 2)))
+        return PointStats(
+            np.full(x.shape[0], float(x.shape[1])),
+            x.sum(1),
+            y.sum(1),
+            np.matmul(np.swapaxes(y, 1, 2), x),
+            np.square(x).sum(axis=(1, 2)),
+        )
 
     def __add__(self, other: "PointStats") -> "PointStats":
-        return PointStats(self.n + other.n, self.sx + other.sx, self.sy + other.sy, self.syx + other.syx,
-                          self.sxx + other.sxx)
+        return PointStats(
+            self.n + other.n, self.sx + other.sx, self.sy + other.sy, self.syx + other.syx, self.sxx + other.sxx
+        )
 
     @staticmethod
     def concat(parts: list["PointStats"]) -> "PointStats":
@@ -48,9 +54,11 @@ class PointStats:
 
     def window_sums(self, start: np.ndarray, stop: np.ndarray) -> "PointStats":
         """Sums over frames [start[i], stop[i]) for each i."""
+
         def win(a):
             c = np.concatenate([np.zeros((1,) + a.shape[1:]), np.cumsum(a, axis=0)])
             return c[stop] - c[start]
+
         return PointStats(win(self.n), win(self.sx), win(self.sy), win(self.syx), win(self.sxx))
 
 

@@ -28,8 +28,9 @@ def query_subset(num_points: int, num_queries: int) -> np.ndarray | slice:
     return np.unique(np.linspace(0, num_points - 1, int(num_queries)).round().astype(np.int64))
 
 
-def chamfer_cm(a: np.ndarray, b: np.ndarray, qa: np.ndarray | slice = slice(None),
-               qb: np.ndarray | slice = slice(None)) -> float:
+def chamfer_cm(
+    a: np.ndarray, b: np.ndarray, qa: np.ndarray | slice = slice(None), qb: np.ndarray | slice = slice(None)
+) -> float:
     """Chamfer distance [cm] between point sets a (N, 3) and b (M, 3) in metres.
 
     ``qa`` / ``qb`` select the query points of each direction (default: all).
@@ -45,8 +46,16 @@ def _to_template(points: np.ndarray, scale: float, rot: np.ndarray, trans: np.nd
     return ((points - trans) @ rot) / scale
 
 
-def posed_chamfer_cm(points_a: np.ndarray, tree_a: cKDTree, pose_a: tuple, points_b: np.ndarray, tree_b: cKDTree,
-                     pose_b: tuple, qa: np.ndarray | slice = slice(None), qb: np.ndarray | slice = slice(None)) -> float:
+def posed_chamfer_cm(
+    points_a: np.ndarray,
+    tree_a: cKDTree,
+    pose_a: tuple,
+    points_b: np.ndarray,
+    tree_b: cKDTree,
+    pose_b: tuple,
+    qa: np.ndarray | slice = slice(None),
+    qb: np.ndarray | slice = slice(None),
+) -> float:
     """Chamfer distance [cm] between two posed template sample sets.
 
     Args:

@@ -48,9 +48,17 @@ def _local(seq: HOISequence, frames: slice, pts: np.ndarray) -> np.ndarray:
     return to_template(pts, seq.obj.rot[frames], seq.obj.trans_m[frames], seq.obj.scale)
 
 
-def contact_frames(gt: HOISequence, pred: HOISequence, frames: slice, body_gt: np.ndarray, body_pred: np.ndarray,
-                   is_hand: np.ndarray, model_gt: ObjectModel, model_pred: ObjectModel,
-                   cfg: MetricsConfig) -> ContactFrames:
+def contact_frames(
+    gt: HOISequence,
+    pred: HOISequence,
+    frames: slice,
+    body_gt: np.ndarray,
+    body_pred: np.ndarray,
+    is_hand: np.ndarray,
+    model_gt: ObjectModel,
+    model_pred: ObjectModel,
+    cfg: MetricsConfig,
+) -> ContactFrames:
     """Contact/penetration terms of frames ``frames``; body_gt, body_pred: (T', P, 3) posed points [m]."""
     thr = float(cfg.contact_thresh_m)
     t, p = body_gt.shape[:2]

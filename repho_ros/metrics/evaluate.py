@@ -10,8 +10,9 @@ from repho_ros.metrics.frames import compute_frame_metrics
 from repho_ros.metrics.totals import totals_from_frames
 
 
-def evaluate(gt: HOISequence, pred: HOISequence, cfg: MetricsConfig | None = None,
-             frame_mask: np.ndarray | None = None) -> dict:
+def evaluate(
+    gt: HOISequence, pred: HOISequence, cfg: MetricsConfig | None = None, frame_mask: np.ndarray | None = None
+) -> dict:
     """Metrics of ``pred`` against ``gt``.
 
     Args:

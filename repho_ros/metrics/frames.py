@@ -61,14 +61,22 @@ class FrameMetrics:
 def check_pair(gt: HOISequence, pred: HOISequence, gt_source: str = "gt", pred_source: str = "pred") -> None:
     """Raise InputError unless the two sequences can be compared frame by frame."""
     if gt.num_frames != pred.num_frames:
-        raise InputError(pred_source, f"has {pred.num_frames} frames but the ground truth {gt_source} has "
-                         f"{gt.num_frames}", "frame_times_s")
+        raise InputError(
+            pred_source,
+            f"has {pred.num_frames} frames but the ground truth {gt_source} has {gt.num_frames}",
+            "frame_times_s",
+        )
     if abs(float(gt.fps) - float(pred.fps)) > 1e-6 * max(float(gt.fps), 1.0):
         raise InputError(pred_source, f"fps {pred.fps} differs from the ground truth's {gt.fps}", "fps")
 
 
-def compute_frame_metrics(gt: HOISequence, pred: HOISequence, cfg: MetricsConfig | None = None,
-                          gt_source: str = "gt", pred_source: str = "pred") -> FrameMetrics:
+def compute_frame_metrics(
+    gt: HOISequence,
+    pred: HOISequence,
+    cfg: MetricsConfig | None = None,
+    gt_source: str = "gt",
+    pred_source: str = "pred",
+) -> FrameMetrics:
     """All per-frame terms of ``pred`` against ``gt`` (see the package docstring for definitions)."""
     cfg = cfg or MetricsConfig()
     check_pair(gt, pred, gt_source, pred_source)
@@ -80,10 +88,18 @@ def compute_frame_metrics(gt: HOISequence, pred: HOISequence, cfg: MetricsConfig
     alignable = np.asarray(gt.valid, bool) & np.asarray(pred.valid, bool)
     nan = np.full(t_total, np.nan)
     out = FrameMetrics(
-        fps=float(gt.fps), alignable=alignable, pred_valid=np.asarray(pred.valid, bool).copy(),
-        cd_h_cm=nan.copy(), cd_o_cm=nan.copy(), hand_contact_gt=np.zeros(t_total, bool),
-        hand_contact_pred=np.zeros(t_total, bool), contdist_h_cm=nan.copy(), contdist_w_cm=nan.copy(),
-        pen_cm=np.zeros(t_total), obj_air_gt=np.zeros(t_total, bool), obj_unsupported=np.zeros(t_total, bool),
+        fps=float(gt.fps),
+        alignable=alignable,
+        pred_valid=np.asarray(pred.valid, bool).copy(),
+        cd_h_cm=nan.copy(),
+        cd_o_cm=nan.copy(),
+        hand_contact_gt=np.zeros(t_total, bool),
+        hand_contact_pred=np.zeros(t_total, bool),
+        contdist_h_cm=nan.copy(),
+        contdist_w_cm=nan.copy(),
+        pen_cm=np.zeros(t_total),
+        obj_air_gt=np.zeros(t_total, bool),
+        obj_unsupported=np.zeros(t_total, bool),
         jerk=object_jerk(pred.obj.rot, pred.obj.trans_m, pred.obj.scale, m_pred.jerk_vertices, pred.fps),
     )
     chunk = max(int(cfg.chunk_frames), 1)
@@ -130,7 +146,7 @@ def _chamfer_pass(gt, pred, body, m_gt, m_pred, align, alignable, out: FrameMetr
 
     with ThreadPoolExecutor(max(int(cfg.num_threads), 1)) as pool:
         for c0 in range(0, len(frames), chunk):
-            sel = frames[c0:c0 + chunk]
+            sel = frames[c0 : c0 + chunk]
             fr = slice(int(sel[0]), int(sel[-1]) + 1)
             bg, bp = body.pose(gt, fr), body.pose(pred, fr)
             jobs = [(int(t), bg[t - fr.start], bp[t - fr.start]) for t in sel]

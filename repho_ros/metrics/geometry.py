@@ -89,8 +89,17 @@ def body_points(cfg: MetricsConfig) -> BodyPoints:
 def object_model(mesh: trimesh.Trimesh, cfg: MetricsConfig, source: str = "<mesh>") -> ObjectModel:
     """The (cached) :class:`ObjectModel` of a template; raises InputError for an open mesh."""
     mkey = mesh_key(mesh)
-    key = (mkey, cfg.sdf_voxel_m, cfg.sdf_margin_m, cfg.sdf_max_nodes, cfg.sdf_samples, cfg.sdf_candidates,
-           cfg.object_points, cfg.object_seed, cfg.jerk_max_vertices)
+    key = (
+        mkey,
+        cfg.sdf_voxel_m,
+        cfg.sdf_margin_m,
+        cfg.sdf_max_nodes,
+        cfg.sdf_samples,
+        cfg.sdf_candidates,
+        cfg.object_points,
+        cfg.object_seed,
+        cfg.jerk_max_vertices,
+    )
     if key in _object_cache:
         return _object_cache[key]
     sdf = ObjectSDF(mesh, cfg, source)

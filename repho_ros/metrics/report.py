@@ -47,15 +47,24 @@ def csv_text(tables: dict[str, list[tuple[str, dict, dict]]]) -> str:
     w.writerow(["table", "method", "sequences", "evaluated_frames", *METRIC_KEYS])
     for table, rows in tables.items():
         for name, vals, info in rows:
-            w.writerow([table, name, info.get("sequences", ""), info.get("evaluated_frames", ""),
-                        *["" if vals.get(k) is None else repr(float(vals[k])) for k in METRIC_KEYS]])
+            w.writerow(
+                [
+                    table,
+                    name,
+                    info.get("sequences", ""),
+                    info.get("evaluated_frames", ""),
+                    *["" if vals.get(k) is None else repr(float(vals[k])) for k in METRIC_KEYS],
+                ]
+            )
     return buf.getvalue()
 
 
 def json_text(results: dict[str, dict]) -> str:
     """``{name: {key: number | null}}`` with exactly the :data:`METRIC_KEYS` per name."""
-    clean = {name: {k: (None if vals.get(k) is None else float(vals[k])) for k in METRIC_KEYS}
-             for name, vals in results.items()}
+    clean = {
+        name: {k: (None if vals.get(k) is None else float(vals[k])) for k in METRIC_KEYS}
+        for name, vals in results.items()
+    }
     return json.dumps(clean, indent=2) + "\n"
 
 

@@ -42,8 +42,9 @@ def _edge_neighbours(faces: np.ndarray, num_vertices: int, source: str) -> np.nd
     order = np.argsort(key, kind="stable")
     sk = key[order]
     if len(sk) % 2 or not np.array_equal(sk[0::2], sk[1::2]):
-        raise InputError(source, "object mesh has edges not shared by exactly two faces (not a closed manifold)",
-                         "mesh")
+        raise InputError(
+            source, "object mesh has edges not shared by exactly two faces (not a closed manifold)", "mesh"
+        )
     first, second = order[0::2], order[1::2]
     nbr = np.empty(len(key), np.int64)
     nbr[first] = second // 3
@@ -70,8 +71,12 @@ class ObjectSDF:
             raise InputError(source, "object mesh is empty or has non-finite vertices", "mesh")
         m = trimesh.Trimesh(verts, faces, process=True)
         if not m.is_watertight:
-            raise InputError(source, "object mesh is not watertight: Pen/contact metrics need a closed surface "
-                             "for its signed distance field (repair it, e.g. trimesh.repair.fill_holes)", "mesh")
+            raise InputError(
+                source,
+                "object mesh is not watertight: Pen/contact metrics need a closed surface "
+                "for its signed distance field (repair it, e.g. trimesh.repair.fill_holes)",
+                "mesh",
+            )
         if not m.is_winding_consistent:
             raise InputError(source, "object mesh faces are not consistently oriented", "mesh")
         if m.volume < 0:
@@ -83,7 +88,8 @@ class ObjectSDF:
         nbr = _edge_neighbours(self.faces, len(m.vertices), source)
         self.edge_normals = self.face_normals[:, None, :] + self.face_normals[nbr]
         self.vertex_normals = trimesh.geometry.weighted_vertex_normals(
-            len(m.vertices), self.faces, self.face_normals, m.face_angles)
+            len(m.vertices), self.faces, self.face_normals, m.face_angles
+        )
         # Candidate proposals: dense area-weighted samples, every vertex and every face centroid.
         pts, fid = trimesh.sample.sample_surface(m, int(cfg.sdf_samples), seed=0)
         vert_face = m.vertex_faces[:, 0]
@@ -111,7 +117,7 @@ class ObjectSDF:
         pts = np.asarray(points, np.float64).reshape(-1, 3)
         out = np.empty(len(pts))
         for s in range(0, len(pts), _EXACT_CHUNK):
-            out[s:s + _EXACT_CHUNK] = self._exact_chunk(pts[s:s + _EXACT_CHUNK])
+            out[s : s + _EXACT_CHUNK] = self._exact_chunk(pts[s : s + _EXACT_CHUNK])
         return out
 
     def _exact_chunk(self, p: np.ndarray) -> np.ndarray:
@@ -207,8 +213,9 @@ def to_template(points_m: np.ndarray, rot: np.ndarray, trans_m: np.ndarray, scal
     return np.matmul(points_m - trans_m[:, None, :], rot) / scale  # row-vector form of R^T (p - t)
 
 
-def world_signed_distance(sdf: ObjectSDF, points_m: np.ndarray, rot: np.ndarray, trans_m: np.ndarray,
-                          scale: float, limit_m: float = np.inf) -> np.ndarray:
+def world_signed_distance(
+    sdf: ObjectSDF, points_m: np.ndarray, rot: np.ndarray, trans_m: np.ndarray, scale: float, limit_m: float = np.inf
+) -> np.ndarray:
     """Signed distance [m] of world points to the posed object.
 
     Args:

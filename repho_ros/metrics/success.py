@@ -65,6 +65,6 @@ def object_jerk(rot: np.ndarray, trans_m: np.ndarray, scale: float, vertices: np
     out = np.empty(len(d3r))
     v = scale * np.asarray(vertices, np.float64)
     for s in range(0, len(d3r), 256):
-        j = np.matmul(v[None], np.swapaxes(d3r[s:s + 256], 1, 2)) + d3t[s:s + 256, None, :]
-        out[s:s + 256] = np.linalg.norm(j, axis=-1).mean(axis=1)
+        j = np.matmul(v[None], np.swapaxes(d3r[s : s + 256], 1, 2)) + d3t[s : s + 256, None, :]
+        out[s : s + 256] = np.linalg.norm(j, axis=-1).mean(axis=1)
     return out * float(fps) ** 3

@@ -53,8 +53,10 @@ class MetricTotals:
         return MetricTotals(
             {k: self.sums[k] + other.sums[k] for k in _MEAN_KEYS},
             {k: self.counts[k] + other.counts[k] for k in _MEAN_KEYS},
-            self.evaluated_frames + other.evaluated_frames, self.sequences + other.sequences,
-            self.full_successes + other.full_successes, self.counted_run_frames + other.counted_run_frames,
+            self.evaluated_frames + other.evaluated_frames,
+            self.sequences + other.sequences,
+            self.full_successes + other.full_successes,
+            self.counted_run_frames + other.counted_run_frames,
             self.total_frames + other.total_frames,
         )
 
@@ -79,8 +81,9 @@ def _check_mask(mask, num_frames: int) -> np.ndarray:
     return m.astype(bool)
 
 
-def totals_from_frames(fm: FrameMetrics, frame_mask: np.ndarray | None = None,
-                       cfg: MetricsConfig | None = None) -> MetricTotals:
+def totals_from_frames(
+    fm: FrameMetrics, frame_mask: np.ndarray | None = None, cfg: MetricsConfig | None = None
+) -> MetricTotals:
     """Reduce one sequence's per-frame terms over ``alignable & frame_mask``."""
     cfg = cfg or MetricsConfig()
     ev = fm.alignable.copy()

@@ -77,13 +77,15 @@ class BufferNode(RephoNode):
         self._last_save = time.monotonic()
         self.pub_updates = self.create_publisher(message_class(BUFFER_TOPICS[UPDATES][0]), UPDATES, LATCHED_QOS)
         self.pub_probs = self.create_publisher(message_class(BUFFER_TOPICS[PROBS][0]), PROBS, LATCHED_QOS)
-        self.create_subscription(message_class(BUFFER_TOPICS[REPORTS][0]), REPORTS, self._on_report, STREAM_QOS,
-                                 raw=True)
+        self.create_subscription(
+            message_class(BUFFER_TOPICS[REPORTS][0]), REPORTS, self._on_report, STREAM_QOS, raw=True
+        )
         if cfg.num_frames > 0:
             self._make_buffer(cfg.num_frames)
         else:
-            self._info_sub = self.create_subscription(message_class("std_msgs/msg/String"), cfg.info_topic,
-                                                      self._on_info, LATCHED_QOS, raw=True)
+            self._info_sub = self.create_subscription(
+                message_class("std_msgs/msg/String"), cfg.info_topic, self._on_info, LATCHED_QOS, raw=True
+            )
             self.get_logger().info(f"waiting for the frame count on {cfg.info_topic}")
         self.create_timer(1.0, self._periodic)
 
@@ -92,9 +94,11 @@ class BufferNode(RephoNode):
         if self.cfg.state_in:
             load_state(self.buffer, self.cfg.state_in)
             self.get_logger().info(f"loaded buffer state from {self.cfg.state_in}")
-        self.get_logger().info(f"buffer for {num_frames} frames ready (method {self.cfg.method} of preset "
-                               f"{self.cfg.refine_preset}: adaptive sampling {self.buffer_cfg.adaptive_sampling}, "
-                               f"kinematic updates {self.buffer_cfg.kinematic_updates})")
+        self.get_logger().info(
+            f"buffer for {num_frames} frames ready (method {self.cfg.method} of preset "
+            f"{self.cfg.refine_preset}: adaptive sampling {self.buffer_cfg.adaptive_sampling}, "
+            f"kinematic updates {self.buffer_cfg.kinematic_updates})"
+        )
         self._publish()
 
     def _on_info(self, data: bytes) -> None:
@@ -125,8 +129,11 @@ class BufferNode(RephoNode):
 
     def _publish(self) -> None:
         self.version += 1
-        self.pub_updates.publish(schemas.encode(BUFFER_TOPICS[UPDATES][0], bufmsg.state_msg(
-            self.buffer.state_dict(), self.version, self.acks)))
+        self.pub_updates.publish(
+            schemas.encode(
+                BUFFER_TOPICS[UPDATES][0], bufmsg.state_msg(self.buffer.state_dict(), self.version, self.acks)
+            )
+        )
         probs = {d: self.buffer.probabilities(d) for d in self.buffer.directions}
         self.pub_probs.publish(schemas.encode(BUFFER_TOPICS[PROBS][0], bufmsg.probabilities_msg(probs)))
 

@@ -29,17 +29,29 @@ from msg_adapters.topics import FRAMES, LATCHED, STREAM
 T = TypeVar("T")
 
 #: One-shot data (sequence info, mesh, end signal, buffer updates).
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST)
+LATCHED_QOS = QoSProfile(
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    history=HistoryPolicy.KEEP_LAST,
+)
 #: Lossless streams (buffer reports, recorder subscriptions).
-STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                        history=HistoryPolicy.KEEP_ALL)
+STREAM_QOS = QoSProfile(
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+    history=HistoryPolicy.KEEP_ALL,
+)
 
 
 def frames_qos(num_frames: int) -> QoSProfile:
     """Per-frame topics: reliable, transient-local, keeping the whole sequence for late subscribers."""
-    return QoSProfile(depth=max(1, int(num_frames)), reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+    return QoSProfile(
+        depth=max(1, int(num_frames)),
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        history=HistoryPolicy.KEEP_LAST,
+    )
 
 
 def qos_for(kind: str, num_frames: int = 1) -> QoSProfile:
@@ -51,9 +63,12 @@ def reader_qos(kind: str, num_frames: int = 1000) -> QoSProfile:
     """Subscriber side of a topic kind (transient-local to pick up latched / already sent data)."""
     if kind == STREAM:
         return STREAM_QOS
-    return QoSProfile(depth=max(1, int(num_frames)), reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                      history=HistoryPolicy.KEEP_ALL if kind == FRAMES else HistoryPolicy.KEEP_LAST)
+    return QoSProfile(
+        depth=max(1, int(num_frames)),
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        history=HistoryPolicy.KEEP_ALL if kind == FRAMES else HistoryPolicy.KEEP_LAST,
+    )
 
 
 def message_class(type_name: str):
@@ -99,12 +114,12 @@ def topic_types(node: Node) -> dict[str, list[str]]:
 
 def wrong_type_publishers(node: Node, topic: str, expected: str) -> list[str]:
     """Types other than ``expected`` offered by publishers on ``topic`` (empty if all fine)."""
-    return sorted({info.topic_type for info in node.get_publishers_info_by_topic(topic)
-                   if info.topic_type != expected})
+    return sorted({info.topic_type for info in node.get_publishers_info_by_topic(topic) if info.topic_type != expected})
 
 
-def run_node(make_node: Callable[[], Node], args: list[str] | None = None, executor_threads: int = 1,
-             name: str = "repho") -> int:
+def run_node(
+    make_node: Callable[[], Node], args: list[str] | None = None, executor_threads: int = 1, name: str = "repho"
+) -> int:
     """Init rclpy, build the node, spin until shutdown / SIGINT / SIGTERM, clean up.
 
     The node may set ``node.exit_code`` and call ``node.request_shutdown()`` (see :class:`RephoNode`).

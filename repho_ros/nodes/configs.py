@@ -21,8 +21,11 @@ class PublisherConfig:
     object_dir: str = doc_field("", "object templates for real formats (BEHAVE layout); empty = built-in")
     up: str = doc_field("", "camera-frame inputs: up direction X,Y,Z in the camera frame; empty = estimated")
     floor_m: float = doc_field(0.0, "camera-frame inputs: the camera's height above the floor [m]; 0 = estimated")
-    extrinsics: str = doc_field("", "camera-frame inputs: camera pose JSON (rotation, translation; "
-                                    "docs/WORLD_FRAME.md) instead of up/floor_m; empty = none")
+    extrinsics: str = doc_field(
+        "",
+        "camera-frame inputs: camera pose JSON (rotation, translation; "
+        "docs/WORLD_FRAME.md) instead of up/floor_m; empty = none",
+    )
     namespace: str = doc_field("/repho/kinematic", "namespace the sequence is published under")
     rate: float = doc_field(1.0, "real-time factor (2 = twice as fast); 0 = as fast as reliable delivery allows")
     loop: bool = doc_field(False, "start over after the end-of-sequence signal")
@@ -39,16 +42,24 @@ class RecorderConfig:
     """``recorder_node``: records topics to an MCAP file the way rosbag2 does."""
 
     output: str = doc_field("", "the .mcap path; empty = repho_<date>_<time>.mcap in the working directory")
-    topics: list = doc_field(["/repho/refined", "/repho/kinematic/sequence_info"],
-                             "topic names or namespaces to record")
+    topics: list = doc_field(
+        ["/repho/refined", "/repho/kinematic/sequence_info"], "topic names or namespaces to record"
+    )
     overwrite: bool = doc_field(False, "replace an existing output file (otherwise exit with an error)")
     discovery_period_s: float = doc_field(0.25, "how often to look for new matching topics [s]")
-    stop_on_topic: str = doc_field("", "finish and exit once this end-of-sequence topic was recorded; empty = run until SIGINT")
+    stop_on_topic: str = doc_field(
+        "", "finish and exit once this end-of-sequence topic was recorded; empty = run until SIGINT"
+    )
     stop_grace_s: float = doc_field(5.0, "after the stop topic, wait at most this long for the remaining frames [s]")
     chunk_size_kb: int = doc_field(256, "MCAP chunk size [KiB] (data is compressed and written chunk by chunk)")
-    flush_period_s: float = doc_field(0.25, "write the open chunk to disk at least this often [s] (a crash loses at most that much)")
-    keep_revisions: str = doc_field("last", "a republished namespace (live results): last = the finished bag keeps "
-                                    "its last complete revision | all = every revision")
+    flush_period_s: float = doc_field(
+        0.25, "write the open chunk to disk at least this often [s] (a crash loses at most that much)"
+    )
+    keep_revisions: str = doc_field(
+        "last",
+        "a republished namespace (live results): last = the finished bag keeps "
+        "its last complete revision | all = every revision",
+    )
 
 
 @dataclass
@@ -59,7 +70,10 @@ class BufferNodeConfig:
     info_topic: str = doc_field("/repho/kinematic/sequence_info", "sequence info topic (frame count)")
     refine_preset: str = doc_field("cpu", "preset in the refine config whose buffer settings apply")
     refine_config: str = doc_field("", "refine YAML (default: the package's config/refine.yaml)")
-    method: str = doc_field("preset", "method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); every node of a graph must use the same")
+    method: str = doc_field(
+        "preset",
+        "method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); every node of a graph must use the same",
+    )
     state_in: str = doc_field("", "load the buffer state from this .npz at start (resume)")
     state_out: str = doc_field("", "save the buffer state to this .npz periodically and on exit; empty = do not save")
     save_period_s: float = doc_field(30.0, "period of the periodic save [s]")
@@ -76,26 +90,41 @@ class TrackerNodeConfig:
     output_namespace: str = doc_field("/repho/refined", "namespace the refined sequence is published under")
     publish_refined: bool = doc_field(True, "publish the refined sequence when done (forward direction only)")
     policy: str = doc_field("", "checkpoint: skip training, refine by inference only")
-    init_policy: str = doc_field("", "checkpoint to start the policy from (fine-tuning); '' = the preset's "
-                                 "refine.init_policy, 'none' = from scratch")
+    init_policy: str = doc_field(
+        "",
+        "checkpoint to start the policy from (fine-tuning); '' = the preset's "
+        "refine.init_policy, 'none' = from scratch",
+    )
     refine_preset: str = doc_field("cpu", "preset in the refine config (cpu, test)")
     refine_config: str = doc_field("", "refine YAML (default: the package's config/refine.yaml)")
-    method: str = doc_field("preset", "method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); every node of a graph must use the same")
+    method: str = doc_field(
+        "preset",
+        "method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); every node of a graph must use the same",
+    )
     max_seconds: float = doc_field(-1.0, "training budget [s]; < 0 = the preset's")
     max_samples: int = doc_field(-1, "sample budget of this direction; < 0 = the preset's")
     seed: int = doc_field(0, "seed of the environments, sampling and torch (the backward tracker adds 1)")
-    physics_threads: int = doc_field(1, "physics threads of this tracker (0 = all cores); 1 = forward and backward "
-                                        "trackers take one core each (repho_graph gives a lone tracker 0)")
+    physics_threads: int = doc_field(
+        1,
+        "physics threads of this tracker (0 = all cores); 1 = forward and backward "
+        "trackers take one core each (repho_graph gives a lone tracker 0)",
+    )
     use_buffer_node: bool = doc_field(True, "exchange rollout reports and updates with the buffer node")
     buffer_wait_s: float = doc_field(2.0, "wait at most this long for the buffer's update after each report [s]")
     frame_timeout_s: float = doc_field(10.0, "fail when the sequence stops arriving for this long [s]")
     checkpoint: str = doc_field("", "write the trained policy here when done; empty = none")
-    exit_when_done: bool = doc_field(False, "exit after publishing, once every refined topic has a subscriber that "
-                                            "acknowledged it (at most 10 s); otherwise serve republish requests")
+    exit_when_done: bool = doc_field(
+        False,
+        "exit after publishing, once every refined topic has a subscriber that "
+        "acknowledged it (at most 10 s); otherwise serve republish requests",
+    )
     diagnostics_period_s: float = doc_field(1.0, "period of the /diagnostics status [s]")
-    live_period_s: float = doc_field(30.0, "live results: republish the refined sequence (a new revision) when the "
-                                     "best evaluation improved, at most once per this many seconds (the time counts "
-                                     "against max_seconds) [s]; < 0 = only the final result")
+    live_period_s: float = doc_field(
+        30.0,
+        "live results: republish the refined sequence (a new revision) when the "
+        "best evaluation improved, at most once per this many seconds (the time counts "
+        "against max_seconds) [s]; < 0 = only the final result",
+    )
 
 
 #: Node name -> (parameter dataclass, YAML file under config/).
@@ -114,8 +143,12 @@ def node_yaml(node_name: str, cls: type) -> str:
     from repho_ros.config import field_docs, flatten
 
     docs = field_docs(cls)
-    lines = [f"# Default parameters of {node_name} (generated from repho_ros.nodes.configs.{cls.__name__};",
-             "# a test checks this file against the dataclass).", f"/{node_name}:", "  ros__parameters:"]
+    lines = [
+        f"# Default parameters of {node_name} (generated from repho_ros.nodes.configs.{cls.__name__};",
+        "# a test checks this file against the dataclass).",
+        f"/{node_name}:",
+        "  ros__parameters:",
+    ]
     for name, value in flatten(cls()).items():
         lines.append(f"    # {docs.get(name, '')}")
         lines.append(f"    {name}: {json.dumps(value)}")
@@ -146,8 +179,11 @@ def tracker_directions(dual: str, direction: str) -> tuple[str, ...]:
     if dual == "two":
         return (direction,)
     if direction != "forward":
-        raise InputError("direction", f"the method trains {'the forward policy only' if dual == 'off' else 'one shared policy'} "
-                         f"(dual {dual!r}): no {direction} tracker; run the forward tracker alone")
+        raise InputError(
+            "direction",
+            f"the method trains {'the forward policy only' if dual == 'off' else 'one shared policy'} "
+            f"(dual {dual!r}): no {direction} tracker; run the forward tracker alone",
+        )
     return ("forward",) if dual == "off" else ("forward", "backward")
 
 

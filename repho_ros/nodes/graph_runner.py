@@ -51,8 +51,16 @@ def ros_value(value) -> str:
 
 
 def node_command(spec: NodeSpec, params_file: Path) -> list[str]:
-    cmd = [sys.executable, "-m", f"repho_ros.nodes.{spec.module}", "--ros-args", "-r", f"__node:={spec.name}",
-           "--params-file", str(params_file)]
+    cmd = [
+        sys.executable,
+        "-m",
+        f"repho_ros.nodes.{spec.module}",
+        "--ros-args",
+        "-r",
+        f"__node:={spec.name}",
+        "--params-file",
+        str(params_file),
+    ]
     for key, val in spec.params.items():
         cmd += ["-p", f"{key}:={ros_value(val)}"]
     return cmd
@@ -128,9 +136,11 @@ def graph_specs(args) -> list[NodeSpec]:
     pub = {"source": args.source} if args.source else {}
     if args.rate is not None:
         pub["rate"] = float(args.rate)
-    specs = [NodeSpec("recorder_node", "recorder_node", {"output": str(args.output), "overwrite": True}),
-             NodeSpec("buffer_node", "buffer_node", dict(method_params)),
-             NodeSpec("tracker_node", "tracker_forward", dict(common, direction="forward"))]
+    specs = [
+        NodeSpec("recorder_node", "recorder_node", {"output": str(args.output), "overwrite": True}),
+        NodeSpec("buffer_node", "buffer_node", dict(method_params)),
+        NodeSpec("tracker_node", "tracker_forward", dict(common, direction="forward")),
+    ]
     if "backward" in directions:
         specs.append(NodeSpec("tracker_node", "tracker_backward", dict(common, direction="backward")))
     else:
@@ -193,8 +203,9 @@ def run_graph(args) -> int:
         trackers = [s.name for s in specs if s.module == "tracker_node"]
         print(f"[repho_graph] method {method} of preset {preset}: {' + '.join(trackers)}", flush=True)
         for spec in specs:
-            procs[spec.name] = subprocess.Popen(node_command(spec, params_file), env=env,
-                                                start_new_session=True)  # Ctrl-C reaches us, we forward it
+            procs[spec.name] = subprocess.Popen(
+                node_command(spec, params_file), env=env, start_new_session=True
+            )  # Ctrl-C reaches us, we forward it
         print(f"[repho_graph] started {', '.join(procs)}; recording the refined sequence to {out}", flush=True)
         deadline = t0 + args.timeout_s if args.timeout_s else None
         while not interrupted:
@@ -208,8 +219,11 @@ def run_graph(args) -> int:
                 print(f"[repho_graph] {name} exited with code {code}; stopping the graph", file=sys.stderr, flush=True)
                 break
             if deadline is not None and time.monotonic() > deadline:
-                print(f"[repho_graph] timed out after {args.timeout_s:g} s; stopping the graph", file=sys.stderr,
-                      flush=True)
+                print(
+                    f"[repho_graph] timed out after {args.timeout_s:g} s; stopping the graph",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 code = 124
                 break
             time.sleep(0.2)
@@ -253,16 +267,25 @@ def print_metrics(source: str | None, recorded: Path) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="repho_graph", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="repho_graph", description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
     p.add_argument("--source", default=None, help="sequence file or bag to refine (default: the bundled sample bag)")
     p.add_argument("--output", default="refined.mcap", help="the recorded bag")
     p.add_argument("--params-file", default=None, help=f"parameters of all nodes (default {GRAPH_YAML})")
     p.add_argument("--preset", default=None, help="refine preset of every node (cpu, test; default: graph.yaml)")
-    p.add_argument("--method", default=None, help="method of every node: a Table 3 row (naive, adaptive, "
-                   "adaptive_updates, dual_init_only, dual_shared, full) or preset (default: graph.yaml)")
-    p.add_argument("--live-period-s", type=float, default=None,
-                   help="live results: at most one refined revision per this many seconds (< 0 = final only)")
+    p.add_argument(
+        "--method",
+        default=None,
+        help="method of every node: a Table 3 row (naive, adaptive, "
+        "adaptive_updates, dual_init_only, dual_shared, full) or preset (default: graph.yaml)",
+    )
+    p.add_argument(
+        "--live-period-s",
+        type=float,
+        default=None,
+        help="live results: at most one refined revision per this many seconds (< 0 = final only)",
+    )
     p.add_argument("--max-seconds", type=float, default=None, help="training budget per tracker [s]")
     p.add_argument("--max-samples", type=int, default=None, help="sample budget per tracker")
     p.add_argument("--seed", type=int, default=None)

@@ -46,12 +46,16 @@ def default_source() -> Path:
     for d in sample_bag_dirs():
         if (d / DEFAULT_SAMPLE_BAG).is_file():
             return d / DEFAULT_SAMPLE_BAG
-    raise InputError(DEFAULT_SAMPLE_BAG, f"bundled sample bag not found in {[str(d) for d in sample_bag_dirs()]} "
-                     "(run `repho bag make-samples --out bags`)")
+    raise InputError(
+        DEFAULT_SAMPLE_BAG,
+        f"bundled sample bag not found in {[str(d) for d in sample_bag_dirs()]} "
+        "(run `repho bag make-samples --out bags`)",
+    )
 
 
-def load_source(source: str | os.PathLike, bag_namespace: str = "/repho/kinematic", object_dir: str = "",
-                world=None) -> HOISequence:
+def load_source(
+    source: str | os.PathLike, bag_namespace: str = "/repho/kinematic", object_dir: str = "", world=None
+) -> HOISequence:
     """A sequence from a bag (``.mcap``) or any supported sequence file (``world``: a
     :class:`repho_ros.formats.world_override.WorldOverride` for camera-frame files)."""
     path = Path(source)
@@ -81,18 +85,22 @@ class KinematicsPublisher(RephoNode):
         source = Path(cfg.source) if cfg.source else default_source()
         from repho_ros.formats.world_override import override_from_values
 
-        world = override_from_values(cfg.up, cfg.floor_m or None, cfg.extrinsics, "kinematics_publisher",
-                                     ("up", "floor_m", "extrinsics"))
+        world = override_from_values(
+            cfg.up, cfg.floor_m or None, cfg.extrinsics, "kinematics_publisher", ("up", "floor_m", "extrinsics")
+        )
         self.seq = load_source(source, cfg.bag_namespace, cfg.object_dir, world)
-        self.get_logger().info(f"publishing {self.seq.name} ({self.seq.num_frames} frames at {self.seq.fps:g} fps) "
-                               f"from {source} under {cfg.namespace}, rate {cfg.rate:g}")
+        self.get_logger().info(
+            f"publishing {self.seq.name} ({self.seq.num_frames} frames at {self.seq.fps:g} fps) "
+            f"from {source} under {cfg.namespace}, rate {cfg.rate:g}"
+        )
         n = self.seq.num_frames
         self.pubs = {}
         for sub, (typ, kind) in SEQUENCE_TOPICS.items():
             if (sub == "markers" and not cfg.markers) or (sub == "human/joint_states" and not cfg.joint_states):
                 continue
-            self.pubs[topic(cfg.namespace, sub)] = self.create_publisher(message_class(typ), topic(cfg.namespace, sub),
-                                                                         qos_for(kind, n))
+            self.pubs[topic(cfg.namespace, sub)] = self.create_publisher(
+                message_class(typ), topic(cfg.namespace, sub), qos_for(kind, n)
+            )
         self.loop_index = 0
         self.frames_published = 0
         self._encoder: SequenceEncoder | None = None
@@ -122,8 +130,9 @@ class KinematicsPublisher(RephoNode):
             start = cfg.start_stamp_ns
         else:
             start = self.get_clock().now().nanoseconds
-        self._encoder = SequenceEncoder(self.seq, cfg.namespace, start, with_markers=cfg.markers,
-                                        with_joint_states=cfg.joint_states)
+        self._encoder = SequenceEncoder(
+            self.seq, cfg.namespace, start, with_markers=cfg.markers, with_joint_states=cfg.joint_states
+        )
         for msg in self._encoder.latched():
             self.pubs[msg.topic].publish(msg.data)
         self._next = 0
@@ -137,7 +146,9 @@ class KinematicsPublisher(RephoNode):
         if have >= want:
             return True
         if time.monotonic() - self._wait_started > self.cfg.wait_timeout_s:
-            self.get_logger().warning(f"only {have} of {want} subscribers after {self.cfg.wait_timeout_s} s; publishing")
+            self.get_logger().warning(
+                f"only {have} of {want} subscribers after {self.cfg.wait_timeout_s} s; publishing"
+            )
             self.cfg.wait_for_subscribers = 0
             return True
         return False

@@ -48,11 +48,16 @@ from msg_adapters.topics import FRAMES, SEQUENCE_TOPICS, matches, split_topic
 
 def _qos_dict(profile) -> dict:
     """rclpy QoSProfile of an endpoint -> the rosbag2 YAML dict."""
+
     def enum_name(value) -> str:
         return getattr(value, "name", str(value)).lower()
 
-    return qos_profile_dict(reliability=enum_name(profile.reliability), durability=enum_name(profile.durability),
-                            history=enum_name(profile.history), depth=int(profile.depth))
+    return qos_profile_dict(
+        reliability=enum_name(profile.reliability),
+        durability=enum_name(profile.durability),
+        history=enum_name(profile.history),
+        depth=int(profile.depth),
+    )
 
 
 def resolve_output(output: str) -> Path:
@@ -69,8 +74,11 @@ def keep_unfinished(part: Path, overwrite: bool, log=print) -> Path | None:
     if not part.exists():
         return None
     if not overwrite:
-        raise InputError(part, "an unfinished recording is in the way (a crashed run?); recover it with "
-                               f"'repho bag recover {part}', or set overwrite:=true to move it aside")
+        raise InputError(
+            part,
+            "an unfinished recording is in the way (a crashed run?); recover it with "
+            f"'repho bag recover {part}', or set overwrite:=true to move it aside",
+        )
     base = part.name[: -len(".mcap.part")] if part.name.endswith(".mcap.part") else part.stem
     n = 1
     while (aside := part.with_name(f"{base}.aside-{n}.mcap.part")).exists():
@@ -121,8 +129,10 @@ class RecorderNode(RephoNode):
                 for typ in types:
                     if typ != recorded and (name, typ) not in self._warned:
                         self._warned.add((name, typ))
-                        self.get_logger().error(f"{name}: a publisher offers type {typ}, but the topic is recorded as "
-                                                f"{recorded}; its messages are not recorded")
+                        self.get_logger().error(
+                            f"{name}: a publisher offers type {typ}, but the topic is recorded as "
+                            f"{recorded}; its messages are not recorded"
+                        )
                 continue
             pubs = self.get_publishers_info_by_topic(name)
             if not pubs:
@@ -145,14 +155,18 @@ class RecorderNode(RephoNode):
             return
         reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
         latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs)
-        qos = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL,
-                         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        qos = QoSProfile(
+            depth=1000,
+            history=HistoryPolicy.KEEP_ALL,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        )
         if not reliable:
             self.get_logger().warning(f"{name}: not every publisher is reliable; recording best effort")
         self.writer.add_topic(name, typ, [_qos_dict(p.qos_profile) for p in pubs])
-        sub = self.create_subscription(cls, name, lambda data, info, n=name: self._on_message(n, data, info), qos,
-                                       raw=True)
+        sub = self.create_subscription(
+            cls, name, lambda data, info, n=name: self._on_message(n, data, info), qos, raw=True
+        )
         self.subs[name] = (sub, typ)
         self._last_subscribe = time.monotonic()
         self.get_logger().info(f"recording {name} [{typ}]")
@@ -185,7 +199,8 @@ class RecorderNode(RephoNode):
         if split is not None:
             try:
                 self.revisions.setdefault(split[0], RevisionCollector(split[0], keep_data=False)).add(
-                    topic, data, received)
+                    topic, data, received
+                )
             except InputError:
                 pass  # not a well-formed sequence message; recorded anyway
         if self.cfg.stop_on_topic and topic == self.cfg.stop_on_topic and self._stop_deadline is None:
@@ -210,8 +225,12 @@ class RecorderNode(RephoNode):
         ours = [t for t in self.subs if (s := split_topic(t)) and s[0] == ns]
         frame_topics = [t for t in ours if SEQUENCE_TOPICS[split_topic(t)[1]][1] == FRAMES]
         settled = time.monotonic() - self._last_subscribe > 0.3  # latched history of new subscriptions arrives
-        return (bool(num_frames) and settled and all(self.counts[t] >= num_frames for t in frame_topics)
-                and all(self.counts[t] > 0 for t in ours))
+        return (
+            bool(num_frames)
+            and settled
+            and all(self.counts[t] >= num_frames for t in frame_topics)
+            and all(self.counts[t] > 0 for t in ours)
+        )
 
     def _flush(self) -> None:
         """Write the open chunk (every ``flush_period_s``: what a SIGKILL can lose)."""
@@ -222,8 +241,9 @@ class RecorderNode(RephoNode):
         now = time.monotonic()
         if self._stop_deadline is not None and (self._frames_complete() or now >= self._stop_deadline):
             if not self._frames_complete():
-                self.get_logger().warning(f"stop topic seen but frames are missing after {self.cfg.stop_grace_s} s: "
-                                          f"{dict(self.counts)}")
+                self.get_logger().warning(
+                    f"stop topic seen but frames are missing after {self.cfg.stop_grace_s} s: {dict(self.counts)}"
+                )
             self.get_logger().info("stop topic recorded; finishing")
             self.request_shutdown(0)
 
@@ -251,8 +271,12 @@ class RecorderNode(RephoNode):
                 self.part.unlink()
             except Exception as exc:  # noqa: BLE001 - any failure: keep the complete recording instead
                 tmp.unlink(missing_ok=True)
-                print(f"[recorder_node] error: {self.output}: keeping every revision, the rewrite failed "
-                      f"({exc.__class__.__name__}: {exc})", file=sys.stderr, flush=True)
+                print(
+                    f"[recorder_node] error: {self.output}: keeping every revision, the rewrite failed "
+                    f"({exc.__class__.__name__}: {exc})",
+                    file=sys.stderr,
+                    flush=True,
+                )
             else:
                 for ns, rev in kept.items():
                     print(f"[recorder_node] {ns}: kept revision {rev} (keep_revisions: last)", flush=True)

@@ -32,8 +32,9 @@ class SequenceSubscriber:
             the missing frames) if nothing new arrives for this long before the sequence is complete.
     """
 
-    def __init__(self, node, namespace: str, on_complete: Callable[[HOISequence, dict], None],
-                 frame_timeout_s: float = 10.0):
+    def __init__(
+        self, node, namespace: str, on_complete: Callable[[HOISequence, dict], None], frame_timeout_s: float = 10.0
+    ):
         self.node, self.namespace, self.on_complete = node, namespace, on_complete
         self.frame_timeout_s = frame_timeout_s
         self.assembler = SequenceAssembler(namespace)
@@ -44,8 +45,11 @@ class SequenceSubscriber:
         for sub in REQUIRED_SUBTOPICS + ("human/joint_states", "end_of_sequence"):
             typ, kind = SEQUENCE_TOPICS[sub]
             name = topic(namespace, sub)
-            self._subs.append(node.create_subscription(
-                message_class(typ), name, lambda data, n=name: self._on_message(n, data), reader_qos(kind), raw=True))
+            self._subs.append(
+                node.create_subscription(
+                    message_class(typ), name, lambda data, n=name: self._on_message(n, data), reader_qos(kind), raw=True
+                )
+            )
         self._timer = node.create_timer(0.5, self._check)
         node.get_logger().info(f"waiting for a sequence on {namespace}")
 
@@ -86,9 +90,14 @@ class SequenceSubscriber:
             missing = self.assembler.missing()
             sub, frames = next(iter(missing.items()))
             total = self.assembler.info["num_frames"] if self.assembler.info else "?"
-            what = "never received" if frames is True else f"{len(frames)} of {total} frames missing (first {frames[:5]})"
-            self.node.fail(InputError(topic(self.namespace, sub),
-                                      f"the sequence stopped arriving {self.frame_timeout_s:g} s ago: {what}"))
+            what = (
+                "never received" if frames is True else f"{len(frames)} of {total} frames missing (first {frames[:5]})"
+            )
+            self.node.fail(
+                InputError(
+                    topic(self.namespace, sub), f"the sequence stopped arriving {self.frame_timeout_s:g} s ago: {what}"
+                )
+            )
             self.done = True
             self._timer.cancel()
 
@@ -102,17 +111,20 @@ class SequencePublisher:
         for sub, (typ, kind) in SEQUENCE_TOPICS.items():
             if sub == "markers" and not markers:
                 continue
-            self.pubs[topic(namespace, sub)] = node.create_publisher(message_class(typ), topic(namespace, sub),
-                                                                     qos_for(kind, num_frames))
+            self.pubs[topic(namespace, sub)] = node.create_publisher(
+                message_class(typ), topic(namespace, sub), qos_for(kind, num_frames)
+            )
 
-    def publish_sequence(self, seq: HOISequence, start_stamp_ns: int, revision: int | None = None,
-                         final: bool = True) -> int:
+    def publish_sequence(
+        self, seq: HOISequence, start_stamp_ns: int, revision: int | None = None, final: bool = True
+    ) -> int:
         """Publish ``seq`` (info, mesh, every frame, end signal); returns the number of messages.
 
         ``revision`` / ``final``: live-result number and whether no later revision follows (the keys
         go into the info, every frame status and the end signal; None = a one-off sequence)."""
-        enc = SequenceEncoder(seq, self.namespace, start_stamp_ns, with_markers=self.markers, revision=revision,
-                              final=final)
+        enc = SequenceEncoder(
+            seq, self.namespace, start_stamp_ns, with_markers=self.markers, revision=revision, final=final
+        )
         n = 0
         for msg in enc.all_messages():
             if msg.topic in self.pubs:

@@ -41,8 +41,21 @@ from msg_adapters.human import header
 from msg_adapters.topics import BUFFER_TOPICS, DIAGNOSTICS_TOPIC, NS_BUFFER, REPUBLISH_SERVICE
 
 REPORTS, UPDATES = f"{NS_BUFFER}/reports", f"{NS_BUFFER}/updates"
-_STAT_KEYS = ("iteration", "samples", "samples_per_s", "mean_rollout_len", "eval_sr_f", "eval_avg_sr_f", "best_sr_f",
-              "coverage", "updated_frames", "updated_by_others", "elapsed_s", "eta_s", "exchange_s")
+_STAT_KEYS = (
+    "iteration",
+    "samples",
+    "samples_per_s",
+    "mean_rollout_len",
+    "eval_sr_f",
+    "eval_avg_sr_f",
+    "best_sr_f",
+    "coverage",
+    "updated_frames",
+    "updated_by_others",
+    "elapsed_s",
+    "eta_s",
+    "exchange_s",
+)
 
 
 def progress_line(direction: str, stats: dict) -> str:
@@ -50,10 +63,12 @@ def progress_line(direction: str, stats: dict) -> str:
     eta = stats.get("eta_s", float("nan"))
     eta_txt = "--:--" if eta != eta else f"{int(eta) // 60:d}:{int(eta) % 60:02d}"
     srf = stats.get("eval_sr_f", float("nan"))
-    return (f"{direction} it {stats['iteration']:4d} | {int(stats['samples']):8d} samples | "
-            f"{stats['samples_per_s']:5.0f}/s | ep len {stats['mean_rollout_len']:5.1f} | SR-F "
-            f"{'  -  ' if srf != srf else f'{srf:.2f}'} | updated {100 * stats.get('coverage', 0.0):3.0f}% | "
-            f"buffer {stats.get('exchange_s', 0.0):4.2f} s | ETA {eta_txt}")
+    return (
+        f"{direction} it {stats['iteration']:4d} | {int(stats['samples']):8d} samples | "
+        f"{stats['samples_per_s']:5.0f}/s | ep len {stats['mean_rollout_len']:5.1f} | SR-F "
+        f"{'  -  ' if srf != srf else f'{srf:.2f}'} | updated {100 * stats.get('coverage', 0.0):3.0f}% | "
+        f"buffer {stats.get('exchange_s', 0.0):4.2f} s | ETA {eta_txt}"
+    )
 
 
 class TrackerNode(RephoNode):
@@ -84,8 +99,9 @@ class TrackerNode(RephoNode):
         self.pub_diag = self.create_publisher(message_class(DIAGNOSTICS_TOPIC[1]), DIAGNOSTICS_TOPIC[0], 10)
         if cfg.use_buffer_node and not cfg.policy:
             self.pub_reports = self.create_publisher(message_class(BUFFER_TOPICS[REPORTS][0]), REPORTS, STREAM_QOS)
-            self.create_subscription(message_class(BUFFER_TOPICS[UPDATES][0]), UPDATES, self._on_update, LATCHED_QOS,
-                                     raw=True)
+            self.create_subscription(
+                message_class(BUFFER_TOPICS[UPDATES][0]), UPDATES, self._on_update, LATCHED_QOS, raw=True
+            )
         self.create_service(_trigger_type(), f"~/{REPUBLISH_SERVICE}", self._on_republish)
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics)
         if cfg.source:
@@ -114,8 +130,12 @@ class TrackerNode(RephoNode):
             over["init_policy"] = ""
         elif cfg.init_policy:
             over["init_policy"] = "" if cfg.init_policy.lower() == "none" else cfg.init_policy
-        refine_cfg, env_cfg = load_refine_config(cfg.refine_preset, cfg.refine_config or None, cfg.method,
-                                                 {"refine": over, "env": {"num_threads": int(cfg.physics_threads)}})
+        refine_cfg, env_cfg = load_refine_config(
+            cfg.refine_preset,
+            cfg.refine_config or None,
+            cfg.method,
+            {"refine": over, "env": {"num_threads": int(cfg.physics_threads)}},
+        )
         self.directions = tracker_directions(refine_cfg.dual, cfg.direction)
         seed = cfg.seed + DIRECTIONS.index(cfg.direction)
         self.refiner = Refiner(seq, refine_cfg, env_cfg, seed=seed, directions=self.directions)
@@ -124,19 +144,21 @@ class TrackerNode(RephoNode):
         if cfg.direction == "forward" and cfg.publish_refined:
             self.output = SequencePublisher(self, cfg.output_namespace, seq.num_frames)
         self.phase = "refining" if cfg.policy else "training"
-        self.get_logger().info(f"{cfg.direction} tracker on {seq.name}: {seq.num_frames} frames, method "
-                               f"{cfg.method} of preset {cfg.refine_preset} (dual {refine_cfg.dual}, adaptive "
-                               f"sampling {refine_cfg.buffer.adaptive_sampling}, kinematic updates "
-                               f"{refine_cfg.buffer.kinematic_updates}), trains {'+'.join(self.directions)}, "
-                               f"{env_cfg.num_threads or 'all'} physics threads, {refine_cfg.num_envs} worlds, budget "
-                               + (f"{refine_cfg.max_samples} samples" if refine_cfg.max_samples
-                                  else f"{refine_cfg.max_seconds:g} s"))
+        self.get_logger().info(
+            f"{cfg.direction} tracker on {seq.name}: {seq.num_frames} frames, method "
+            f"{cfg.method} of preset {cfg.refine_preset} (dual {refine_cfg.dual}, adaptive "
+            f"sampling {refine_cfg.buffer.adaptive_sampling}, kinematic updates "
+            f"{refine_cfg.buffer.kinematic_updates}), trains {'+'.join(self.directions)}, "
+            f"{env_cfg.num_threads or 'all'} physics threads, {refine_cfg.num_envs} worlds, budget "
+            + (f"{refine_cfg.max_samples} samples" if refine_cfg.max_samples else f"{refine_cfg.max_seconds:g} s")
+        )
 
     # ------------------------------------------------------------------ buffer exchange
     def _on_update(self, data: bytes) -> None:
         try:
-            state, version, acks = bufmsg.state_from_msg(schemas.decode(BUFFER_TOPICS[UPDATES][0], data, UPDATES),
-                                                         UPDATES)
+            state, version, acks = bufmsg.state_from_msg(
+                schemas.decode(BUFFER_TOPICS[UPDATES][0], data, UPDATES), UPDATES
+            )
         except InputError as exc:
             self.get_logger().error(f"{UPDATES}: update ignored: {exc}")
             return
@@ -149,8 +171,9 @@ class TrackerNode(RephoNode):
             return
         state, self._pending_update = self._pending_update, None
         if int(state["num_frames"]) != self.seq.num_frames:
-            self.get_logger().error(f"{UPDATES}: buffer has {int(state['num_frames'])} frames, sequence "
-                                    f"{self.seq.num_frames}; ignored")
+            self.get_logger().error(
+                f"{UPDATES}: buffer has {int(state['num_frames'])} frames, sequence {self.seq.num_frames}; ignored"
+            )
             return
         local = self.refiner.buffer.state_dict()
         for d in self.directions:  # keep this node's own start-sampling progress
@@ -158,8 +181,10 @@ class TrackerNode(RephoNode):
         self.refiner.apply_buffer_state(state)
         others = [DIRECTIONS.index(d) for d in DIRECTIONS if d not in self.directions]
         updated = np.asarray(state["updated"], bool)
-        self._adopted = {"updated_frames": int(updated.sum()), "updated_by_others": int(
-            (updated & np.isin(np.asarray(state["update_source"]), others)).sum())}
+        self._adopted = {
+            "updated_frames": int(updated.sum()),
+            "updated_by_others": int((updated & np.isin(np.asarray(state["update_source"]), others)).sum()),
+        }
 
     def _exchange(self) -> None:
         records = self.refiner.take_reports()
@@ -203,14 +228,17 @@ class TrackerNode(RephoNode):
             self.get_logger().info(f"policy checkpoint written to {cfg.checkpoint}")
         if self.output is not None:
             self._publish_refined(final=True)
-        self.get_logger().info(f"buffer: {self._adopted['updated_frames']} updated frames adopted, "
-                               f"{self._adopted['updated_by_others']} of them from the other direction's tracker")
+        self.get_logger().info(
+            f"buffer: {self._adopted['updated_frames']} updated frames adopted, "
+            f"{self._adopted['updated_by_others']} of them from the other direction's tracker"
+        )
         self.phase = "done"
         self._publish_diagnostics(force=True)
         if cfg.exit_when_done:
             if self.output is not None and not self.output.wait_for_delivery(10.0):
-                self.get_logger().warning("exiting although not every refined topic has a subscriber that "
-                                          "acknowledged the sequence (10 s)")
+                self.get_logger().warning(
+                    "exiting although not every refined topic has a subscriber that acknowledged the sequence (10 s)"
+                )
             self.request_shutdown(0)
 
     def _publish_refined(self, final: bool) -> None:
@@ -220,10 +248,12 @@ class TrackerNode(RephoNode):
         self.revision += 1
         self.refined.meta.update(revision=self.revision, iteration=self.refiner.iteration)
         n = self.output.publish_sequence(self.refined, self.start_stamp_ns, self.revision, final)
-        self.get_logger().info(f"published the {'final' if final else 'live'} refined sequence (revision "
-                               f"{self.revision}, {n} messages, policy {self.result.get('policy', '?')}) under "
-                               f"{self.cfg.output_namespace}: SR-B {self.result.get('SR-B', float('nan')):.0f}, "
-                               f"SR-F {self.result.get('SR-F', float('nan')):.2f}")
+        self.get_logger().info(
+            f"published the {'final' if final else 'live'} refined sequence (revision "
+            f"{self.revision}, {n} messages, policy {self.result.get('policy', '?')}) under "
+            f"{self.cfg.output_namespace}: SR-B {self.result.get('SR-B', float('nan')):.0f}, "
+            f"SR-F {self.result.get('SR-F', float('nan')):.2f}"
+        )
 
     def _maybe_publish_live(self) -> None:
         """Live results: a new revision when the best evaluation improved, rate-limited by ``live_period_s``."""
@@ -242,8 +272,7 @@ class TrackerNode(RephoNode):
         if self.refined is None or self.output is None:
             response.success, response.message = False, f"nothing to republish (phase {self.phase})"
         else:
-            n = self.output.publish_sequence(self.refined, self.start_stamp_ns, self.revision,
-                                             self.phase == "done")
+            n = self.output.publish_sequence(self.refined, self.start_stamp_ns, self.revision, self.phase == "done")
             response.success, response.message = True, f"republished {n} messages"
         return response
 
@@ -253,17 +282,29 @@ class TrackerNode(RephoNode):
         if not force and now - self._last_diag < self.cfg.diagnostics_period_s:
             return
         self._last_diag = now
-        values = [{"key": "phase", "value": self.phase}, {"key": "buffer_version", "value": str(self.buffer_version)},
-                  {"key": "revision", "value": str(self.revision)}]
+        values = [
+            {"key": "phase", "value": self.phase},
+            {"key": "buffer_version", "value": str(self.buffer_version)},
+            {"key": "revision", "value": str(self.revision)},
+        ]
         for key in _STAT_KEYS:
             if key in self.stats:
                 values.append({"key": key, "value": repr(float(self.stats[key]))})
         for key, val in self.result.items():
             if isinstance(val, (int, float, np.floating)):
                 values.append({"key": f"result/{key}", "value": repr(float(val))})
-        msg = {"header": header(self.get_clock().now().nanoseconds, ""), "status": [{
-            "level": 0, "name": f"repho/tracker/{self.cfg.direction}", "message": self.phase,
-            "hardware_id": self.seq.name if self.seq is not None else "", "values": values}]}
+        msg = {
+            "header": header(self.get_clock().now().nanoseconds, ""),
+            "status": [
+                {
+                    "level": 0,
+                    "name": f"repho/tracker/{self.cfg.direction}",
+                    "message": self.phase,
+                    "hardware_id": self.seq.name if self.seq is not None else "",
+                    "values": values,
+                }
+            ],
+        }
         self.pub_diag.publish(schemas.encode(DIAGNOSTICS_TOPIC[1], msg))
 
 

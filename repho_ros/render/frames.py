@@ -122,8 +122,11 @@ def annotate(image: np.ndarray, title: str, frame: int, valid: np.ndarray) -> np
     ok = bool(valid[frame])
     draw.rectangle([0, 0, w - 1, 34], fill=(25, 25, 30))
     draw.text((8, 4), title, fill=(255, 255, 255))
-    draw.text((8, 19), f"frame {frame + 1} / {t_total}" + ("" if ok else "  INVALID"),
-              fill=(255, 255, 255) if ok else (255, 90, 90))
+    draw.text(
+        (8, 19),
+        f"frame {frame + 1} / {t_total}" + ("" if ok else "  INVALID"),
+        fill=(255, 255, 255) if ok else (255, 90, 90),
+    )
     y0 = h - STRIP_PX
     for t in range(t_total):
         x0, x1 = int(t * w / t_total), int((t + 1) * w / t_total)
@@ -133,8 +136,9 @@ def annotate(image: np.ndarray, title: str, frame: int, valid: np.ndarray) -> np
     return np.asarray(img)
 
 
-def side_by_side_frames(panels: list[tuple[str, HOISequence]], width: int = 480, height: int = 352,
-                        max_frames: int = 0, progress=None):
+def side_by_side_frames(
+    panels: list[tuple[str, HOISequence]], width: int = 480, height: int = 352, max_frames: int = 0, progress=None
+):
     """Yield (height, width * len(panels), 3) uint8 frames of the sequences side by side.
 
     Args:
@@ -152,8 +156,10 @@ def side_by_side_frames(panels: list[tuple[str, HOISequence]], width: int = 480,
         states = [renderer.qpos(seq) for _, seq in panels]
         n = t_total if max_frames <= 0 else min(t_total, int(max_frames))
         for t in range(n):
-            images = [annotate(renderer.panel(q[t]), title, t, np.asarray(seq.valid, bool))
-                      for (title, seq), q in zip(panels, states)]
+            images = [
+                annotate(renderer.panel(q[t]), title, t, np.asarray(seq.valid, bool))
+                for (title, seq), q in zip(panels, states)
+            ]
             if progress is not None:
                 progress(t + 1, n)
             yield np.concatenate(images, axis=1)

@@ -68,8 +68,16 @@ def write_video(frames, path: str | os.PathLike, fps: float) -> int:
     tmp = path.with_name(path.stem + ".part" + path.suffix)
     n = 0
     if path.suffix == ".mp4":
-        writer = imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", pixelformat="yuv420p",
-                                    quality=7, macro_block_size=16, ffmpeg_log_level="error")
+        writer = imageio.get_writer(
+            tmp,
+            format="FFMPEG",
+            fps=fps,
+            codec="libx264",
+            pixelformat="yuv420p",
+            quality=7,
+            macro_block_size=16,
+            ffmpeg_log_level="error",
+        )
     else:
         writer = imageio.get_writer(tmp, format="GIF", mode="I", duration=1000.0 / fps, loop=0)
     try:
@@ -100,22 +108,27 @@ def _worker(argv: list[str]) -> int:
     from repho_ros.render.frames import GLUnavailable, side_by_side_frames
 
     try:
-        panels = [("input", load_for_render(args.input, args.input_namespace,
-                                            ("/repho/kinematic", "/repho/refined")))]
+        panels = [("input", load_for_render(args.input, args.input_namespace, ("/repho/kinematic", "/repho/refined")))]
         if args.refined:
-            panels.append(("refined", load_for_render(args.refined, args.refined_namespace,
-                                                      ("/repho/refined", "/repho/kinematic"))))
+            panels.append(
+                (
+                    "refined",
+                    load_for_render(args.refined, args.refined_namespace, ("/repho/refined", "/repho/kinematic")),
+                )
+            )
         start = time.monotonic()
 
         def progress(done: int, total: int) -> None:
             if done == total or done % 30 == 0:
                 rate = done / max(time.monotonic() - start, 1e-9)
-                print(f"[repho render] {done}/{total} frames, ETA {(total - done) / max(rate, 1e-9):.0f} s",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"[repho render] {done}/{total} frames, ETA {(total - done) / max(rate, 1e-9):.0f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
 
         fps = float(panels[0][1].fps)
-        n = write_video(side_by_side_frames(panels, args.width, args.height, args.max_frames, progress),
-                        args.out, fps)
+        n = write_video(side_by_side_frames(panels, args.width, args.height, args.max_frames, progress), args.out, fps)
     except GLUnavailable as exc:
         print(str(exc), file=sys.stderr, flush=True)
         return GL_FAILED
@@ -126,9 +139,16 @@ def _worker(argv: list[str]) -> int:
     return 0
 
 
-def render_video(input_path: str, out: str, refined: str | None = None, width: int = 480, height: int = 352,
-                 max_frames: int = 0, input_namespace: str | None = None,
-                 refined_namespace: str | None = None) -> Path:
+def render_video(
+    input_path: str,
+    out: str,
+    refined: str | None = None,
+    width: int = 480,
+    height: int = 352,
+    max_frames: int = 0,
+    input_namespace: str | None = None,
+    refined_namespace: str | None = None,
+) -> Path:
     """Render ``input_path`` (and ``refined`` beside it) to ``out`` (.mp4 / .gif); returns ``out``.
 
     Raises:
@@ -138,8 +158,20 @@ def render_video(input_path: str, out: str, refined: str | None = None, width: i
     out_path = Path(out)
     if out_path.suffix.lower() not in FORMATS:
         raise InputError(out, f"output must end in {' or '.join(FORMATS)}")
-    cmd = [sys.executable, "-m", "repho_ros.render.video", str(input_path), "--out", str(out_path),
-           "--width", str(width), "--height", str(height), "--max-frames", str(max_frames)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "repho_ros.render.video",
+        str(input_path),
+        "--out",
+        str(out_path),
+        "--width",
+        str(width),
+        "--height",
+        str(height),
+        "--max-frames",
+        str(max_frames),
+    ]
     if refined:
         cmd += ["--refined", str(refined)]
     if input_namespace:
@@ -159,8 +191,9 @@ def render_video(input_path: str, out: str, refined: str | None = None, width: i
             raise RephoError(msg.split("error: ", 1)[-1])
         last = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"exit code {proc.returncode}"
         tried.append(f"{backend}: {last[:160]}")
-    raise RephoError(f"no OpenGL backend for MuJoCo's offscreen renderer (tried {'; '.join(tried)}); "
-                     f"{GL_PACKAGES}, or set MUJOCO_GL")
+    raise RephoError(
+        f"no OpenGL backend for MuJoCo's offscreen renderer (tried {'; '.join(tried)}); {GL_PACKAGES}, or set MUJOCO_GL"
+    )
 
 
 if __name__ == "__main__":

@@ -30,9 +30,17 @@ import importlib
 
 #: Public names -> defining module (imported on first use, so ``repho_ros.sim.config`` stays light).
 _EXPORTS = {
-    "EnvConfig": "config", "RewardConfig": "config", "SimConfig": "config", "TerminationConfig": "config",
-    "TrackingEnv": "env", "HOIModel": "model", "build_model": "model", "build_model_for": "model",
-    "Reference": "reference", "qpos_to_seq": "retarget", "seq_to_qpos": "retarget",
+    "EnvConfig": "config",
+    "RewardConfig": "config",
+    "SimConfig": "config",
+    "TerminationConfig": "config",
+    "TrackingEnv": "env",
+    "HOIModel": "model",
+    "build_model": "model",
+    "build_model_for": "model",
+    "Reference": "reference",
+    "qpos_to_seq": "retarget",
+    "seq_to_qpos": "retarget",
 }
 __all__ = sorted(_EXPORTS)
 

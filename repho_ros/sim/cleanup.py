@@ -18,8 +18,13 @@ import mujoco
 import numpy as np
 import trimesh
 
-from repho_ros.data.rotations import (axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_quat, quat_to_matrix,
-                                      rotation_between_vectors)
+from repho_ros.data.rotations import (
+    axis_angle_to_matrix,
+    matrix_to_axis_angle,
+    matrix_to_quat,
+    quat_to_matrix,
+    rotation_between_vectors,
+)
 from repho_ros.sim.kinematics import lowest_point_z
 
 
@@ -52,28 +57,28 @@ def clean_object_poses(hoi, qpos: np.ndarray, mesh: trimesh.Trimesh, scale: floa
     """
     cfg, out = hoi.cfg, np.array(qpos, dtype=np.float64)
     o = hoi.obj_qpos.start
-    quat = out[:, o + 3:o + 7] / np.linalg.norm(out[:, o + 3:o + 7], axis=1, keepdims=True)
+    quat = out[:, o + 3 : o + 7] / np.linalg.norm(out[:, o + 3 : o + 7], axis=1, keepdims=True)
     rot = quat_to_matrix(quat)
 
-    low = lowest_point_z(hoi.obj.points_m, out[:, o:o + 3], rot)
+    low = lowest_point_z(hoi.obj.points_m, out[:, o : o + 3], rot)
     if cfg.object_above_floor:
         out[:, o + 2] += np.maximum(0.0, -low)
         low = np.maximum(low, 0.0)
     rest = low < cfg.resting_clearance_m
     if cfg.settle_resting_object and rest.any():
-        before_pos, before_rot = out[:, o:o + 3].copy(), rot.copy()
+        before_pos, before_rot = out[:, o : o + 3].copy(), rot.copy()
         down = stable_down_directions(mesh, scale)
         for a, b in _spells(rest):
             rot[a:b] = settle_rotations(rot[a:b], down)
-            out[a:b, o + 3:o + 7] = matrix_to_quat(rot[a:b])
-        out[rest, o + 2] -= lowest_point_z(hoi.obj.points_m, out[rest, o:o + 3], rot[rest])  # onto the floor
+            out[a:b, o + 3 : o + 7] = matrix_to_quat(rot[a:b])
+        out[rest, o + 2] -= lowest_point_z(hoi.obj.points_m, out[rest, o : o + 3], rot[rest])  # onto the floor
         out[rest] = push_out_of_body(hoi, out[rest])
         frames = int(round(cfg.settle_blend_s * cfg.control_hz))
         if cfg.hold_untouched_object_m > 0:
             out, rot = hold_untouched(hoi, out, rot, rest, frames)
-        pos, rot = fade_corrections(before_pos, before_rot, out[:, o:o + 3], rot, rest, frames)
-        out[:, o:o + 3] = pos
-        out[:, o + 3:o + 7] = matrix_to_quat(rot)
+        pos, rot = fade_corrections(before_pos, before_rot, out[:, o : o + 3], rot, rest, frames)
+        out[:, o : o + 3] = pos
+        out[:, o + 3 : o + 7] = matrix_to_quat(rot)
         if cfg.object_above_floor:  # a faded frame may dip below the floor
             out[:, o + 2] += np.maximum(0.0, -lowest_point_z(hoi.obj.points_m, pos, rot))
     return out
@@ -102,15 +107,18 @@ def clearance_shift(hoi, qpos: np.ndarray, clearance_m: float, passes: int = 4, 
 
     arms = {int(hoi.body_ids[j]) for chain in ARM_CHAINS for j in chain}
     hands = {int(g) for side in hoi.hand_geom_ids for g in side}
-    body = [g for g in range(m.ngeom) if m.geom_bodyid[g] not in (0, hoi.obj_body_id) and g not in hands
-            and int(m.geom_bodyid[g]) not in arms]
+    body = [
+        g
+        for g in range(m.ngeom)
+        if m.geom_bodyid[g] not in (0, hoi.obj_body_id) and g not in hands and int(m.geom_bodyid[g]) not in arms
+    ]
     shift, fromto = np.zeros(3), np.zeros(6)
     root = int(hoi.body_ids[0])
     for _ in range(passes):
         worst = (clearance_m, None)
         for q in qpos:
             data.qpos[:] = q
-            data.qpos[o:o + 3] += shift
+            data.qpos[o : o + 3] += shift
             mujoco.mj_kinematics(m, data)
             for g in body:
                 for k in obj:
@@ -144,29 +152,32 @@ def hold_untouched(hoi, qpos: np.ndarray, rot: np.ndarray, rest: np.ndarray, fra
     still = rest & untouched_frames(hoi, out)
     for a, b in _spells(rest):  # a spell the object does not travel through rests still as a whole
         k = max(1, min(10, (b - a) // 2))
-        travel = np.linalg.norm(np.median(out[a:a + k, o:o + 2], axis=0) - np.median(out[b - k:b, o:o + 2], axis=0))
+        travel = np.linalg.norm(
+            np.median(out[a : a + k, o : o + 2], axis=0) - np.median(out[b - k : b, o : o + 2], axis=0)
+        )
         if travel < hoi.cfg.hold_max_travel_m:
             still[a:b] = True
-    settled_pos, settled_rot = out[:, o:o + 3].copy(), rot.copy()
+    settled_pos, settled_rot = out[:, o : o + 3].copy(), rot.copy()
     const_pos, const_rot = settled_pos.copy(), rot.copy()
     for a, b in _spells(still):
         const_rot[a:b] = rot[(a + b) // 2]
         const_pos[a:b] = np.median(settled_pos[a:b], axis=0)
-        const_pos[a:b, 2] -= lowest_point_z(hoi.obj.points_m, const_pos[a:a + 1], const_rot[a:a + 1])[0]
+        const_pos[a:b, 2] -= lowest_point_z(hoi.obj.points_m, const_pos[a : a + 1], const_rot[a : a + 1])[0]
         trial = out[a:b].copy()
-        trial[:, o:o + 3], trial[:, o + 3:o + 7] = const_pos[a:b], matrix_to_quat(const_rot[a:b])
-        shifts = push_out_of_body(hoi, trial)[:, o:o + 3] - const_pos[a:b]
+        trial[:, o : o + 3], trial[:, o + 3 : o + 7] = const_pos[a:b], matrix_to_quat(const_rot[a:b])
+        shifts = push_out_of_body(hoi, trial)[:, o : o + 3] - const_pos[a:b]
         const_pos[a:b] += shifts[int(np.argmax(np.linalg.norm(shifts, axis=1)))]
-        trial[:, o:o + 3] = const_pos[a:b]
+        trial[:, o : o + 3] = const_pos[a:b]
         const_pos[a:b] += clearance_shift(hoi, trial, hoi.cfg.untouched_clearance_m)
     pos, rot = fade_corrections(settled_pos, settled_rot, const_pos, const_rot, still, frames)
     pos[~rest], rot[~rest] = settled_pos[~rest], settled_rot[~rest]  # only resting frames change here
-    out[:, o:o + 3], out[:, o + 3:o + 7] = pos, matrix_to_quat(rot)
+    out[:, o : o + 3], out[:, o + 3 : o + 7] = pos, matrix_to_quat(rot)
     return out, rot
 
 
-def fade_corrections(pos: np.ndarray, rot: np.ndarray, new_pos: np.ndarray, new_rot: np.ndarray, rest: np.ndarray,
-                     frames: int) -> tuple[np.ndarray, np.ndarray]:
+def fade_corrections(
+    pos: np.ndarray, rot: np.ndarray, new_pos: np.ndarray, new_rot: np.ndarray, rest: np.ndarray, frames: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Object poses with each resting spell's correction faded out around it.
 
     Args:
@@ -203,8 +214,9 @@ def _spells(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
-def push_out_of_body(hoi, qpos: np.ndarray, iterations: int = 4, max_step_m: float = 0.03,
-                     max_shift_m: float = 0.12) -> np.ndarray:
+def push_out_of_body(
+    hoi, qpos: np.ndarray, iterations: int = 4, max_step_m: float = 0.03, max_shift_m: float = 0.12
+) -> np.ndarray:
     """States (T, nq) whose object is slid horizontally out of the human geoms it penetrates (per pass
     the horizontal part of the contacts' summed penetration along their normals, at most
     ``max_step_m`` a pass and ``max_shift_m`` in all [m]); a resting object that a noisy reconstruction
@@ -214,7 +226,7 @@ def push_out_of_body(hoi, qpos: np.ndarray, iterations: int = 4, max_step_m: flo
     out = np.array(qpos, dtype=np.float64)
     o, ob = hoi.obj_qpos.start, hoi.obj_body_id
     for i in range(len(out)):
-        start = out[i, o:o + 3].copy()
+        start = out[i, o : o + 3].copy()
         for _ in range(iterations):
             data.qpos[:] = out[i]
             mujoco.mj_fwdPosition(m, data)
@@ -230,6 +242,6 @@ def push_out_of_body(hoi, qpos: np.ndarray, iterations: int = 4, max_step_m: flo
             size = np.linalg.norm(shift)
             if size < 1e-4:
                 break
-            moved = out[i, o:o + 3] + shift * min(1.0, max_step_m / size) - start
-            out[i, o:o + 3] = start + moved * min(1.0, max_shift_m / max(np.linalg.norm(moved), 1e-12))
+            moved = out[i, o : o + 3] + shift * min(1.0, max_step_m / size) - start
+            out[i, o : o + 3] = start + moved * min(1.0, max_shift_m / max(np.linalg.norm(moved), 1e-12))
     return out

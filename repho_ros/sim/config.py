@@ -10,19 +10,46 @@ PRESETS = ("full", "body")
 
 #: PD gains per joint group, [kp (N m / rad), kd (N m s / rad)].
 DEFAULT_PD_GAINS = {
-    "leg": [800.0, 80.0], "toe": [500.0, 50.0], "torso": [1000.0, 100.0], "neck": [500.0, 50.0],
-    "arm": [500.0, 50.0], "wrist": [300.0, 30.0], "finger": [100.0, 10.0],
+    "leg": [800.0, 80.0],
+    "toe": [500.0, 50.0],
+    "torso": [1000.0, 100.0],
+    "neck": [500.0, 50.0],
+    "arm": [500.0, 50.0],
+    "wrist": [300.0, 30.0],
+    "finger": [100.0, 10.0],
 }
 
 #: Masses [kg] of the BEHAVE / InterCap objects at template scale 1: estimates for the real, mostly hollow
 #: objects (a cardboard box, a hard-shell case), not measured values. Density x the solid template volume
 #: would make the suitcase 12 kg and the yoga ball 27 kg, more than the humanoid's PD-driven hands can hold.
 DEFAULT_OBJECT_MASSES_KG = {
-    "backpack": 2.0, "basketball": 0.6, "boxlarge": 2.0, "boxlong": 1.5, "boxmedium": 1.5, "boxsmall": 1.0,
-    "boxtiny": 0.5, "chair": 5.0, "chairblack": 7.0, "chairwood": 5.0, "cup": 0.3, "fantabottle": 0.55,
-    "keyboard": 0.8, "monitor": 4.0, "plasticcontainer": 1.5, "racket": 0.3, "skateboard": 2.5, "soccerball": 0.45,
-    "stool": 3.0, "suitcase": 4.0, "tablesmall": 5.0, "tablesquare": 10.0, "toolbox": 3.0, "trashbin": 1.5,
-    "umbrella": 0.5, "yogaball": 1.2, "yogamat": 1.5,
+    "backpack": 2.0,
+    "basketball": 0.6,
+    "boxlarge": 2.0,
+    "boxlong": 1.5,
+    "boxmedium": 1.5,
+    "boxsmall": 1.0,
+    "boxtiny": 0.5,
+    "chair": 5.0,
+    "chairblack": 7.0,
+    "chairwood": 5.0,
+    "cup": 0.3,
+    "fantabottle": 0.55,
+    "keyboard": 0.8,
+    "monitor": 4.0,
+    "plasticcontainer": 1.5,
+    "racket": 0.3,
+    "skateboard": 2.5,
+    "soccerball": 0.45,
+    "stool": 3.0,
+    "suitcase": 4.0,
+    "tablesmall": 5.0,
+    "tablesquare": 10.0,
+    "toolbox": 3.0,
+    "trashbin": 1.5,
+    "umbrella": 0.5,
+    "yogaball": 1.2,
+    "yogamat": 1.5,
 }
 
 
@@ -38,10 +65,13 @@ class SimConfig:
     finger_range_deg: float = doc_field(90.0, "finger hinge range +- [deg] (body hinges: +-180)")
     pd_gains: dict = doc_field(DEFAULT_PD_GAINS, "PD gains per group {group: [kp, kd]}")
     self_collision: bool = doc_field(False, "collide the hands with the torso and legs (off: no human-human contacts)")
-    object_density_kg_m3: float = doc_field(200.0, "density of an object not in object_masses_kg [kg/m^3] "
-                                            "(over the solid mesh volume)")
-    object_masses_kg: dict = doc_field(DEFAULT_OBJECT_MASSES_KG, "mass per object name at template scale 1 [kg], "
-                                       "times scale^2 (a shell); objects not listed use the density")
+    object_density_kg_m3: float = doc_field(
+        200.0, "density of an object not in object_masses_kg [kg/m^3] (over the solid mesh volume)"
+    )
+    object_masses_kg: dict = doc_field(
+        DEFAULT_OBJECT_MASSES_KG,
+        "mass per object name at template scale 1 [kg], times scale^2 (a shell); objects not listed use the density",
+    )
     object_mass_kg: float = doc_field(0.0, "object mass [kg] whatever its name (0 = object_masses_kg or the density)")
     object_friction: float = doc_field(0.6, "object friction (used for human-object contacts)")
     ground_friction: float = doc_field(0.9, "floor friction (used for everything touching the floor)")
@@ -50,38 +80,70 @@ class SimConfig:
     cache_dir: str = doc_field("", "decomposition cache dir ('' = $REPHO_CACHE_DIR or ~/.cache/repho_ros)")
     num_object_points: int = doc_field(1024, "object surface points for d_t / object errors")
     object_points_seed: int = doc_field(0, "seed of the object surface sampling")
-    ref_contact_m: float = doc_field(0.03, "reference hand contact when a hand joint is this close to the object surface [m]")
-    carry_contact_m: float = doc_field(0.15, "while the reference object is off the floor (carried), a hand this close "
-                                       "to it is a reference contact too: something must hold it [m] (0 = off)")
-    object_above_floor: bool = doc_field(True, "lift reference object poses that sink into the floor (z = 0) until "
-                                         "their lowest surface point is on it (noisy reconstructions often sink)")
-    settle_resting_object: bool = doc_field(True, "turn a reference object resting on the floor into its nearest "
-                                            "stable resting pose, on the floor (a tilted resting box would topple)")
-    settle_blend_s: float = doc_field(0.33, "the settling correction fades out over this long before and after a "
-                                      "resting spell (no jump at a pick-up or put-down) [s]")
-    hold_untouched_object_m: float = doc_field(0.1, "a resting reference object that no hand is this near keeps "
-                                               "one pose (nothing moves it; reconstructions make it wander) [m] "
-                                               "(0 = off)")
-    hold_max_travel_m: float = doc_field(0.15, "a resting spell whose start and end poses are closer than this "
-                                         "keeps one object pose throughout (the object was not pushed along) [m]")
-    untouched_clearance_m: float = doc_field(0.06, "such a held resting object is slid horizontally to stay this "
-                                             "far from the legs and torso (at most 10 cm) [m]")
+    ref_contact_m: float = doc_field(
+        0.03, "reference hand contact when a hand joint is this close to the object surface [m]"
+    )
+    carry_contact_m: float = doc_field(
+        0.15,
+        "while the reference object is off the floor (carried), a hand this close "
+        "to it is a reference contact too: something must hold it [m] (0 = off)",
+    )
+    object_above_floor: bool = doc_field(
+        True,
+        "lift reference object poses that sink into the floor (z = 0) until "
+        "their lowest surface point is on it (noisy reconstructions often sink)",
+    )
+    settle_resting_object: bool = doc_field(
+        True,
+        "turn a reference object resting on the floor into its nearest "
+        "stable resting pose, on the floor (a tilted resting box would topple)",
+    )
+    settle_blend_s: float = doc_field(
+        0.33,
+        "the settling correction fades out over this long before and after a "
+        "resting spell (no jump at a pick-up or put-down) [s]",
+    )
+    hold_untouched_object_m: float = doc_field(
+        0.1,
+        "a resting reference object that no hand is this near keeps "
+        "one pose (nothing moves it; reconstructions make it wander) [m] "
+        "(0 = off)",
+    )
+    hold_max_travel_m: float = doc_field(
+        0.15,
+        "a resting spell whose start and end poses are closer than this "
+        "keeps one object pose throughout (the object was not pushed along) [m]",
+    )
+    untouched_clearance_m: float = doc_field(
+        0.06,
+        "such a held resting object is slid horizontally to stay this far from the legs and torso (at most 10 cm) [m]",
+    )
     resting_clearance_m: float = doc_field(0.05, "the reference object rests when its lowest point is below this [m]")
-    carry_clearance_m: float = doc_field(0.03, "the reference object is off the floor when its lowest surface point "
-                                         "is this high [m]")
-    grasp_snap: bool = doc_field(True, "move the reference's holding hands onto the object, grasp_squeeze_m inside "
-                                 "it (sim/grasp.py): a hand that only touches a free object cannot hold it up")
-    grasp_touch_depth_m: float = doc_field(0.004, "depth of a holding hand's deepest geom in the object after the snap [m]")
-    grasp_squeeze_m: float = doc_field(0.05, "PD targets of the arms of a two-handed hold move each wrist this far toward "
-                                       "the other one (the grip) [m] (0 = off)")
+    carry_clearance_m: float = doc_field(
+        0.03, "the reference object is off the floor when its lowest surface point is this high [m]"
+    )
+    grasp_snap: bool = doc_field(
+        True,
+        "move the reference's holding hands onto the object, grasp_squeeze_m inside "
+        "it (sim/grasp.py): a hand that only touches a free object cannot hold it up",
+    )
+    grasp_touch_depth_m: float = doc_field(
+        0.004, "depth of a holding hand's deepest geom in the object after the snap [m]"
+    )
+    grasp_squeeze_m: float = doc_field(
+        0.05,
+        "PD targets of the arms of a two-handed hold move each wrist this far toward "
+        "the other one (the grip) [m] (0 = off)",
+    )
     grasp_lead_s: float = doc_field(0.2, "a hand also holds this long before a holding spell starts [s]")
     grasp_smooth_frames: int = doc_field(5, "moving-average width of the grasp arm offsets over time [frames]")
     grasp_max_reach_m: float = doc_field(0.2, "a holding hand farther than this from the object is not moved [m]")
     solver_iterations: int = doc_field(20, "MuJoCo constraint solver iterations")
     integrator: str = doc_field("implicitfast", "MuJoCo integrator")
     contact_cone: str = doc_field("pyramidal", "MuJoCo friction cone: pyramidal | elliptic")
-    impratio: float = doc_field(1.0, "MuJoCo friction-to-normal impedance ratio (> 1 makes friction stiffer, "
-                                "with elliptic cones)")
+    impratio: float = doc_field(
+        1.0, "MuJoCo friction-to-normal impedance ratio (> 1 makes friction stiffer, with elliptic cones)"
+    )
     noslip_iterations: int = doc_field(0, "MuJoCo noslip solver iterations (0 = off; > 0 removes friction creep)")
 
     @property
@@ -111,7 +173,9 @@ class RewardConfig:
     interaction: float = doc_field(5.0, "d_t term: E = weighted sum ||d - d_ref||^2 [1/m^2]")
     interaction_min_sq_m2: float = doc_field(0.01, "weights 1 / max(||d||^2, this) [m^2]")
     contact: float = doc_field(5.0, "hand contact: r = 0.5 (1 + exp(-lambda * mismatch)) per reference-contact hand")
-    contact_dist: float = doc_field(5.0, "hand-object distance beyond the reference's, for reference-contact hands [1/m]")
+    contact_dist: float = doc_field(
+        5.0, "hand-object distance beyond the reference's, for reference-contact hands [1/m]"
+    )
     dof_energy: float = doc_field(2e-5, "energy: E = mean (hinge acceleration)^2 [s^4/rad^2]")
     obj_energy: float = doc_field(2e-5, "object energy: E = ||a||^2 + ||alpha||^2 [s^4/m^2]")
     contact_energy: float = doc_field(1e-9, "contact energy: E = (sum of human-object force norms)^2 [1/N^2]")
@@ -140,7 +204,9 @@ class EnvConfig:
 
     sim: SimConfig = doc_field(SimConfig, "the MuJoCo model")
     goal_offsets: list = doc_field([1, 16], "reference frames t+k observed as goals [control steps]")
-    residual_actions: bool = doc_field(True, "PD target = reference pose (x) exp(action_scale * a); False: exp(action_scale * a)")
+    residual_actions: bool = doc_field(
+        True, "PD target = reference pose (x) exp(action_scale * a); False: exp(action_scale * a)"
+    )
     action_scale: float = doc_field(0.15, "action to exp-map scale [rad per unit]")
     max_episode_steps: int = doc_field(300, "episode time-out [control steps]")
     num_threads: int = doc_field(0, "physics threads (0 = all cores)")

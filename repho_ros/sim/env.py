@@ -61,8 +61,16 @@ class TrackingEnv(VecEnv):
         kernels: run the compiled per-world kernels (default) or the plain-numpy reference code.
     """
 
-    def __init__(self, hoi_model, reference: Reference, cfg: EnvConfig | None = None, num_envs: int = 64,
-                 seed: int = 0, direction: str = "forward", kernels: bool = True):
+    def __init__(
+        self,
+        hoi_model,
+        reference: Reference,
+        cfg: EnvConfig | None = None,
+        num_envs: int = 64,
+        seed: int = 0,
+        direction: str = "forward",
+        kernels: bool = True,
+    ):
         if direction not in DIRECTIONS:
             raise InputError("TrackingEnv", f"direction must be one of {DIRECTIONS}, got {direction!r}", "direction")
         if num_envs < 1:
@@ -77,11 +85,12 @@ class TrackingEnv(VecEnv):
         self.worlds = Worlds(hoi_model, self.num_envs, self.cfg.num_threads, self.cfg.max_abs_qvel)
         self._obs_j = np.array(hoi_model.obs_joints, np.int64)
         self._hands = hand_columns(hoi_model.obs_joints)
-        assert tuple(hoi_model.obs_joints[:len(KEY_BODIES)]) == tuple(KEY_BODIES)
+        assert tuple(hoi_model.obs_joints[: len(KEY_BODIES)]) == tuple(KEY_BODIES)
         self._key = slice(0, len(KEY_BODIES))  # key bodies lead the observed joints
         self._query = SurfaceQuery(hoi_model.obj.points_m)
-        self._sense_tables = SenseTables(hoi_model, self._obs_j, self._hands, PointTree(hoi_model.obj.points_m),
-                                         hoi_model.obj.points_m)
+        self._sense_tables = SenseTables(
+            hoi_model, self._obs_j, self._hands, PointTree(hoi_model.obj.points_m), hoi_model.obj.points_m
+        )
         self._outcome_params = OutcomeParams(self.cfg.reward, self.cfg.termination)
         self._hinge_axes, self._hinge_parity = hinge_orders(hoi_model.hinge_map)
         self._ctrl_lo, self._ctrl_hi = (np.ascontiguousarray(hoi_model.ctrl_range[:, i]) for i in (0, 1))
@@ -98,8 +107,9 @@ class TrackingEnv(VecEnv):
         self._unstable_total = 0
         self._bad_actions_total = 0
         self._set_reference(reference)
-        self.recorder = EpisodeRecorder(n, self.max_episode_length + 1, hoi_model.nq, hoi_model.nv, direction,
-                                        self.cfg.max_pending_states)
+        self.recorder = EpisodeRecorder(
+            n, self.max_episode_length + 1, hoi_model.nq, hoi_model.nv, direction, self.cfg.max_pending_states
+        )
         self._sensed: Sensed | None = None
         self._prev_hinge_qvel = np.zeros((n, hoi_model.hinge_qvel.stop - hoi_model.hinge_qvel.start))
         frames, states = self._sample_starts(n)
@@ -115,11 +125,18 @@ class TrackingEnv(VecEnv):
         if reference.direction != self.direction:
             reference = reference.reversed()
         if abs(reference.fps - self.hoi.cfg.control_hz) > 1e-6:
-            raise InputError("TrackingEnv", f"reference fps {reference.fps} != control rate {self.hoi.cfg.control_hz}; "
-                             "resample the sequence or set SimConfig.control_hz", "reference.fps")
+            raise InputError(
+                "TrackingEnv",
+                f"reference fps {reference.fps} != control rate {self.hoi.cfg.control_hz}; "
+                "resample the sequence or set SimConfig.control_hz",
+                "reference.fps",
+            )
         if hasattr(self, "_ref") and reference.num_frames != self._ref.num_frames:
-            raise InputError("TrackingEnv.set_reference",
-                             f"{reference.num_frames} frames, the environment tracks {self._ref.num_frames}", "reference")
+            raise InputError(
+                "TrackingEnv.set_reference",
+                f"{reference.num_frames} frames, the environment tracks {self._ref.num_frames}",
+                "reference",
+            )
         r, hoi, oj = reference, self.hoi, self._obs_j
         self._ref = r
         self.T = r.num_frames
@@ -136,9 +153,14 @@ class TrackingEnv(VecEnv):
         self._r_obj = tuple(np.ascontiguousarray(a) for a in (r.obj_pos, r.obj_rot, r.obj_linvel, r.obj_angvel))
         self._r_c, self._r_hand_dist = np.ascontiguousarray(r.c), np.ascontiguousarray(r.hand_dist)
         # goals read rotations as their first two columns (T, J, 3, 2) / (T, 3, 2), see observations.py
-        self._r_goal = ObsState(r.body_pos[:, oj], np.ascontiguousarray(r.body_rot[:, oj][..., :2]), self._r_obj[0],
-                                np.ascontiguousarray(r.obj_rot[..., :2]),
-                                encode_d(self._r_d, self.cfg.d_encoding_decay), self._r_c)
+        self._r_goal = ObsState(
+            r.body_pos[:, oj],
+            np.ascontiguousarray(r.body_rot[:, oj][..., :2]),
+            self._r_obj[0],
+            np.ascontiguousarray(r.obj_rot[..., :2]),
+            encode_d(self._r_d, self.cfg.d_encoding_decay),
+            self._r_c,
+        )
         min_sq = self.cfg.reward.interaction_min_sq_m2
         self._r_w_ref = rewards.interaction_weights(self._r_d, min_sq)  # (T, J) reward weights of d_ref
         self._r_d_terms = termination.reference_terms(self._r_d, min_sq)  # (T, J), (T,) termination rule
@@ -178,8 +200,12 @@ class TrackingEnv(VecEnv):
         else:
             qpos, qvel = np.array(states[0], np.float64), np.array(states[1], np.float64)
             if qpos.shape != (ids.size, self.hoi.nq) or qvel.shape != (ids.size, self.hoi.nv):
-                raise InputError("TrackingEnv.reset_to", f"states must be ({ids.size}, {self.hoi.nq}) and "
-                                 f"({ids.size}, {self.hoi.nv}), got {qpos.shape} and {qvel.shape}", "states")
+                raise InputError(
+                    "TrackingEnv.reset_to",
+                    f"states must be ({ids.size}, {self.hoi.nq}) and "
+                    f"({ids.size}, {self.hoi.nv}), got {qpos.shape} and {qvel.shape}",
+                    "states",
+                )
             if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
                 raise InputError("TrackingEnv.reset_to", "non-finite start states", "states")
             if self.direction == "backward":
@@ -221,9 +247,20 @@ class TrackingEnv(VecEnv):
             out = env_numpy.targets(self, rows, actions)
         else:
             out = np.empty_like(actions)
-            targets_kernel(actions, float(self.cfg.action_scale), rows, self._r_local, self._r_hinge, self._r_euler,
-                           self._hinge_axes, self._hinge_parity, bool(self.cfg.residual_actions), self._ctrl_lo,
-                           self._ctrl_hi, out)
+            targets_kernel(
+                actions,
+                float(self.cfg.action_scale),
+                rows,
+                self._r_local,
+                self._r_hinge,
+                self._r_euler,
+                self._hinge_axes,
+                self._hinge_parity,
+                bool(self.cfg.residual_actions),
+                self._ctrl_lo,
+                self._ctrl_hi,
+                out,
+            )
             if not self._has_grip:
                 return out
         if self._has_grip:
@@ -259,9 +296,13 @@ class TrackingEnv(VecEnv):
         if self.cfg.record_rollouts and ok.size:
             every = ok.size == self.num_envs  # then no gathers
             qv = self.worlds.qvel if every else self.worlds.qvel[ok]
-            self.recorder.append(ok, self._ref.frames[nxt if every else nxt[ok]],
-                                 self.worlds.qpos if every else self.worlds.qpos[ok],
-                                 qv if self.direction == "forward" else -qv, rew if every else rew[ok])
+            self.recorder.append(
+                ok,
+                self._ref.frames[nxt if every else nxt[ok]],
+                self.worlds.qpos if every else self.worlds.qpos[ok],
+                qv if self.direction == "forward" else -qv,
+                rew if every else rew[ok],
+            )
         self._prev_hinge_qvel = np.array(self.worlds.qvel[:, self.hoi.hinge_qvel])
         self._sensed = s
         done_ids = np.flatnonzero(done)
@@ -274,9 +315,14 @@ class TrackingEnv(VecEnv):
             self._obs = self._compute_obs()
         log = {f"/reward/{k}": v for k, v in terms.items()}
         log.update({f"/termination/{k}": v for k, v in flags.items()})
-        log.update({"/termination/time_out": float(time_out.mean()), "/sim/unstable": float(unstable.sum()),
-                    "/sim/unstable_total": float(self._unstable_total),
-                    "/sim/bad_actions_total": float(self._bad_actions_total)})
+        log.update(
+            {
+                "/termination/time_out": float(time_out.mean()),
+                "/sim/unstable": float(unstable.sum()),
+                "/sim/unstable_total": float(self._unstable_total),
+                "/sim/bad_actions_total": float(self._bad_actions_total),
+            }
+        )
         extras = {"time_outs": torch.from_numpy(time_out.copy()), "log": log}
         return self._obs, torch.from_numpy(rew.astype(np.float32)), torch.from_numpy(done.astype(np.int64)), extras
 
@@ -286,15 +332,53 @@ class TrackingEnv(VecEnv):
         n, r, p = self.num_envs, self._ref, self._outcome_params
         terms, flags = np.empty((n, len(TERMS))), np.empty((n, len(termination.RULES)), bool)
         kp, kr, kv, kw = self._r_key
-        outcome_kernel(rows, len(KEY_BODIES), s.body_pos, s.body_rot, s.body_linvel, s.body_angvel, kp, kr, kv, kw,
-                       s.obj_pos, s.obj_rot, s.obj_linvel, s.obj_angvel, *self._r_obj, s.c, self._r_c, s.hand_dist,
-                       self._r_hand_dist, s.d, self._r_d, self._r_w_ref, self._r_d_terms[1], self.worlds.qvel,
-                       self.hoi.hinge_qvel.start, self._prev_hinge_qvel, prev.obj_linvel, prev.obj_angvel,
-                       s.force_sum_n, float(self.hoi.cfg.control_hz), self._term_pts, self._r_obj_pts, self._lost,
-                       p.reward, p.enabled, p.limits, terms, flags)
+        outcome_kernel(
+            rows,
+            len(KEY_BODIES),
+            s.body_pos,
+            s.body_rot,
+            s.body_linvel,
+            s.body_angvel,
+            kp,
+            kr,
+            kv,
+            kw,
+            s.obj_pos,
+            s.obj_rot,
+            s.obj_linvel,
+            s.obj_angvel,
+            *self._r_obj,
+            s.c,
+            self._r_c,
+            s.hand_dist,
+            self._r_hand_dist,
+            s.d,
+            self._r_d,
+            self._r_w_ref,
+            self._r_d_terms[1],
+            self.worlds.qvel,
+            self.hoi.hinge_qvel.start,
+            self._prev_hinge_qvel,
+            prev.obj_linvel,
+            prev.obj_angvel,
+            s.force_sum_n,
+            float(self.hoi.cfg.control_hz),
+            self._term_pts,
+            self._r_obj_pts,
+            self._lost,
+            p.reward,
+            p.enabled,
+            p.limits,
+            terms,
+            flags,
+        )
         self.last_rule_flags = flags
-        return (terms[:, -1], dict(zip(TERMS, terms.mean(0).tolist())),
-                dict(zip(termination.RULES, flags.mean(0).tolist())), flags.any(1))
+        return (
+            terms[:, -1],
+            dict(zip(TERMS, terms.mean(0).tolist())),
+            dict(zip(termination.RULES, flags.mean(0).tolist())),
+            flags.any(1),
+        )
 
     # ----------------------------------------------------------------- observations
     def _compute_obs(self) -> TensorDict:
@@ -320,10 +404,30 @@ class TrackingEnv(VecEnv):
         crit = np.empty((n, dim + NUM_CRITIC_EXTRA), np.float32)  # policy observation, then the extras
         policy = np.empty((n, dim), np.float32)
         goal_rows = np.minimum(self.row[None, :] + self._offsets[:, None], self.T - 1)
-        observation_kernel(s.body_pos, s.body_rot, s.obj_pos, s.obj_rot, s.d, s.c, s.body_linvel, s.body_angvel,
-                           s.obj_linvel, s.obj_angvel, float(self.cfg.d_encoding_decay), tab.body_pos, tab.body_rot,
-                           tab.obj_pos, tab.obj_rot, tab.d_enc, tab.c, goal_rows, extra, float(self.cfg.obs_clip), crit,
-                           policy)
+        observation_kernel(
+            s.body_pos,
+            s.body_rot,
+            s.obj_pos,
+            s.obj_rot,
+            s.d,
+            s.c,
+            s.body_linvel,
+            s.body_angvel,
+            s.obj_linvel,
+            s.obj_angvel,
+            float(self.cfg.d_encoding_decay),
+            tab.body_pos,
+            tab.body_rot,
+            tab.obj_pos,
+            tab.obj_rot,
+            tab.d_enc,
+            tab.c,
+            goal_rows,
+            extra,
+            float(self.cfg.obs_clip),
+            crit,
+            policy,
+        )
         return policy, crit
 
     def get_observations(self) -> TensorDict:
@@ -367,6 +471,9 @@ class TrackingEnv(VecEnv):
             if bool(done[0]):
                 break
         rec = env.recorder.pop()[0]
-        self.last_eval_failure = ([r for r, f in zip(termination.RULES, env.last_rule_flags[0]) if f] or ["unstable"]) \
-            if rec.terminated else []
+        self.last_eval_failure = (
+            ([r for r, f in zip(termination.RULES, env.last_rule_flags[0]) if f] or ["unstable"])
+            if rec.terminated
+            else []
+        )
         return rec.qpos, rec.frames, rec.terminated

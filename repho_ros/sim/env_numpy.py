@@ -34,15 +34,29 @@ def reward(env, s, prev, rows: np.ndarray) -> tuple[np.ndarray, dict]:
     fps = env.hoi.cfg.control_hz
     kp, kr, kv, kw = (a[rows] for a in env._r_key)
     terms = {
-        "body": rewards.body_reward(s.body_pos[:, k], kp, s.body_rot[:, k], kr, s.body_linvel[:, k], kv,
-                                    s.body_angvel[:, k], kw, c),
-        "object": rewards.object_reward(s.obj_pos, r.obj_pos[rows], s.obj_rot, r.obj_rot[rows], s.obj_linvel,
-                                        r.obj_linvel[rows], s.obj_angvel, r.obj_angvel[rows], c),
+        "body": rewards.body_reward(
+            s.body_pos[:, k], kp, s.body_rot[:, k], kr, s.body_linvel[:, k], kv, s.body_angvel[:, k], kw, c
+        ),
+        "object": rewards.object_reward(
+            s.obj_pos,
+            r.obj_pos[rows],
+            s.obj_rot,
+            r.obj_rot[rows],
+            s.obj_linvel,
+            r.obj_linvel[rows],
+            s.obj_angvel,
+            r.obj_angvel[rows],
+            c,
+        ),
         "contact": rewards.contact_reward(s.c, r.c[rows], s.hand_dist, r.hand_dist[rows], c),
         "interaction": rewards.interaction_reward(s.d, env._r_d[rows], c, env._r_w_ref[rows]),
         "energy": rewards.energy_reward(
             (env.worlds.qvel[:, env.hoi.hinge_qvel] - env._prev_hinge_qvel) * fps,
-            (s.obj_linvel - prev.obj_linvel) * fps, (s.obj_angvel - prev.obj_angvel) * fps, s.force_sum_n, c),
+            (s.obj_linvel - prev.obj_linvel) * fps,
+            (s.obj_angvel - prev.obj_angvel) * fps,
+            s.force_sum_n,
+            c,
+        ),
     }
     total = terms["body"] * terms["object"] * terms["contact"] * terms["interaction"] * terms["energy"]
     terms["total"] = total
@@ -55,9 +69,18 @@ def outcome(env, s, prev, rows: np.ndarray):
     rew, terms = reward(env, s, prev, rows)
     env._lost = termination.update_contact_loss(env._lost, s.c, env._ref.c[rows])
     flags = termination.evaluate(
-        env.cfg.termination, s.body_pos[:, 0, 2], s.body_pos[:, env._key], env._r_key[0][rows],
-        object_points_world(env._term_pts, s.obj_pos, s.obj_rot), env._r_obj_pts[rows], s.d, env._r_d[rows],
-        env._lost, env.cfg.reward.interaction_min_sq_m2, tuple(a[rows] for a in env._r_d_terms))
+        env.cfg.termination,
+        s.body_pos[:, 0, 2],
+        s.body_pos[:, env._key],
+        env._r_key[0][rows],
+        object_points_world(env._term_pts, s.obj_pos, s.obj_rot),
+        env._r_obj_pts[rows],
+        s.d,
+        env._r_d[rows],
+        env._lost,
+        env.cfg.reward.interaction_min_sq_m2,
+        tuple(a[rows] for a in env._r_d_terms),
+    )
     env.last_rule_flags = np.stack([flags[k] for k in termination.RULES], axis=1)
     failed = env.last_rule_flags.any(1)
     return rew, {k: float(v.mean()) for k, v in terms.items()}, {k: float(v.mean()) for k, v in flags.items()}, failed
@@ -66,14 +89,32 @@ def outcome(env, s, prev, rows: np.ndarray):
 def critic_array(env, num_extra: int) -> tuple[np.ndarray, int]:
     """Clipped critic observations (N, D + num_extra) float32 (the policy's D first) and D."""
     s, n = env._sensed, env.num_envs
-    sim = ObsState(s.body_pos, s.body_rot, s.obj_pos, s.obj_rot, encode_d(s.d, env.cfg.d_encoding_decay), s.c,
-                   s.body_linvel, s.body_angvel, s.obj_linvel, s.obj_angvel)
+    sim = ObsState(
+        s.body_pos,
+        s.body_rot,
+        s.obj_pos,
+        s.obj_rot,
+        encode_d(s.d, env.cfg.d_encoding_decay),
+        s.c,
+        s.body_linvel,
+        s.body_angvel,
+        s.obj_linvel,
+        s.obj_angvel,
+    )
     tab = env._r_goal
     goals = []
     for k in env._offsets:
         rows = np.minimum(env.row + k, env.T - 1)
-        goals.append(ObsState(tab.body_pos[rows], tab.body_rot[rows], tab.obj_pos[rows], tab.obj_rot[rows],
-                              tab.d_enc[rows], tab.c[rows]))
+        goals.append(
+            ObsState(
+                tab.body_pos[rows],
+                tab.body_rot[rows],
+                tab.obj_pos[rows],
+                tab.obj_rot[rows],
+                tab.d_enc[rows],
+                tab.c[rows],
+            )
+        )
     dim = physical_size(s.body_pos.shape[1]) + len(goals) * goal_size(s.body_pos.shape[1])
     crit = np.empty((n, dim + num_extra), np.float32)  # policy observation, then the extras
     with np.errstate(over="ignore"):  # float64 -> float32 on assignment; huge values are clipped below

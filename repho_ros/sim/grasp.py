@@ -81,8 +81,16 @@ def closest_hand_point(model: mujoco.MjModel, data: mujoco.MjData, hand_geoms, o
     return dist, towards / max(size, 1e-12), ft[:3].copy(), g
 
 
-def arm_offsets(hoi, data: mujoco.MjData, qpos: np.ndarray, holding: np.ndarray, depth_m: float, reach_m: float,
-                iterations: int = 4, damping_m: float = 0.05) -> np.ndarray:
+def arm_offsets(
+    hoi,
+    data: mujoco.MjData,
+    qpos: np.ndarray,
+    holding: np.ndarray,
+    depth_m: float,
+    reach_m: float,
+    iterations: int = 4,
+    damping_m: float = 0.05,
+) -> np.ndarray:
     """Hinge offsets (nv,) of one state that bring each holding hand to touch the object ``depth_m`` deep.
 
     The hand's closest (or deepest) geom point is moved along the hand-to-object direction by the arm
@@ -111,7 +119,7 @@ def arm_offsets(hoi, data: mujoco.MjData, qpos: np.ndarray, holding: np.ndarray,
                 break
             mujoco.mj_jac(m, data, jacp, None, point, int(m.geom_bodyid[g]))
             jac = jacp[:, dofs]
-            q[adrs] += jac.T @ np.linalg.solve(jac @ jac.T + damping_m ** 2 * np.eye(3), move)
+            q[adrs] += jac.T @ np.linalg.solve(jac @ jac.T + damping_m**2 * np.eye(3), move)
     out = np.zeros(m.nv)
     out[hoi.hinge_qvel] = (q - qpos)[hoi.hinge_qpos]
     return out
@@ -172,5 +180,5 @@ def grip_offsets(hoi, qpos: np.ndarray, holding: np.ndarray, fps: float) -> np.n
             mujoco.mj_jacBody(m, data, jacp, None, wrists[side])
             jac = jacp[:, dofs]
             move = cfg.grasp_squeeze_m * towards / max(np.linalg.norm(towards), 1e-12)
-            out[t, dofs - hoi.hinge_qvel.start] = jac.T @ np.linalg.solve(jac @ jac.T + 0.05 ** 2 * np.eye(3), move)
+            out[t, dofs - hoi.hinge_qvel.start] = jac.T @ np.linalg.solve(jac @ jac.T + 0.05**2 * np.eye(3), move)
     return smooth_rows(out, cfg.grasp_smooth_frames)

@@ -93,8 +93,9 @@ class HingeMap:
     def __init__(self, joints: tuple[int, ...]):
         self.joints = tuple(int(j) for j in joints)
         orders = [joint_order(j) for j in self.joints]
-        self.groups = {o: np.array([n for n, oo in enumerate(orders) if oo == o], np.int64)
-                       for o in sorted(set(orders))}
+        self.groups = {
+            o: np.array([n for n, oo in enumerate(orders) if oo == o], np.int64) for o in sorted(set(orders))
+        }
 
     @property
     def num_hinges(self) -> int:

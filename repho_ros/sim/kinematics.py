@@ -51,8 +51,9 @@ def norm_last(v: np.ndarray) -> np.ndarray:
     return np.sqrt((v * v).sum(-1))
 
 
-def state_from_fields(hoi, xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, subtree_com: np.ndarray,
-                      joints: np.ndarray | None = None) -> BodyState:
+def state_from_fields(
+    hoi, xpos: np.ndarray, xmat: np.ndarray, cvel: np.ndarray, subtree_com: np.ndarray, joints: np.ndarray | None = None
+) -> BodyState:
     """Body state from MjData fields stacked over N worlds.
 
     Args:
@@ -113,10 +114,10 @@ def finite_difference_qvel(hoi, qpos: np.ndarray, fps: float) -> np.ndarray:
     qvel = np.zeros((t, hoi.nv))
     for qs, vs in ((slice(0, 7), slice(0, 6)), (hoi.obj_qpos, hoi.obj_qvel)):
         p = qpos[:, qs]
-        qvel[:, vs.start:vs.start + 3] = (p[nxt, 0:3] - p[prev, 0:3]) / dt[:, None]
+        qvel[:, vs.start : vs.start + 3] = (p[nxt, 0:3] - p[prev, 0:3]) / dt[:, None]
         rot = quat_to_matrix(p[:, 3:7])
         w_world = _rot_log_rate(rot[prev], rot[nxt], dt)
-        qvel[:, vs.start + 3:vs.start + 6] = np.einsum("tji,tj->ti", rot, w_world)
+        qvel[:, vs.start + 3 : vs.start + 6] = np.einsum("tji,tj->ti", rot, w_world)
     h = qpos[:, hoi.hinge_qpos]
     qvel[:, hoi.hinge_qvel] = _wrap(h[nxt] - h[prev]) / dt[:, None]
     return qvel
@@ -144,8 +145,10 @@ class SurfaceQuery:
 def hand_columns(joints: tuple) -> tuple[np.ndarray, np.ndarray]:
     """Positions within ``joints`` of the left-hand and right-hand joints."""
     joints = list(joints)
-    return (np.array([i for i, j in enumerate(joints) if j in LEFT_HAND], np.int64),
-            np.array([i for i, j in enumerate(joints) if j in RIGHT_HAND], np.int64))
+    return (
+        np.array([i for i, j in enumerate(joints) if j in LEFT_HAND], np.int64),
+        np.array([i for i, j in enumerate(joints) if j in RIGHT_HAND], np.int64),
+    )
 
 
 def hand_distances(d: np.ndarray, joints: tuple) -> np.ndarray:

@@ -30,9 +30,29 @@ from repho_ros.sim.object_geom import ObjectGeometry, object_geometry
 
 _HUMAN, _OBJECT, _FLOOR, _SELF = 1, 2, 4, 8
 #: Joint group of each SMPL-H joint for the PD gains.
-_GROUP = {1: "leg", 2: "leg", 4: "leg", 5: "leg", 7: "leg", 8: "leg", 10: "toe", 11: "toe",
-          3: "torso", 6: "torso", 9: "torso", 12: "neck", 15: "neck", 13: "arm", 14: "arm", 16: "arm",
-          17: "arm", 18: "arm", 19: "arm", 20: "wrist", 21: "wrist"}
+_GROUP = {
+    1: "leg",
+    2: "leg",
+    4: "leg",
+    5: "leg",
+    7: "leg",
+    8: "leg",
+    10: "toe",
+    11: "toe",
+    3: "torso",
+    6: "torso",
+    9: "torso",
+    12: "neck",
+    15: "neck",
+    13: "arm",
+    14: "arm",
+    16: "arm",
+    17: "arm",
+    18: "arm",
+    19: "arm",
+    20: "wrist",
+    21: "wrist",
+}
 _ARM = {13, 14, 16, 17, 18, 19}
 _HAND = set(LEFT_HAND) | set(RIGHT_HAND)
 #: The last joint of each finger (left then right).
@@ -164,10 +184,13 @@ def _human_xml(skel: Skeleton, cfg: SimConfig, hinge_joints: set) -> tuple[str, 
             kp, kd = cfg.pd_gains[joint_group(j)]
             for a, axis in zip("abc", axes[j]):
                 jn = f"{name}_{a}"
-                lines.append(f'{indent}  <joint name="{jn}" type="hinge" axis="{_f(axis)}" range="{-rng:.9g} {rng:.9g}" '
-                             f'armature="{cfg.armature:.9g}"/>')
-                actuators.append(f'<position name="{jn}" joint="{jn}" kp="{kp:.9g}" kv="{kd:.9g}" '
-                                 f'ctrlrange="{-rng:.9g} {rng:.9g}"/>')
+                lines.append(
+                    f'{indent}  <joint name="{jn}" type="hinge" axis="{_f(axis)}" range="{-rng:.9g} {rng:.9g}" '
+                    f'armature="{cfg.armature:.9g}"/>'
+                )
+                actuators.append(
+                    f'<position name="{jn}" joint="{jn}" kp="{kp:.9g}" kv="{kd:.9g}" ctrlrange="{-rng:.9g} {rng:.9g}"/>'
+                )
         lines += [f"{indent}  {g}" for g in by_body.get(j, [])]
         for c in children[j]:
             lines.append(body(c, indent + "  "))
@@ -185,18 +208,26 @@ def _object_xml(geom: ObjectGeometry, cfg: SimConfig, mass_kg: float) -> tuple[s
         share = mass_kg * volumes / max(volumes.sum(), 1e-12)
     for i, (v, f) in enumerate(geom.parts):
         mass = f'mass="{share[i]:.9g}"' if mass_kg > 0 else f'density="{cfg.object_density_kg_m3:.9g}"'
-        assets.append(f'<mesh name="obj_part{i}" vertex="{_f(v)}" face="{" ".join(str(int(x)) for x in np.ravel(f))}" '
-                      f'inertia="convex"/>')
-        geoms.append(f'<geom name="obj_part{i}" type="mesh" mesh="obj_part{i}" {mass} '
-                     f'friction="{cfg.object_friction:.9g} 0.005 0.0001" priority="1" '
-                     f'contype="{_OBJECT}" conaffinity="{_HUMAN | _FLOOR}"/>')
-    body = ('    <body name="object" pos="0 0 0">\n      <freejoint name="object_root"/>\n'
-            + "\n".join("      " + g for g in geoms) + "\n    </body>")
+        assets.append(
+            f'<mesh name="obj_part{i}" vertex="{_f(v)}" face="{" ".join(str(int(x)) for x in np.ravel(f))}" '
+            f'inertia="convex"/>'
+        )
+        geoms.append(
+            f'<geom name="obj_part{i}" type="mesh" mesh="obj_part{i}" {mass} '
+            f'friction="{cfg.object_friction:.9g} 0.005 0.0001" priority="1" '
+            f'contype="{_OBJECT}" conaffinity="{_HUMAN | _FLOOR}"/>'
+        )
+    body = (
+        '    <body name="object" pos="0 0 0">\n      <freejoint name="object_root"/>\n'
+        + "\n".join("      " + g for g in geoms)
+        + "\n    </body>"
+    )
     return "\n    ".join(assets), body
 
 
-def build_model(skel: Skeleton, obj_mesh: trimesh.Trimesh, obj_scale: float, cfg: SimConfig | None = None,
-                obj_name: str = "object") -> HOIModel:
+def build_model(
+    skel: Skeleton, obj_mesh: trimesh.Trimesh, obj_scale: float, cfg: SimConfig | None = None, obj_name: str = "object"
+) -> HOIModel:
     """Compile the humanoid + object model.
 
     Args:
@@ -213,14 +244,19 @@ def build_model(skel: Skeleton, obj_mesh: trimesh.Trimesh, obj_scale: float, cfg
         raise InputError("SimConfig", f"unknown preset {cfg.preset!r}; known: {PRESETS}", "preset")
     ratio = cfg.physics_hz / cfg.control_hz
     if cfg.control_hz <= 0 or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise InputError("SimConfig", f"physics_hz {cfg.physics_hz} must be a positive integer multiple of "
-                         f"control_hz {cfg.control_hz}", "physics_hz")
+        raise InputError(
+            "SimConfig",
+            f"physics_hz {cfg.physics_hz} must be a positive integer multiple of control_hz {cfg.control_hz}",
+            "physics_hz",
+        )
     if cfg.contact_cone not in ("pyramidal", "elliptic"):
-        raise InputError("SimConfig", f"contact_cone must be pyramidal or elliptic, not {cfg.contact_cone!r}",
-                         "contact_cone")
+        raise InputError(
+            "SimConfig", f"contact_cone must be pyramidal or elliptic, not {cfg.contact_cone!r}", "contact_cone"
+        )
     if cfg.object_mass_kg < 0 or cfg.impratio <= 0 or cfg.noslip_iterations < 0:
-        raise InputError("SimConfig", "object_mass_kg and noslip_iterations must be >= 0 and impratio > 0",
-                         "object_mass_kg")
+        raise InputError(
+            "SimConfig", "object_mass_kg and noslip_iterations must be >= 0 and impratio > 0", "object_mass_kg"
+        )
     missing = sorted((set(_GROUP.values()) | {"finger"}) - set(cfg.pd_gains))
     if missing:
         raise InputError("SimConfig", f"pd_gains lacks groups {missing}", "pd_gains")
@@ -278,13 +314,28 @@ def build_model(skel: Skeleton, obj_mesh: trimesh.Trimesh, obj_scale: float, cfg
     obj_id = model.body("object").id
     human_mass = float(model.body_subtreemass[body_ids[0]])
     return HOIModel(
-        model=model, xml=xml, cfg=cfg, skeleton=skel, hinge_map=HingeMap(hinge_joints), hinge_joints=hinge_joints,
+        model=model,
+        xml=xml,
+        cfg=cfg,
+        skeleton=skel,
+        hinge_map=HingeMap(hinge_joints),
+        hinge_joints=hinge_joints,
         obs_joints=tuple(range(NUM_JOINTS)) if cfg.preset == "full" else tuple(range(NUM_BODY_JOINTS)) + FINGERTIPS,
-        human_qpos=slice(0, 7 + nh), human_qvel=slice(0, 6 + nh), hinge_qpos=slice(7, 7 + nh),
-        hinge_qvel=slice(6, 6 + nh), obj_qpos=slice(7 + nh, 14 + nh), obj_qvel=slice(6 + nh, 12 + nh),
-        body_ids=body_ids, obj_body_id=int(obj_id), hand_geom_ids=tuple(hand_geoms),
-        ctrl_range=np.array(model.actuator_ctrlrange, dtype=np.float64), sensor=sensor, obj=geom,
-        obj_name=obj_name, obj_scale=float(obj_scale), human_mass_kg=human_mass,
+        human_qpos=slice(0, 7 + nh),
+        human_qvel=slice(0, 6 + nh),
+        hinge_qpos=slice(7, 7 + nh),
+        hinge_qvel=slice(6, 6 + nh),
+        obj_qpos=slice(7 + nh, 14 + nh),
+        obj_qvel=slice(6 + nh, 12 + nh),
+        body_ids=body_ids,
+        obj_body_id=int(obj_id),
+        hand_geom_ids=tuple(hand_geoms),
+        ctrl_range=np.array(model.actuator_ctrlrange, dtype=np.float64),
+        sensor=sensor,
+        obj=geom,
+        obj_name=obj_name,
+        obj_scale=float(obj_scale),
+        human_mass_kg=human_mass,
         obj_mass_kg=float(model.body_subtreemass[obj_id]),
     )
 

@@ -154,5 +154,18 @@ def surface_vectors(pts, index, boxes, nodes, points_m, query_world, obj_pos, ob
     stack, stack_d2 = scratch()
     for n in range(query_world.shape[0]):
         for i in range(query_world.shape[1]):
-            surface_vector(pts, index, boxes, nodes, points_m, obj_pos[n], obj_rot[n], query_world[n, i, 0],
-                           query_world[n, i, 1], query_world[n, i, 2], out[n, i], stack, stack_d2)
+            surface_vector(
+                pts,
+                index,
+                boxes,
+                nodes,
+                points_m,
+                obj_pos[n],
+                obj_rot[n],
+                query_world[n, i, 0],
+                query_world[n, i, 1],
+                query_world[n, i, 2],
+                out[n, i],
+                stack,
+                stack_d2,
+            )

@@ -75,7 +75,7 @@ def _decompose(vertices: np.ndarray, faces: np.ndarray, cfg: SimConfig) -> list:
                 v_all, f_all = z["vertices"], z["faces"]
             parts, ov, of = [], 0, 0
             for nv, nf in zip(counts_v, counts_f):
-                parts.append((v_all[ov:ov + nv], f_all[of:of + nf]))
+                parts.append((v_all[ov : ov + nv], f_all[of : of + nf]))
                 ov, of = ov + nv, of + nf
             return parts
         except (OSError, KeyError, ValueError):
@@ -83,14 +83,20 @@ def _decompose(vertices: np.ndarray, faces: np.ndarray, cfg: SimConfig) -> list:
     import coacd
 
     coacd.set_log_level("error")
-    raw = coacd.run_coacd(coacd.Mesh(vertices, faces), threshold=cfg.decomposition_threshold,
-                          max_convex_hull=cfg.max_convex_hulls, seed=0)
+    raw = coacd.run_coacd(
+        coacd.Mesh(vertices, faces), threshold=cfg.decomposition_threshold, max_convex_hull=cfg.max_convex_hulls, seed=0
+    )
     parts = [(np.asarray(v, np.float64), np.asarray(f, np.int64)) for v, f in raw if len(f) >= 4]
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
     os.close(fd)
-    np.savez(tmp, counts_v=np.array([len(p[0]) for p in parts]), counts_f=np.array([len(p[1]) for p in parts]),
-             vertices=np.concatenate([p[0] for p in parts]), faces=np.concatenate([p[1] for p in parts]))
+    np.savez(
+        tmp,
+        counts_v=np.array([len(p[0]) for p in parts]),
+        counts_f=np.array([len(p[1]) for p in parts]),
+        vertices=np.concatenate([p[0] for p in parts]),
+        faces=np.concatenate([p[1] for p in parts]),
+    )
     os.replace(tmp, path)
     return parts
 
@@ -100,8 +106,9 @@ def object_geometry(mesh: trimesh.Trimesh, scale: float, cfg: SimConfig, source:
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
     if v.ndim != 2 or v.shape[1] != 3 or len(v) < 4 or f.ndim != 2 or f.shape[1] != 3 or len(f) < 4:
-        raise InputError(source, f"need a triangle mesh with >= 4 vertices/faces, got vertices {v.shape} faces {f.shape}",
-                         "mesh")
+        raise InputError(
+            source, f"need a triangle mesh with >= 4 vertices/faces, got vertices {v.shape} faces {f.shape}", "mesh"
+        )
     if not np.all(np.isfinite(v)):
         raise InputError(source, "mesh vertices are not finite", "mesh.vertices")
     if not (np.isfinite(scale) and scale > 0):

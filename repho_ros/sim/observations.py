@@ -84,14 +84,14 @@ def goal_size(num_joints: int) -> int:
 def _put(out: np.ndarray, o: int, x: np.ndarray) -> int:
     """Write x (N, ...) flattened into columns ``o:`` of out (N, D); returns the next column."""
     size = int(np.prod(x.shape[1:]))
-    out[:, o:o + size].reshape(x.shape)[...] = x
+    out[:, o : o + size].reshape(x.shape)[...] = x
     return o + size
 
 
 def _sub(out: np.ndarray, o: int, a: np.ndarray, b: np.ndarray) -> int:
     """Write ``a - b`` (N, ...) flattened into columns ``o:`` of out (N, D); returns the next column."""
     size = int(np.prod(a.shape[1:]))
-    np.subtract(a, b, out=out[:, o:o + size].reshape(a.shape))
+    np.subtract(a, b, out=out[:, o : o + size].reshape(a.shape))
     return o + size
 
 
@@ -117,16 +117,16 @@ def observation(sim: ObsState, goals: list[ObsState], out: np.ndarray | None = N
     v = np.empty((n, 4 * j + 3 + ng * (2 * j + 1), 3))
     np.subtract(sim.body_pos, root, out=v[:, :j])
     np.subtract(sim.obj_pos, root[:, 0], out=v[:, j])
-    v[:, j + 1:2 * j + 1] = sim.body_linvel
-    v[:, 2 * j + 1:sd - 2] = sim.body_angvel
+    v[:, j + 1 : 2 * j + 1] = sim.body_linvel
+    v[:, 2 * j + 1 : sd - 2] = sim.body_angvel
     v[:, sd - 2] = sim.obj_linvel
     v[:, sd - 1] = sim.obj_angvel
-    v[:, sd:sd + j] = sim.d_enc
+    v[:, sd : sd + j] = sim.d_enc
     for k, g in enumerate(goals):
         o = sd + j + k * (2 * j + 1)
-        np.subtract(g.body_pos, root, out=v[:, o:o + j])
+        np.subtract(g.body_pos, root, out=v[:, o : o + j])
         np.subtract(g.obj_pos, root[:, 0], out=v[:, o + j])
-        v[:, o + j + 1:o + 2 * j + 1] = g.d_enc
+        v[:, o + j + 1 : o + 2 * j + 1] = g.d_enc
     hv = v @ np.swapaxes(hinv, 1, 2)  # (N, K, 3) in the heading frame
     # rotation columns (N, 1 + ng, J + 1, 3, 2): sim then goals; joints then the object
     cols = np.empty((n, ng + 1, j + 1, 3, 2))
@@ -142,21 +142,21 @@ def observation(sim: ObsState, goals: list[ObsState], out: np.ndarray | None = N
     out[:, 0] = sim.body_pos[:, 0, 2]
     o = _put(out, 1, hv[:, :j])
     o = _put(out, o, hcols[:, 0, :j])
-    o = _put(out, o, hv[:, j + 1:sd - 2])  # linear and angular velocities
+    o = _put(out, o, hv[:, j + 1 : sd - 2])  # linear and angular velocities
     o = _put(out, o, hv[:, j])
     o = _put(out, o, hcols[:, 0, j])
-    o = _put(out, o, hv[:, sd - 2:sd + j])  # object velocities, d_enc
+    o = _put(out, o, hv[:, sd - 2 : sd + j])  # object velocities, d_enc
     o = _put(out, o, sim.c)
     for k, g in enumerate(goals):
         gv = sd + j + k * (2 * j + 1)
         o = _put(out, o, diff[:, k, :j])
-        o = _sub(out, o, hv[:, gv:gv + j], hv[:, :j])
+        o = _sub(out, o, hv[:, gv : gv + j], hv[:, :j])
         o = _put(out, o, diff[:, k, j])
         o = _sub(out, o, hv[:, gv + j], hv[:, j])
-        o = _sub(out, o, hv[:, gv + j + 1:gv + 2 * j + 1], hv[:, sd:sd + j])
+        o = _sub(out, o, hv[:, gv + j + 1 : gv + 2 * j + 1], hv[:, sd : sd + j])
         o = _sub(out, o, g.c, sim.c)
         o = _put(out, o, hcols[:, k + 1, :j])
-        o = _put(out, o, hv[:, gv:gv + j])
+        o = _put(out, o, hv[:, gv : gv + j])
         o = _put(out, o, hcols[:, k + 1, j])
         o = _put(out, o, hv[:, gv + j])
     assert o == physical_size(j) + ng * goal_size(j)
@@ -205,9 +205,30 @@ def _rot_diff(rot, rot_ref2, out):
 
 
 @njit(cache=True)
-def observation_kernel(body_pos, body_rot, obj_pos, obj_rot, d, c, body_linvel, body_angvel, obj_linvel, obj_angvel,
-                       decay, g_body_pos, g_body_rot2, g_obj_pos, g_obj_rot2, g_d_enc, g_c, goal_rows, extra, clip,
-                       out, policy):
+def observation_kernel(
+    body_pos,
+    body_rot,
+    obj_pos,
+    obj_rot,
+    d,
+    c,
+    body_linvel,
+    body_angvel,
+    obj_linvel,
+    obj_angvel,
+    decay,
+    g_body_pos,
+    g_body_rot2,
+    g_obj_pos,
+    g_obj_rot2,
+    g_d_enc,
+    g_c,
+    goal_rows,
+    extra,
+    clip,
+    out,
+    policy,
+):
     """Observations of N worlds (the layout of :func:`observation`) written into ``out`` (N, >= D + E), float32,
     and their first ``policy.shape[1]`` columns also into ``policy`` (N, <= D + E) float32.
 

@@ -30,13 +30,38 @@ class OutcomeParams:
 
     def __init__(self, reward: RewardConfig, term: TerminationConfig):
         r = reward
-        self.reward = np.array([r.body_pos, r.body_rot, r.body_vel, r.body_angvel, r.obj_pos, r.obj_rot, r.obj_vel,
-                                r.obj_angvel, r.interaction, r.interaction_min_sq_m2, r.contact, r.contact_dist,
-                                r.dof_energy, r.obj_energy, r.contact_energy], np.float64)
+        self.reward = np.array(
+            [
+                r.body_pos,
+                r.body_rot,
+                r.body_vel,
+                r.body_angvel,
+                r.obj_pos,
+                r.obj_rot,
+                r.obj_vel,
+                r.obj_angvel,
+                r.interaction,
+                r.interaction_min_sq_m2,
+                r.contact,
+                r.contact_dist,
+                r.dof_energy,
+                r.obj_energy,
+                r.contact_energy,
+            ],
+            np.float64,
+        )
         self.enabled = np.array([bool(getattr(term, k)) for k in RULES])
-        self.limits = np.array([term.min_root_height_m, term.max_body_error_m, term.max_object_error_m,
-                                term.max_interaction_ratio, term.interaction_floor_m, term.max_contact_loss_steps],
-                               np.float64)
+        self.limits = np.array(
+            [
+                term.min_root_height_m,
+                term.max_body_error_m,
+                term.max_object_error_m,
+                term.max_interaction_ratio,
+                term.interaction_floor_m,
+                term.max_contact_loss_steps,
+            ],
+            np.float64,
+        )
 
 
 @njit(cache=True, inline="always")
@@ -55,11 +80,49 @@ def _angle(rot, rot_ref):
 
 
 @njit(cache=True)
-def outcome_kernel(rows, nkey, body_pos, body_rot, body_linvel, body_angvel, r_pos, r_rot, r_linvel, r_angvel,
-                   obj_pos, obj_rot, obj_linvel, obj_angvel, r_obj_pos, r_obj_rot, r_obj_linvel, r_obj_angvel,
-                   c, r_c, hand_dist, r_hand_dist, d, r_d, r_w, r_den, qvel, hinge_start, prev_hinge_qvel,
-                   prev_obj_linvel, prev_obj_angvel, force_sum_n, fps, term_pts, r_term_pts, lost,
-                   reward, enabled, limits, terms, flags):
+def outcome_kernel(
+    rows,
+    nkey,
+    body_pos,
+    body_rot,
+    body_linvel,
+    body_angvel,
+    r_pos,
+    r_rot,
+    r_linvel,
+    r_angvel,
+    obj_pos,
+    obj_rot,
+    obj_linvel,
+    obj_angvel,
+    r_obj_pos,
+    r_obj_rot,
+    r_obj_linvel,
+    r_obj_angvel,
+    c,
+    r_c,
+    hand_dist,
+    r_hand_dist,
+    d,
+    r_d,
+    r_w,
+    r_den,
+    qvel,
+    hinge_start,
+    prev_hinge_qvel,
+    prev_obj_linvel,
+    prev_obj_angvel,
+    force_sum_n,
+    fps,
+    term_pts,
+    r_term_pts,
+    lost,
+    reward,
+    enabled,
+    limits,
+    terms,
+    flags,
+):
     """Reward terms ``terms`` (N, 6) (:data:`TERMS`) and termination flags ``flags`` (N, 5) bool (:data:`RULES`).
 
     rows (N,): reference row of each world. Sim (N rows): body quantities (N, J, 3) / (N, J, 3, 3),
@@ -81,13 +144,22 @@ def outcome_kernel(rows, nkey, body_pos, body_rot, body_linvel, body_angvel, r_p
         # r_h: key bodies
         e_pos = e_rot = e_vel = e_ang = e_dist = 0.0
         for b in range(nkey):
-            e_pos += _sq3(body_pos[n, b, 0] - r_pos[t, b, 0], body_pos[n, b, 1] - r_pos[t, b, 1],
-                          body_pos[n, b, 2] - r_pos[t, b, 2])
+            e_pos += _sq3(
+                body_pos[n, b, 0] - r_pos[t, b, 0],
+                body_pos[n, b, 1] - r_pos[t, b, 1],
+                body_pos[n, b, 2] - r_pos[t, b, 2],
+            )
             e_rot += _angle(body_rot[n, b], r_rot[t, b])
-            e_vel += _sq3(body_linvel[n, b, 0] - r_linvel[t, b, 0], body_linvel[n, b, 1] - r_linvel[t, b, 1],
-                          body_linvel[n, b, 2] - r_linvel[t, b, 2])
-            e_ang += _sq3(body_angvel[n, b, 0] - r_angvel[t, b, 0], body_angvel[n, b, 1] - r_angvel[t, b, 1],
-                          body_angvel[n, b, 2] - r_angvel[t, b, 2])
+            e_vel += _sq3(
+                body_linvel[n, b, 0] - r_linvel[t, b, 0],
+                body_linvel[n, b, 1] - r_linvel[t, b, 1],
+                body_linvel[n, b, 2] - r_linvel[t, b, 2],
+            )
+            e_ang += _sq3(
+                body_angvel[n, b, 0] - r_angvel[t, b, 0],
+                body_angvel[n, b, 1] - r_angvel[t, b, 1],
+                body_angvel[n, b, 2] - r_angvel[t, b, 2],
+            )
         e = k_pos * (e_pos / nkey) + k_rot * (e_rot / nkey)
         if k_vel != 0.0:
             e = e + k_vel * (e_vel / nkey)
@@ -95,13 +167,23 @@ def outcome_kernel(rows, nkey, body_pos, body_rot, body_linvel, body_angvel, r_p
             e = e + k_angvel * (e_ang / nkey)
         r_body = np.exp(-e)
         # r_o: object
-        e = (k_opos * _sq3(obj_pos[n, 0] - r_obj_pos[t, 0], obj_pos[n, 1] - r_obj_pos[t, 1],
-                           obj_pos[n, 2] - r_obj_pos[t, 2])
-             + k_orot * _angle(obj_rot[n], r_obj_rot[t])
-             + k_ovel * _sq3(obj_linvel[n, 0] - r_obj_linvel[t, 0], obj_linvel[n, 1] - r_obj_linvel[t, 1],
-                             obj_linvel[n, 2] - r_obj_linvel[t, 2])
-             + k_oangvel * _sq3(obj_angvel[n, 0] - r_obj_angvel[t, 0], obj_angvel[n, 1] - r_obj_angvel[t, 1],
-                                obj_angvel[n, 2] - r_obj_angvel[t, 2]))
+        e = (
+            k_opos
+            * _sq3(obj_pos[n, 0] - r_obj_pos[t, 0], obj_pos[n, 1] - r_obj_pos[t, 1], obj_pos[n, 2] - r_obj_pos[t, 2])
+            + k_orot * _angle(obj_rot[n], r_obj_rot[t])
+            + k_ovel
+            * _sq3(
+                obj_linvel[n, 0] - r_obj_linvel[t, 0],
+                obj_linvel[n, 1] - r_obj_linvel[t, 1],
+                obj_linvel[n, 2] - r_obj_linvel[t, 2],
+            )
+            + k_oangvel
+            * _sq3(
+                obj_angvel[n, 0] - r_obj_angvel[t, 0],
+                obj_angvel[n, 1] - r_obj_angvel[t, 1],
+                obj_angvel[n, 2] - r_obj_angvel[t, 2],
+            )
+        )
         r_obj = np.exp(-e)
         # r_c: hands with reference contact; contact-loss counter
         r_contact = 1.0
@@ -127,11 +209,16 @@ def outcome_kernel(rows, nkey, body_pos, body_rot, body_linvel, body_angvel, r_p
         for h in range(nh):
             a = (qvel[n, hinge_start + h] - prev_hinge_qvel[n, h]) * fps
             dof += a * a
-        acc = _sq3((obj_linvel[n, 0] - prev_obj_linvel[n, 0]) * fps, (obj_linvel[n, 1] - prev_obj_linvel[n, 1]) * fps,
-                   (obj_linvel[n, 2] - prev_obj_linvel[n, 2]) * fps)
-        angacc = _sq3((obj_angvel[n, 0] - prev_obj_angvel[n, 0]) * fps,
-                      (obj_angvel[n, 1] - prev_obj_angvel[n, 1]) * fps,
-                      (obj_angvel[n, 2] - prev_obj_angvel[n, 2]) * fps)
+        acc = _sq3(
+            (obj_linvel[n, 0] - prev_obj_linvel[n, 0]) * fps,
+            (obj_linvel[n, 1] - prev_obj_linvel[n, 1]) * fps,
+            (obj_linvel[n, 2] - prev_obj_linvel[n, 2]) * fps,
+        )
+        angacc = _sq3(
+            (obj_angvel[n, 0] - prev_obj_angvel[n, 0]) * fps,
+            (obj_angvel[n, 1] - prev_obj_angvel[n, 1]) * fps,
+            (obj_angvel[n, 2] - prev_obj_angvel[n, 2]) * fps,
+        )
         r_energy = np.exp(-(k_dof * (dof / nh) + k_obj * (acc + angacc) + k_force * force_sum_n[n] ** 2))
         terms[n, 0], terms[n, 1], terms[n, 2], terms[n, 3], terms[n, 4] = r_body, r_obj, r_contact, r_inter, r_energy
         terms[n, 5] = r_body * r_obj * r_contact * r_inter * r_energy
@@ -140,8 +227,13 @@ def outcome_kernel(rows, nkey, body_pos, body_rot, body_linvel, body_angvel, r_p
         if enabled[1]:
             e_dist = 0.0
             for b in range(nkey):
-                e_dist += np.sqrt(_sq3(body_pos[n, b, 0] - r_pos[t, b, 0], body_pos[n, b, 1] - r_pos[t, b, 1],
-                                       body_pos[n, b, 2] - r_pos[t, b, 2]))
+                e_dist += np.sqrt(
+                    _sq3(
+                        body_pos[n, b, 0] - r_pos[t, b, 0],
+                        body_pos[n, b, 1] - r_pos[t, b, 1],
+                        body_pos[n, b, 2] - r_pos[t, b, 2],
+                    )
+                )
             flags[n, 1] = e_dist / nkey > limits[1]
         else:
             flags[n, 1] = False

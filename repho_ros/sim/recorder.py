@@ -41,8 +41,9 @@ class EpisodeRecorder:
         self.reward[ids, 0] = 0.0
         self.length[ids] = 1
 
-    def append(self, ids: np.ndarray, frames: np.ndarray, qpos: np.ndarray, qvel_fwd: np.ndarray,
-               reward: np.ndarray) -> None:
+    def append(
+        self, ids: np.ndarray, frames: np.ndarray, qpos: np.ndarray, qvel_fwd: np.ndarray, reward: np.ndarray
+    ) -> None:
         """Add one state per world ``ids`` (full buffers keep their last slot overwritten)."""
         k = np.minimum(self.length[ids], self.max_len - 1)
         self.frames[ids, k] = frames
@@ -58,9 +59,17 @@ class EpisodeRecorder:
             self.length[i] = 0
             if n < 2:
                 continue
-            self.finished.append(RolloutRecord(self.direction, int(self.frames[i, 0]), self.frames[i, :n].copy(),
-                                               self.qpos[i, :n].copy(), self.qvel[i, :n].copy(),
-                                               self.reward[i, :n].copy(), bool(term)))
+            self.finished.append(
+                RolloutRecord(
+                    self.direction,
+                    int(self.frames[i, 0]),
+                    self.frames[i, :n].copy(),
+                    self.qpos[i, :n].copy(),
+                    self.qvel[i, :n].copy(),
+                    self.reward[i, :n].copy(),
+                    bool(term),
+                )
+            )
             self.pending_states += n
         while self.pending_states > self.max_pending_states and self.finished:
             old = self.finished.popleft()

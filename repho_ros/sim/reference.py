@@ -15,8 +15,14 @@ import numpy as np
 from repho_ros.errors import InputError
 from repho_ros.sim.cleanup import clean_object_poses
 from repho_ros.sim.grasp import grip_offsets, snap_hands_to_object
-from repho_ros.sim.kinematics import (BodyState, SurfaceQuery, finite_difference_qvel, hand_distances,
-                                      lowest_point_z, state_from_qpos)
+from repho_ros.sim.kinematics import (
+    BodyState,
+    SurfaceQuery,
+    finite_difference_qvel,
+    hand_distances,
+    lowest_point_z,
+    state_from_qpos,
+)
 from repho_ros.sim.retarget import seq_to_qpos
 
 _VELOCITIES = ("qvel", "body_linvel", "body_angvel", "obj_linvel", "obj_angvel")
@@ -95,8 +101,9 @@ class Reference:
         return replace(ref, grip=grip_offsets(hoi, qpos, ref.c > 0.5, seq.fps))  # the same states, plus the grip
 
     @staticmethod
-    def from_qpos(hoi, qpos: np.ndarray, qvel: np.ndarray | None, fps: float,
-                  grip: np.ndarray | None = None) -> "Reference":
+    def from_qpos(
+        hoi, qpos: np.ndarray, qvel: np.ndarray | None, fps: float, grip: np.ndarray | None = None
+    ) -> "Reference":
         """Forward reference from states (T, nq) and forward-time velocities (T, nv) (None: differences);
         ``grip`` (T, nu): PD-target offsets of the holding hands (None: zeros)."""
         qpos = np.array(qpos, dtype=np.float64)
@@ -106,7 +113,9 @@ class Reference:
             qvel = finite_difference_qvel(hoi, qpos, fps)
         qvel = np.array(qvel, dtype=np.float64)
         if qvel.shape != (qpos.shape[0], hoi.nv):
-            raise InputError("Reference.from_qpos", f"expected qvel {(qpos.shape[0], hoi.nv)}, got {qvel.shape}", "qvel")
+            raise InputError(
+                "Reference.from_qpos", f"expected qvel {(qpos.shape[0], hoi.nv)}, got {qvel.shape}", "qvel"
+            )
         for key, arr in (("qpos", qpos), ("qvel", qvel)):
             if not np.all(np.isfinite(arr)):
                 raise InputError("Reference.from_qpos", "non-finite values", key)
@@ -121,9 +130,25 @@ class Reference:
         grip = np.zeros((t, hoi.nu)) if grip is None else np.array(grip, dtype=np.float64)
         if grip.shape != (t, hoi.nu):
             raise InputError("Reference.from_qpos", f"expected grip {(t, hoi.nu)}, got {grip.shape}", "grip")
-        return Reference(float(fps), "forward", np.arange(t), qpos, qvel, st.body_pos, st.body_rot, st.body_linvel,
-                         st.body_angvel, st.obj_pos, st.obj_rot, st.obj_linvel, st.obj_angvel, d,
-                         reference_contacts(hand, lowest_z, hoi.cfg), hand, grip)
+        return Reference(
+            float(fps),
+            "forward",
+            np.arange(t),
+            qpos,
+            qvel,
+            st.body_pos,
+            st.body_rot,
+            st.body_linvel,
+            st.body_angvel,
+            st.obj_pos,
+            st.obj_rot,
+            st.obj_linvel,
+            st.obj_angvel,
+            d,
+            reference_contacts(hand, lowest_z, hoi.cfg),
+            hand,
+            grip,
+        )
 
     def reversed(self) -> "Reference":
         """The time-reversed view: rows in reverse order, velocities negated, direction flipped."""
@@ -158,5 +183,11 @@ class Reference:
         return out if self.direction == "forward" else out.reversed()
 
     def copy(self) -> "Reference":
-        return replace(self, **{f.name: getattr(self, f.name).copy() for f in fields(self)
-                                if isinstance(getattr(self, f.name), np.ndarray)})
+        return replace(
+            self,
+            **{
+                f.name: getattr(self, f.name).copy()
+                for f in fields(self)
+                if isinstance(getattr(self, f.name), np.ndarray)
+            },
+        )

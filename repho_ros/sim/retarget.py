@@ -13,8 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from repho_ros.data.rotations import (axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_quat,
-                                      quat_to_matrix)
+from repho_ros.data.rotations import axis_angle_to_matrix, matrix_to_axis_angle, matrix_to_quat, quat_to_matrix
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
 
@@ -28,8 +27,8 @@ def seq_to_qpos(seq: HOISequence, hoi) -> np.ndarray:
     qpos[:, 3:7] = matrix_to_quat(axis_angle_to_matrix(pose[:, 0]))
     qpos[:, hoi.hinge_qpos] = hoi.hinge_map.aa_to_hinges(pose[:, list(hoi.hinge_joints)])
     o = hoi.obj_qpos
-    qpos[:, o.start:o.start + 3] = seq.obj.trans_m
-    qpos[:, o.start + 3:o.stop] = matrix_to_quat(seq.obj.rot)
+    qpos[:, o.start : o.start + 3] = seq.obj.trans_m
+    qpos[:, o.start + 3 : o.stop] = matrix_to_quat(seq.obj.rot)
     return qpos
 
 
@@ -41,7 +40,7 @@ def qpos_to_pose(qpos: np.ndarray, hoi) -> tuple[np.ndarray, np.ndarray, np.ndar
     pose[..., list(hoi.hinge_joints), :] = hoi.hinge_map.hinges_to_aa(qpos[..., hoi.hinge_qpos])
     trans = qpos[..., 0:3] - hoi.skeleton.pelvis_rest_m
     o = hoi.obj_qpos
-    return pose, trans, quat_to_matrix(qpos[..., o.start + 3:o.stop]), qpos[..., o.start:o.start + 3].copy()
+    return pose, trans, quat_to_matrix(qpos[..., o.start + 3 : o.stop]), qpos[..., o.start : o.start + 3].copy()
 
 
 def qpos_to_seq(qpos: np.ndarray, template_seq: HOISequence, hoi, frames: np.ndarray | None = None) -> HOISequence:
@@ -63,11 +62,18 @@ def qpos_to_seq(qpos: np.ndarray, template_seq: HOISequence, hoi, frames: np.nda
         raise InputError("qpos_to_seq", "qpos has non-finite values", "qpos")
     if frames is None:
         if qpos.shape[0] != template_seq.num_frames:
-            raise InputError("qpos_to_seq", f"{qpos.shape[0]} states for a {template_seq.num_frames}-frame template "
-                             "(pass frames=)", "qpos")
+            raise InputError(
+                "qpos_to_seq",
+                f"{qpos.shape[0]} states for a {template_seq.num_frames}-frame template (pass frames=)",
+                "qpos",
+            )
         frames = np.arange(template_seq.num_frames)
     frames = np.asarray(frames, np.int64)
-    if frames.shape != (qpos.shape[0],) or frames.min(initial=0) < 0 or frames.max(initial=0) >= template_seq.num_frames:
+    if (
+        frames.shape != (qpos.shape[0],)
+        or frames.min(initial=0) < 0
+        or frames.max(initial=0) >= template_seq.num_frames
+    ):
         raise InputError("qpos_to_seq", f"frames must be (L,) indices into {template_seq.num_frames} frames", "frames")
     pose, trans, orot, otrans = qpos_to_pose(qpos, hoi)
     return replace(

@@ -24,7 +24,7 @@ def _sq(a: np.ndarray) -> np.ndarray:
 
 def body_reward(pos, pos_ref, rot, rot_ref, linvel, linvel_ref, angvel, angvel_ref, cfg: RewardConfig) -> np.ndarray:
     """r_h: positions (N, B, 3) [m], rotations (N, B, 3, 3), velocities (N, B, 3) vs references -> (N,)."""
-    e = (cfg.body_pos * _sq(pos - pos_ref).mean(-1) + cfg.body_rot * rotation_angle(rot, rot_ref).mean(-1))
+    e = cfg.body_pos * _sq(pos - pos_ref).mean(-1) + cfg.body_rot * rotation_angle(rot, rot_ref).mean(-1)
     if cfg.body_vel:
         e = e + cfg.body_vel * _sq(linvel - linvel_ref).mean(-1)
     if cfg.body_angvel:
@@ -34,8 +34,12 @@ def body_reward(pos, pos_ref, rot, rot_ref, linvel, linvel_ref, angvel, angvel_r
 
 def object_reward(pos, pos_ref, rot, rot_ref, linvel, linvel_ref, angvel, angvel_ref, cfg: RewardConfig) -> np.ndarray:
     """r_o: object position (N, 3), rotation (N, 3, 3), velocities (N, 3) vs references -> (N,)."""
-    e = (cfg.obj_pos * _sq(pos - pos_ref) + cfg.obj_rot * rotation_angle(rot, rot_ref)
-         + cfg.obj_vel * _sq(linvel - linvel_ref) + cfg.obj_angvel * _sq(angvel - angvel_ref))
+    e = (
+        cfg.obj_pos * _sq(pos - pos_ref)
+        + cfg.obj_rot * rotation_angle(rot, rot_ref)
+        + cfg.obj_vel * _sq(linvel - linvel_ref)
+        + cfg.obj_angvel * _sq(angvel - angvel_ref)
+    )
     return np.exp(-e)
 
 
@@ -45,7 +49,9 @@ def interaction_weights(d: np.ndarray, min_sq_m2: float) -> np.ndarray:
     return w / w.sum(-1, keepdims=True)
 
 
-def interaction_reward(d: np.ndarray, d_ref: np.ndarray, cfg: RewardConfig, w_ref: np.ndarray | None = None) -> np.ndarray:
+def interaction_reward(
+    d: np.ndarray, d_ref: np.ndarray, cfg: RewardConfig, w_ref: np.ndarray | None = None
+) -> np.ndarray:
     """r_d: joint-to-object vectors d (N, J, 3) vs d_ref -> (N,).
 
     E = 0.5 * (sum_j w_j(d) e_j + sum_j w_j(d_ref) e_j) with e_j = |d_j - d_ref_j|^2: joints close to
@@ -60,8 +66,9 @@ def interaction_reward(d: np.ndarray, d_ref: np.ndarray, cfg: RewardConfig, w_re
     return np.exp(-cfg.interaction * e)
 
 
-def contact_reward(c: np.ndarray, c_ref: np.ndarray, hand_dist: np.ndarray, hand_dist_ref: np.ndarray,
-                   cfg: RewardConfig) -> np.ndarray:
+def contact_reward(
+    c: np.ndarray, c_ref: np.ndarray, hand_dist: np.ndarray, hand_dist_ref: np.ndarray, cfg: RewardConfig
+) -> np.ndarray:
     """r_c: hand contacts c (N, 2) in {0, 1} vs c_ref, hand-object distances (N, 2) [m] -> (N,).
 
     A hand with reference contact contributes ``0.5 * (1 + exp(-contact * (1 - c)))`` times
@@ -72,10 +79,14 @@ def contact_reward(c: np.ndarray, c_ref: np.ndarray, hand_dist: np.ndarray, hand
     return np.where(c_ref > 0.5, per, 1.0).prod(-1)
 
 
-def energy_reward(dof_acc: np.ndarray, obj_acc: np.ndarray, obj_angacc: np.ndarray, contact_force_n: np.ndarray,
-                  cfg: RewardConfig) -> np.ndarray:
+def energy_reward(
+    dof_acc: np.ndarray, obj_acc: np.ndarray, obj_angacc: np.ndarray, contact_force_n: np.ndarray, cfg: RewardConfig
+) -> np.ndarray:
     """r_e: hinge accelerations (N, H) [rad/s^2], object accelerations (N, 3) [m/s^2, rad/s^2], summed
     human-object contact force norms (N,) [N] -> (N,)."""
-    e = (cfg.dof_energy * np.mean(dof_acc**2, -1) + cfg.obj_energy * (_sq(obj_acc) + _sq(obj_angacc))
-         + cfg.contact_energy * contact_force_n**2)
+    e = (
+        cfg.dof_energy * np.mean(dof_acc**2, -1)
+        + cfg.obj_energy * (_sq(obj_acc) + _sq(obj_angacc))
+        + cfg.contact_energy * contact_force_n**2
+    )
     return np.exp(-e)

@@ -34,9 +34,15 @@ def standing_pose(num_frames: int, pelvis_z_m: float = 0.9857) -> tuple[np.ndarr
     return pose, trans
 
 
-def holding_box_sequence(num_frames: int = 45, squeeze_m: float = 0.01, lift_deg: float = 40.0,
-                         hold_frames: int = 5, depth_m: float = 0.06, height_m: float = 0.08,
-                         fps: float = 30.0) -> HOISequence:
+def holding_box_sequence(
+    num_frames: int = 45,
+    squeeze_m: float = 0.01,
+    lift_deg: float = 40.0,
+    hold_frames: int = 5,
+    depth_m: float = 0.06,
+    height_m: float = 0.08,
+    fps: float = 30.0,
+) -> HOISequence:
     """A box held between the palms and lifted by flexing the elbows (see the module docstring).
 
     The box (template centred) is ``gap + 2 squeeze_m`` wide between the palms, ``depth_m`` along the
@@ -55,12 +61,17 @@ def holding_box_sequence(num_frames: int = 45, squeeze_m: float = 0.01, lift_deg
         pos, rot = skel.forward_kinematics(pose[t], trans[t])
         c = [pos[w] + rot[w] @ (PALM_CENTRE * [s, 1, 1]) for w, s in ((20, 1.0), (21, -1.0))]
         centres.append(0.5 * (c[0] + c[1]))
-        surfaces.append([c[0] + rot[20] @ [0, -PALM_HALF_THICKNESS_M, 0], c[1] + rot[21] @ [0, -PALM_HALF_THICKNESS_M, 0]])
+        surfaces.append(
+            [c[0] + rot[20] @ [0, -PALM_HALF_THICKNESS_M, 0], c[1] + rot[21] @ [0, -PALM_HALF_THICKNESS_M, 0]]
+        )
     gap = float(np.linalg.norm(surfaces[0][0] - surfaces[0][1]))
     mesh = trimesh.creation.box(extents=(gap + 2 * squeeze_m, depth_m, height_m))
     obj_rot = np.array([CANONICAL_TO_ZUP @ _r(0, -(b - beta[0])) @ CANONICAL_TO_ZUP.T for b in beta])
     return HOISequence(
-        name="holding_box", fps=fps, frame_times_s=np.arange(num_frames) / fps, valid=np.ones(num_frames, bool),
+        name="holding_box",
+        fps=fps,
+        frame_times_s=np.arange(num_frames) / fps,
+        valid=np.ones(num_frames, bool),
         human=HumanMotion(pose, np.zeros(10), trans, "neutral"),
         obj=ObjectMotion("box", mesh, obj_rot, np.array(centres), 1.0),
         meta={"scene": "holding_box", "squeeze_m": squeeze_m, "lift_deg": lift_deg},

@@ -63,9 +63,22 @@ def sense_numpy(env, ids: np.ndarray | None) -> Sensed:
     hand_force = np.stack([norm_last(f_l), norm_last(f_r)], -1)
     force_sum = hand_force.sum(-1) + norm_last(f_h - f_l - f_r)
     floor = (sd[:, hoi.sensor["obj_floor"]][:, 0] > 0).astype(np.float64)
-    return Sensed(st.body_pos, st.body_rot, st.body_linvel, st.body_angvel, st.obj_pos, st.obj_rot, st.obj_linvel,
-                  st.obj_angvel, d, hand_dist, hand_force, (hand_force > env.cfg.contact_force_n).astype(np.float64),
-                  force_sum, floor)
+    return Sensed(
+        st.body_pos,
+        st.body_rot,
+        st.body_linvel,
+        st.body_angvel,
+        st.obj_pos,
+        st.obj_rot,
+        st.obj_linvel,
+        st.obj_angvel,
+        d,
+        hand_dist,
+        hand_force,
+        (hand_force > env.cfg.contact_force_n).astype(np.float64),
+        force_sum,
+        floor,
+    )
 
 
 class SenseTables:
@@ -82,8 +95,9 @@ class SenseTables:
         self.body_sel = np.append(ids, hoi.obj_body_id).astype(np.int64)
         self.com_sel = np.array([int(hoi.body_ids[0])] * len(ids) + [hoi.obj_body_id], np.int64)
         self.left, self.right = (np.asarray(h, np.int64) for h in hands)
-        self.sensor = np.array([hoi.sensor[k].start for k in ("lhand_obj", "rhand_obj", "human_obj", "obj_floor")],
-                               np.int64)
+        self.sensor = np.array(
+            [hoi.sensor[k].start for k in ("lhand_obj", "rhand_obj", "human_obj", "obj_floor")], np.int64
+        )
         self.tree, self.points_m = tree.arrays, np.ascontiguousarray(points_m, np.float64)
 
 
@@ -95,16 +109,58 @@ def sense(env, ids: np.ndarray | None, into: Sensed | None = None) -> Sensed:
     ids = np.arange(w.n) if ids is None else np.asarray(ids, np.int64)
     n, j = ids.size, tab.body_sel.size - 1
     if into is None:
-        s, out_rows = Sensed(np.empty((n, j, 3)), np.empty((n, j, 3, 3)), np.empty((n, j, 3)), np.empty((n, j, 3)),
-                             np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)),
-                             np.empty((n, j, 3)), np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2)), np.empty(n),
-                             np.empty(n)), np.arange(n)
+        s, out_rows = (
+            Sensed(
+                np.empty((n, j, 3)),
+                np.empty((n, j, 3, 3)),
+                np.empty((n, j, 3)),
+                np.empty((n, j, 3)),
+                np.empty((n, 3)),
+                np.empty((n, 3, 3)),
+                np.empty((n, 3)),
+                np.empty((n, 3)),
+                np.empty((n, j, 3)),
+                np.empty((n, 2)),
+                np.empty((n, 2)),
+                np.empty((n, 2)),
+                np.empty(n),
+                np.empty(n),
+            ),
+            np.arange(n),
+        )
     else:
         s, out_rows = into, ids
-    _sense_kernel(w.xpos, w.xmat, w.cvel, w.subtree_com, w.sensordata, ids, out_rows, tab.body_sel, tab.com_sel,
-                  *tab.tree, tab.points_m, tab.left, tab.right, tab.sensor, float(env.cfg.contact_force_n), s.body_pos,
-                  s.body_rot, s.body_linvel, s.body_angvel, s.obj_pos, s.obj_rot, s.obj_linvel, s.obj_angvel, s.d,
-                  s.hand_dist, s.hand_force_n, s.c, s.force_sum_n, s.obj_on_floor)
+    _sense_kernel(
+        w.xpos,
+        w.xmat,
+        w.cvel,
+        w.subtree_com,
+        w.sensordata,
+        ids,
+        out_rows,
+        tab.body_sel,
+        tab.com_sel,
+        *tab.tree,
+        tab.points_m,
+        tab.left,
+        tab.right,
+        tab.sensor,
+        float(env.cfg.contact_force_n),
+        s.body_pos,
+        s.body_rot,
+        s.body_linvel,
+        s.body_angvel,
+        s.obj_pos,
+        s.obj_rot,
+        s.obj_linvel,
+        s.obj_angvel,
+        s.d,
+        s.hand_dist,
+        s.hand_force_n,
+        s.c,
+        s.force_sum_n,
+        s.obj_on_floor,
+    )
     return s
 
 
@@ -124,9 +180,40 @@ def _body(xpos, xmat, cvel, com, w, b, cb, pos, rot, lin, ang):
 
 
 @njit(cache=True)
-def _sense_kernel(xpos, xmat, cvel, com, sensordata, ids, out_rows, body_sel, com_sel, pts, index, boxes, nodes,
-                  points_m, left, right, sensor, contact_force_n, body_pos, body_rot, body_linvel, body_angvel, obj_pos, obj_rot, obj_linvel,
-                  obj_angvel, d, hand_dist, hand_force, c, force_sum, floor):
+def _sense_kernel(
+    xpos,
+    xmat,
+    cvel,
+    com,
+    sensordata,
+    ids,
+    out_rows,
+    body_sel,
+    com_sel,
+    pts,
+    index,
+    boxes,
+    nodes,
+    points_m,
+    left,
+    right,
+    sensor,
+    contact_force_n,
+    body_pos,
+    body_rot,
+    body_linvel,
+    body_angvel,
+    obj_pos,
+    obj_rot,
+    obj_linvel,
+    obj_angvel,
+    d,
+    hand_dist,
+    hand_force,
+    c,
+    force_sum,
+    floor,
+):
     """Fill rows ``out_rows`` (n,) of the :class:`Sensed` arrays from MjData fields (N worlds) of worlds ``ids`` (n,).
 
     xpos (N, nbody, 3), xmat (N, nbody, 9), cvel (N, nbody, 6) [rot; lin at the subtree com],
@@ -138,12 +225,36 @@ def _sense_kernel(xpos, xmat, cvel, com, sensordata, ids, out_rows, body_sel, co
     for i in range(ids.size):
         w, r = ids[i], out_rows[i]
         for m in range(nj):
-            _body(xpos, xmat, cvel, com, w, body_sel[m], com_sel[m], body_pos[r, m], body_rot[r, m], body_linvel[r, m],
-                  body_angvel[r, m])
+            _body(
+                xpos,
+                xmat,
+                cvel,
+                com,
+                w,
+                body_sel[m],
+                com_sel[m],
+                body_pos[r, m],
+                body_rot[r, m],
+                body_linvel[r, m],
+                body_angvel[r, m],
+            )
         _body(xpos, xmat, cvel, com, w, body_sel[nj], com_sel[nj], obj_pos[r], obj_rot[r], obj_linvel[r], obj_angvel[r])
         for m in range(nj):
-            surface_vector(pts, index, boxes, nodes, points_m, obj_pos[r], obj_rot[r], body_pos[r, m, 0],
-                           body_pos[r, m, 1], body_pos[r, m, 2], d[r, m], stack, stack_d2)
+            surface_vector(
+                pts,
+                index,
+                boxes,
+                nodes,
+                points_m,
+                obj_pos[r],
+                obj_rot[r],
+                body_pos[r, m, 0],
+                body_pos[r, m, 1],
+                body_pos[r, m, 2],
+                d[r, m],
+                stack,
+                stack_d2,
+            )
         for h, cols in ((0, left), (1, right)):
             best = np.inf
             for m in cols:

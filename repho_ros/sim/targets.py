@@ -58,14 +58,20 @@ def targets_kernel(actions, scale, rows, r_local, r_hinge, r_euler, axes, parity
             if residual:
                 for r in range(3):
                     for c in range(3):
-                        m[r, c] = r_local[t, j, r, 0] * rot[0, c] + r_local[t, j, r, 1] * rot[1, c] \
+                        m[r, c] = (
+                            r_local[t, j, r, 0] * rot[0, c]
+                            + r_local[t, j, r, 1] * rot[1, c]
                             + r_local[t, j, r, 2] * rot[2, c]
+                        )
             else:
                 m[:, :] = rot
             i, k, l = axes[j, 0], axes[j, 1], axes[j, 2]
             s = parity[j]
-            ang = (np.arctan2(-s * m[k, l], m[l, l]), np.arcsin(min(max(s * m[i, l], -1.0), 1.0)),
-                   np.arctan2(-s * m[i, k], m[i, i]))
+            ang = (
+                np.arctan2(-s * m[k, l], m[l, l]),
+                np.arcsin(min(max(s * m[i, l], -1.0), 1.0)),
+                np.arctan2(-s * m[i, k], m[i, i]),
+            )
             for e in range(3):
                 h = 3 * j + e
                 v = r_hinge[t, h] + _wrap(ang[e] - r_euler[t, h]) if residual else ang[e]

@@ -26,8 +26,14 @@ def object_error_too_large(points: np.ndarray, points_ref: np.ndarray, cfg: Term
     return norm_last(points - points_ref).mean(-1) > cfg.max_object_error_m
 
 
-def interaction_ratio(d: np.ndarray, d_ref: np.ndarray, min_sq_m2: float, floor_m: float,
-                      w_ref: np.ndarray | None = None, den_ref: np.ndarray | None = None) -> np.ndarray:
+def interaction_ratio(
+    d: np.ndarray,
+    d_ref: np.ndarray,
+    min_sq_m2: float,
+    floor_m: float,
+    w_ref: np.ndarray | None = None,
+    den_ref: np.ndarray | None = None,
+) -> np.ndarray:
     """Deviation ratio (N,) of joint-object vectors d (N, J, 3) from d_ref.
 
     ``sum_j w_j |d_j - d_ref_j| / max(sum_j w_j |d_ref_j|, floor_m)`` with the reference weights
@@ -55,8 +61,19 @@ def update_contact_loss(steps_lost: np.ndarray, c: np.ndarray, c_ref: np.ndarray
     return np.where(missing, steps_lost + 1, 0)
 
 
-def evaluate(cfg: TerminationConfig, root_z_m, body_pos, body_pos_ref, obj_points, obj_points_ref, d, d_ref,
-             steps_lost, interaction_min_sq_m2: float = 0.01, d_ref_terms=None) -> dict[str, np.ndarray]:
+def evaluate(
+    cfg: TerminationConfig,
+    root_z_m,
+    body_pos,
+    body_pos_ref,
+    obj_points,
+    obj_points_ref,
+    d,
+    d_ref,
+    steps_lost,
+    interaction_min_sq_m2: float = 0.01,
+    d_ref_terms=None,
+) -> dict[str, np.ndarray]:
     """Each enabled rule's (N,) bool flags, keyed by :data:`RULES` (disabled rules are all False).
 
     ``d_ref_terms``: optional ``reference_terms(d_ref, interaction_min_sq_m2)`` of these rows.
@@ -68,8 +85,12 @@ def evaluate(cfg: TerminationConfig, root_z_m, body_pos, body_pos_ref, obj_point
         "root_height": root_too_low(root_z_m, cfg) if cfg.root_height else off,
         "body_error": body_error_too_large(body_pos, body_pos_ref, cfg) if cfg.body_error else off,
         "object_error": object_error_too_large(obj_points, obj_points_ref, cfg) if cfg.object_error else off,
-        "interaction": (interaction_ratio(d, d_ref, interaction_min_sq_m2, cfg.interaction_floor_m, w_ref, den_ref)
-                        > cfg.max_interaction_ratio) if cfg.interaction else off,
+        "interaction": (
+            interaction_ratio(d, d_ref, interaction_min_sq_m2, cfg.interaction_floor_m, w_ref, den_ref)
+            > cfg.max_interaction_ratio
+        )
+        if cfg.interaction
+        else off,
         "contact_loss": (np.asarray(steps_lost) > cfg.max_contact_loss_steps) if cfg.contact_loss else off,
     }
     return out

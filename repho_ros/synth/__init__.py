@@ -12,6 +12,17 @@ from repho_ros.synth.noise import NoiseConfig, apply_noise
 from repho_ros.synth.objects import KNOWN_OBJECT_NAMES, OBJECT_NAMES, make_object, template_sdf
 
 __all__ = [
-    "KINDS", "KIND_DESCRIPTIONS", "KIND_OBJECTS", "KNOWN_OBJECT_NAMES", "NoiseConfig", "OBJECT_NAMES", "SynthConfig", "apply_noise",
-    "generate", "gt_hand_contact", "make_object", "penetration_depth", "template_sdf",
+    "KINDS",
+    "KIND_DESCRIPTIONS",
+    "KIND_OBJECTS",
+    "KNOWN_OBJECT_NAMES",
+    "NoiseConfig",
+    "OBJECT_NAMES",
+    "SynthConfig",
+    "apply_noise",
+    "generate",
+    "gt_hand_contact",
+    "make_object",
+    "penetration_depth",
+    "template_sdf",
 ]

@@ -36,8 +36,9 @@ def look_at(eye_m: np.ndarray, target_m: np.ndarray, up: np.ndarray = np.array([
     return np.linalg.inv(world_from_cam)
 
 
-def make_camera(person_xy: np.ndarray, facing: np.ndarray, rng: np.random.Generator,
-                cfg: CameraConfig | None = None) -> np.ndarray:
+def make_camera(
+    person_xy: np.ndarray, facing: np.ndarray, rng: np.random.Generator, cfg: CameraConfig | None = None
+) -> np.ndarray:
     """A camera ``camera_from_world`` (4, 4) in front of a person at ``person_xy`` facing ``facing`` (3,)."""
     cfg = cfg or CameraConfig()
     dist = rng.uniform(*cfg.distance_m)

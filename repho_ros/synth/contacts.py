@@ -39,8 +39,7 @@ def object_sdf(obj: ObjectMotion, points_m: np.ndarray, frames: np.ndarray | Non
     return obj.scale * sd.reshape(local.shape[:-1])
 
 
-def body_points(seq: HOISequence, frames: np.ndarray | None = None,
-                surface: BodySurface | None = None) -> np.ndarray:
+def body_points(seq: HOISequence, frames: np.ndarray | None = None, surface: BodySurface | None = None) -> np.ndarray:
     """World body surface points (F, P, 3) of the chosen frames [m]."""
     surface = surface or default_surface()
     idx = np.arange(seq.num_frames) if frames is None else np.asarray(frames)
@@ -48,33 +47,38 @@ def body_points(seq: HOISequence, frames: np.ndarray | None = None,
     return surface.world(pos, rot)[0]
 
 
-def body_object_sdf(seq: HOISequence, frames: np.ndarray | None = None,
-                    surface: BodySurface | None = None) -> np.ndarray:
+def body_object_sdf(
+    seq: HOISequence, frames: np.ndarray | None = None, surface: BodySurface | None = None
+) -> np.ndarray:
     """Signed distance (F, P) [m] of every body surface point to the object."""
     idx = np.arange(seq.num_frames) if frames is None else np.asarray(frames)
     return object_sdf(seq.obj, body_points(seq, idx, surface), idx)
 
 
-def penetration_depth(seq: HOISequence, frames: np.ndarray | None = None,
-                      surface: BodySurface | None = None) -> np.ndarray:
+def penetration_depth(
+    seq: HOISequence, frames: np.ndarray | None = None, surface: BodySurface | None = None
+) -> np.ndarray:
     """Deepest body point inside the object per frame (F,) [m], 0 when none is inside."""
     return np.maximum(0.0, -body_object_sdf(seq, frames, surface).min(axis=1))
 
 
-def hand_object_distance(seq: HOISequence, frames: np.ndarray | None = None,
-                         surface: BodySurface | None = None) -> np.ndarray:
+def hand_object_distance(
+    seq: HOISequence, frames: np.ndarray | None = None, surface: BodySurface | None = None
+) -> np.ndarray:
     """Smallest signed distance of each hand's surface points to the object, (F, 2) [m] [left, right]."""
     surface = surface or default_surface()
     hands = surface.is_hand
-    sub = BodySurface(surface.joint[hands], surface.local_pos_m[hands], surface.local_normal[hands],
-                      surface.is_hand[hands])
+    sub = BodySurface(
+        surface.joint[hands], surface.local_pos_m[hands], surface.local_normal[hands], surface.is_hand[hands]
+    )
     sdf = body_object_sdf(seq, frames, sub)
     left = np.isin(sub.joint, LEFT_HAND)
     return np.stack([sdf[:, left].min(axis=1), sdf[:, ~left].min(axis=1)], -1)
 
 
-def gt_hand_contact(seq: HOISequence, threshold_m: float = CONTACT_THRESHOLD_M,
-                    surface: BodySurface | None = None) -> np.ndarray:
+def gt_hand_contact(
+    seq: HOISequence, threshold_m: float = CONTACT_THRESHOLD_M, surface: BodySurface | None = None
+) -> np.ndarray:
     """(T, 2) bool [left, right]: some hand surface point is within ``threshold_m`` of the object
     surface (or inside it)."""
     return hand_object_distance(seq, None, surface) < threshold_m

@@ -68,7 +68,7 @@ KIND_DESCRIPTIONS: dict[str, str] = {
     "sit_stool": "sit down on a stool behind you and stand up again",
     "turn_ball": "hold a ball in front with both hands and turn it one way and back",
     "squat_pickup": "stand in place, squat deeply (heels down, pelvis 0.40-0.52 m), take a box from the floor, "
-                    "stand up holding it and twist a little",
+    "stand up holding it and twist a little",
     "turn_hold": "hold a box in front and turn on the spot by 60-180 deg in small steps",
     "sit_chair": "sit down on a chair with a backrest and get up again",
     "overhead_lift": "raise a ball held at the chest above the head and bring it back down",
@@ -76,6 +76,7 @@ KIND_DESCRIPTIONS: dict[str, str] = {
     "drag_long": "crouch at the end of a lying long box or suitcase and drag it backwards ~1 m",
     "one_hand_carry": "pick up a toolbox or suitcase with one hand, carry it at the side ~1.5 m, put it down",
 }
+
 
 @dataclass
 class SynthConfig:
@@ -91,21 +92,37 @@ class SynthConfig:
 
 
 #: How many variants of a motion each kind can try (see the kinds' ``variant`` argument).
-NUM_VARIANTS = {"lift_box": 6, "carry_box": 6, "push_box": 3, "sit_stool": 1, "turn_ball": 3, "squat_pickup": 6,
-                "turn_hold": 3, "sit_chair": 3, "overhead_lift": 3, "kick_ball": 3, "drag_long": 3,
-                "one_hand_carry": 3}
+NUM_VARIANTS = {
+    "lift_box": 6,
+    "carry_box": 6,
+    "push_box": 3,
+    "sit_stool": 1,
+    "turn_ball": 3,
+    "squat_pickup": 6,
+    "turn_hold": 3,
+    "sit_chair": 3,
+    "overhead_lift": 3,
+    "kick_ball": 3,
+    "drag_long": 3,
+    "one_hand_carry": 3,
+}
 #: Kinds built by one function ``f(skel, rng, frame, shape, fps, tempo, max_s, variant) -> Script``.
-_BUILDERS = {"squat_pickup": squat_pickup, "turn_hold": turn_hold, "sit_chair": sit_chair,
-             "overhead_lift": overhead_lift, "kick_ball": kick_ball, "drag_long": drag_long,
-             "one_hand_carry": one_hand_carry}
+_BUILDERS = {
+    "squat_pickup": squat_pickup,
+    "turn_hold": turn_hold,
+    "sit_chair": sit_chair,
+    "overhead_lift": overhead_lift,
+    "kick_ball": kick_ball,
+    "drag_long": drag_long,
+    "one_hand_carry": one_hand_carry,
+}
 
 
 def _build(kind, skel, rng, frame, shape, cfg, tempo, variant):
     if kind in _BUILDERS:
         return _BUILDERS[kind](skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, variant)
     if kind in ("lift_box", "carry_box"):
-        return lift_or_carry(skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, kind == "carry_box",
-                             variant)
+        return lift_or_carry(skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, kind == "carry_box", variant)
     if kind == "push_box":
         return push(skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, variant)
     if kind == "sit_stool":
@@ -130,17 +147,27 @@ def _attempt(kind: str, seed: int, cfg: SynthConfig, variant: int) -> HOISequenc
     mean_xy = script.targets.pelvis_m[:, :2].mean(axis=0)
     cam = make_camera(mean_xy, frame.forward, np.random.default_rng([seed, KINDS.index(kind), 1]), cfg.camera)
     meta = {
-        "generator": GENERATOR_TAG, "kind": kind, "seed": seed, "object": name, "scale": scale, "variant": variant,
-        "hold_segments": segments(script.holding), "support_segments": segments(script.supported),
+        "generator": GENERATOR_TAG,
+        "kind": kind,
+        "seed": seed,
+        "object": name,
+        "scale": scale,
+        "variant": variant,
+        "hold_segments": segments(script.holding),
+        "support_segments": segments(script.supported),
         "camera_from_world": cam.tolist(),
         "max_reach_error_m": float(max(info["ankle_err_m"].max(), info["wrist_err_m"].max())),
         **script.extra,
     }
     return HOISequence(
-        name=f"synth_{kind}_{seed}_{name}", fps=float(cfg.fps), frame_times_s=script.t_s.copy(),
-        valid=np.ones(n, bool), human=HumanMotion(pose, np.zeros(10), trans, "neutral"),
+        name=f"synth_{kind}_{seed}_{name}",
+        fps=float(cfg.fps),
+        frame_times_s=script.t_s.copy(),
+        valid=np.ones(n, bool),
+        human=HumanMotion(pose, np.zeros(10), trans, "neutral"),
         obj=ObjectMotion(name, make_object(name), script.obj_rot.copy(), script.obj_trans_m.copy(), scale),
-        world_from_source=np.eye(4), meta=meta,
+        world_from_source=np.eye(4),
+        meta=meta,
     )
 
 

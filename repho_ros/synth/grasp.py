@@ -54,8 +54,15 @@ def hand_rotation(side: int, inward: np.ndarray, fingers: np.ndarray) -> np.ndar
     return np.stack([x, y, np.cross(x, y)], axis=-1)
 
 
-def solve_grasp(sdf: Sdf, side: int, contact_m: np.ndarray, inward: np.ndarray, fingers: np.ndarray,
-                pen_m: float = GRASP_PEN_M, tilt_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def solve_grasp(
+    sdf: Sdf,
+    side: int,
+    contact_m: np.ndarray,
+    inward: np.ndarray,
+    fingers: np.ndarray,
+    pen_m: float = GRASP_PEN_M,
+    tilt_rad: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Wrist position (3,) and rotation (3, 3), in the object frame, touching at ``contact_m``.
 
     Args:
@@ -70,8 +77,9 @@ def solve_grasp(sdf: Sdf, side: int, contact_m: np.ndarray, inward: np.ndarray, 
     n_in = np.asarray(inward, float) / np.linalg.norm(inward)
     f = np.asarray(fingers, float) - np.dot(fingers, n_in) * n_in
     f /= np.linalg.norm(f)
-    rot = hand_rotation(side, np.cos(tilt_rad) * n_in - np.sin(tilt_rad) * f,
-                        np.cos(tilt_rad) * f + np.sin(tilt_rad) * n_in)
+    rot = hand_rotation(
+        side, np.cos(tilt_rad) * n_in - np.sin(tilt_rad) * f, np.cos(tilt_rad) * f + np.sin(tilt_rad) * n_in
+    )
     n = rot[:, 1] * -1.0
     palm = PALM_POINT_M * np.array([1.0 if side == 0 else -1.0, 1.0, 1.0])
     pts = hand_points()[side] @ rot.T

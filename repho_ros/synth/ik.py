@@ -25,16 +25,19 @@ def orthonormal_frame(direction: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return np.stack([d, n, np.cross(d, n)], axis=-1)
 
 
-def align_bone(dir_rest: np.ndarray, hinge_rest: np.ndarray, dir_world: np.ndarray,
-               hinge_world: np.ndarray) -> np.ndarray:
+def align_bone(
+    dir_rest: np.ndarray, hinge_rest: np.ndarray, dir_world: np.ndarray, hinge_world: np.ndarray
+) -> np.ndarray:
     """Global rotation (..., 3, 3) taking a bone's rest direction and hinge axis onto world ones."""
-    rest = orthonormal_frame(np.broadcast_to(dir_rest, np.shape(dir_world)),
-                             np.broadcast_to(hinge_rest, np.shape(dir_world)))
+    rest = orthonormal_frame(
+        np.broadcast_to(dir_rest, np.shape(dir_world)), np.broadcast_to(hinge_rest, np.shape(dir_world))
+    )
     return orthonormal_frame(dir_world, hinge_world) @ np.swapaxes(rest, -1, -2)
 
 
-def two_bone_middle(root: np.ndarray, target: np.ndarray, pole: np.ndarray, len_a: float,
-                    len_b: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def two_bone_middle(
+    root: np.ndarray, target: np.ndarray, pole: np.ndarray, len_a: float, len_b: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Middle joint of a two-bone chain.
 
     Args:
@@ -58,9 +61,14 @@ def two_bone_middle(root: np.ndarray, target: np.ndarray, pole: np.ndarray, len_
     return middle, end, np.abs(dist - d)
 
 
-def solve_limb(root_pos: np.ndarray, target_pos: np.ndarray, pole: np.ndarray,
-               off_mid: np.ndarray, off_end: np.ndarray, hinge_local: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def solve_limb(
+    root_pos: np.ndarray,
+    target_pos: np.ndarray,
+    pole: np.ndarray,
+    off_mid: np.ndarray,
+    off_end: np.ndarray,
+    hinge_local: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Global rotations of the two bones of a limb.
 
     Args:

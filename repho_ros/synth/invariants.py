@@ -13,8 +13,13 @@ from repho_ros.synth.contacts import body_points, default_surface, object_sdf
 
 #: Limits from the issue: hand contact while holding, human-object penetration, object on the floor
 #: when not held, foot slide while planted; and no body part through the floor [m].
-LIMITS = {"hand_gap_m": 0.01, "penetration_m": 0.01, "floor_error_m": 0.005, "foot_slide_m": 0.02,
-          "body_below_floor_m": 0.01}
+LIMITS = {
+    "hand_gap_m": 0.01,
+    "penetration_m": 0.01,
+    "floor_error_m": 0.005,
+    "foot_slide_m": 0.02,
+    "body_below_floor_m": 0.01,
+}
 #: A foot whose lowest point is below this height counts as planted [m].
 PLANTED_Z_M = 0.002
 _FEET = ((7, 10), (8, 11))
@@ -24,7 +29,7 @@ def mask_of(segments: list, num_frames: int) -> np.ndarray:
     """(T,) bool from ``[[start, stop), ...]`` frame runs."""
     m = np.zeros(num_frames, bool)
     for a, b in segments:
-        m[int(a):int(b)] = True
+        m[int(a) : int(b)] = True
     return m
 
 

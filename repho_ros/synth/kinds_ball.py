@@ -13,8 +13,17 @@ from repho_ros.synth.grasp import shoulder_offset, solve_grasp
 from repho_ros.synth.posture import SHOULDER_HALF_WIDTH_M
 from repho_ros.synth.posture import local_coords as _local
 from repho_ros.synth.pose import solve_pose
-from repho_ros.synth.scene import (ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, Script, attached,
-                                   body_targets, elbow_poles, free_hands)
+from repho_ros.synth.scene import (
+    ANKLE_BACK_M,
+    STAND_PELVIS_Z,
+    ObjectShape,
+    PersonFrame,
+    Script,
+    attached,
+    body_targets,
+    elbow_poles,
+    free_hands,
+)
 from repho_ros.synth.timing import schedule_phases, track
 
 #: Elbow bend directions (forward, out, up) with the ball at the chest and overhead.
@@ -27,8 +36,16 @@ def _rx(angle: np.ndarray) -> np.ndarray:
     return axis_angle_to_matrix(np.stack([a, 0 * a, 0 * a], -1))
 
 
-def overhead_lift(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
-                  tempo: float, max_s: float, variant: int = 0) -> Script:
+def overhead_lift(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    fps: float,
+    tempo: float,
+    max_s: float,
+    variant: int = 0,
+) -> Script:
     """Hold a ball at the chest, raise it overhead with the arms nearly straight, hold, bring it back.
 
     The grasp is fixed on the ball (palms on its sides, a little below the equator when overhead), so
@@ -47,8 +64,16 @@ def overhead_lift(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
     bend = rng.uniform(-0.03, 0.06)
     pitch_chest, pitch_over = rng.uniform(1.1, 1.4), rng.uniform(-0.1, 0.15)
     d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases([("idle0", d(0.4, 0.8)), ("raise", d(1.0, 1.4)), ("over", d(0.5, 1.2)),
-                          ("lower", d(1.0, 1.4)), ("idle1", d(0.4, 0.8))], max_s)
+    ph = schedule_phases(
+        [
+            ("idle0", d(0.4, 0.8)),
+            ("raise", d(1.0, 1.4)),
+            ("over", d(0.5, 1.2)),
+            ("lower", d(1.0, 1.4)),
+            ("idle1", d(0.4, 0.8)),
+        ],
+        max_s,
+    )
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     s_f, s_z = np.array([0.0, STAND_PELVIS_Z]) + shoulder_offset(bend)
@@ -67,19 +92,37 @@ def overhead_lift(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
     w_front = np.array([s_f + np.sqrt(max(reach_f**2 - side - 0.15**2, 0.01)), 0.0, s_z + 0.15])
     pitch_front = 0.5 * (pitch_chest + pitch_over)
     (a0, a1), (b0, b1) = ph["raise"], ph["lower"]
-    keys = [(a0, (w_chest, pitch_chest)), (0.5 * (a0 + a1), (w_front, pitch_front)), (a1, (w_over, pitch_over)),
-            (b0, (w_over, pitch_over)), (0.5 * (b0 + b1), (w_front, pitch_front)), (b1, (w_chest, pitch_chest))]
+    keys = [
+        (a0, (w_chest, pitch_chest)),
+        (0.5 * (a0 + a1), (w_front, pitch_front)),
+        (a1, (w_over, pitch_over)),
+        (b0, (w_over, pitch_over)),
+        (0.5 * (b0 + b1), (w_front, pitch_front)),
+        (b1, (w_chest, pitch_chest)),
+    ]
     wm = track([(t, k[0]) for t, k in keys], t_s)
     pitch = track([(t, k[1]) for t, k in keys], t_s)
     w = track([(a0, 0.0), (a1, 1.0), (b0, 1.0), (b1, 0.0)], t_s)
     obj_rot = frame.yaw() @ _rx(pitch)
     obj_trans = frame.world(wm[:, 0], wm[:, 1], wm[:, 2]) - obj_rot @ mid
     hands = [attached(obj_rot, obj_trans, p, q) for p, q in grasps]
-    pole = elbow_poles(frame, np.ones(n), CHEST_POLE) * (1 - w)[:, None, None] \
+    pole = (
+        elbow_poles(frame, np.ones(n), CHEST_POLE) * (1 - w)[:, None, None]
         + elbow_poles(frame, np.ones(n), OVERHEAD_POLE) * w[:, None, None]
+    )
     pelvis_fz = np.broadcast_to([0.0, STAND_PELVIS_Z], (n, 2)).copy()
-    targets = body_targets(skel, frame, t_s, pelvis_fz, np.full(n, bend), np.full((n, 2), -ANKLE_BACK_M),
-                           np.zeros((n, 2)), half_width, hands, pole)
+    targets = body_targets(
+        skel,
+        frame,
+        t_s,
+        pelvis_fz,
+        np.full(n, bend),
+        np.full((n, 2), -ANKLE_BACK_M),
+        np.zeros((n, 2)),
+        half_width,
+        hands,
+        pole,
+    )
     extra = {"overhead_wrist_z_m": float(w_over[2]), "chest_pitch_rad": float(pitch_chest)}
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.ones(n, bool), np.zeros(n, bool), extra)
 
@@ -90,8 +133,16 @@ def _roll(progress_m: np.ndarray, direction: np.ndarray, radius_m: float) -> np.
     return axis_angle_to_matrix((progress_m / radius_m)[:, None] * axis[None, :])
 
 
-def kick_ball(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
-              tempo: float, max_s: float, variant: int = 0) -> Script:
+def kick_ball(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    fps: float,
+    tempo: float,
+    max_s: float,
+    variant: int = 0,
+) -> Script:
     """Stand on one leg and kick a ball lying in front with the other foot; the ball rolls away.
 
     The foot swings back, then forward through the ball at its fastest; the ball starts rolling at the
@@ -105,8 +156,16 @@ def kick_ball(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     lift_back, lift_hit, lift_follow = rng.uniform(0.08, 0.12), rng.uniform(0.02, 0.04), rng.uniform(0.1, 0.15)
     lift_hit += 0.03 * variant
     d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases([("idle0", d(0.5, 0.9)), ("back", d(0.45, 0.65)), ("kick", d(0.45, 0.6)),
-                          ("back_down", d(0.6, 0.9)), ("idle1", d(0.8, 1.4))], max_s)
+    ph = schedule_phases(
+        [
+            ("idle0", d(0.5, 0.9)),
+            ("back", d(0.45, 0.65)),
+            ("kick", d(0.45, 0.6)),
+            ("back_down", d(0.6, 0.9)),
+            ("idle1", d(0.8, 1.4)),
+        ],
+        max_s,
+    )
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     k0, k1 = ph["kick"]
@@ -123,8 +182,9 @@ def kick_ball(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     bend = track([(b1, 0.0), (hit / fps, -0.08), (r1, 0.0)], t_s) + rng.uniform(0.0, 0.08)
     pelvis_fz = np.broadcast_to([0.0, STAND_PELVIS_Z], (n, 2)).copy()
     hands = free_hands(skel, frame, pelvis_fz, bend, 0.35, 0.15, track([(b1, 1.33), (hit / fps, 1.1), (r1, 1.33)], t_s))
-    targets = body_targets(skel, frame, t_s, pelvis_fz, bend, ankle_f, lift, half_width, hands,
-                           elbow_poles(frame, np.zeros(n), (0, 0, 0)))
+    targets = body_targets(
+        skel, frame, t_s, pelvis_fz, bend, ankle_f, lift, half_width, hands, elbow_poles(frame, np.zeros(n), (0, 0, 0))
+    )
 
     # The ball: still until the hit, then rolling forward with an exponentially decaying speed.
     foot_speed = 1.875 * (f_follow - f_back) / (k1 - k0)
@@ -147,6 +207,10 @@ def kick_ball(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
         lo, hi = (mid, hi) if depth(mid) > 0.002 else (lo, mid)
     obj_trans = frame.world(hi + progress, lateral, r)
     obj_rot = _roll(progress, frame.forward, r) @ frame.yaw(rng.uniform(-np.pi, np.pi))
-    extra = {"kick_frame": hit, "kick_foot": foot, "roll_distance_m": float(progress[-1]),
-             "ball_speed_m_s": float(speed)}
+    extra = {
+        "kick_frame": hit,
+        "kick_foot": foot,
+        "roll_distance_m": float(progress[-1]),
+        "ball_speed_m_s": float(speed),
+    }
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.zeros(n, bool), np.ones(n, bool), extra)

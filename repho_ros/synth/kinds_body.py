@@ -10,13 +10,23 @@ from repho_ros.synth.contacts import default_surface
 from repho_ros.synth.grasp import GRASP_PEN_M, shoulder_offset, solve_grasp
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M
 from repho_ros.synth.pose import solve_pose
-from repho_ros.synth.scene import (ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, Script, attached,
-                                   body_targets, elbow_poles, free_hands)
+from repho_ros.synth.scene import (
+    ANKLE_BACK_M,
+    STAND_PELVIS_Z,
+    ObjectShape,
+    PersonFrame,
+    Script,
+    attached,
+    body_targets,
+    elbow_poles,
+    free_hands,
+)
 from repho_ros.synth.timing import schedule_phases, track
 
 
-def _seated_height(skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_width, arm,
-                   search_m: tuple | None = None) -> float:
+def _seated_height(
+    skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_width, arm, search_m: tuple | None = None
+) -> float:
     """Lowest pelvis height [m] at which the seated body sinks at most ``GRASP_PEN_M`` into the seat,
     searched within ``search_m`` (low, high) [m] (default: the object's centre height and 0.45 m above)."""
     surf = default_surface()
@@ -24,8 +34,18 @@ def _seated_height(skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_
     def depth(z: float) -> float:
         fz = np.array([[pelvis_f, z]])
         hands = free_hands(skel, frame, fz, np.array([bend]), *arm)
-        tg = body_targets(skel, frame, np.zeros(1), fz, np.array([bend]), np.full((1, 2), -ANKLE_BACK_M),
-                          np.zeros((1, 2)), half_width, hands, elbow_poles(frame, np.zeros(1), (0, 0, 0)))
+        tg = body_targets(
+            skel,
+            frame,
+            np.zeros(1),
+            fz,
+            np.array([bend]),
+            np.full((1, 2), -ANKLE_BACK_M),
+            np.zeros((1, 2)),
+            half_width,
+            hands,
+            elbow_poles(frame, np.zeros(1), (0, 0, 0)),
+        )
         pose, trans, _ = solve_pose(skel, tg)
         pos, rot = skel.forward_kinematics(pose, trans)
         pts = surf.world(pos, rot)[0][0]
@@ -42,16 +62,31 @@ def _seated_height(skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_
     return hi
 
 
-def sit(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
-        tempo: float, max_s: float) -> Script:
+def sit(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    fps: float,
+    tempo: float,
+    max_s: float,
+) -> Script:
     """Sit down on a stool behind the person and stand up again; the stool stays on the floor."""
     hx, hy, hz = shape.half_m
     yaw = rng.uniform(-0.3, 0.3)
     stool_f = -(max(hx, hy) + rng.uniform(0.17, 0.22))
     half_width = rng.uniform(0.1, 0.14)
     d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases([("idle0", d(0.4, 0.8)), ("down", d(1.3, 1.7)), ("seated", d(0.8, 1.6)),
-                          ("up", d(1.3, 1.7)), ("idle1", d(0.4, 0.8))], max_s)
+    ph = schedule_phases(
+        [
+            ("idle0", d(0.4, 0.8)),
+            ("down", d(1.3, 1.7)),
+            ("seated", d(0.8, 1.6)),
+            ("up", d(1.3, 1.7)),
+            ("idle1", d(0.4, 0.8)),
+        ],
+        max_s,
+    )
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     obj_rot = np.broadcast_to(frame.yaw(yaw), (n, 3, 3)).copy()
@@ -66,15 +101,38 @@ def sit(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: Obj
     mid = np.array([0.45 * sit_f, 0.5 * (STAND_PELVIS_Z + sit_z) + 0.04, lean])
     down_mid = ph["down"][0] + 0.5 * (ph["down"][1] - ph["down"][0])
     up_mid = ph["up"][0] + 0.5 * (ph["up"][1] - ph["up"][0])
-    body = track([(0.0, stand), (ph["down"][0], stand), (down_mid, mid), (ph["down"][1], seated),
-                  (ph["seated"][1], seated), (up_mid, mid), (ph["up"][1], stand)], t_s)
+    body = track(
+        [
+            (0.0, stand),
+            (ph["down"][0], stand),
+            (down_mid, mid),
+            (ph["down"][1], seated),
+            (ph["seated"][1], seated),
+            (up_mid, mid),
+            (ph["up"][1], stand),
+        ],
+        t_s,
+    )
     sitting = track([(ph["down"][0], 0.0), (ph["down"][1], 1.0), (ph["seated"][1], 1.0), (ph["up"][1], 0.0)], t_s)
-    arm = [0.25 + sitting * (seated_arm[0] - 0.25), 0.12 + sitting * (seated_arm[1] - 0.12),
-           1.33 + sitting * (seated_arm[2] - 1.33)]
+    arm = [
+        0.25 + sitting * (seated_arm[0] - 0.25),
+        0.12 + sitting * (seated_arm[1] - 0.12),
+        1.33 + sitting * (seated_arm[2] - 1.33),
+    ]
     pelvis_fz = body[:, :2]
     hands = free_hands(skel, frame, pelvis_fz, body[:, 2], *arm)
-    targets = body_targets(skel, frame, t_s, pelvis_fz, body[:, 2], np.full((n, 2), -ANKLE_BACK_M),
-                           np.zeros((n, 2)), half_width, hands, elbow_poles(frame, np.zeros(n), (0, 0, 0)))
+    targets = body_targets(
+        skel,
+        frame,
+        t_s,
+        pelvis_fz,
+        body[:, 2],
+        np.full((n, 2), -ANKLE_BACK_M),
+        np.zeros((n, 2)),
+        half_width,
+        hands,
+        elbow_poles(frame, np.zeros(n), (0, 0, 0)),
+    )
     extra = {"seat_pelvis_z_m": float(sit_z), "object_yaw_rad": float(yaw)}
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.zeros(n, bool), np.ones(n, bool), extra)
 
@@ -84,8 +142,16 @@ BALL_POLES = ((-0.4, 1.0, -0.8), (-0.2, 1.0, -0.3), (-0.2, 1.0, -0.3))
 BALL_BEHIND_EXTRA_RAD = (0.0, 0.0, 0.25)
 
 
-def turn_ball(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
-              tempo: float, max_s: float, variant: int = 0) -> Script:
+def turn_ball(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    fps: float,
+    tempo: float,
+    max_s: float,
+    variant: int = 0,
+) -> Script:
     """Hold a ball in front with both hands and turn it one way, the other way and back.
 
     ``variant`` (0..2) spreads the elbows (``BALL_POLES``) and moves the hands back (``BALL_BEHIND_EXTRA_RAD``).
@@ -109,9 +175,18 @@ def turn_ball(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     half_width = rng.uniform(0.09, 0.13)
     bend = rng.uniform(0.0, 0.08)
     d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases([("idle0", d(0.3, 0.6)), ("turn1", d(0.9, 1.3)), ("pause1", d(0.2, 0.4)),
-                          ("turn2", d(1.5, 2.1)), ("pause2", d(0.2, 0.4)), ("turn3", d(0.9, 1.3)),
-                          ("idle1", d(0.3, 0.6))], max_s)
+    ph = schedule_phases(
+        [
+            ("idle0", d(0.3, 0.6)),
+            ("turn1", d(0.9, 1.3)),
+            ("pause1", d(0.2, 0.4)),
+            ("turn2", d(1.5, 2.1)),
+            ("pause2", d(0.2, 0.4)),
+            ("turn3", d(0.9, 1.3)),
+            ("idle1", d(0.3, 0.6)),
+        ],
+        max_s,
+    )
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     # Ball placement: in front of the chest, wrists at a comfortable distance from the shoulders.
@@ -123,14 +198,33 @@ def turn_ball(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     dz2 = ARM_REACH_M**2 - (lateral - SHOULDER_HALF_WIDTH_M) ** 2 - (w_f - s_fz[0]) ** 2
     w_z = s_fz[1] - np.sqrt(max(dz2, 0.01)) + 0.04
     centre = frame.world(ball_f, 0.0, w_z - wrist_mid[2])
-    angle = track([(ph["turn1"][0], 0.0), (ph["turn1"][1], amp), (ph["turn2"][0], amp), (ph["turn2"][1], -amp),
-                   (ph["turn3"][0], -amp), (ph["turn3"][1], 0.0)], t_s)
+    angle = track(
+        [
+            (ph["turn1"][0], 0.0),
+            (ph["turn1"][1], amp),
+            (ph["turn2"][0], amp),
+            (ph["turn2"][1], -amp),
+            (ph["turn3"][0], -amp),
+            (ph["turn3"][1], 0.0),
+        ],
+        t_s,
+    )
     base = frame.yaw(0.0)
     obj_rot = base @ axis_angle_to_matrix(angle[:, None] * axis[None, :])
     obj_trans = np.broadcast_to(centre, (n, 3)).copy()
     hands = [attached(obj_rot, obj_trans, p, q) for p, q in grasps]
     pelvis_fz = np.broadcast_to([0.0, STAND_PELVIS_Z], (n, 2)).copy()
-    targets = body_targets(skel, frame, t_s, pelvis_fz, np.full(n, bend), np.full((n, 2), -ANKLE_BACK_M),
-                           np.zeros((n, 2)), half_width, hands, elbow_poles(frame, np.ones(n), BALL_POLES[variant]))
+    targets = body_targets(
+        skel,
+        frame,
+        t_s,
+        pelvis_fz,
+        np.full(n, bend),
+        np.full((n, 2), -ANKLE_BACK_M),
+        np.zeros((n, 2)),
+        half_width,
+        hands,
+        elbow_poles(frame, np.ones(n), BALL_POLES[variant]),
+    )
     extra = {"turn_amplitude_rad": float(amp), "turn_axis": [float(v) for v in axis]}
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.ones(n, bool), np.zeros(n, bool), extra)

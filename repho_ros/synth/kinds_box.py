@@ -13,8 +13,17 @@ from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.grasp import shoulder_offset, solve_grasp
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
 from repho_ros.synth.posture import local_coords as _local
-from repho_ros.synth.scene import (ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, Script, attached,
-                                   body_targets, elbow_poles, free_hands)
+from repho_ros.synth.scene import (
+    ANKLE_BACK_M,
+    STAND_PELVIS_Z,
+    ObjectShape,
+    PersonFrame,
+    Script,
+    attached,
+    body_targets,
+    elbow_poles,
+    free_hands,
+)
 from repho_ros.synth.timing import blend_anchors, schedule_phases, track, walk
 
 #: Side grasps: the palm centre sits this far below the top of the side face [m].
@@ -60,8 +69,14 @@ def _grasp_pair(shape: ObjectShape, contacts, inward, fingers, tilt_rad: float =
     """Left/right (grasp, pre-grasp) wrist poses in the object frame."""
     out = []
     for side in (0, 1):
-        pos, rot = solve_grasp(shape.sdf, side, np.asarray(contacts[side]), np.asarray(inward[side]),
-                               np.asarray(fingers[side]), tilt_rad=tilt_rad)
+        pos, rot = solve_grasp(
+            shape.sdf,
+            side,
+            np.asarray(contacts[side]),
+            np.asarray(inward[side]),
+            np.asarray(fingers[side]),
+            tilt_rad=tilt_rad,
+        )
         pre = pos - PRE_GRASP_M * np.asarray(inward[side], float) / np.linalg.norm(inward[side]) + [0, 0, 0.02]
         out.append(((pos, rot), (pre, rot)))
     return out
@@ -89,12 +104,28 @@ def _hand_keys(ph: dict, start: str, grasp_at: str, release: str) -> list[tuple[
     r0, r1 = ph[start]
     g = ph[grasp_at][1]
     q0, q1 = ph[release]
-    return [(0.0, "free"), (r0 + 0.2 * (r1 - r0), "free"), (r1, "pre"), (g, "grasp"), (q0, "grasp"),
-            (q0 + RELEASE_SHARE * (q1 - q0), "pre"), (q0 + 0.8 * (q1 - q0), "free")]
+    return [
+        (0.0, "free"),
+        (r0 + 0.2 * (r1 - r0), "free"),
+        (r1, "pre"),
+        (g, "grasp"),
+        (q0, "grasp"),
+        (q0 + RELEASE_SHARE * (q1 - q0), "pre"),
+        (q0 + 0.8 * (q1 - q0), "free"),
+    ]
 
 
-def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
-                  tempo: float, max_s: float, carry: bool, variant: int = 0) -> Script:
+def lift_or_carry(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    fps: float,
+    tempo: float,
+    max_s: float,
+    carry: bool,
+    variant: int = 0,
+) -> Script:
     """Lift a box from the floor and put it back (``carry`` = walk ~2 m with it in between).
 
     ``variant`` (0..5) places the box farther (``NEAR_EXTRA_M``) and, from 3 on, spreads the knees.
@@ -104,8 +135,9 @@ def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
     yc = 0.15 * hy
     zc = max(0.0, side_top_z(shape, hx, yc) - GRASP_BELOW_TOP_M)
     fingers = np.array([0.0, -np.cos(delta), -np.sin(delta)])
-    grasps = _grasp_pair(shape, [(hx, yc, zc), (-hx, yc, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers],
-                         tilt_rad=SIDE_TILT_RAD)
+    grasps = _grasp_pair(
+        shape, [(hx, yc, zc), (-hx, yc, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers], tilt_rad=SIDE_TILT_RAD
+    )
     half_width = rng.uniform(0.09, 0.13)
     near = rng.uniform(0.27, 0.33)
     yaw = rng.uniform(-0.12, 0.12)
@@ -118,10 +150,19 @@ def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
     steps = int(np.ceil(distance / 0.34)) + 1 if carry else 0
     slot = rng.uniform(0.48, 0.56)
     d = lambda a, b: tempo * rng.uniform(a, b)  # noqa: E731
-    phases = [("idle0", d(0.3, 0.6)), ("reach", d(1.0, 1.3)), ("settle", d(0.15, 0.3)), ("lift", d(1.0, 1.3)),
-              ("hold", d(0.5, 1.0) if not carry else d(0.2, 0.35)), ("walk", steps * slot * tempo),
-              ("hold2", d(0.2, 0.35) if carry else 0.0), ("lower", d(1.0, 1.3)), ("settle2", d(0.15, 0.3)),
-              ("release", d(0.9, 1.2)), ("idle1", d(0.3, 0.6))]
+    phases = [
+        ("idle0", d(0.3, 0.6)),
+        ("reach", d(1.0, 1.3)),
+        ("settle", d(0.15, 0.3)),
+        ("lift", d(1.0, 1.3)),
+        ("hold", d(0.5, 1.0) if not carry else d(0.2, 0.35)),
+        ("walk", steps * slot * tempo),
+        ("hold2", d(0.2, 0.35) if carry else 0.0),
+        ("lower", d(1.0, 1.3)),
+        ("settle2", d(0.15, 0.3)),
+        ("release", d(0.9, 1.2)),
+        ("idle1", d(0.3, 0.6)),
+    ]
     ph = schedule_phases(phases, max_s)
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
@@ -131,8 +172,18 @@ def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
     g_local = [rot_obj @ grasps[s][0][0] for s in (0, 1)]  # wrist offsets from the object centre, world axes
     floor_a = frame.world(near + hy, lat, shape.bottom_m)
     wrists_floor = [(floor_a + g_local[s], rot_obj @ grasps[s][0][1]) for s in (0, 1)]
-    squat, _ = choose_posture(skel, frame, shape, rot_obj, floor_a, wrists_floor, np.full(2, -ANKLE_BACK_M),
-                              half_width, HELD_POLE, knee_out=knee_out)
+    squat, _ = choose_posture(
+        skel,
+        frame,
+        shape,
+        rot_obj,
+        floor_a,
+        wrists_floor,
+        np.full(2, -ANKLE_BACK_M),
+        half_width,
+        HELD_POLE,
+        knee_out=knee_out,
+    )
     stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
     carry_pose = np.array([0.0, STAND_PELVIS_Z - (0.03 if carry else 0.0), bend_c])
     s_c = carry_pose[:2] + shoulder_offset(bend_c)
@@ -147,8 +198,9 @@ def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
 
     # Walk (carry only): pelvis progress and feet.
     if carry:
-        progress, st = walk(t_s, ph["walk"][0], ph["walk"][1] - ph["walk"][0], distance, steps, -ANKLE_BACK_M,
-                            int(rng.integers(2)))
+        progress, st = walk(
+            t_s, ph["walk"][0], ph["walk"][1] - ph["walk"][0], distance, steps, -ANKLE_BACK_M, int(rng.integers(2))
+        )
         ankle_f, lift = st.ankle_f_m, st.ankle_lift_m
     else:
         progress = np.zeros(n)
@@ -159,12 +211,27 @@ def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
     l_mid, d_mid = l0 + 0.45 * (l1 - l0), d0 + 0.55 * (d1 - d0)
     mid_body = squat + np.array([-LIFT_BACK_M, LIFT_RISE_M, 0.0])
     rise0 = ph["release"][0] + RELEASE_SHARE * (ph["release"][1] - ph["release"][0])
-    body = track([(0.0, stand), (ph["reach"][0], stand), (ph["reach"][1], squat), (l0, squat), (l_mid, mid_body),
-                  (l1, carry_pose), (d0, carry_pose), (d_mid, mid_body), (d1, squat), (rise0, squat),
-                  (ph["release"][1], stand)], t_s)
+    body = track(
+        [
+            (0.0, stand),
+            (ph["reach"][0], stand),
+            (ph["reach"][1], squat),
+            (l0, squat),
+            (l_mid, mid_body),
+            (l1, carry_pose),
+            (d0, carry_pose),
+            (d_mid, mid_body),
+            (d1, squat),
+            (rise0, squat),
+            (ph["release"][1], stand),
+        ],
+        t_s,
+    )
     if carry:  # crouch a little lower while walking
-        dip = track([(ph["walk"][0], 0.0), (ph["walk"][0] + slot, 0.03), (ph["walk"][1] - slot, 0.03),
-                     (ph["walk"][1], 0.0)], t_s)
+        dip = track(
+            [(ph["walk"][0], 0.0), (ph["walk"][0] + slot, 0.03), (ph["walk"][1] - slot, 0.03), (ph["walk"][1], 0.0)],
+            t_s,
+        )
         body[:, 1] -= dip
     pelvis_fz = np.stack([body[:, 0] + progress, body[:, 1]], -1)
     bend = body[:, 2]
@@ -173,8 +240,10 @@ def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
     # goes from where it sat at the squat, a little up, to the carry pose; every key is within reach, so
     # is every blend of two (the reach is a ball), and the hands hold on throughout.
     c_squat = floor_a - _shoulders(frame, squat[None, :2], squat[None, 2])[0]
-    c_carry = frame.world(carry_pose[0] + carry_off[0], lat, carry_pose[1] + carry_off[1]) \
+    c_carry = (
+        frame.world(carry_pose[0] + carry_off[0], lat, carry_pose[1] + carry_off[1])
         - _shoulders(frame, carry_pose[None, :2], carry_pose[None, 2])[0]
+    )
     c_mid = c_squat + np.array([0.0, 0.0, LIFT_RAISE_M])
     c_rel = track([(l0, c_squat), (l_mid, c_mid), (l1, c_carry), (d0, c_carry), (d_mid, c_mid), (d1, c_squat)], t_s)
     carried = _shoulders(frame, pelvis_fz, bend) + c_rel
@@ -193,8 +262,16 @@ def lift_or_carry(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, 
     return Script(t_s, shape, obj_rot, obj_trans, targets, holding, supported, extra)
 
 
-def push(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
-         tempo: float, max_s: float, variant: int = 0) -> Script:
+def push(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    fps: float,
+    tempo: float,
+    max_s: float,
+    variant: int = 0,
+) -> Script:
     """Bend down, put both hands on the near face of a box and push it ~1 m along the floor.
 
     ``variant`` (0..2) leaves the crouched pelvis ``PUSH_EXTRA_M`` ahead of the feet (box farther).
@@ -216,9 +293,18 @@ def push(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: Ob
     steps = int(np.ceil(distance / 0.28)) + 1
     slot = rng.uniform(0.5, 0.6)
     d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases([("idle0", d(0.3, 0.6)), ("reach", d(1.1, 1.4)), ("settle", d(0.15, 0.3)),
-                          ("walk", steps * slot * tempo), ("settle2", d(0.15, 0.3)), ("release", d(1.0, 1.3)),
-                          ("idle1", d(0.3, 0.6))], max_s)
+    ph = schedule_phases(
+        [
+            ("idle0", d(0.3, 0.6)),
+            ("reach", d(1.1, 1.4)),
+            ("settle", d(0.15, 0.3)),
+            ("walk", steps * slot * tempo),
+            ("settle2", d(0.15, 0.3)),
+            ("release", d(1.0, 1.3)),
+            ("idle1", d(0.3, 0.6)),
+        ],
+        max_s,
+    )
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     rot_obj = frame.yaw(yaw)
@@ -227,27 +313,50 @@ def push(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: Ob
     box_f = rng.uniform(0.5, 0.62) + hy
     box0 = frame.world(box_f, 0.0, shape.bottom_m)
     wrists = [(box0 + rot_obj @ grasps[s][0][0], rot_obj @ grasps[s][0][1]) for s in (0, 1)]
-    crouch, _ = choose_posture(skel, frame, shape, rot_obj, box0, wrists, np.full(2, -ANKLE_BACK_M), half_width,
-                               PUSH_POLE, elevations=(1.2, 0.95, 0.7, 0.45, 0.2), z_range=(0.6, 0.86),
-                               clearance_m=PUSH_CLEARANCE_M, feet_follow=True)
+    crouch, _ = choose_posture(
+        skel,
+        frame,
+        shape,
+        rot_obj,
+        box0,
+        wrists,
+        np.full(2, -ANKLE_BACK_M),
+        half_width,
+        PUSH_POLE,
+        elevations=(1.2, 0.95, 0.7, 0.45, 0.2),
+        z_range=(0.6, 0.86),
+        clearance_m=PUSH_CLEARANCE_M,
+        feet_follow=True,
+    )
     # Move the box so the crouched pelvis sits over the feet (plus the variant's extra distance).
     box0 = box0 - (crouch[0] - PUSH_EXTRA_M[variant]) * frame.forward
     crouch[0] = PUSH_EXTRA_M[variant]
     stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
 
-    progress, st = walk(t_s, ph["walk"][0], ph["walk"][1] - ph["walk"][0], distance, steps, -ANKLE_BACK_M,
-                        int(rng.integers(2)), lift_m=0.06)
+    progress, st = walk(
+        t_s,
+        ph["walk"][0],
+        ph["walk"][1] - ph["walk"][0],
+        distance,
+        steps,
+        -ANKLE_BACK_M,
+        int(rng.integers(2)),
+        lift_m=0.06,
+    )
     rise0 = ph["release"][0] + RELEASE_SHARE * (ph["release"][1] - ph["release"][0])
-    body = track([(0.0, stand), (ph["reach"][0], stand), (ph["reach"][1], crouch), (rise0, crouch),
-                  (ph["release"][1], stand)], t_s)
+    body = track(
+        [(0.0, stand), (ph["reach"][0], stand), (ph["reach"][1], crouch), (rise0, crouch), (ph["release"][1], stand)],
+        t_s,
+    )
     pelvis_fz = np.stack([body[:, 0] + progress, body[:, 1]], -1)
     obj_trans = box0 + np.outer(progress, frame.forward)
     obj_rot = np.broadcast_to(rot_obj, (n, 3, 3)).copy()
     anchors = [tuple(attached(obj_rot, obj_trans, p, r) for p, r in grasps[s]) for s in (0, 1)]
     keys = _hand_keys(ph, "reach", "settle", "release")
     hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, body[:, 2], anchors, keys, PUSH_POLE)
-    targets = body_targets(skel, frame, t_s, pelvis_fz, body[:, 2], st.ankle_f_m, st.ankle_lift_m, half_width,
-                           hands, poles)
+    targets = body_targets(
+        skel, frame, t_s, pelvis_fz, body[:, 2], st.ankle_f_m, st.ankle_lift_m, half_width, hands, poles
+    )
     holding = (t_s >= ph["settle"][1]) & (t_s <= ph["release"][0])
     extra = {"push_distance_m": float(distance), "object_yaw_rad": float(yaw)}
     return Script(t_s, shape, obj_rot, obj_trans, targets, holding, np.ones(n, bool), extra)

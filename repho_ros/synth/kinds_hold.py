@@ -13,12 +13,30 @@ import numpy as np
 
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.grasp import shoulder_offset
-from repho_ros.synth.kinds_box import (GRASP_BELOW_TOP_M, HELD_POLE, LIFT_BACK_M, LIFT_RAISE_M, LIFT_RISE_M,
-                                       SIDE_TILT_RAD, _grasp_pair, _hands_and_poles, _shoulders, side_top_z)
+from repho_ros.synth.kinds_box import (
+    GRASP_BELOW_TOP_M,
+    HELD_POLE,
+    LIFT_BACK_M,
+    LIFT_RAISE_M,
+    LIFT_RISE_M,
+    SIDE_TILT_RAD,
+    _grasp_pair,
+    _hands_and_poles,
+    _shoulders,
+    side_top_z,
+)
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
 from repho_ros.synth.posture import local_coords as _local
-from repho_ros.synth.scene import (ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, Script, attached,
-                                   body_targets, elbow_poles)
+from repho_ros.synth.scene import (
+    ANKLE_BACK_M,
+    STAND_PELVIS_Z,
+    ObjectShape,
+    PersonFrame,
+    Script,
+    attached,
+    body_targets,
+    elbow_poles,
+)
 from repho_ros.synth.timing import schedule_phases, track
 from repho_ros.synth.turning import step_angles, turn_about
 
@@ -36,12 +54,14 @@ def side_grasps(rng: np.random.Generator, shape: ObjectShape):
     yc = 0.15 * hy
     zc = max(0.0, side_top_z(shape, hx, yc) - GRASP_BELOW_TOP_M)
     fingers = np.array([0.0, -np.cos(delta), -np.sin(delta)])
-    return _grasp_pair(shape, [(hx, yc, zc), (-hx, yc, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers],
-                       tilt_rad=SIDE_TILT_RAD)
+    return _grasp_pair(
+        shape, [(hx, yc, zc), (-hx, yc, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers], tilt_rad=SIDE_TILT_RAD
+    )
 
 
-def held_offset(frame: PersonFrame, shape: ObjectShape, rot_obj: np.ndarray, grasps, carry_pose: np.ndarray,
-                ahead_m: float = 0.17) -> np.ndarray:
+def held_offset(
+    frame: PersonFrame, shape: ObjectShape, rot_obj: np.ndarray, grasps, carry_pose: np.ndarray, ahead_m: float = 0.17
+) -> np.ndarray:
     """Object centre relative to the pelvis (forward, up) [m] for a box held in front at ``carry_pose``
     (pelvis f, pelvis z, bend): the wrists ``ARM_REACH_M`` from the shoulders, the box's near face at
     least ``ahead_m`` in front of the pelvis."""
@@ -58,8 +78,16 @@ def held_offset(frame: PersonFrame, shape: ObjectShape, rot_obj: np.ndarray, gra
     return np.array([w_f + y_w - carry_pose[0], w_z - w_loc[2] - carry_pose[1]])
 
 
-def squat_pickup(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
-                 tempo: float, max_s: float, variant: int = 0) -> Script:
+def squat_pickup(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    fps: float,
+    tempo: float,
+    max_s: float,
+    variant: int = 0,
+) -> Script:
     """Stand in place, squat deeply (heels down) to take a box from the floor, stand up holding it, twist.
 
     ``variant`` (0..5) places the box farther (``SQUAT_EXTRA_M``) and, from 3 on, spreads the knees more
@@ -76,17 +104,36 @@ def squat_pickup(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, s
     twist = rng.uniform(0.2, 0.5) * rng.choice([-1.0, 1.0])
     knee_out = SQUAT_KNEE_OUT[variant // 3]
     d = lambda a, b: tempo * rng.uniform(a, b)  # noqa: E731
-    ph = schedule_phases([("idle0", d(0.3, 0.6)), ("down", d(1.2, 1.6)), ("settle", d(0.2, 0.35)),
-                          ("up", d(1.3, 1.7)), ("hold", d(0.4, 0.8)), ("twist", d(0.8, 1.2)),
-                          ("idle1", d(0.4, 0.8))], max_s)
+    ph = schedule_phases(
+        [
+            ("idle0", d(0.3, 0.6)),
+            ("down", d(1.2, 1.6)),
+            ("settle", d(0.2, 0.35)),
+            ("up", d(1.3, 1.7)),
+            ("hold", d(0.4, 0.8)),
+            ("twist", d(0.8, 1.2)),
+            ("idle1", d(0.4, 0.8)),
+        ],
+        max_s,
+    )
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     rot_obj = frame.yaw(yaw)
     floor_a = frame.world(near + hy, lat, shape.bottom_m)
     wrists_floor = [(floor_a + rot_obj @ grasps[s][0][0], rot_obj @ grasps[s][0][1]) for s in (0, 1)]
-    squat, _ = choose_posture(skel, frame, shape, rot_obj, floor_a, wrists_floor, np.full(2, -ANKLE_BACK_M),
-                              half_width, HELD_POLE, knee_out=knee_out,
-                              z_range=(z_top - 0.06 if variant < 3 else SQUAT_LOWEST_M, z_top))
+    squat, _ = choose_posture(
+        skel,
+        frame,
+        shape,
+        rot_obj,
+        floor_a,
+        wrists_floor,
+        np.full(2, -ANKLE_BACK_M),
+        half_width,
+        HELD_POLE,
+        knee_out=knee_out,
+        z_range=(z_top - 0.06 if variant < 3 else SQUAT_LOWEST_M, z_top),
+    )
     stand = np.array([0.0, STAND_PELVIS_Z, 0.0])
     carry_pose = np.array([0.0, STAND_PELVIS_Z - 0.01, bend_c])
     carry_off = held_offset(frame, shape, rot_obj, grasps, carry_pose)
@@ -95,12 +142,23 @@ def squat_pickup(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, s
     (u0, u1) = ph["up"]
     u_mid = u0 + 0.45 * (u1 - u0)
     mid_body = squat + np.array([-LIFT_BACK_M, LIFT_RISE_M, 0.0])
-    body = track([(0.0, stand), (ph["down"][0], stand), (ph["down"][1], squat), (u0, squat), (u_mid, mid_body),
-                  (u1, carry_pose)], t_s)
+    body = track(
+        [
+            (0.0, stand),
+            (ph["down"][0], stand),
+            (ph["down"][1], squat),
+            (u0, squat),
+            (u_mid, mid_body),
+            (u1, carry_pose),
+        ],
+        t_s,
+    )
     pelvis_fz, bend = body[:, :2], body[:, 2]
     c_squat = floor_a - _shoulders(frame, squat[None, :2], squat[None, 2])[0]
-    c_carry = frame.world(carry_pose[0] + carry_off[0], lat, carry_pose[1] + carry_off[1]) \
+    c_carry = (
+        frame.world(carry_pose[0] + carry_off[0], lat, carry_pose[1] + carry_off[1])
         - _shoulders(frame, carry_pose[None, :2], carry_pose[None, 2])[0]
+    )
     c_rel = track([(u0, c_squat), (u_mid, c_squat + np.array([0.0, 0.0, LIFT_RAISE_M])), (u1, c_carry)], t_s)
     in_hands = t_s > u0
     obj_trans = np.where(in_hands[:, None], _shoulders(frame, pelvis_fz, bend) + c_rel, floor_a)
@@ -109,8 +167,19 @@ def squat_pickup(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, s
     r0, r1 = ph["down"]
     keys = [(0.0, "free"), (r0 + 0.2 * (r1 - r0), "free"), (r1, "pre"), (ph["settle"][1], "grasp")]
     hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors, keys, HELD_POLE)
-    tg = body_targets(skel, frame, t_s, pelvis_fz, bend, np.full((n, 2), -ANKLE_BACK_M), np.zeros((n, 2)),
-                      half_width, hands, poles, knee_out)
+    tg = body_targets(
+        skel,
+        frame,
+        t_s,
+        pelvis_fz,
+        bend,
+        np.full((n, 2), -ANKLE_BACK_M),
+        np.zeros((n, 2)),
+        half_width,
+        hands,
+        poles,
+        knee_out,
+    )
     turn = track([(ph["twist"][0], 0.0), (ph["twist"][1], twist)], t_s)
     tg, obj_rot, obj_trans = turn_about(tg, obj_rot, obj_trans, turn, frame.world(0.0, 0.0, 0.0))
     holding = t_s >= ph["settle"][1]
@@ -118,8 +187,16 @@ def squat_pickup(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, s
     return Script(t_s, shape, obj_rot, obj_trans, tg, holding, ~in_hands, extra)
 
 
-def turn_hold(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
-              tempo: float, max_s: float, variant: int = 0) -> Script:
+def turn_hold(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    fps: float,
+    tempo: float,
+    max_s: float,
+    variant: int = 0,
+) -> Script:
     """Hold a box in front with both hands and turn on the spot by 60-180 degrees in small steps.
 
     ``variant`` (0..2) holds the box farther ahead (3 cm per variant).
@@ -132,8 +209,7 @@ def turn_hold(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     num_steps = max(2, int(np.ceil(abs(total) / max_step)) + 1)
     slot = rng.uniform(0.5, 0.6)
     d = lambda a, b: tempo * rng.uniform(a, b)  # noqa: E731
-    ph = schedule_phases([("idle0", d(0.4, 0.8)), ("turn", num_steps * slot * tempo), ("idle1", d(0.4, 0.8))],
-                         max_s)
+    ph = schedule_phases([("idle0", d(0.4, 0.8)), ("turn", num_steps * slot * tempo), ("idle1", d(0.4, 0.8))], max_s)
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     rot_obj = frame.yaw(rng.uniform(-0.1, 0.1))
@@ -144,10 +220,21 @@ def turn_hold(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     obj_trans = np.broadcast_to(centre, (n, 3)).copy()
     hands = [attached(obj_rot, obj_trans, *grasps[s][0]) for s in (0, 1)]
     pelvis_fz = np.broadcast_to(carry_pose[:2], (n, 2)).copy()
-    tg = body_targets(skel, frame, t_s, pelvis_fz, np.full(n, bend_c), np.full((n, 2), -ANKLE_BACK_M),
-                      np.zeros((n, 2)), half_width, hands, elbow_poles(frame, np.ones(n), HELD_POLE))
+    tg = body_targets(
+        skel,
+        frame,
+        t_s,
+        pelvis_fz,
+        np.full(n, bend_c),
+        np.full((n, 2), -ANKLE_BACK_M),
+        np.zeros((n, 2)),
+        half_width,
+        hands,
+        elbow_poles(frame, np.ones(n), HELD_POLE),
+    )
     yaw, st = step_angles(t_s, ph["turn"][0], ph["turn"][1] - ph["turn"][0], total, abs(total) / (num_steps - 1))
-    tg, obj_rot, obj_trans = turn_about(tg, obj_rot, obj_trans, yaw, frame.world(0.0, 0.0, 0.0), st.ankle_f_m,
-                                        st.ankle_lift_m)
+    tg, obj_rot, obj_trans = turn_about(
+        tg, obj_rot, obj_trans, yaw, frame.world(0.0, 0.0, 0.0), st.ankle_f_m, st.ankle_lift_m
+    )
     extra = {"turn_rad": float(total), "steps": int(num_steps)}
     return Script(t_s, shape, obj_rot, obj_trans, tg, np.ones(n, bool), np.zeros(n, bool), extra)

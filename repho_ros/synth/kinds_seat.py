@@ -11,8 +11,16 @@ import numpy as np
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.kinds_body import _seated_height
 from repho_ros.synth.objects import template
-from repho_ros.synth.scene import (ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, Script, body_targets,
-                                   elbow_poles, free_hands)
+from repho_ros.synth.scene import (
+    ANKLE_BACK_M,
+    STAND_PELVIS_Z,
+    ObjectShape,
+    PersonFrame,
+    Script,
+    body_targets,
+    elbow_poles,
+    free_hands,
+)
 from repho_ros.synth.timing import schedule_phases, track
 
 
@@ -29,8 +37,16 @@ def seat_of(shape: ObjectShape) -> tuple[np.ndarray, float, float]:
     return shape.scale * np.asarray(seat.centre[:2], float), shape.scale * float(front), top
 
 
-def sit_chair(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shape: ObjectShape, fps: float,
-              tempo: float, max_s: float, variant: int = 0) -> Script:
+def sit_chair(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    fps: float,
+    tempo: float,
+    max_s: float,
+    variant: int = 0,
+) -> Script:
     """Sit down on a chair behind the person and stand up again.
 
     ``variant`` (0..2) puts the chair 3 cm farther back per variant.
@@ -40,8 +56,16 @@ def sit_chair(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     seat_f = -(seat_front + rng.uniform(0.14, 0.19) + 0.03 * variant)
     half_width = rng.uniform(0.1, 0.14)
     d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases([("idle0", d(0.4, 0.8)), ("down", d(1.3, 1.7)), ("seated", d(0.8, 1.8)),
-                          ("up", d(1.4, 1.8)), ("idle1", d(0.4, 0.8))], max_s)
+    ph = schedule_phases(
+        [
+            ("idle0", d(0.4, 0.8)),
+            ("down", d(1.3, 1.7)),
+            ("seated", d(0.8, 1.8)),
+            ("up", d(1.4, 1.8)),
+            ("idle1", d(0.4, 0.8)),
+        ],
+        max_s,
+    )
     n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
     t_s = np.arange(n) / fps
     rot = frame.yaw(yaw)
@@ -51,20 +75,44 @@ def sit_chair(skel: Skeleton, rng: np.random.Generator, frame: PersonFrame, shap
     sit_f = seat_f + rng.uniform(0.02, 0.06)
     sit_bend = rng.uniform(0.05, 0.2)
     seated_arm = (1.0, 0.35, 1.25)  # elbow flex, forward swing, lowering: hands over the thighs
-    sit_z = _seated_height(skel, frame, shape, rot, centre, sit_f, sit_bend, half_width, seated_arm,
-                           (seat_top, seat_top + 0.4))
+    sit_z = _seated_height(
+        skel, frame, shape, rot, centre, sit_f, sit_bend, half_width, seated_arm, (seat_top, seat_top + 0.4)
+    )
     stand = np.array([0.0, STAND_PELVIS_Z, 0.0])
     seated = np.array([sit_f, sit_z, sit_bend])
     mid = np.array([0.45 * sit_f, 0.5 * (STAND_PELVIS_Z + sit_z) + 0.04, rng.uniform(0.6, 0.8)])
     down_mid = ph["down"][0] + 0.5 * (ph["down"][1] - ph["down"][0])
     up_mid = ph["up"][0] + 0.5 * (ph["up"][1] - ph["up"][0])
-    body = track([(0.0, stand), (ph["down"][0], stand), (down_mid, mid), (ph["down"][1], seated),
-                  (ph["seated"][1], seated), (up_mid, mid), (ph["up"][1], stand)], t_s)
+    body = track(
+        [
+            (0.0, stand),
+            (ph["down"][0], stand),
+            (down_mid, mid),
+            (ph["down"][1], seated),
+            (ph["seated"][1], seated),
+            (up_mid, mid),
+            (ph["up"][1], stand),
+        ],
+        t_s,
+    )
     sitting = track([(ph["down"][0], 0.0), (ph["down"][1], 1.0), (ph["seated"][1], 1.0), (ph["up"][1], 0.0)], t_s)
-    arm = [0.25 + sitting * (seated_arm[0] - 0.25), 0.12 + sitting * (seated_arm[1] - 0.12),
-           1.33 + sitting * (seated_arm[2] - 1.33)]
+    arm = [
+        0.25 + sitting * (seated_arm[0] - 0.25),
+        0.12 + sitting * (seated_arm[1] - 0.12),
+        1.33 + sitting * (seated_arm[2] - 1.33),
+    ]
     hands = free_hands(skel, frame, body[:, :2], body[:, 2], *arm)
-    targets = body_targets(skel, frame, t_s, body[:, :2], body[:, 2], np.full((n, 2), -ANKLE_BACK_M),
-                           np.zeros((n, 2)), half_width, hands, elbow_poles(frame, np.zeros(n), (0, 0, 0)))
+    targets = body_targets(
+        skel,
+        frame,
+        t_s,
+        body[:, :2],
+        body[:, 2],
+        np.full((n, 2), -ANKLE_BACK_M),
+        np.zeros((n, 2)),
+        half_width,
+        hands,
+        elbow_poles(frame, np.zeros(n), (0, 0, 0)),
+    )
     extra = {"seat_pelvis_z_m": float(sit_z), "object_yaw_rad": float(yaw)}
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.zeros(n, bool), np.ones(n, bool), extra)

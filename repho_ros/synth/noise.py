@@ -63,8 +63,10 @@ class NoiseConfig:
     obj_depth_drift_m: float = doc_field(0.14, "std of the object's extra depth drift along its camera ray [m]")
     depth_cutoff_hz: float = doc_field(0.5, "low-pass cutoff of the depth drifts [Hz]")
     obj_depth_touch_factor: float = doc_field(
-        0.5, "fraction of the object's extra depth drift left while a hand touches it in the ground truth "
-        "(contact terms tie a held object's depth to the hands) [-]")
+        0.5,
+        "fraction of the object's extra depth drift left while a hand touches it in the ground truth "
+        "(contact terms tie a held object's depth to the hands) [-]",
+    )
     obj_trans_jitter_m: float = doc_field(0.008, "std of the correlated object translation jitter [m]")
     obj_rot_jitter_rad: float = doc_field(0.12, "std of the correlated object rotation jitter [rad]")
     obj_cutoff_hz: float = doc_field(4.0, "low-pass cutoff of the object jitter [Hz]")
@@ -78,10 +80,16 @@ class NoiseConfig:
     occlusion_recover_s: float = doc_field(0.2, "time to blend back to tracking after an occlusion [s]")
     hand_offset_m: float = doc_field(0.0, "std of the object's offset from the hands while they touch it [m]")
     hand_offset_cutoff_hz: float = doc_field(2.0, "low-pass cutoff of the hand-object offset [Hz]")
-    arm_miss_m: float = doc_field(0.055, "mean distance a touching hand is moved off the object's surface, "
-                                  "outward along its normal, by re-aiming the arm (elbow + shoulder) [m]")
-    arm_miss_std_m: float = doc_field(0.025, "std of the correlated part of the arm miss, shared by both hands "
-                                      "(negative totals push the hand into the object) [m]")
+    arm_miss_m: float = doc_field(
+        0.055,
+        "mean distance a touching hand is moved off the object's surface, "
+        "outward along its normal, by re-aiming the arm (elbow + shoulder) [m]",
+    )
+    arm_miss_std_m: float = doc_field(
+        0.025,
+        "std of the correlated part of the arm miss, shared by both hands "
+        "(negative totals push the hand into the object) [m]",
+    )
     arm_miss_cutoff_hz: float = doc_field(1.0, "low-pass cutoff of the arm miss [Hz]")
     floor_offset_m: float = doc_field(0.02, "std of the resting object's sinking/floating against the floor [m]")
     floor_cutoff_hz: float = doc_field(0.3, "low-pass cutoff of the floor offset [Hz]")
@@ -96,9 +104,23 @@ class NoiseConfig:
 
 
 #: The magnitude fields (what :meth:`NoiseConfig.zero` sets to 0).
-ZERO_FIELDS = ("joint_rot_std_rad", "finger_rot_std_rad", "global_orient_std_rad", "root_jitter_m", "depth_drift_m",
-               "obj_depth_drift_m", "obj_trans_jitter_m", "obj_rot_jitter_rad", "obj_rot_drift_rad",
-               "occlusion_rate_hz", "hand_offset_m", "arm_miss_m", "arm_miss_std_m", "floor_offset_m", "dropout_rate")
+ZERO_FIELDS = (
+    "joint_rot_std_rad",
+    "finger_rot_std_rad",
+    "global_orient_std_rad",
+    "root_jitter_m",
+    "depth_drift_m",
+    "obj_depth_drift_m",
+    "obj_trans_jitter_m",
+    "obj_rot_jitter_rad",
+    "obj_rot_drift_rad",
+    "occlusion_rate_hz",
+    "hand_offset_m",
+    "arm_miss_m",
+    "arm_miss_std_m",
+    "floor_offset_m",
+    "dropout_rate",
+)
 
 
 def smooth_noise(rng: np.random.Generator, shape: tuple, std: float, cutoff_hz: float, fps: float) -> np.ndarray:
@@ -187,8 +209,7 @@ def _rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return axis_angle_to_matrix(axis / np.maximum(sin, 1e-12) * angle)
 
 
-def _arm_miss(out: HOISequence, gt: HOISequence, touch: np.ndarray, cfg: NoiseConfig,
-              rng: np.random.Generator) -> None:
+def _arm_miss(out: HOISequence, gt: HOISequence, touch: np.ndarray, cfg: NoiseConfig, rng: np.random.Generator) -> None:
     """Re-aim each arm so its hand misses the object while it touches in ``gt`` (in place).
 
     ``touch``: (T, 2) bool [left, right], the hands' GT contact.
@@ -239,13 +260,14 @@ def _dropouts(seq: HOISequence, cfg: NoiseConfig, rng: np.random.Generator) -> N
     starts = np.nonzero(rng.random(t) < cfg.dropout_rate)[0]
     p = 1.0 / max(cfg.dropout_mean_frames, 1.0)
     for s in starts:
-        seq.valid[s:s + int(rng.geometric(p))] = False
+        seq.valid[s : s + int(rng.geometric(p))] = False
     if not seq.valid.any():
         seq.valid[0] = True
 
 
-def apply_noise(gt: HOISequence, cfg: NoiseConfig | None = None,
-                rng: np.random.Generator | int | None = None) -> HOISequence:
+def apply_noise(
+    gt: HOISequence, cfg: NoiseConfig | None = None, rng: np.random.Generator | int | None = None
+) -> HOISequence:
     """A noisy copy of ``gt`` (``gt`` is not modified).
 
     Args:
@@ -260,15 +282,16 @@ def apply_noise(gt: HOISequence, cfg: NoiseConfig | None = None,
         if not np.isfinite(getattr(cfg, key)) or getattr(cfg, key) < 0:
             raise InputError("NoiseConfig", f"magnitude must be a finite number >= 0, got {getattr(cfg, key)}", key)
     if not 0.0 <= cfg.obj_depth_touch_factor <= 1.0:
-        raise InputError("NoiseConfig", f"must be in [0, 1], got {cfg.obj_depth_touch_factor}",
-                         "obj_depth_touch_factor")
+        raise InputError(
+            "NoiseConfig", f"must be in [0, 1], got {cfg.obj_depth_touch_factor}", "obj_depth_touch_factor"
+        )
     out = gt.copy()
     out.valid = np.asarray(gt.valid, bool).copy()
     t, fps = out.num_frames, out.fps
     if "camera_from_world" in gt.meta:
         cam = np.asarray(gt.meta["camera_from_world"], float)
     else:
-        facing = (axis_angle_to_matrix(gt.human.pose_aa[0, 0]) @ np.array([0.0, 0.0, 1.0]))
+        facing = axis_angle_to_matrix(gt.human.pose_aa[0, 0]) @ np.array([0.0, 0.0, 1.0])
         cam = make_camera(gt.human.trans_m[:, :2].mean(axis=0), facing, rng, cfg.camera)
 
     gt_touch = []
@@ -289,8 +312,9 @@ def apply_noise(gt: HOISequence, cfg: NoiseConfig | None = None,
         rot[:, 1:] = rot[:, 1:] @ axis_angle_to_matrix(n[:, 1:])
         out.human.pose_aa = matrix_to_axis_angle(rot)
     if cfg.root_jitter_m > 0:
-        out.human.trans_m = out.human.trans_m + smooth_noise(rng, (t, 3), cfg.root_jitter_m / np.sqrt(3.0),
-                                                             cfg.root_cutoff_hz, fps)
+        out.human.trans_m = out.human.trans_m + smooth_noise(
+            rng, (t, 3), cfg.root_jitter_m / np.sqrt(3.0), cfg.root_cutoff_hz, fps
+        )
     # Depth drift along the camera rays: one for the scene, one more for the object.
     if cfg.depth_drift_m > 0 or cfg.obj_depth_drift_m > 0:
         scene = smooth_noise(rng, (t,), cfg.depth_drift_m, cfg.depth_cutoff_hz, fps)
@@ -302,8 +326,9 @@ def apply_noise(gt: HOISequence, cfg: NoiseConfig | None = None,
         out.obj.trans_m = out.obj.trans_m + (scene + extra)[:, None] * _rays(cam, gt.obj.trans_m)
     # Object jitter.
     if cfg.obj_trans_jitter_m > 0:
-        out.obj.trans_m = out.obj.trans_m + smooth_noise(rng, (t, 3), cfg.obj_trans_jitter_m / np.sqrt(3.0),
-                                                         cfg.obj_cutoff_hz, fps)
+        out.obj.trans_m = out.obj.trans_m + smooth_noise(
+            rng, (t, 3), cfg.obj_trans_jitter_m / np.sqrt(3.0), cfg.obj_cutoff_hz, fps
+        )
     if cfg.obj_rot_jitter_rad > 0:
         n = smooth_noise(rng, (t, 3), cfg.obj_rot_jitter_rad / np.sqrt(3.0), cfg.obj_cutoff_hz, fps)
         out.obj.rot = axis_angle_to_matrix(n) @ out.obj.rot
@@ -327,6 +352,13 @@ def apply_noise(gt: HOISequence, cfg: NoiseConfig | None = None,
         hold_invalid_frames(out)
     out.name = f"{gt.name}_noisy"
     out.meta = dict(gt.meta)
-    out.meta.update({"noise": NOISE_TAG, "noise_config": asdict(cfg), "camera_from_world": cam.tolist(),
-                     "occlusions": occl, "source": gt.name})
+    out.meta.update(
+        {
+            "noise": NOISE_TAG,
+            "noise_config": asdict(cfg),
+            "camera_from_world": cam.tolist(),
+            "occlusions": occl,
+            "source": gt.name,
+        }
+    )
     return out.validate(out.name)

@@ -23,14 +23,39 @@ from repho_ros.errors import UnknownObjectError
 
 #: The 20 BEHAVE objects.
 BEHAVE_OBJECT_NAMES: tuple[str, ...] = (
-    "backpack", "basketball", "boxlarge", "boxlong", "boxmedium", "boxsmall", "boxtiny", "chairblack",
-    "chairwood", "keyboard", "monitor", "plasticcontainer", "stool", "suitcase", "tablesmall",
-    "tablesquare", "toolbox", "trashbin", "yogaball", "yogamat",
+    "backpack",
+    "basketball",
+    "boxlarge",
+    "boxlong",
+    "boxmedium",
+    "boxsmall",
+    "boxtiny",
+    "chairblack",
+    "chairwood",
+    "keyboard",
+    "monitor",
+    "plasticcontainer",
+    "stool",
+    "suitcase",
+    "tablesmall",
+    "tablesquare",
+    "toolbox",
+    "trashbin",
+    "yogaball",
+    "yogamat",
 )
 #: The 10 InterCap objects, in their ``objNN`` order.
 INTERCAP_OBJECT_NAMES: tuple[str, ...] = (
-    "suitcase", "skateboard", "soccerball", "umbrella", "racket", "toolbox", "chair", "fantabottle",
-    "cup", "stool",
+    "suitcase",
+    "skateboard",
+    "soccerball",
+    "umbrella",
+    "racket",
+    "toolbox",
+    "chair",
+    "fantabottle",
+    "cup",
+    "stool",
 )
 #: Every BEHAVE and InterCap object name (27 unique). All of them have a procedural template here
 #: (``OBJECT_NAMES``); the generator's kinds use the boxes, stool, chairs, balls, toolbox and suitcase.
@@ -101,9 +126,10 @@ def _handle(top_z, span, post=0.025, height=0.045, bar=0.025, y=0.0) -> list[Par
 def _specs() -> dict[str, list[Part]]:
     """Parts of every template, before centring."""
     chair_seat_h, chair_w = 0.46, 0.44
-    wood_chair = (_legs(chair_w, chair_w, chair_seat_h - 0.03, 0.035)
-                  + [_grounded_box((chair_w, chair_w, 0.03), chair_seat_h - 0.03),
-                     _grounded_box((chair_w, 0.03, 0.45), chair_seat_h, (0.0, -chair_w / 2 + 0.015))])
+    wood_chair = _legs(chair_w, chair_w, chair_seat_h - 0.03, 0.035) + [
+        _grounded_box((chair_w, chair_w, 0.03), chair_seat_h - 0.03),
+        _grounded_box((chair_w, 0.03, 0.45), chair_seat_h, (0.0, -chair_w / 2 + 0.015)),
+    ]
     return {
         "backpack": [_grounded_box((0.32, 0.16, 0.44)), _grounded_box((0.26, 0.06, 0.26), 0.04, (0.0, 0.11))],
         "basketball": [Part("sphere", (0.0, 0.0, 0.0), (0.12,) * 3)],
@@ -112,14 +138,20 @@ def _specs() -> dict[str, list[Part]]:
         "boxmedium": [_grounded_box((0.42, 0.32, 0.30))],
         "boxsmall": [_grounded_box((0.32, 0.25, 0.22))],
         "boxtiny": [_grounded_box((0.22, 0.16, 0.13))],
-        "chairblack": [_grounded_box((0.56, 0.56, 0.05)), _grounded_box((0.07, 0.07, 0.38), 0.05),
-                       _grounded_box((0.50, 0.48, 0.08), 0.43),
-                       _grounded_box((0.48, 0.06, 0.55), 0.51, (0.0, -0.21))],
+        "chairblack": [
+            _grounded_box((0.56, 0.56, 0.05)),
+            _grounded_box((0.07, 0.07, 0.38), 0.05),
+            _grounded_box((0.50, 0.48, 0.08), 0.43),
+            _grounded_box((0.48, 0.06, 0.55), 0.51, (0.0, -0.21)),
+        ],
         "chairwood": wood_chair,
         "chair": wood_chair,
         "keyboard": [_grounded_box((0.44, 0.14, 0.025)), _grounded_box((0.44, 0.03, 0.01), 0.025, (0.0, 0.055))],
-        "monitor": [_grounded_box((0.22, 0.18, 0.02)), _grounded_box((0.04, 0.03, 0.14), 0.02, (0.0, -0.04)),
-                    _grounded_box((0.55, 0.04, 0.34), 0.12, (0.0, -0.02))],
+        "monitor": [
+            _grounded_box((0.22, 0.18, 0.02)),
+            _grounded_box((0.04, 0.03, 0.14), 0.02, (0.0, -0.04)),
+            _grounded_box((0.55, 0.04, 0.34), 0.12, (0.0, -0.02)),
+        ],
         "plasticcontainer": [_grounded_box((0.50, 0.36, 0.28)), _grounded_box((0.52, 0.38, 0.02), 0.28)],
         "stool": _legs(0.36, 0.36, 0.42, 0.035, inset=0.02) + [_grounded_box((0.36, 0.36, 0.04), 0.42)],
         "suitcase": [_grounded_box((0.42, 0.24, 0.62))] + _handle(0.62, 0.14),
@@ -130,13 +162,19 @@ def _specs() -> dict[str, list[Part]]:
         "yogaball": [Part("sphere", (0.0, 0.0, 0.0), (0.32,) * 3)],
         "yogamat": [Part("cylinder", (0.0, 0.0, 0.075), (0.31, 0.075, 0.075), axis=0)],
         "skateboard": [_grounded_box((0.80, 0.21, 0.015), 0.085)]
-                      + [_grounded_box((0.06, 0.05, 0.04), 0.045, (s * 0.27, 0.0)) for s in (-1, 1)]
-                      + [_grounded_box((0.20, 0.05, 0.05), 0.0, (s * 0.27, 0.0)) for s in (-1, 1)],
+        + [_grounded_box((0.06, 0.05, 0.04), 0.045, (s * 0.27, 0.0)) for s in (-1, 1)]
+        + [_grounded_box((0.20, 0.05, 0.05), 0.0, (s * 0.27, 0.0)) for s in (-1, 1)],
         "soccerball": [Part("sphere", (0.0, 0.0, 0.0), (0.11,) * 3)],
-        "umbrella": [_grounded_box((0.03, 0.03, 0.12)), _grounded_box((0.015, 0.015, 0.85), 0.12),
-                     _grounded_box((0.07, 0.07, 0.55), 0.30)],
-        "racket": [_grounded_box((0.03, 0.025, 0.20)), _grounded_box((0.03, 0.02, 0.08), 0.20),
-                   _grounded_box((0.24, 0.02, 0.30), 0.28)],
+        "umbrella": [
+            _grounded_box((0.03, 0.03, 0.12)),
+            _grounded_box((0.015, 0.015, 0.85), 0.12),
+            _grounded_box((0.07, 0.07, 0.55), 0.30),
+        ],
+        "racket": [
+            _grounded_box((0.03, 0.025, 0.20)),
+            _grounded_box((0.03, 0.02, 0.08), 0.20),
+            _grounded_box((0.24, 0.02, 0.30), 0.28),
+        ],
         "fantabottle": [Part("cylinder", (0.0, 0.0, 0.125), (0.04, 0.04, 0.125))],
         "cup": [Part("cylinder", (0.0, 0.0, 0.05), (0.045, 0.045, 0.05))],
     }
@@ -216,8 +254,9 @@ def _build(name: str, parts: list[Part]) -> Template:
 def _template_cached(name: str) -> Template:
     specs = _specs()
     if name not in specs:
-        raise UnknownObjectError("repho_ros.synth.objects",
-                                 f"unknown object {name!r}; known: {', '.join(OBJECT_NAMES)}", "object")
+        raise UnknownObjectError(
+            "repho_ros.synth.objects", f"unknown object {name!r}; known: {', '.join(OBJECT_NAMES)}", "object"
+        )
     return _build(name, specs[name])
 
 

@@ -77,8 +77,9 @@ def trunk_locals(heading_rad: np.ndarray, trunk_bend_rad: np.ndarray) -> np.ndar
     return local
 
 
-def free_arm_locals(local: np.ndarray, down_rad: np.ndarray, forward_rad: np.ndarray,
-                    elbow_flex_rad: np.ndarray) -> np.ndarray:
+def free_arm_locals(
+    local: np.ndarray, down_rad: np.ndarray, forward_rad: np.ndarray, elbow_flex_rad: np.ndarray
+) -> np.ndarray:
     """Set relaxed arm rotations in ``local`` (T, 52, 3, 3) in place and return it.
 
     Args:
@@ -107,16 +108,18 @@ def solve_pose(skel: Skeleton, tg: BodyTargets) -> tuple[np.ndarray, np.ndarray,
     pos, glob = skel.forward_kinematics_mat(local, trans)
     info = {"ankle_err_m": np.zeros(tg.ankle_m.shape[:2]), "wrist_err_m": np.zeros(tg.wrist_m.shape[:2])}
     for side, (hip, knee, ankle, hinge) in enumerate(LEGS):
-        g_up, g_lo, err = solve_limb(pos[:, hip], tg.ankle_m[:, side], tg.knee_pole[:, side],
-                                     off[knee], off[ankle], np.asarray(hinge))
+        g_up, g_lo, err = solve_limb(
+            pos[:, hip], tg.ankle_m[:, side], tg.knee_pole[:, side], off[knee], off[ankle], np.asarray(hinge)
+        )
         local[:, hip] = local_from_global(glob[:, 0], g_up)
         local[:, knee] = local_from_global(g_up, g_lo)
         local[:, ankle] = local_from_global(g_lo, upright(tg.foot_yaw_rad[:, side]))
         info["ankle_err_m"][:, side] = err
     for side, (sh, el, wr, hinge) in enumerate(ARMS):
         parent = glob[:, skel.parents[sh]]
-        g_up, g_lo, err = solve_limb(pos[:, sh], tg.wrist_m[:, side], tg.elbow_pole[:, side],
-                                     off[el], off[wr], np.asarray(hinge))
+        g_up, g_lo, err = solve_limb(
+            pos[:, sh], tg.wrist_m[:, side], tg.elbow_pole[:, side], off[el], off[wr], np.asarray(hinge)
+        )
         rel = local_from_global(g_lo, tg.wrist_rot[:, side])
         axis = off[wr] / np.linalg.norm(off[wr])
         twist = twist_about(rel, axis)
@@ -128,9 +131,15 @@ def solve_pose(skel: Skeleton, tg: BodyTargets) -> tuple[np.ndarray, np.ndarray,
     return matrix_to_axis_angle(local), trans, info
 
 
-def free_wrists(skel: Skeleton, pelvis_m: np.ndarray, heading_rad: np.ndarray, trunk_bend_rad: np.ndarray,
-                down_rad: np.ndarray, forward_rad: np.ndarray, elbow_flex_rad: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
+def free_wrists(
+    skel: Skeleton,
+    pelvis_m: np.ndarray,
+    heading_rad: np.ndarray,
+    trunk_bend_rad: np.ndarray,
+    down_rad: np.ndarray,
+    forward_rad: np.ndarray,
+    elbow_flex_rad: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """World wrist positions (T, 2, 3) and rotations (T, 2, 3, 3) of relaxed arms on a given trunk."""
     local = free_arm_locals(trunk_locals(heading_rad, trunk_bend_rad), down_rad, forward_rad, elbow_flex_rad)
     pos, glob = skel.forward_kinematics_mat(local, pelvis_m - skel.pelvis_rest_m)

@@ -33,10 +33,21 @@ def local_coords(frame: PersonFrame, p: np.ndarray) -> np.ndarray:
     return np.stack([d @ frame.forward, d @ frame.left, d[..., 2]], -1)
 
 
-def penetration_of(skel: Skeleton, frame: PersonFrame, shape: ObjectShape, obj_rot: np.ndarray,
-                   obj_trans: np.ndarray, pelvis_fz: np.ndarray, bend: np.ndarray, ankle_f: np.ndarray,
-                   half_width: float, hands, pole_held, clearance_m: float = 0.0,
-                   knee_out: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
+def penetration_of(
+    skel: Skeleton,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    obj_rot: np.ndarray,
+    obj_trans: np.ndarray,
+    pelvis_fz: np.ndarray,
+    bend: np.ndarray,
+    ankle_f: np.ndarray,
+    half_width: float,
+    hands,
+    pole_held,
+    clearance_m: float = 0.0,
+    knee_out: float = 0.25,
+) -> tuple[np.ndarray, np.ndarray]:
     """Per candidate (N,): deepest body point inside the object or the floor [m] and the largest IK
     reach error [m].
 
@@ -50,8 +61,19 @@ def penetration_of(skel: Skeleton, frame: PersonFrame, shape: ObjectShape, obj_r
         pole_held: elbow bend direction (forward, out, up).
     """
     n = len(bend)
-    tg = body_targets(skel, frame, np.zeros(n), pelvis_fz, bend, ankle_f, np.zeros((n, 2)), half_width, hands,
-                      elbow_poles(frame, np.ones(n), pole_held), knee_out)
+    tg = body_targets(
+        skel,
+        frame,
+        np.zeros(n),
+        pelvis_fz,
+        bend,
+        ankle_f,
+        np.zeros((n, 2)),
+        half_width,
+        hands,
+        elbow_poles(frame, np.ones(n), pole_held),
+        knee_out,
+    )
     pose, trans, info = solve_pose(skel, tg)
     pos, rot = skel.forward_kinematics(pose, trans)
     surf = default_surface(SEARCH_POINTS)
@@ -64,12 +86,24 @@ def penetration_of(skel: Skeleton, frame: PersonFrame, shape: ObjectShape, obj_r
     return depth, err
 
 
-def choose_posture(skel: Skeleton, frame: PersonFrame, shape: ObjectShape, obj_rot: np.ndarray,
-                   obj_trans: np.ndarray, wrists, ankle_f: np.ndarray, half_width: float, pole_held,
-                   reaches=(0.40, 0.44, 0.48, 0.5), elevations=(1.45, 1.25, 1.05, 0.85),
-                   z_range=(0.38, STAND_PELVIS_Z),
-                   max_pen_m: float = 0.004, clearance_m: float = 0.03, knee_out: float = 0.25,
-                   feet_follow: bool = False) -> tuple[np.ndarray, dict]:
+def choose_posture(
+    skel: Skeleton,
+    frame: PersonFrame,
+    shape: ObjectShape,
+    obj_rot: np.ndarray,
+    obj_trans: np.ndarray,
+    wrists,
+    ankle_f: np.ndarray,
+    half_width: float,
+    pole_held,
+    reaches=(0.40, 0.44, 0.48, 0.5),
+    elevations=(1.45, 1.25, 1.05, 0.85),
+    z_range=(0.38, STAND_PELVIS_Z),
+    max_pen_m: float = 0.004,
+    clearance_m: float = 0.03,
+    knee_out: float = 0.25,
+    feet_follow: bool = False,
+) -> tuple[np.ndarray, dict]:
     """Best ``(pelvis f, pelvis z, bend)`` for wrists held at ``wrists`` ((pos (3,), rot (3, 3)) x 2).
 
     Body points off the arms must keep ``clearance_m`` from the object; arms and hands may sink
@@ -97,8 +131,21 @@ def choose_posture(skel: Skeleton, frame: PersonFrame, shape: ObjectShape, obj_r
     hands = tuple((np.broadcast_to(wrists[s][0], (n, 3)), np.broadcast_to(wrists[s][1], (n, 3, 3))) for s in (0, 1))
     over_feet = np.mean(ankle_f) + ANKLE_BACK_M  # where the pelvis sits when standing
     feet = np.broadcast_to(ankle_f, (n, 2)) + (c[:, :1] - over_feet if feet_follow else 0.0)
-    depth, err = penetration_of(skel, frame, shape, obj_rot, obj_trans, c[:, :2], c[:, 2], feet, half_width,
-                                hands, pole_held, clearance_m, knee_out)
+    depth, err = penetration_of(
+        skel,
+        frame,
+        shape,
+        obj_rot,
+        obj_trans,
+        c[:, :2],
+        c[:, 2],
+        feet,
+        half_width,
+        hands,
+        pole_held,
+        clearance_m,
+        knee_out,
+    )
     effort = c[:, 2] + 1.5 * (STAND_PELVIS_Z - c[:, 1]) + (0.0 if feet_follow else 2.0) * np.abs(c[:, 0] - over_feet)
     feasible = (depth <= max_pen_m) & (err < 1e-6)
     score = np.where(feasible, effort, 1e3 + 100 * depth + 100 * err + effort)

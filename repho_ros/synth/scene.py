@@ -110,8 +110,9 @@ class Script:
     extra: dict = field(default_factory=dict)
 
 
-def attached(obj_rot: np.ndarray, obj_trans_m: np.ndarray, pos_local: np.ndarray,
-             rot_local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def attached(
+    obj_rot: np.ndarray, obj_trans_m: np.ndarray, pos_local: np.ndarray, rot_local: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """World pose per frame of a pose fixed in the object frame: (T, 3) and (T, 3, 3)."""
     return obj_rot @ pos_local + obj_trans_m, obj_rot @ rot_local
 
@@ -123,10 +124,19 @@ def segments(mask: np.ndarray) -> list[list[int]]:
     return [[int(a), int(b)] for a, b in zip(edges[::2], edges[1::2])]
 
 
-def body_targets(skel: Skeleton, frame: PersonFrame, t_s: np.ndarray, pelvis_fz: np.ndarray, bend: np.ndarray,
-                 ankle_f: np.ndarray, ankle_lift: np.ndarray, half_width_m: float,
-                 hands: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
-                 elbow_pole: np.ndarray, knee_out: float = 0.25) -> BodyTargets:
+def body_targets(
+    skel: Skeleton,
+    frame: PersonFrame,
+    t_s: np.ndarray,
+    pelvis_fz: np.ndarray,
+    bend: np.ndarray,
+    ankle_f: np.ndarray,
+    ankle_lift: np.ndarray,
+    half_width_m: float,
+    hands: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    elbow_pole: np.ndarray,
+    knee_out: float = 0.25,
+) -> BodyTargets:
     """Assemble :class:`BodyTargets` from local tracks.
 
     Args:
@@ -139,32 +149,48 @@ def body_targets(skel: Skeleton, frame: PersonFrame, t_s: np.ndarray, pelvis_fz:
     """
     n = len(t_s)
     ankle_z = sole_depth_m(skel)
-    ankles = np.stack([frame.world(ankle_f[:, s], (1 - 2 * s) * half_width_m, ankle_z + ankle_lift[:, s])
-                       for s in (0, 1)], 1)
+    ankles = np.stack(
+        [frame.world(ankle_f[:, s], (1 - 2 * s) * half_width_m, ankle_z + ankle_lift[:, s]) for s in (0, 1)], 1
+    )
     knee = np.stack([frame.direction(1.0, (1 - 2 * s) * knee_out, 0.0) for s in (0, 1)])
     return BodyTargets(
         pelvis_m=frame.world(pelvis_fz[:, 0], 0.0, pelvis_fz[:, 1]),
-        heading_rad=np.full(n, frame.heading_rad), trunk_bend_rad=np.asarray(bend, float),
-        ankle_m=ankles, foot_yaw_rad=np.full((n, 2), frame.heading_rad),
-        wrist_m=np.stack([hands[0][0], hands[1][0]], 1), wrist_rot=np.stack([hands[0][1], hands[1][1]], 1),
-        knee_pole=np.broadcast_to(knee, (n, 2, 3)).copy(), elbow_pole=np.asarray(elbow_pole, float),
+        heading_rad=np.full(n, frame.heading_rad),
+        trunk_bend_rad=np.asarray(bend, float),
+        ankle_m=ankles,
+        foot_yaw_rad=np.full((n, 2), frame.heading_rad),
+        wrist_m=np.stack([hands[0][0], hands[1][0]], 1),
+        wrist_rot=np.stack([hands[0][1], hands[1][1]], 1),
+        knee_pole=np.broadcast_to(knee, (n, 2, 3)).copy(),
+        elbow_pole=np.asarray(elbow_pole, float),
     )
 
 
-def free_hands(skel: Skeleton, frame: PersonFrame, pelvis_fz: np.ndarray, bend: np.ndarray,
-               elbow_flex_rad: np.ndarray | float = 0.25, forward_rad: np.ndarray | float = 0.12,
-               down_rad: np.ndarray | float = 1.33) -> tuple[tuple, tuple]:
+def free_hands(
+    skel: Skeleton,
+    frame: PersonFrame,
+    pelvis_fz: np.ndarray,
+    bend: np.ndarray,
+    elbow_flex_rad: np.ndarray | float = 0.25,
+    forward_rad: np.ndarray | float = 0.12,
+    down_rad: np.ndarray | float = 1.33,
+) -> tuple[tuple, tuple]:
     """World wrist poses of relaxed arms on the given trunk, as ((pos, rot) left, (pos, rot) right)."""
     n = len(bend)
     pel = frame.world(pelvis_fz[:, 0], 0.0, pelvis_fz[:, 1])
     full = lambda v: np.broadcast_to(np.asarray(v, float), (n,)).copy()  # noqa: E731
-    pos, rot = free_wrists(skel, pel, np.full(n, frame.heading_rad), bend, full(down_rad), full(forward_rad),
-                           full(elbow_flex_rad))
+    pos, rot = free_wrists(
+        skel, pel, np.full(n, frame.heading_rad), bend, full(down_rad), full(forward_rad), full(elbow_flex_rad)
+    )
     return (pos[:, 0], rot[:, 0]), (pos[:, 1], rot[:, 1])
 
 
-def elbow_poles(frame: PersonFrame, weights: np.ndarray, held: tuple[float, float, float],
-                free: tuple[float, float, float] = (-1.0, 0.3, -0.2)) -> np.ndarray:
+def elbow_poles(
+    frame: PersonFrame,
+    weights: np.ndarray,
+    held: tuple[float, float, float],
+    free: tuple[float, float, float] = (-1.0, 0.3, -0.2),
+) -> np.ndarray:
     """(T, 2, 3) elbow bend directions blended from ``free`` to ``held`` (each (forward, out, up))."""
     out = []
     for s in (0, 1):

@@ -60,9 +60,13 @@ def slerp_matrices(r0: np.ndarray, r1: np.ndarray, w: np.ndarray) -> np.ndarray:
     return quat_to_matrix(a * q0 + b * q1)
 
 
-def blend_anchors(keys: list[tuple[float, str]], anchors: dict[str, tuple[np.ndarray, np.ndarray]],
-                  t_s: np.ndarray, ref_m: np.ndarray | None = None, moving: tuple[str, ...] = ()
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def blend_anchors(
+    keys: list[tuple[float, str]],
+    anchors: dict[str, tuple[np.ndarray, np.ndarray]],
+    t_s: np.ndarray,
+    ref_m: np.ndarray | None = None,
+    moving: tuple[str, ...] = (),
+) -> tuple[np.ndarray, np.ndarray]:
     """Blend per-frame poses named by keyframes.
 
     Args:
@@ -138,9 +142,17 @@ class Steps:
     stance: np.ndarray
 
 
-def walk(t_s: np.ndarray, start_s: float, duration_s: float, distance_m: float, num_steps: int,
-         start_f_m: float, lead_foot: int, lift_m: float = 0.07, swing_share: float = 0.8
-         ) -> tuple[np.ndarray, Steps]:
+def walk(
+    t_s: np.ndarray,
+    start_s: float,
+    duration_s: float,
+    distance_m: float,
+    num_steps: int,
+    start_f_m: float,
+    lead_foot: int,
+    lift_m: float = 0.07,
+    swing_share: float = 0.8,
+) -> tuple[np.ndarray, Steps]:
     """A straight walk: pelvis progress and alternating flat-footed steps.
 
     Args:

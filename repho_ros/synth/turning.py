@@ -25,9 +25,15 @@ def _turn_points(p: np.ndarray, yaw: np.ndarray, pivot: np.ndarray) -> np.ndarra
     return pivot + (r @ q[..., None])[..., 0]
 
 
-def turn_about(tg: BodyTargets, obj_rot: np.ndarray, obj_trans_m: np.ndarray, yaw_rad: np.ndarray,
-               pivot_m: np.ndarray, foot_yaw_rad: np.ndarray | None = None,
-               foot_lift_m: np.ndarray | None = None) -> tuple[BodyTargets, np.ndarray, np.ndarray]:
+def turn_about(
+    tg: BodyTargets,
+    obj_rot: np.ndarray,
+    obj_trans_m: np.ndarray,
+    yaw_rad: np.ndarray,
+    pivot_m: np.ndarray,
+    foot_yaw_rad: np.ndarray | None = None,
+    foot_lift_m: np.ndarray | None = None,
+) -> tuple[BodyTargets, np.ndarray, np.ndarray]:
     """Turn a scripted motion by ``yaw_rad`` (T,) about the vertical through ``pivot_m`` (3,) [m].
 
     Args:
@@ -49,16 +55,27 @@ def turn_about(tg: BodyTargets, obj_rot: np.ndarray, obj_trans_m: np.ndarray, ya
     knee_yaw = 0.5 * (feet + yaw[:, None])
     knee = np.stack([(rot_z(knee_yaw[:, s]) @ tg.knee_pole[:, s, :, None])[..., 0] for s in (0, 1)], 1)
     turned = BodyTargets(
-        pelvis_m=_turn_points(tg.pelvis_m, yaw, pivot), heading_rad=tg.heading_rad + yaw,
-        trunk_bend_rad=tg.trunk_bend_rad, ankle_m=ankles, foot_yaw_rad=tg.foot_yaw_rad + feet,
-        wrist_m=_turn_points(tg.wrist_m, yaw, pivot), wrist_rot=r[:, None] @ tg.wrist_rot,
-        knee_pole=knee, elbow_pole=(r[:, None] @ tg.elbow_pole[..., None])[..., 0],
+        pelvis_m=_turn_points(tg.pelvis_m, yaw, pivot),
+        heading_rad=tg.heading_rad + yaw,
+        trunk_bend_rad=tg.trunk_bend_rad,
+        ankle_m=ankles,
+        foot_yaw_rad=tg.foot_yaw_rad + feet,
+        wrist_m=_turn_points(tg.wrist_m, yaw, pivot),
+        wrist_rot=r[:, None] @ tg.wrist_rot,
+        knee_pole=knee,
+        elbow_pole=(r[:, None] @ tg.elbow_pole[..., None])[..., 0],
     )
     return turned, r @ obj_rot, _turn_points(obj_trans_m, yaw, pivot)
 
 
-def step_angles(t_s: np.ndarray, start_s: float, duration_s: float, total_rad: float, max_step_rad: float = 0.45,
-                lift_m: float = 0.05) -> tuple[np.ndarray, Steps]:
+def step_angles(
+    t_s: np.ndarray,
+    start_s: float,
+    duration_s: float,
+    total_rad: float,
+    max_step_rad: float = 0.45,
+    lift_m: float = 0.05,
+) -> tuple[np.ndarray, Steps]:
     """A turn on the spot in alternating steps: body yaw (T,) [rad] and per-foot :class:`Steps`
     whose ``ankle_f_m`` holds each foot's yaw [rad] (the foot on the side turned to goes first)."""
     num = max(2, int(np.ceil(abs(total_rad) / max_step_rad)) + 1)

@@ -42,28 +42,45 @@ class RefineConfig:
     num_envs: int = doc_field(64, "parallel worlds per direction")
     num_steps_per_env: int = doc_field(32, "control steps per world per PPO iteration")
     dual: str = doc_field("two", "dual propagation: off (forward only) | shared (one policy, both directions) | two")
-    direction_split: str = doc_field("halves", "how the two directions share the samples (train/schedule.py): halves "
-                                     "(each iteration collects once per direction) | failing (each iteration's "
-                                     "collections go to the directions in proportion to how much they still fail, "
-                                     "1 - mean normalised rollout length from their start frames)")
-    min_direction_share: float = doc_field(0.25, "with direction_split failing: the least share of the samples a "
-                                           "direction gets")
-    target_refresh_iterations: int = doc_field(10, "rebuild the tracked reference from updated frames every N iterations")
+    direction_split: str = doc_field(
+        "halves",
+        "how the two directions share the samples (train/schedule.py): halves "
+        "(each iteration collects once per direction) | failing (each iteration's "
+        "collections go to the directions in proportion to how much they still fail, "
+        "1 - mean normalised rollout length from their start frames)",
+    )
+    min_direction_share: float = doc_field(
+        0.25, "with direction_split failing: the least share of the samples a direction gets"
+    )
+    target_refresh_iterations: int = doc_field(
+        10, "rebuild the tracked reference from updated frames every N iterations"
+    )
     eval_interval_iterations: int = doc_field(10, "deterministic SR-F evaluation every N iterations")
     checkpoint_interval_iterations: int = doc_field(50, "checkpoint (and truncate all episodes) every N iterations")
     max_seconds: float = doc_field(1200.0, "wall-clock training budget [s] (0 = unlimited)")
     max_samples: int = doc_field(0, "sample budget, all directions together (0 = unlimited)")
     torch_threads: int = doc_field(1, "torch threads while collecting (1 leaves the cores to the physics threads)")
     update_threads: int = doc_field(2, "torch threads for the PPO update (no physics runs then)")
-    restart_after_failure: bool = doc_field(True, "refined output: restart the rollout after a failure to cover the clip")
+    restart_after_failure: bool = doc_field(
+        True, "refined output: restart the rollout after a failure to cover the clip"
+    )
     invalid_tail_steps: int = doc_field(10, "refined output: frames before a failure marked invalid")
-    final_policy: str = doc_field("best", "refined output from: best = the better of the last forward policy and "
-                                  "the best-evaluated one (by the output's SR-F) | last = the last one only")
-    average_decay: float = doc_field(0.0, "per-iteration decay of a moving average of the forward actor's weights "
-                                     "(snapshot.ActorAverage), evaluated next to the live actor for the best "
-                                     "snapshot; 0 = off")
-    init_policy: str = doc_field("", "checkpoint whose policies training starts from (a pretrained tracker; a path "
-                                 "relative to the package root or absolute; '' = from scratch)")
+    final_policy: str = doc_field(
+        "best",
+        "refined output from: best = the better of the last forward policy and "
+        "the best-evaluated one (by the output's SR-F) | last = the last one only",
+    )
+    average_decay: float = doc_field(
+        0.0,
+        "per-iteration decay of a moving average of the forward actor's weights "
+        "(snapshot.ActorAverage), evaluated next to the live actor for the best "
+        "snapshot; 0 = off",
+    )
+    init_policy: str = doc_field(
+        "",
+        "checkpoint whose policies training starts from (a pretrained tracker; a path "
+        "relative to the package root or absolute; '' = from scratch)",
+    )
     buffer: BufferConfig = doc_field(BufferConfig, "adaptive buffer and kinematic updates")
     ppo: PPOConfig = doc_field(PPOConfig, "PPO hyper-parameters")
 
@@ -95,8 +112,9 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def load_refine_config(preset: str = "cpu", path: str | None = None, ablation: str = PRESET_ROW,
-                       overrides: dict | None = None):
+def load_refine_config(
+    preset: str = "cpu", path: str | None = None, ablation: str = PRESET_ROW, overrides: dict | None = None
+):
     """Load ``(RefineConfig, EnvConfig)`` for a preset from ``config/refine.yaml`` (or ``path``).
 
     The YAML maps preset names to ``{refine: {...}, env: {...}}``; ``ablation`` applies a Table 3
@@ -125,8 +143,11 @@ def load_refine_config(preset: str = "cpu", path: str | None = None, ablation: s
         refine_dict = _merge(refine_dict, overrides.get("refine", {}))
         env_dict = _merge(env_dict, overrides.get("env", {}))
     if "max_episode_steps" in (refine_dict.get("buffer") or {}):
-        raise InputError(cfg_path, "the episode time-out is set once, as env.max_episode_steps",
-                         f"{preset}.refine.buffer.max_episode_steps")
+        raise InputError(
+            cfg_path,
+            "the episode time-out is set once, as env.max_episode_steps",
+            f"{preset}.refine.buffer.max_episode_steps",
+        )
     refine_cfg = from_dict(RefineConfig, refine_dict, f"{cfg_path}:{preset}.refine")
     env_cfg = from_dict(EnvConfig, env_dict, f"{cfg_path}:{preset}.env")
     refine_cfg.buffer.max_episode_steps = env_cfg.max_episode_steps  # one source: the environment's time-out

@@ -32,8 +32,12 @@ class OriginalFidelity:
         self._key_ids = np.asarray(hoi.body_ids, np.int64)[key]
         self._obj_id = int(hoi.obj_body_id)
         self._ref = (original.body_pos[:, key], original.body_rot[:, key], original.obj_pos, original.obj_rot)
-        self._c = (float(reward_cfg.body_pos), float(reward_cfg.body_rot), float(reward_cfg.obj_pos),
-                   float(reward_cfg.obj_rot))
+        self._c = (
+            float(reward_cfg.body_pos),
+            float(reward_cfg.body_rot),
+            float(reward_cfg.obj_pos),
+            float(reward_cfg.obj_rot),
+        )
 
     def __call__(self, frames: np.ndarray, qpos: np.ndarray) -> np.ndarray:
         """(n,) fidelity in (0, 1] of states ``qpos`` (n, nq) at forward-time ``frames`` (n,)."""
@@ -50,8 +54,12 @@ class OriginalFidelity:
         opos, orot = xpos[:, self._obj_id], xmat[:, self._obj_id].reshape(n, 3, 3)
         r_pos, r_rot, r_opos, r_orot = (a[frames] for a in self._ref)
         cp, cr, cop, cor = self._c
-        e = (cp * ((pos - r_pos) ** 2).sum(-1).mean(-1) + cr * rotation_angle(rot, r_rot).mean(-1)
-             + cop * ((opos - r_opos) ** 2).sum(-1) + cor * rotation_angle(orot, r_orot))
+        e = (
+            cp * ((pos - r_pos) ** 2).sum(-1).mean(-1)
+            + cr * rotation_angle(rot, r_rot).mean(-1)
+            + cop * ((opos - r_opos) ** 2).sum(-1)
+            + cor * rotation_angle(orot, r_orot)
+        )
         return np.exp(-e)
 
     def annotate(self, records: list[RolloutRecord], needed=None) -> None:
@@ -67,5 +75,5 @@ class OriginalFidelity:
         for r, m in zip(records, masks):
             n = int(m.sum())
             r.fidelity = np.zeros(len(r.frames))
-            r.fidelity[m] = fid[pos:pos + n]
+            r.fidelity[m] = fid[pos : pos + n]
             pos += n

@@ -15,21 +15,35 @@ from repho_ros.train.config import PPOConfig
 
 def rsl_rl_train_cfg(ppo: PPOConfig, num_steps_per_env: int) -> dict:
     """The dict rsl_rl's ``PPO.construct_algorithm`` expects."""
-    dist = {"class_name": "rsl_rl.modules.distribution:GaussianDistribution", "init_std": ppo.init_std, "std_type": "scalar",
-            "std_range": (ppo.std_min, 1.0e3), "learn_std": ppo.learn_std}
-    model = {"class_name": "rsl_rl.models.MLPModel", "activation": ppo.activation,
-             "obs_normalization": ppo.obs_normalization}
+    dist = {
+        "class_name": "rsl_rl.modules.distribution:GaussianDistribution",
+        "init_std": ppo.init_std,
+        "std_type": "scalar",
+        "std_range": (ppo.std_min, 1.0e3),
+        "learn_std": ppo.learn_std,
+    }
+    model = {
+        "class_name": "rsl_rl.models.MLPModel",
+        "activation": ppo.activation,
+        "obs_normalization": ppo.obs_normalization,
+    }
     return {
         "num_steps_per_env": num_steps_per_env,
         "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
-        "actor": {**model, "hidden_dims": list(ppo.actor_hidden_dims),
-                  "distribution_cfg": dist},
+        "actor": {**model, "hidden_dims": list(ppo.actor_hidden_dims), "distribution_cfg": dist},
         "critic": {**model, "hidden_dims": list(ppo.critic_hidden_dims)},
         "algorithm": {
-            "class_name": "rsl_rl.algorithms.PPO", "num_learning_epochs": ppo.num_learning_epochs,
-            "num_mini_batches": ppo.num_mini_batches, "clip_param": ppo.clip_param, "gamma": ppo.gamma,
-            "lam": ppo.lam, "value_loss_coef": ppo.value_loss_coef, "entropy_coef": ppo.entropy_coef,
-            "learning_rate": ppo.learning_rate, "max_grad_norm": ppo.max_grad_norm, "schedule": ppo.schedule,
+            "class_name": "rsl_rl.algorithms.PPO",
+            "num_learning_epochs": ppo.num_learning_epochs,
+            "num_mini_batches": ppo.num_mini_batches,
+            "clip_param": ppo.clip_param,
+            "gamma": ppo.gamma,
+            "lam": ppo.lam,
+            "value_loss_coef": ppo.value_loss_coef,
+            "entropy_coef": ppo.entropy_coef,
+            "learning_rate": ppo.learning_rate,
+            "max_grad_norm": ppo.max_grad_norm,
+            "schedule": ppo.schedule,
             "desired_kl": ppo.desired_kl,
         },
         "multi_gpu": None,
@@ -74,9 +88,14 @@ def collect_and_update(alg, env, obs, num_steps: int, update_threads: int = 2) -
     torch.set_num_threads(threads)
     t2 = time.perf_counter()
     std = alg.get_policy().output_std
-    return obs, {"mean_reward": float(np.mean(rewards)), "collect_s": t1 - t0, "learn_s": t2 - t1,
-                 "losses": {k: float(v) for k, v in losses.items() if v is not None},
-                 "action_std": float(torch.as_tensor(std).detach().mean()), "learning_rate": float(alg.learning_rate)}
+    return obs, {
+        "mean_reward": float(np.mean(rewards)),
+        "collect_s": t1 - t0,
+        "learn_s": t2 - t1,
+        "losses": {k: float(v) for k, v in losses.items() if v is not None},
+        "action_std": float(torch.as_tensor(std).detach().mean()),
+        "learning_rate": float(alg.learning_rate),
+    }
 
 
 def deterministic_policy(alg):

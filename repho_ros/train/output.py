@@ -36,7 +36,7 @@ def rollout_segments(refiner, env, policy) -> tuple[np.ndarray, np.ndarray, list
         frames = np.asarray(frames, np.int64)
         qpos_out[frames] = qpos
         keep = len(frames) - (cfg.invalid_tail_steps if terminated else 0)
-        valid[frames[:max(keep, 0)]] = True
+        valid[frames[: max(keep, 0)]] = True
         segments.append((int(frames[0]), int(frames[-1]), bool(terminated)))
         if not segments[1:]:
             sr_b = (not terminated) and int(frames[-1]) == t_total - 1
@@ -55,9 +55,20 @@ def assemble_refined(refiner, env, policy) -> tuple[HOISequence, dict]:
     out = qpos_to_seq(qpos, refiner.seq, refiner.hoi_model)
     out.valid = valid.copy()
     rates = success_rates(valid, refiner.seq.fps)
-    result = {"SR-B": 1.0 if sr_b else 0.0, "SR-F": float(rates["SR-F"]), "valid_fraction": float(valid.mean()),
-              "segments": segments}
-    out.meta = {**refiner.seq.meta, "refined_by": "repho", "source_sequence": refiner.seq.name,
-                "SR-B": result["SR-B"], "SR-F": result["SR-F"], "segments": segments,
-                "iterations": refiner.iteration, "samples": refiner.samples}
+    result = {
+        "SR-B": 1.0 if sr_b else 0.0,
+        "SR-F": float(rates["SR-F"]),
+        "valid_fraction": float(valid.mean()),
+        "segments": segments,
+    }
+    out.meta = {
+        **refiner.seq.meta,
+        "refined_by": "repho",
+        "source_sequence": refiner.seq.name,
+        "SR-B": result["SR-B"],
+        "SR-F": result["SR-F"],
+        "segments": segments,
+        "iterations": refiner.iteration,
+        "samples": refiner.samples,
+    }
     return out, result

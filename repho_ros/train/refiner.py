@@ -61,15 +61,23 @@ class Refiner:
         buffer: an existing buffer to share; a new one by default.
     """
 
-    def __init__(self, seq: HOISequence, cfg: RefineConfig | None = None, env_cfg=None, seed: int = 0,
-                 directions: tuple[str, ...] | None = None, buffer: AdaptiveBuffer | None = None):
+    def __init__(
+        self,
+        seq: HOISequence,
+        cfg: RefineConfig | None = None,
+        env_cfg=None,
+        seed: int = 0,
+        directions: tuple[str, ...] | None = None,
+        buffer: AdaptiveBuffer | None = None,
+    ):
         from repho_ros.sim import EnvConfig, Reference, TrackingEnv, build_model_for
 
         self.seq, self.cfg, self.seed = seq, cfg or RefineConfig(), int(seed)
         self.env_cfg = env_cfg or EnvConfig()
         if self.cfg.buffer.max_episode_steps != self.env_cfg.max_episode_steps:  # one source: the env's time-out
-            self.cfg = dataclasses.replace(self.cfg, buffer=dataclasses.replace(
-                self.cfg.buffer, max_episode_steps=self.env_cfg.max_episode_steps))
+            self.cfg = dataclasses.replace(
+                self.cfg, buffer=dataclasses.replace(self.cfg.buffer, max_episode_steps=self.env_cfg.max_episode_steps)
+            )
         self.directions = tuple(directions or self.cfg.directions())
         torch.set_num_threads(max(1, self.cfg.torch_threads))
         saved_rng = torch.get_rng_state()
@@ -78,12 +86,20 @@ class Refiner:
         self.base_reference = Reference.from_sequence(seq, self.hoi_model)
         self.reference = self.base_reference
         self.buffer = buffer or AdaptiveBuffer(
-            seq.num_frames, self.cfg.buffer, directions=self.cfg.directions(), anchor_qpos=self.base_reference.qpos,
-            root_column=0, object_column=self.hoi_model.obj_qpos.start)
+            seq.num_frames,
+            self.cfg.buffer,
+            directions=self.cfg.directions(),
+            anchor_qpos=self.base_reference.qpos,
+            root_column=0,
+            object_column=self.hoi_model.obj_qpos.start,
+        )
         if self.cfg.direction_split not in DIRECTION_SPLITS:
             raise ValueError(f"direction_split must be one of {DIRECTION_SPLITS}, got {self.cfg.direction_split!r}")
-        self.fidelity = None if self.buffer.cfg.kinematic_updates == "off" else \
-            OriginalFidelity(self.hoi_model, self.base_reference, self.env_cfg.reward)
+        self.fidelity = (
+            None
+            if self.buffer.cfg.kinematic_updates == "off"
+            else OriginalFidelity(self.hoi_model, self.base_reference, self.env_cfg.reward)
+        )
         self._target_version = 0  # the buffer's target version the tracked reference was built from
         self.envs = {}
         for i, d in enumerate(self.directions):
@@ -97,8 +113,9 @@ class Refiner:
         self.samples_by_direction = {d: 0 for d in self.directions}
         self.last_eval: dict = {}
         self.last_eval_average: dict = {}  # the same evaluation of the averaged actor
-        self.average = ActorAverage(self.cfg.average_decay) if self.cfg.average_decay > 0 and "forward" in self.envs \
-            else None
+        self.average = (
+            ActorAverage(self.cfg.average_decay) if self.cfg.average_decay > 0 and "forward" in self.envs else None
+        )
         if self.cfg.final_policy not in FINAL_POLICIES:
             raise ValueError(f"final_policy must be one of {FINAL_POLICIES}, got {self.cfg.final_policy!r}")
         self.best: PolicySnapshot | None = None  # the best-evaluated forward policy (snapshot.py)
@@ -153,7 +170,9 @@ class Refiner:
     def finished(self) -> bool:
         """True once the sample or time budget is spent."""
         c = self.cfg
-        return bool((c.max_samples and self.samples >= c.max_samples) or (c.max_seconds and self.elapsed_s >= c.max_seconds))
+        return bool(
+            (c.max_samples and self.samples >= c.max_samples) or (c.max_seconds and self.elapsed_s >= c.max_seconds)
+        )
 
     def iterate(self) -> dict:
         """One PPO iteration per trained direction; returns the iteration's statistics."""
@@ -164,8 +183,9 @@ class Refiner:
         torch.set_rng_state(self._torch_rng)
         for d in self.collection_schedule():
             env = self.envs[d]
-            self.obs[d], st = collect_and_update(self.algs[d], env, self.obs[d], self.cfg.num_steps_per_env,
-                                                 self.cfg.update_threads)
+            self.obs[d], st = collect_and_update(
+                self.algs[d], env, self.obs[d], self.cfg.num_steps_per_env, self.cfg.update_threads
+            )
             records = env.pop_finished_rollouts()
             if self.fidelity is not None:
                 self.fidelity.annotate(records, self.buffer.fidelity_needed)
@@ -184,7 +204,10 @@ class Refiner:
         if self.average is not None:
             self.average.update(self.algs["forward"].get_policy())
         self.iteration += 1
-        if self.buffer.cfg.kinematic_updates == "init_target" and self.iteration % self.cfg.target_refresh_iterations == 0:
+        if (
+            self.buffer.cfg.kinematic_updates == "init_target"
+            and self.iteration % self.cfg.target_refresh_iterations == 0
+        ):
             self.refresh_reference()
         evaluated = bool(self.cfg.eval_interval_iterations) and self.iteration % self.cfg.eval_interval_iterations == 0
         if evaluated:
@@ -196,22 +219,30 @@ class Refiner:
                     self._consider_snapshot(self.last_eval_average, averaged=True)
         dt = time.perf_counter() - t0
         self.elapsed_s += dt
-        stats.update({
-            "samples": self.samples, "elapsed_s": self.elapsed_s,
-            "samples_per_s": len(self.directions) * self.cfg.num_envs * self.cfg.num_steps_per_env / max(dt, 1e-9),
-            "mean_rollout_len": float(np.mean(lengths)) if lengths else float("nan"),
-            "coverage": self.buffer.coverage(), "eval_sr_f": self.last_eval.get("SR-F", float("nan")),
-            "eval_sr_b": self.last_eval.get("SR-B", float("nan")),
-            "eval_avg_sr_f": self.last_eval_average.get("SR-F", float("nan")), "eta_s": self._eta(), "evaluated": int(evaluated),
-            "eval_last_frame": self.last_eval.get("last_frame", -1), "eval_failed_by": self.last_eval.get("failed_by", ""),
-        })
+        stats.update(
+            {
+                "samples": self.samples,
+                "elapsed_s": self.elapsed_s,
+                "samples_per_s": len(self.directions) * self.cfg.num_envs * self.cfg.num_steps_per_env / max(dt, 1e-9),
+                "mean_rollout_len": float(np.mean(lengths)) if lengths else float("nan"),
+                "coverage": self.buffer.coverage(),
+                "eval_sr_f": self.last_eval.get("SR-F", float("nan")),
+                "eval_sr_b": self.last_eval.get("SR-B", float("nan")),
+                "eval_avg_sr_f": self.last_eval_average.get("SR-F", float("nan")),
+                "eta_s": self._eta(),
+                "evaluated": int(evaluated),
+                "eval_last_frame": self.last_eval.get("last_frame", -1),
+                "eval_failed_by": self.last_eval.get("failed_by", ""),
+            }
+        )
         self.curves.add(stats)
         return stats
 
     def collection_schedule(self) -> list[str]:
         """The directions this iteration collects for, one entry per collection (``schedule.py``)."""
-        return collection_schedule(self.cfg, self.directions, direction_failure(self.buffer, self.directions),
-                                   self.samples_by_direction)
+        return collection_schedule(
+            self.cfg, self.directions, direction_failure(self.buffer, self.directions), self.samples_by_direction
+        )
 
     def _eta(self) -> float:
         c = self.cfg
@@ -302,8 +333,9 @@ class Refiner:
             self.buffer.load_state_dict(backup)
             raise InputError("buffer state", f"does not fit this tracker's buffer: {exc}") from None
         after = self.buffer.target_overlay()
-        if (before is None) != (after is None) or (after is not None and not all(
-                np.array_equal(x, y) for x, y in zip(before, after))):
+        if (before is None) != (after is None) or (
+            after is not None and not all(np.array_equal(x, y) for x, y in zip(before, after))
+        ):
             self._target_version = -1  # other targets than the ones tracked: rebuild at the next refresh
 
     # ------------------------------------------------------------------ output
@@ -320,9 +352,14 @@ class Refiner:
         valid = np.zeros(self.seq.num_frames, bool)
         valid[np.asarray(frames, np.int64)] = True
         rates = success_rates(valid, self.seq.fps)
-        return {"SR-B": float(rates["SR-B"]), "SR-F": float(rates["SR-F"]), "frames": int(len(frames)),
-                "terminated": bool(terminated), "last_frame": int(frames[-1]),
-                "failed_by": ",".join(env.last_eval_failure)}
+        return {
+            "SR-B": float(rates["SR-B"]),
+            "SR-F": float(rates["SR-F"]),
+            "frames": int(len(frames)),
+            "terminated": bool(terminated),
+            "last_frame": int(frames[-1]),
+            "failed_by": ",".join(env.last_eval_failure),
+        }
 
     def _consider_snapshot(self, evaluation: dict, averaged: bool = False) -> None:
         """Keep the forward actor (as loaded now; ``averaged``: the averaged weights) if this evaluation of it
@@ -331,9 +368,12 @@ class Refiner:
             return
         if self.best is None or self.best.not_better_than(evaluation):
             improved = self.best is None or (float(evaluation["SR-F"]), int(evaluation["frames"])) > (
-                self.best.sr_f, self.best.frames)
-            self.best = take_snapshot(self.algs["forward"], self.iteration, self.samples, evaluation, self.reference,
-                                      averaged)
+                self.best.sr_f,
+                self.best.frames,
+            )
+            self.best = take_snapshot(
+                self.algs["forward"], self.iteration, self.samples, evaluation, self.reference, averaged
+            )
             self.best_revision += int(improved)
 
     def refine_sequence(self) -> tuple[HOISequence, dict]:
@@ -356,11 +396,19 @@ class Refiner:
             same = np.array_equal(snap.reference_qpos, current.qpos)
             try:
                 if not same:
-                    self.set_reference(Reference.from_qpos(self.hoi_model, snap.reference_qpos, snap.reference_qvel,
-                                                           self.seq.fps, self.base_reference.grip))
+                    self.set_reference(
+                        Reference.from_qpos(
+                            self.hoi_model,
+                            snap.reference_qpos,
+                            snap.reference_qvel,
+                            self.seq.fps,
+                            self.base_reference.grip,
+                        )
+                    )
                 with weights_loaded(self.algs["forward"].get_policy(), snap.actor_state):
-                    candidates.append((snap.name,
-                                       *assemble_refined(self, env, deterministic_policy(self.algs["forward"]))))
+                    candidates.append(
+                        (snap.name, *assemble_refined(self, env, deterministic_policy(self.algs["forward"])))
+                    )
             finally:
                 if not same:
                     self.set_reference(current)
@@ -375,15 +423,26 @@ class Refiner:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         state = {
-            "format": CHECKPOINT_FORMAT, "sequence": self.seq.name, "num_frames": self.seq.num_frames,
-            "config": dataclasses.asdict(self.cfg), "env_config": dataclasses.asdict(self.env_cfg),
-            "directions": self.directions, "iteration": self.iteration, "samples": self.samples,
-            "elapsed_s": self.elapsed_s, "seed": self.seed, "samples_by_direction": dict(self.samples_by_direction),
+            "format": CHECKPOINT_FORMAT,
+            "sequence": self.seq.name,
+            "num_frames": self.seq.num_frames,
+            "config": dataclasses.asdict(self.cfg),
+            "env_config": dataclasses.asdict(self.env_cfg),
+            "directions": self.directions,
+            "iteration": self.iteration,
+            "samples": self.samples,
+            "elapsed_s": self.elapsed_s,
+            "seed": self.seed,
+            "samples_by_direction": dict(self.samples_by_direction),
             "policies": {n: self._alg_by_name(n).save() for n in self._policy_names()},
-            "buffer": self.buffer.state_dict(), "torch_rng": self._torch_rng,
+            "buffer": self.buffer.state_dict(),
+            "torch_rng": self._torch_rng,
             "env_rng": {d: env.rng.bit_generator.state for d, env in self.envs.items()},
-            "reference_qpos": self.reference.qpos, "reference_qvel": self.reference.qvel,
-            "curves": self.curves.rows, "last_eval": self.last_eval, "last_eval_average": self.last_eval_average,
+            "reference_qpos": self.reference.qpos,
+            "reference_qvel": self.reference.qvel,
+            "curves": self.curves.rows,
+            "last_eval": self.last_eval,
+            "last_eval_average": self.last_eval_average,
             "average": None if self.average is None else self.average.state,
             "best": None if self.best is None else self.best.to_dict(),
         }
@@ -404,7 +463,9 @@ class Refiner:
             raise InputError(path, f"not a {CHECKPOINT_FORMAT} checkpoint")
         policies = state["policies"]
         for name in self._policy_names():
-            src = policies.get(name) or policies.get("forward") or policies.get("shared") or next(iter(policies.values()))
+            src = (
+                policies.get(name) or policies.get("forward") or policies.get("shared") or next(iter(policies.values()))
+            )
             load_cfg = {"actor": True, "critic": True, "optimizer": not weights_only}
             try:
                 self._alg_by_name(name).load(src, load_cfg, strict=True)
@@ -429,8 +490,15 @@ class Refiner:
             self.average.state = {k: v.clone() for k, v in state["average"].items()}
         self.best = PolicySnapshot.from_dict(state.get("best"))
         if not np.array_equal(state["reference_qpos"], self.reference.qpos):
-            self.set_reference(Reference.from_qpos(self.hoi_model, state["reference_qpos"],
-                                                   state["reference_qvel"], self.seq.fps, self.base_reference.grip))
+            self.set_reference(
+                Reference.from_qpos(
+                    self.hoi_model,
+                    state["reference_qpos"],
+                    state["reference_qvel"],
+                    self.seq.fps,
+                    self.base_reference.grip,
+                )
+            )
         for d, env in self.envs.items():
             env.rng.bit_generator.state = state["env_rng"][d]
         self._reset_all_worlds()

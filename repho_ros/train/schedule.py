@@ -21,8 +21,9 @@ def direction_failure(buffer, directions: tuple[str, ...]) -> dict[str, float]:
     return {d: 1.0 - float(np.mean(np.clip(buffer.rho[d][buffer.start_frames(d)], 0.0, 1.0))) for d in directions}
 
 
-def collection_schedule(cfg, directions: tuple[str, ...], failure: dict[str, float],
-                        samples_by_direction: dict[str, int]) -> list[str]:
+def collection_schedule(
+    cfg, directions: tuple[str, ...], failure: dict[str, float], samples_by_direction: dict[str, int]
+) -> list[str]:
     """The directions of this iteration's ``len(directions)`` collections, in order.
 
     Args:

@@ -76,13 +76,22 @@ def weights_loaded(module: torch.nn.Module, state: dict):
         module.load_state_dict(own)
 
 
-def take_snapshot(alg, iteration: int, samples: int, evaluation: dict, reference, averaged: bool = False
-                  ) -> PolicySnapshot:
+def take_snapshot(
+    alg, iteration: int, samples: int, evaluation: dict, reference, averaged: bool = False
+) -> PolicySnapshot:
     """Snapshot ``alg``'s actor (as loaded now) after an evaluation ``{"SR-F", "frames"}`` of the forward
     ``reference``."""
     state = clone_state(alg.get_policy())
-    return PolicySnapshot(int(iteration), int(samples), float(evaluation["SR-F"]), int(evaluation["frames"]), state,
-                          reference.qpos.copy(), reference.qvel.copy(), bool(averaged))
+    return PolicySnapshot(
+        int(iteration),
+        int(samples),
+        float(evaluation["SR-F"]),
+        int(evaluation["frames"]),
+        state,
+        reference.qpos.copy(),
+        reference.qvel.copy(),
+        bool(averaged),
+    )
 
 
 class ActorAverage:
