@@ -1,12 +1,13 @@
 # Two commands for a fresh machine (see README):
 #   make demo   set everything up, then run the main job on the bundled default
 #   make test   set everything up, then run the test suite
+# make lint: ruff check and ruff format --check (make test runs it first).
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell cat requirements.txt constraints.txt setup.py | cksum | cut -d' ' -f1)
 PYTEST_WORKERS ?= 2
 
-.PHONY: setup demo test bench bags clean
+.PHONY: setup demo lint test bench bags clean
 
 $(STAMP): requirements.txt constraints.txt setup.py
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -21,7 +22,11 @@ setup: $(STAMP)
 demo: setup
 	$(VENV)/bin/repho demo
 
-test: setup
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+test: lint
 	$(PY) -m pytest -q -n $(PYTEST_WORKERS) test
 
 bags: setup

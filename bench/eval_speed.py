@@ -87,7 +87,8 @@ def main() -> None:
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(
         f"frames={args.frames} body_points={cfg.body_points} object_points={cfg.object_points} "
-        f"chamfer_queries={cfg.chamfer_queries} threads={cfg.num_threads} cpus={os.cpu_count()} load1={os.getloadavg()[0]:.2f}"
+        f"chamfer_queries={cfg.chamfer_queries} threads={cfg.num_threads} cpus={os.cpu_count()} "
+        f"load1={os.getloadavg()[0]:.2f}"
     )
     print(f"cold (SDF built): {cold:.2f} s   warm (SDF cached): {warm:.2f} s   peak RSS: {rss_mb:.0f} MB")
     print("target: <= 10 s, < 2048 MB -> " + ("OK" if cold <= 10.0 and rss_mb < 2048 else "MISSED"))

@@ -67,7 +67,8 @@ def main() -> int:
             ratio = termination.interaction_ratio(s.d, env._r_d[[row]], min_sq, floor)[0]
             body = np.linalg.norm(s.body_pos[0, key] - ref.body_pos[row, key], axis=-1).mean()
             print(
-                f"f{row:3d} ratio {ratio:4.2f} body {body:.3f} m obj {np.linalg.norm(s.obj_pos[0] - ref.obj_pos[row]):.3f} m"
+                f"f{row:3d} ratio {ratio:4.2f} body {body:.3f} m "
+                f"obj {np.linalg.norm(s.obj_pos[0] - ref.obj_pos[row]):.3f} m"
                 f" | pelvis z {s.body_pos[0, 0, 2]:.2f}/{ref.body_pos[row, 0, 2]:.2f} obj z {s.obj_pos[0, 2]:.2f}/"
                 f"{ref.obj_pos[row, 2]:.2f} | hands {np.round(s.hand_dist[0], 3)}/{np.round(ref.hand_dist[row], 3)} m"
                 f" c {s.c[0].astype(int)}/{ref.c[row].astype(int)} lost {env._lost[0]}"

@@ -5,7 +5,8 @@
 
 Runs ``repho refine`` (one process, both directions) and ``repho_graph`` (publisher, forward and
 backward tracker processes, buffer node, recorder) on the same sequence with the same total sample
-budget (both with repho_graph's thread settings unless ``--user-env``), and prints both wall times (process start to exit) and the graph's overhead
+budget (both with repho_graph's thread settings unless ``--user-env``), and prints both wall times (process start to
+exit) and the graph's overhead
 ``wall_graph / wall_refine - 1`` (target < 5 %). ``--mode forward`` compares the forward-only run
 (``repho refine --ablation adaptive_updates`` vs ``repho_graph --no-backward``).
 """

@@ -208,7 +208,8 @@ def main(argv=None) -> int:
             print(f"| {name} | {mass} | {force:.0f} | {100 * paddles(force, mass, cone, imp, ns):.2f} |", flush=True)
     print(f"\n## 2. humanoid ({args.preset} preset): lift_box GT frames 45-170, pelvis welded to the reference\n")
     print(
-        "| case | object error cm, frame 80 | frame 110 | max wrist offset cm (to 110) | hand normal force N (gripping, to 80) |\n"
+        "| case | object error cm, frame 80 | frame 110 | max wrist offset cm (to 110) "
+        "| hand normal force N (gripping, to 80) |\n"
         "|---|---|---|---|---|"
     )
     for label, squeeze, grip, thumbs, noslip, mass in CARRY_CASES:

@@ -48,7 +48,7 @@ def main() -> int:
                 refiner.load_state(args.out, weights_only=True)
             last = [0.0]
 
-            def progress(stats, tag=f"{kind}:{seed} r{rnd}"):
+            def progress(stats, tag=f"{kind}:{seed} r{rnd}", last=last):
                 if stats["evaluated"] or time.perf_counter() - last[0] > 30:
                     last[0] = time.perf_counter()
                     print(f"[{tag}] " + format_progress(stats), flush=True)

@@ -20,11 +20,11 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from refine_common import (
+from refine_common import (  # noqa: E402
     add_run_arguments,
     best_eval_sr_f,
     bundled_clip,
-    metric_table,  # noqa: E402
+    metric_table,
     samples_to_reach,
     timed_refine,
 )
@@ -67,7 +67,8 @@ def main() -> int:
     for row, (refiner, result, wall) in runs.items():
         need = samples_to_reach(refiner.curves.rows, base) if base > 0 else 0
         print(
-            f"| {row} | {result['SR-B']:.0f} | {result['SR-F']:.2f} | {best_eval_sr_f(refiner.curves.rows):.2f} | {refiner.samples} | "
+            f"| {row} | {result['SR-B']:.0f} | {result['SR-F']:.2f} | {best_eval_sr_f(refiner.curves.rows):.2f} "
+            f"| {refiner.samples} | "
             f"{wall / 60:.1f} | {'never' if need is None else need} |"
         )
     table, _ = metric_table(gt, {"noisy input": noisy, **outputs})

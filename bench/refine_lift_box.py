@@ -18,11 +18,11 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from refine_common import (
+from refine_common import (  # noqa: E402
     HIGHER_IS_BETTER,
     IMPROVE_KEYS,
     add_run_arguments,
-    bundled_clip,  # noqa: E402
+    bundled_clip,
     metric_table,
     timed_refine,
 )

@@ -13,7 +13,7 @@ actor) first reached each SR-F level, the best evaluation and the output SR-F, a
 A variant's overrides are ``KEY=VALUE`` items separated by ``;`` (VALUE is YAML), applied to ``--preset``.
 CPU seconds are the training process's own (``time.process_time``): less moved by other load on the
 machine than wall time, so variants run side by side can be compared by them too.
-"""
+"""  # noqa: E501 - the example is a command line to copy whole
 
 from __future__ import annotations
 
@@ -40,7 +40,6 @@ def parse_variant(text: str) -> tuple[str, list[str]]:
 def run_variant(job: dict) -> dict:
     """Train one variant to the sample budget; returns its curve rows and result (runs in a subprocess)."""
     import torch
-
     from refine_common import bundled_clip, eval_values
     from train_throughput import parse_overrides
 
@@ -97,7 +96,6 @@ def plot(results: list[dict], path: str, title: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
     from refine_common import eval_values
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))

@@ -194,8 +194,8 @@ def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
             state = "done" if proc.returncode == 0 else f"FAILED (exit {proc.returncode}, see log.txt)"
             print(
                 f"cell {c[0]} / {clip_name(c[1], c[2])} / seed {c[3]}: {state} after {walls[-1] / 60:.1f} min | "
-                f"{finished} finished, {left} left | ETA {eta / 60:.0f} min | {(time.perf_counter() - t0) / 60:.1f} min "
-                "so far",
+                f"{finished} finished, {left} left | ETA {eta / 60:.0f} min | "
+                f"{(time.perf_counter() - t0) / 60:.1f} min so far",
                 flush=True,
             )
 

@@ -158,7 +158,8 @@ def main() -> int:
     print(f"training loop:     {max(train_rates):8.0f} samples/s, best block ({samples / wall:.0f} overall)")
     ratio = float(np.median(ratios))
     print(
-        f"training / environment: {ratio:.2f} median of {args.blocks} blocks (best blocks {max(train_rates) / max(env_rates):.2f};"
+        f"training / environment: {ratio:.2f} median of {args.blocks} blocks "
+        f"(best blocks {max(train_rates) / max(env_rates):.2f};"
         f" target >= 0.6: {'met' if ratio >= 0.6 else 'NOT met'})"
     )
     return 0

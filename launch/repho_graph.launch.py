@@ -12,10 +12,11 @@ import os
 from types import SimpleNamespace
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+
+from launch import LaunchDescription
 
 PACKAGE = "repho_ros"
 #: Same as repho_graph: the trackers take one core each, so BLAS/OpenMP pools must not spin.

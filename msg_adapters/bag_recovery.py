@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import os
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 from mcap.records import Channel, Header, Message, Schema
 from mcap.stream_reader import StreamReader

@@ -17,21 +17,22 @@ from __future__ import annotations
 import os
 import struct
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Iterator
+from typing import IO
 
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from repho_ros.data.sequence import HOISequence
-from repho_ros.errors import InputError
-from repho_ros.fileio import atomic_write
 from msg_adapters import schemas
 from msg_adapters.stream import SequenceAssembler, SequenceEncoder
 from msg_adapters.topics import FRAMES, LATCHED, SEQUENCE_TOPICS, split_topic
+from repho_ros.data.sequence import HOISequence
+from repho_ros.errors import InputError
+from repho_ros.fileio import atomic_write
 
 #: rmw's "infinite" duration as rosbag2 writes it.
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
@@ -245,7 +246,8 @@ def read_messages(path: str | os.PathLike, topics: list[str] | None = None) -> I
     """All messages (log-time order) of an MCAP file, raw; raises :class:`InputError` on a bad file.
 
     A crashed recording's ``.part`` (unfinished: :func:`is_complete` False) is read up to its last
-    complete chunk (:func:`msg_adapters.bag_recovery.salvage_records`); any other unfinished file is an error that points to
+    complete chunk (:func:`msg_adapters.bag_recovery.salvage_records`); any other unfinished file is an error that
+    points to
     ``repho bag recover``.
     """
     path = Path(path)

@@ -5,7 +5,8 @@
   ``layout.dim[0].label`` is ``repho-records-1`` (``size`` = byte count). Arrays: the
   :func:`repho_ros.buffer.records.pack_records` keys (``direction``, ``start_frame``, ``terminated``,
   ``lengths``, ``frames``, ``qpos``, ``qvel``, ``reward``), ``meta/sender`` (direction),
-  ``meta/iteration``, and the start-sampling progress of the directions the sender trains (``<d>/queue``, ``<d>/progress``,
+  ``meta/iteration``, and the start-sampling progress of the directions the sender trains (``<d>/queue``,
+  ``<d>/progress``,
   ``<d>/start_counts``, as in :meth:`AdaptiveBuffer.state_dict`), which only the sender advances.
 - ``/repho/buffer/updates`` (buffer -> trackers, latched, after every report): the same npz
   encoding, label ``repho-buffer-state-1``: :meth:`AdaptiveBuffer.state_dict` plus ``meta/version``

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from msg_adapters.human import header, pose_dict
 from repho_ros.body.skeleton import PARENTS
 from repho_ros.data.rotations import matrix_to_quat
-from msg_adapters.human import header, pose_dict
 
 LINE_LIST, SPHERE_LIST, TRIANGLE_LIST = 5, 7, 11
 COLORS = {"kinematic": (0.2, 0.4, 1.0, 1.0), "refined": (0.1, 0.8, 0.2, 1.0), "ground_truth": (0.6, 0.6, 0.6, 1.0)}

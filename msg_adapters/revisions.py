@@ -27,9 +27,9 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from repho_ros.errors import InputError
 from msg_adapters import schemas
 from msg_adapters.topics import FRAMES, SEQUENCE_TOPICS, split_topic, topic
+from repho_ros.errors import InputError
 
 _FRAME_SUBS = tuple(sub for sub, (_, kind) in SEQUENCE_TOPICS.items() if kind == FRAMES)
 

@@ -26,11 +26,11 @@ from typing import Any
 import numpy as np
 import trimesh
 
+from msg_adapters.human import header, pose_arrays, pose_dict
 from repho_ros.body.skeleton import LEFT_HAND, RIGHT_HAND, Skeleton
 from repho_ros.data.rotations import matrix_to_quat, quat_to_matrix
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
-from msg_adapters.human import header, pose_arrays, pose_dict
 
 INFO_FORMAT = "repho-sequence-info-1"
 END_FORMAT = "repho-end-1"

@@ -19,8 +19,9 @@ import json
 import os
 import re
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from repho_ros.errors import InputError
 
@@ -72,7 +73,7 @@ def full_type(type_name: str) -> str:
     return f"{pkg}/msg/{name}"
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _msg_file(pkg: str, name: str) -> Path:
     for share in share_dirs():
         path = share / pkg / "msg" / f"{name}.msg"
@@ -107,7 +108,7 @@ def _dependencies(pkg: str, text: str) -> list[str]:
     return out
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def message_definition(type_name: str) -> str:
     """The rosbag2-style concatenated definition of ``type_name`` (``pkg/msg/Type``)."""
     pkg, name = split_type(type_name)
@@ -130,7 +131,7 @@ def message_definition(type_name: str) -> str:
     return text + "".join(f"\n{_SEPARATOR}\nMSG: {dep}\n{dtext}" for dep, dtext in order)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def type_hash(type_name: str) -> str:
     """The ROS 2 type hash (``RIHS01_<hex>``) from the package's ``<Type>.json``, or "" if absent."""
     pkg, name = split_type(type_name)
@@ -147,7 +148,7 @@ def type_hash(type_name: str) -> str:
     return ""
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def encoder(type_name: str) -> Callable[[Any], bytes]:
     """CDR encoder ``fn(msg) -> bytes`` for nested dicts / attribute objects of ``type_name``."""
     from mcap_ros2._dynamic import serialize_dynamic
@@ -156,7 +157,7 @@ def encoder(type_name: str) -> Callable[[Any], bytes]:
     return serialize_dynamic(name, message_definition(name))[name]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def decoder(type_name: str) -> Callable[[bytes], Any]:
     """CDR decoder ``fn(bytes) -> message`` (attribute access, field names as in the .msg)."""
     from mcap_ros2._dynamic import generate_dynamic

@@ -14,12 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from msg_adapters import human, markers, scene, schemas
+from msg_adapters.topics import REQUIRED_SUBTOPICS, SEQUENCE_TOPICS, split_topic, topic
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.rotations import matrix_to_quat
 from repho_ros.data.sequence import HOISequence, HumanMotion, ObjectMotion
 from repho_ros.errors import InputError
-from msg_adapters import human, markers, scene, schemas
-from msg_adapters.topics import REQUIRED_SUBTOPICS, SEQUENCE_TOPICS, split_topic, topic
 
 _FRAME_SUBS = ("human/joints", "human/joint_states", "object/pose", "frame_status", "markers")
 

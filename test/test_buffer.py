@@ -1,4 +1,7 @@
-"""The adaptive buffer: Traverse RSI, adaptive probabilities, start slots, persistence (targets: test_buffer_updates.py)."""
+"""The adaptive buffer: Traverse RSI, adaptive probabilities, start slots, persistence.
+
+The tracking targets are tested in test_buffer_updates.py.
+"""
 
 from __future__ import annotations
 

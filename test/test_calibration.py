@@ -9,7 +9,7 @@ fail the same check.
 """
 
 from dataclasses import asdict, replace
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +35,7 @@ WIDENED = {
 }
 
 
-@lru_cache(maxsize=None)
+@cache
 def gt(seed: int):
     return generate("lift_box", seed)
 

@@ -7,10 +7,9 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pytest
 
-from msg_adapters.bagfile import BagWriter, qos_profile_dict
 from msg_adapters import schemas
+from msg_adapters.bagfile import BagWriter, qos_profile_dict
 from msg_adapters.stream import SequenceEncoder
 from repho_ros.cli.main import main
 from test.fixtures import standing_box_sequence

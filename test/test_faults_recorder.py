@@ -10,11 +10,11 @@ import time
 
 from repho_ros.cli.main import main
 from test.test_ros_nodes import (
-    _stop_leftover_nodes,
+    _stop_leftover_nodes,  # noqa: F401 - autouse fixture, applies to this module's tests
     error_lines,
     log_text,
-    ros_node,
-    start_node,  # noqa: F401
+    ros_node,  # noqa: F401 - fixture, used by parameter name
+    start_node,
     stop,
     wait_until,
 )
@@ -56,7 +56,7 @@ def test_bad_recorder_and_publisher_parameters_are_one_line(tmp_path):
         ),
     ]
     procs = [start_node(module, module, params, tmp_path, f"c{i}") for i, (module, params, _) in enumerate(cases)]
-    for proc, (module, _, problem) in zip(procs, cases):
+    for proc, (_, _, problem) in zip(procs, cases):
         assert proc.wait(40) == 2, log_text(proc)
         text = log_text(proc)
         errors = error_lines(text)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial import cKDTree
 
 from repho_ros.data.rotations import axis_angle_to_matrix
 from repho_ros.errors import InputError
@@ -13,7 +14,6 @@ from repho_ros.metrics.alignment import PointStats, similarity_from_stats, umeya
 from repho_ros.metrics.chamfer import chamfer_cm, posed_chamfer_cm
 from repho_ros.metrics.geometry import body_points
 from repho_ros.metrics.sdf import ObjectSDF
-from scipy.spatial import cKDTree
 from test.fixtures import standing_box_sequence
 
 CFG = MetricsConfig()

@@ -31,7 +31,7 @@ def test_node_yaml_equals_dataclass_defaults(node):
     data = yaml.safe_load(path.read_text())
     assert list(data) == [f"/{node}"]
     assert data[f"/{node}"]["ros__parameters"] == flatten(cls())
-    assert path.read_text() == node_yaml(node, cls), f"regenerate with repho_ros.nodes.configs.write_node_yamls"
+    assert path.read_text() == node_yaml(node, cls), "regenerate with repho_ros.nodes.configs.write_node_yamls"
 
 
 def test_graph_yaml_sets_only_known_parameters():

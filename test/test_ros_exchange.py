@@ -49,7 +49,7 @@ def test_forward_and_backward_trackers_share_the_buffer_node(tmp_path):
         for d in ("forward", "backward")
     }
     try:
-        for d, proc in trackers.items():
+        for proc in trackers.values():
             assert wait_exit(proc, 120, dict(trackers, buffer=buf)) == 0, log_text(proc)
     finally:
         assert stop(buf) == 0, log_text(buf)
@@ -98,7 +98,7 @@ def test_full_method_on_the_cpu_preset_shares_updated_frames_between_trackers(tm
         for d in ("forward", "backward")
     }
     try:
-        for d, proc in trackers.items():
+        for proc in trackers.values():
             assert wait_exit(proc, 420, dict(trackers, buffer=buf)) == 0, log_text(proc)
     finally:
         assert stop(buf) == 0, log_text(buf)

@@ -14,9 +14,9 @@ from repho_ros.data.io_repho import save_sequence
 from test.fixtures import standing_box_sequence
 from test.test_ros_exchange import NUM_FRAMES, TRACKER, buffer_traffic
 from test.test_ros_nodes import (
-    _stop_leftover_nodes,
+    _stop_leftover_nodes,  # noqa: F401 - autouse fixture, applies to this module's tests
     assert_both_readers_open,
-    log_text,  # noqa: F401
+    log_text,
     start_node,
     stop,
     wait_exit,

@@ -310,9 +310,9 @@ def test_publisher_replays_a_bag_in_real_time(tmp_path):
 
 
 def test_publisher_loop_restarts_with_new_stamps(tmp_path):
+    from msg_adapters.bagfile import read_messages
     from msg_adapters.scene import end_from_msg, info_from_msg
     from msg_adapters.schemas import decode
-    from msg_adapters.bagfile import read_messages
 
     src = save_sequence(standing_box_sequence(4), tmp_path / "short.npz")
     out = tmp_path / "loop.mcap"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 import torch
 
 from repho_ros.sim import EnvConfig, Reference, SimConfig, TrackingEnv, build_model_for

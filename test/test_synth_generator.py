@@ -4,7 +4,7 @@ Each invariant is measured here from the posed body surface points and the objec
 (cross-checked once against trimesh's mesh query), not taken from the generator's own report.
 """
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -22,7 +22,7 @@ KINDS = ("lift_box", "carry_box", "push_box", "sit_stool", "turn_ball")
 FEET = ((7, 10), (8, 11))
 
 
-@lru_cache(maxsize=None)
+@cache
 def seq_of(kind: str, seed: int):
     return generate(kind, seed)
 

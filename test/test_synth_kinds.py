@@ -6,7 +6,7 @@ The first five kinds are checked in depth by test_synth_generator.py on seeds 1 
 kind is measured on seed 0 too, and each newer kind on seeds 0, 1 and 2.
 """
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -30,12 +30,12 @@ def seeds_of(kind):
     return (0,) if kind in BASE_KINDS else (0, 1, 2)
 
 
-@lru_cache(maxsize=None)
+@cache
 def seq_of(kind: str, seed: int):
     return generate(kind, seed)
 
 
-@lru_cache(maxsize=None)
+@cache
 def posed(kind: str, seed: int):
     """Body surface points (T, P, 3) and their signed distance to the object (T, P)."""
     seq = seq_of(kind, seed)

@@ -1,7 +1,7 @@
 """VisTracker-like noise model: determinism, zero noise, and what each effect changes."""
 
 from dataclasses import replace
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -15,7 +15,7 @@ from repho_ros.synth.contacts import hand_object_distance
 from repho_ros.synth.noise import outward_normal
 
 
-@lru_cache(maxsize=None)
+@cache
 def gt():
     return generate("lift_box", 1)
 

@@ -79,8 +79,8 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
         "resumed": bool, "metrics": sequence totals or None, "metrics_error": one line or None}``.
     """
     from repho_ros.batch.summary import sequence_totals
-    from repho_ros.errors import RephoError
     from repho_ros.cli.refine import budget_overrides, refine_run
+    from repho_ros.errors import RephoError
     from repho_ros.metrics.report import write_atomic
     from repho_ros.train.config import load_refine_config
 

@@ -176,7 +176,7 @@ class Skeleton:
     parents: np.ndarray = field(default_factory=PARENTS.copy)
 
     @staticmethod
-    def mean_shape() -> "Skeleton":
+    def mean_shape() -> Skeleton:
         """The built-in SMPL-H mean-shape skeleton."""
         return Skeleton(_mean_offsets(), PELVIS_REST_M.copy())
 

@@ -3,7 +3,8 @@
 The tracked target of frame ``t`` is ``blend(original[t], overlay[t], weight[t])`` (``blend.py``):
 ``weight`` 0 is the original input frame, 1 a simulated state. Only :meth:`TrackingTargets.propose`
 changes it, and only with a contiguous segment of ONE rollout that ran to its end without a
-termination (a time-out or the clip end; ``AdaptiveBuffer.completed``), so every spliced frame is a state the simulator really
+termination (a time-out or the clip end; ``AdaptiveBuffer.completed``), so every spliced frame is a state the
+simulator really
 produced next to its neighbours. Backward rollouts report forward-time frames and velocities, so a
 segment the backward policy recovered becomes a forward target like any other.
 

@@ -203,7 +203,6 @@ def make_sample(kind: str, seed: int, seconds: float | None = None):
 
 def cmd_make_samples(args) -> int:
     from msg_adapters.bagfile import write_sequence_bag
-
     from repho_ros.fileio import check_writable
 
     out_dir = check_writable(Path(args.out), "--out", directory=True)

@@ -32,9 +32,8 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     from repho_ros.errors import RephoError
-    from repho_ros.nodes.graph_runner import main as graph_main
-
     from repho_ros.fileio import check_writable
+    from repho_ros.nodes.graph_runner import main as graph_main
 
     t0 = time.monotonic()
     out_dir = check_writable(Path(args.out_dir), "--out-dir", directory=True)

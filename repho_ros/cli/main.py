@@ -17,7 +17,7 @@ import sys
 for _var, _val in (("OPENBLAS_NUM_THREADS", "1"), ("MKL_NUM_THREADS", "1"), ("OMP_WAIT_POLICY", "PASSIVE")):
     os.environ.setdefault(_var, _val)
 
-from repho_ros.errors import RephoError
+from repho_ros.errors import RephoError  # noqa: E402 - after the thread settings above, on purpose
 
 #: Subcommand modules, in the order ``repho --help`` lists them.
 SUBCOMMANDS = ("synth", "eval", "refine", "batch", "bag", "demo", "render")

@@ -63,7 +63,8 @@ def format_progress(stats: dict) -> str:
     avg = stats.get("eval_avg_sr_f", float("nan"))
     avg_txt = f" avg {avg:.2f}" if avg == avg and stats.get("evaluated") else ""
     return (
-        f"it {stats['iteration']:5d} | {stats['samples'] / 1000:8.1f}k samples | {stats['samples_per_s']:6.0f} samples/s"
+        f"it {stats['iteration']:5d} | {stats['samples'] / 1000:8.1f}k samples "
+        f"| {stats['samples_per_s']:6.0f} samples/s"
         f" | ep len {stats['mean_rollout_len']:6.1f} | SR-F {'  -  ' if srf != srf else f'{srf:.2f}'}{end}{avg_txt}"
         f" | updated {100 * stats['coverage']:3.0f}% | ETA {eta_txt}"
     )

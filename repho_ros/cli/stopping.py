@@ -49,7 +49,7 @@ class StopSignals:
             f"(send it again to stop at once)"
         )
 
-    def __enter__(self) -> "StopSignals":
+    def __enter__(self) -> StopSignals:
         if threading.current_thread() is threading.main_thread():
             self._old = {s: signal.signal(s, self._handle) for s in _SIGNALS}
         return self

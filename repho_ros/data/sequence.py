@@ -94,7 +94,7 @@ class HOISequence:
     def num_frames(self) -> int:
         return int(self.frame_times_s.shape[0])
 
-    def validate(self, source: str = "<memory>") -> "HOISequence":
+    def validate(self, source: str = "<memory>") -> HOISequence:
         """The one check every sequence passes, whatever its source (loaders, bags, the publisher).
 
         Shapes; finite values; at least 2 frames; fps > 0; frame times strictly increasing; object
@@ -147,7 +147,7 @@ class HOISequence:
             )
         return self
 
-    def slice(self, start: int, stop: int) -> "HOISequence":
+    def slice(self, start: int, stop: int) -> HOISequence:
         """Frames [start, stop) as a new sequence (arrays copied)."""
         sl = slice(start, stop)
         return replace(
@@ -158,7 +158,7 @@ class HOISequence:
             obj=replace(self.obj, rot=self.obj.rot[sl].copy(), trans_m=self.obj.trans_m[sl].copy()),
         )
 
-    def copy(self) -> "HOISequence":
+    def copy(self) -> HOISequence:
         """A deep copy of the per-frame arrays (the mesh is shared)."""
         out = self.slice(0, self.num_frames)
         out.human.betas = self.human.betas.copy()

@@ -12,9 +12,9 @@ from repho_ros.data.io_repho import FORMAT_TAG, load_sequence
 from repho_ros.data.sequence import WORLD_CONVENTION, HOISequence
 from repho_ros.errors import InputError
 from repho_ros.formats.behave import OBJECT_FILE, SMPL_FILE, is_behave_dir, load_npz, read_behave
+from repho_ros.formats.checks import warn
 from repho_ros.formats.transform import transform_sequence
 from repho_ros.formats.vistracker import read_vistracker
-from repho_ros.formats.checks import warn
 from repho_ros.formats.world_frame import WorldFrameConfig, estimate_world_frame
 from repho_ros.formats.world_override import WorldOverride
 

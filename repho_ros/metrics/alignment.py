@@ -33,7 +33,7 @@ class PointStats:
     sxx: np.ndarray
 
     @staticmethod
-    def of(x: np.ndarray, y: np.ndarray) -> "PointStats":
+    def of(x: np.ndarray, y: np.ndarray) -> PointStats:
         """Statistics of pairs x, y: (T, N, 3) each."""
         return PointStats(
             np.full(x.shape[0], float(x.shape[1])),
@@ -43,16 +43,16 @@ class PointStats:
             np.square(x).sum(axis=(1, 2)),
         )
 
-    def __add__(self, other: "PointStats") -> "PointStats":
+    def __add__(self, other: PointStats) -> PointStats:
         return PointStats(
             self.n + other.n, self.sx + other.sx, self.sy + other.sy, self.syx + other.syx, self.sxx + other.sxx
         )
 
     @staticmethod
-    def concat(parts: list["PointStats"]) -> "PointStats":
+    def concat(parts: list[PointStats]) -> PointStats:
         return PointStats(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("n", "sx", "sy", "syx", "sxx")))
 
-    def window_sums(self, start: np.ndarray, stop: np.ndarray) -> "PointStats":
+    def window_sums(self, start: np.ndarray, stop: np.ndarray) -> PointStats:
         """Sums over frames [start[i], stop[i]) for each i."""
 
         def win(a):

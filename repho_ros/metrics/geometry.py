@@ -24,8 +24,8 @@ from repho_ros.metrics.config import MetricsConfig
 from repho_ros.metrics.sdf import ObjectSDF, mesh_key
 
 _CACHE_SIZE = 8
-_object_cache: dict[tuple, "ObjectModel"] = {}
-_body_cache: dict[tuple, "BodyPoints"] = {}
+_object_cache: dict[tuple, ObjectModel] = {}
+_body_cache: dict[tuple, BodyPoints] = {}
 
 
 class BodyPoints:

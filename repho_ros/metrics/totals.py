@@ -49,7 +49,7 @@ class MetricTotals:
     counted_run_frames: int = 0
     total_frames: int = 0
 
-    def __add__(self, other: "MetricTotals") -> "MetricTotals":
+    def __add__(self, other: MetricTotals) -> MetricTotals:
         return MetricTotals(
             {k: self.sums[k] + other.sums[k] for k in _MEAN_KEYS},
             {k: self.counts[k] + other.counts[k] for k in _MEAN_KEYS},

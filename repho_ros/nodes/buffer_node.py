@@ -3,7 +3,8 @@
 It owns one :class:`~repho_ros.buffer.adaptive.AdaptiveBuffer` (frame count from ``num_frames`` or
 the latched sequence info; settings = the ``buffer`` block that
 :func:`repho_ros.train.config.load_refine_config` gives for ``refine_preset`` + ``method``, the loader
-the trackers and the CLI use, so the graph's nodes agree), folds in the rollout reports the trackers send once per training
+the trackers and the CLI use, so the graph's nodes agree), folds in the rollout reports the trackers send once per
+training
 iteration (``/repho/buffer/reports``), and after each report publishes the buffer state
 (``/repho/buffer/updates``: statistics, updated kinematic frames as simulator states) and the
 start distributions (``/repho/buffer/probabilities``), both latched. Message layouts:
@@ -24,15 +25,15 @@ from pathlib import Path
 
 import numpy as np
 
+from msg_adapters import buffer as bufmsg
+from msg_adapters import schemas
+from msg_adapters.scene import info_from_msg
+from msg_adapters.topics import BUFFER_TOPICS, NS_BUFFER
 from repho_ros.buffer.adaptive import AdaptiveBuffer, BufferConfig
 from repho_ros.buffer.records import DIRECTIONS
 from repho_ros.errors import InputError
 from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, node_main
 from repho_ros.nodes.configs import BufferNodeConfig
-from msg_adapters import buffer as bufmsg
-from msg_adapters import schemas
-from msg_adapters.scene import info_from_msg
-from msg_adapters.topics import BUFFER_TOPICS, NS_BUFFER
 
 REPORTS, UPDATES, PROBS = f"{NS_BUFFER}/reports", f"{NS_BUFFER}/updates", f"{NS_BUFFER}/probabilities"
 

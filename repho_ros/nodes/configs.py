@@ -72,7 +72,9 @@ class BufferNodeConfig:
     refine_config: str = doc_field("", "refine YAML (default: the package's config/refine.yaml)")
     method: str = doc_field(
         "preset",
-        "method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); every node of a graph must use the same",
+        "method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; "
+        "repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); "
+        "every node of a graph must use the same",
     )
     state_in: str = doc_field("", "load the buffer state from this .npz at start (resume)")
     state_out: str = doc_field("", "save the buffer state to this .npz periodically and on exit; empty = do not save")
@@ -99,7 +101,9 @@ class TrackerNodeConfig:
     refine_config: str = doc_field("", "refine YAML (default: the package's config/refine.yaml)")
     method: str = doc_field(
         "preset",
-        "method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); every node of a graph must use the same",
+        "method: a Table 3 row (naive, adaptive, adaptive_updates, dual_init_only, dual_shared, full; "
+        "repho_ros/train/config.py ABLATIONS) or preset (the preset's own switches); "
+        "every node of a graph must use the same",
     )
     max_seconds: float = doc_field(-1.0, "training budget [s]; < 0 = the preset's")
     max_samples: int = doc_field(-1, "sample budget of this direction; < 0 = the preset's")

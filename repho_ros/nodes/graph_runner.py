@@ -109,7 +109,7 @@ def graph_method(args) -> tuple[str, str, str]:
         raise InputError(path, f"cannot read the graph parameters: {exc}") from None
     found = {}
     for key in ("/tracker_forward", "/**"):  # later wins: a graph-wide setting is the graph's
-        found.update(((data.get(key) or {}).get("ros__parameters") or {}))
+        found.update((data.get(key) or {}).get("ros__parameters") or {})
     default = TrackerNodeConfig()
     preset = getattr(args, "preset", None) or found.get("refine_preset", default.refine_preset)
     method = getattr(args, "method", None) or found.get("method", default.method)

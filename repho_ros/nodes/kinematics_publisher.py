@@ -19,13 +19,13 @@ import sys
 import time
 from pathlib import Path
 
+from msg_adapters.stream import SequenceEncoder
+from msg_adapters.topics import SEQUENCE_TOPICS, topic
 from repho_ros.config import CONFIG_DIR
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
-from repho_ros.nodes.common import RephoNode, declare_config, message_class, qos_for, node_main
+from repho_ros.nodes.common import RephoNode, declare_config, message_class, node_main, qos_for
 from repho_ros.nodes.configs import PublisherConfig
-from msg_adapters.stream import SequenceEncoder
-from msg_adapters.topics import SEQUENCE_TOPICS, topic
 
 #: The bundled sample bag the publisher replays by default.
 DEFAULT_SAMPLE_BAG = "lift_box.mcap"

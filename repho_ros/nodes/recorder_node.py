@@ -35,15 +35,15 @@ from pathlib import Path
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from repho_ros.errors import InputError
-from repho_ros.fileio import check_writable
-from repho_ros.nodes.common import RephoNode, declare_config, message_class, node_main
-from repho_ros.nodes.configs import RecorderConfig
 from msg_adapters.bagfile import BagWriter, qos_profile_dict
 from msg_adapters.revisions import RevisionCollector, keep_last_revision
 from msg_adapters.scene import end_from_msg
 from msg_adapters.schemas import decode
 from msg_adapters.topics import FRAMES, SEQUENCE_TOPICS, matches, split_topic
+from repho_ros.errors import InputError
+from repho_ros.fileio import check_writable
+from repho_ros.nodes.common import RephoNode, declare_config, message_class, node_main
+from repho_ros.nodes.configs import RecorderConfig
 
 
 def _qos_dict(profile) -> dict:

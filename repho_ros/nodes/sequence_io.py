@@ -10,15 +10,15 @@ and can do it again on request.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from rclpy.duration import Duration
 
+from msg_adapters.stream import SequenceAssembler, SequenceEncoder
+from msg_adapters.topics import REQUIRED_SUBTOPICS, SEQUENCE_TOPICS, topic
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
 from repho_ros.nodes.common import message_class, qos_for, reader_qos, wrong_type_publishers
-from msg_adapters.stream import SequenceAssembler, SequenceEncoder
-from msg_adapters.topics import REQUIRED_SUBTOPICS, SEQUENCE_TOPICS, topic
 
 
 class SequenceSubscriber:

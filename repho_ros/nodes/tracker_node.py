@@ -14,7 +14,8 @@ evaluation improved (``Refiner.best_revision``), at most once per ``live_period_
 sequence is published under ``output_namespace`` as a new revision (``revision`` in ``sequence_info``,
 ``frame_status`` and ``end_of_sequence``, ``final: false``; transient-local, so a late subscriber gets
 the latest). -> *refining* (forward only: the final refined sequence, ``final: true``) -> *done*
-(serves the ``~/republish`` ``std_srvs/Trigger`` service; exits if ``exit_when_done``). ``policy:=<checkpoint>`` skips training.
+(serves the ``~/republish`` ``std_srvs/Trigger`` service; exits if ``exit_when_done``). ``policy:=<checkpoint>``
+skips training.
 Progress goes to ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``, status
 ``repho/tracker/<direction>``) and to the log.
 
@@ -30,15 +31,15 @@ import time
 
 import numpy as np
 
+from msg_adapters import buffer as bufmsg
+from msg_adapters import schemas
+from msg_adapters.human import header
+from msg_adapters.topics import BUFFER_TOPICS, DIAGNOSTICS_TOPIC, NS_BUFFER, REPUBLISH_SERVICE
 from repho_ros.buffer.records import DIRECTIONS
 from repho_ros.errors import InputError
 from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, node_main
 from repho_ros.nodes.configs import TrackerNodeConfig, tracker_directions
 from repho_ros.nodes.sequence_io import SequencePublisher, SequenceSubscriber
-from msg_adapters import buffer as bufmsg
-from msg_adapters import schemas
-from msg_adapters.human import header
-from msg_adapters.topics import BUFFER_TOPICS, DIAGNOSTICS_TOPIC, NS_BUFFER, REPUBLISH_SERVICE
 
 REPORTS, UPDATES = f"{NS_BUFFER}/reports", f"{NS_BUFFER}/updates"
 _STAT_KEYS = (

@@ -9,7 +9,8 @@ reference pose); otherwise ``exp(action_scale * a_j)`` alone. The observation is
 ``termination.py``. The per-world work of a step (PD targets, sensing with the nearest-surface
 queries, rewards and terminations, observations) runs in compiled single-threaded kernels
 (``targets.py``, ``sensing.py``, ``outcome.py``, ``observations.py``); ``kernels=False`` runs the
-plain-numpy versions instead (same results up to rounding). A world whose simulation goes unstable (MuJoCo warning, non-finite or huge
+plain-numpy versions instead (same results up to rounding). A world whose simulation goes unstable (MuJoCo warning,
+non-finite or huge
 velocities) ends its episode as a failure and is reset alone; ``extras['log']['/sim/unstable_total']``
 counts them.
 
@@ -329,7 +330,7 @@ class TrackingEnv(VecEnv):
     def _outcome(self, s: Sensed, prev: Sensed, rows: np.ndarray):
         """Compiled rewards and terminations: ``(reward (N,), {term: mean}, {rule: fraction of worlds},
         failed (N,) bool)``; updates the contact-loss counters."""
-        n, r, p = self.num_envs, self._ref, self._outcome_params
+        n, p = self.num_envs, self._outcome_params
         terms, flags = np.empty((n, len(TERMS))), np.empty((n, len(termination.RULES)), bool)
         kp, kr, kv, kw = self._r_key
         outcome_kernel(

@@ -134,7 +134,8 @@ def surface_vector(pts, index, boxes, nodes, points_m, obj_pos, obj_rot, qx, qy,
     """Vector ``out`` (3,) [m, world frame] from query point (qx, qy, qz) [m] to its nearest object point.
 
     pts, index, boxes, nodes: :attr:`PointTree.arrays` of the tree over ``points_m`` (P, 3), the
-    object-frame points; obj_pos (3,) [m], obj_rot (3, 3) world from object. Same arithmetic as :meth:`SurfaceQuery.vectors`: the query is taken
+    object-frame points; obj_pos (3,) [m], obj_rot (3, 3) world from object. Same arithmetic as
+    :meth:`SurfaceQuery.vectors`: the query is taken
     into the object frame (``R^T (q - t)``), the difference to the nearest point back to the world.
     """
     ux, uy, uz = qx - obj_pos[0], qy - obj_pos[1], qz - obj_pos[2]

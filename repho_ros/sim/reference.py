@@ -86,7 +86,7 @@ class Reference:
         return int(self.frames.shape[0])
 
     @staticmethod
-    def from_sequence(seq, hoi) -> "Reference":
+    def from_sequence(seq, hoi) -> Reference:
         """Forward reference of a sequence (qvel by central differences at ``seq.fps``), after the object
         pose clean-up of :func:`repho_ros.sim.cleanup.clean_object_poses` and the grasp retargeting of
         :func:`repho_ros.sim.grasp.snap_hands_to_object` (SimConfig switches)."""
@@ -103,7 +103,7 @@ class Reference:
     @staticmethod
     def from_qpos(
         hoi, qpos: np.ndarray, qvel: np.ndarray | None, fps: float, grip: np.ndarray | None = None
-    ) -> "Reference":
+    ) -> Reference:
         """Forward reference from states (T, nq) and forward-time velocities (T, nv) (None: differences);
         ``grip`` (T, nu): PD-target offsets of the holding hands (None: zeros)."""
         qpos = np.array(qpos, dtype=np.float64)
@@ -150,7 +150,7 @@ class Reference:
             grip,
         )
 
-    def reversed(self) -> "Reference":
+    def reversed(self) -> Reference:
         """The time-reversed view: rows in reverse order, velocities negated, direction flipped."""
         kw = {}
         for f in fields(self):
@@ -163,7 +163,7 @@ class Reference:
         kw["direction"] = "backward" if self.direction == "forward" else "forward"
         return Reference(**kw)
 
-    def forward(self) -> "Reference":
+    def forward(self) -> Reference:
         """This reference in forward time order."""
         return self if self.direction == "forward" else self.reversed()
 
@@ -172,7 +172,7 @@ class Reference:
         frames = np.asarray(frames, np.int64)
         return frames if self.direction == "forward" else self.num_frames - 1 - frames
 
-    def with_states(self, hoi, rows: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> "Reference":
+    def with_states(self, hoi, rows: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> Reference:
         """A copy whose given rows are replaced by states (qpos, qvel in this reference's time direction)."""
         fwd = self.forward()
         q, v = fwd.qpos.copy(), fwd.qvel.copy()
@@ -182,7 +182,7 @@ class Reference:
         out = Reference.from_qpos(hoi, q, v, self.fps, fwd.grip)
         return out if self.direction == "forward" else out.reversed()
 
-    def copy(self) -> "Reference":
+    def copy(self) -> Reference:
         return replace(
             self,
             **{

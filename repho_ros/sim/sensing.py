@@ -43,7 +43,7 @@ class Sensed:
     force_sum_n: np.ndarray
     obj_on_floor: np.ndarray
 
-    def assign(self, ids: np.ndarray, other: "Sensed") -> None:
+    def assign(self, ids: np.ndarray, other: Sensed) -> None:
         """Overwrite worlds ``ids`` with ``other`` (whose rows are those worlds)."""
         for f in fields(self):
             getattr(self, f.name)[ids] = getattr(other, f.name)

@@ -65,7 +65,7 @@ def targets_kernel(actions, scale, rows, r_local, r_hinge, r_euler, axes, parity
                         )
             else:
                 m[:, :] = rot
-            i, k, l = axes[j, 0], axes[j, 1], axes[j, 2]
+            i, k, l = axes[j, 0], axes[j, 1], axes[j, 2]  # noqa: E741 - the Euler convention's axis indices i, k, l
             s = parity[j]
             ang = (
                 np.arctan2(-s * m[k, l], m[l, l]),

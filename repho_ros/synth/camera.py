@@ -23,7 +23,11 @@ class CameraConfig:
     target_height_m: float = doc_field(0.85, "height of the point the camera looks at [m]")
 
 
-def look_at(eye_m: np.ndarray, target_m: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+#: World up (+Z), the default ``up`` of :func:`look_at`.
+WORLD_UP = np.array([0.0, 0.0, 1.0])
+
+
+def look_at(eye_m: np.ndarray, target_m: np.ndarray, up: np.ndarray = WORLD_UP) -> np.ndarray:
     """``camera_from_world`` (4, 4) of an OpenCV camera at ``eye_m`` looking at ``target_m``."""
     z = np.asarray(target_m, float) - np.asarray(eye_m, float)
     z /= np.linalg.norm(z)

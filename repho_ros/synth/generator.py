@@ -1,7 +1,8 @@
 """Ground-truth human-object interactions made with the built-in body and procedural objects.
 
 ``generate(kind, seed)`` returns a clean :class:`~repho_ros.data.sequence.HOISequence` (30 fps,
-3-10 s, every frame valid) of one of the :data:`KINDS` (see :data:`KIND_DESCRIPTIONS`, docs/SYNTH.md). The seed picks the object (among the kind's), its scale, the person's
+3-10 s, every frame valid) of one of the :data:`KINDS` (see :data:`KIND_DESCRIPTIONS`, docs/SYNTH.md). The seed picks
+the object (among the kind's), its scale, the person's
 place and heading, and the timing; the same seed gives the same sequence. Poses come from the
 analytic IK of ``ik.py``; the construction guarantees (and the tests check) that hands touch the
 object within 1 cm while holding, planted feet do not slide, the object rests on the floor when not
@@ -29,8 +30,8 @@ from repho_ros.data.sequence import HOISequence, HumanMotion, ObjectMotion
 from repho_ros.errors import InputError
 from repho_ros.synth.camera import CameraConfig, make_camera
 from repho_ros.synth.invariants import badness, measure, passes
-from repho_ros.synth.kinds_body import sit, turn_ball
 from repho_ros.synth.kinds_ball import kick_ball, overhead_lift
+from repho_ros.synth.kinds_body import sit, turn_ball
 from repho_ros.synth.kinds_box import lift_or_carry, push
 from repho_ros.synth.kinds_drag import drag_long
 from repho_ros.synth.kinds_hold import squat_pickup, turn_hold

@@ -10,9 +10,9 @@ from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.rotations import axis_angle_to_matrix
 from repho_ros.synth.contacts import default_surface
 from repho_ros.synth.grasp import shoulder_offset, solve_grasp
+from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.posture import SHOULDER_HALF_WIDTH_M
 from repho_ros.synth.posture import local_coords as _local
-from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.scene import (
     ANKLE_BACK_M,
     STAND_PELVIS_Z,

@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from repho_ros.body.skeleton import LEFT_HAND, RIGHT_HAND, PARENTS, Skeleton
+from repho_ros.body.skeleton import LEFT_HAND, PARENTS, RIGHT_HAND, Skeleton
 from repho_ros.config import doc_field
 from repho_ros.data.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from repho_ros.data.sequence import HOISequence, hold_invalid_frames
@@ -98,7 +98,7 @@ class NoiseConfig:
     camera: CameraConfig = doc_field(CameraConfig, "camera drawn when the input has none")
 
     @staticmethod
-    def zero() -> "NoiseConfig":
+    def zero() -> NoiseConfig:
         """Every effect off."""
         return NoiseConfig(**{k: 0.0 for k in ZERO_FIELDS})
 

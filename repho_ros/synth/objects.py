@@ -14,7 +14,7 @@ Masses and densities are the simulator's business.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import trimesh
@@ -250,7 +250,7 @@ def _build(name: str, parts: list[Part]) -> Template:
     return Template(name, centred, trimesh.Trimesh(verts, mesh.faces, process=False))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _template_cached(name: str) -> Template:
     specs = _specs()
     if name not in specs:

@@ -50,15 +50,16 @@ class PersonFrame:
     def left(self) -> np.ndarray:
         return rot_z(self.heading_rad) @ np.array([1.0, 0.0, 0.0])
 
-    def world(self, f, l, z) -> np.ndarray:
-        """World points (..., 3) of local coordinates (broadcast arrays) [m]."""
-        f, l, z = np.broadcast_arrays(np.asarray(f, float), np.asarray(l, float), np.asarray(z, float))
+    def world(self, fwd, left, up) -> np.ndarray:
+        """World points (..., 3) of local coordinates forward, left, up (broadcast arrays) [m]."""
+        fwd, left, up = np.broadcast_arrays(np.asarray(fwd, float), np.asarray(left, float), np.asarray(up, float))
         o = np.array([self.origin_xy[0], self.origin_xy[1], 0.0])
-        return o + f[..., None] * self.forward + l[..., None] * self.left + z[..., None] * np.array([0.0, 0.0, 1.0])
+        z_axis = np.array([0.0, 0.0, 1.0])
+        return o + fwd[..., None] * self.forward + left[..., None] * self.left + up[..., None] * z_axis
 
-    def direction(self, f, l, z) -> np.ndarray:
-        """World direction (3,) of a local direction."""
-        return f * self.forward + l * self.left + z * np.array([0.0, 0.0, 1.0])
+    def direction(self, fwd, left, up) -> np.ndarray:
+        """World direction (3,) of a local direction (forward, left, up)."""
+        return fwd * self.forward + left * self.left + up * np.array([0.0, 0.0, 1.0])
 
     def yaw(self, extra_rad: float = 0.0) -> np.ndarray:
         """Rotation (3, 3) of an object turned with the person: template +x along ``left``, +y backwards."""

@@ -2,7 +2,8 @@
 
 Assembly: roll the forward policy out from frame 0 of the tracked reference (exactly the periodic
 evaluation's rollout). If it fails at frame ``f`` (and ``restart_after_failure`` is on), restart at
-``f + 1`` from the best state known for that frame (an updated buffer state, else the tracked reference) and go on to the clip end. Frames simulated by
+``f + 1`` from the best state known for that frame (an updated buffer state, else the tracked reference) and go on to
+the clip end. Frames simulated by
 a rollout that was still alive are valid, except the last ``invalid_tail_steps`` before a failure
 (the collapse). Invalid frames hold the kinematic input so the output always covers the clip; the
 ``valid`` mask says which frames are physically refined. SR-B is 1 when the first rollout reaches

@@ -56,7 +56,7 @@ class PolicySnapshot:
         return dict(vars(self))
 
     @staticmethod
-    def from_dict(state: dict | None) -> "PolicySnapshot | None":
+    def from_dict(state: dict | None) -> PolicySnapshot | None:
         return None if state is None else PolicySnapshot(**state)
 
 
