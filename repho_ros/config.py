@@ -50,11 +50,6 @@ def field_docs(cls: type) -> dict[str, str]:
     return out
 
 
-def to_dict(cfg: Any) -> dict:
-    """Nested plain dict of a dataclass instance."""
-    return dataclasses.asdict(cfg)
-
-
 def flatten(cfg: Any, prefix: str = "") -> dict[str, Any]:
     """Flat ``a.b -> value`` of a dataclass instance (lists kept as lists)."""
     out: dict[str, Any] = {}

@@ -1,4 +1,4 @@
-"""Optional real SMPL-H model files (licensed, never shipped): skeleton from betas and real vertices.
+"""Optional real SMPL-H model files (licensed, never shipped): finding and loading them with smplx.
 
 ``pip install smplx`` and point ``model_dir`` at the folder holding ``smplh/SMPLH_{MALE,FEMALE,NEUTRAL}``
 ``.pkl``/``.npz`` files. VisTracker's convention is ``SMPLH(use_pca=False, flat_hand_mean=True)``.
@@ -9,9 +9,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from repho_ros.body.skeleton import PARENTS, Skeleton
 from repho_ros.errors import InputError
 
 GENDERS = ("male", "female", "neutral")
@@ -42,18 +39,3 @@ def load_smplh(model_dir: str | Path, gender: str = "neutral"):
             path, "reading SMPL-H model files needs the optional package smplx (pip install smplx)"
         ) from None
     return smplx.SMPLH(model_path=str(path), gender=gender, use_pca=False, flat_hand_mean=True, ext=path.suffix[1:])
-
-
-def skeleton_from_model(model, betas: np.ndarray) -> Skeleton:
-    """The :class:`Skeleton` (offsets, rest pelvis) of an smplx SMPL-H ``model`` for ``betas`` (10,).
-
-    The canonical frame is SMPL's own (Y up, facing +Z), as for the built-in skeleton.
-    """
-    import torch
-
-    with torch.no_grad():
-        out = model(betas=torch.as_tensor(np.asarray(betas, np.float32)[None, :10]))
-    joints = out.joints[0, :52].numpy().astype(np.float64)
-    offsets = np.zeros_like(joints)
-    offsets[1:] = joints[1:] - joints[PARENTS[1:]]
-    return Skeleton(offsets, joints[0].copy())

@@ -131,27 +131,6 @@ def axis_angle_to_quat(aa: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(half), aa * k], axis=-1)
 
 
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a * b`` of quaternions (..., 4)."""
-    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
-    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        -1,
-    )
-
-
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    """Conjugate (inverse of a unit quaternion), (..., 4)."""
-    q = np.asarray(q, dtype=np.float64)
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
 def rotation_angle_between(r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
     """Geodesic angle [rad] between rotation matrices (..., 3, 3) -> (...)."""
     rel = np.swapaxes(r1, -1, -2) @ r2
@@ -187,12 +166,6 @@ def rotation_between_vectors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return axis_angle_to_matrix(np.pi * axis / np.linalg.norm(axis))
     k = skew(v)
     return np.eye(3) + k + k @ k / (1.0 + c)
-
-
-def heading_angle(rot: np.ndarray, forward_local: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
-    """Yaw [rad] about world +Z of the rotated ``forward_local`` axis. rot (..., 3, 3) -> (...)."""
-    f = rot @ forward_local
-    return np.arctan2(f[..., 1], f[..., 0])
 
 
 def rot_z(angle: np.ndarray) -> np.ndarray:

@@ -6,25 +6,25 @@ Only ``repho_ros/nodes`` imports rclpy; message contents are built and read in `
 from __future__ import annotations
 
 import array
-import dataclasses
 import importlib
 import os
 import signal
 import sys
 import threading
 import time
-from typing import Any, Callable, TypeVar
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, ParameterValue
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
-from repho_ros.config import field_docs, flatten, from_flat
-from repho_ros.errors import InputError, RephoError
 from msg_adapters.schemas import split_type
 from msg_adapters.topics import FRAMES, LATCHED, STREAM
+from repho_ros.config import field_docs, flatten, from_flat
+from repho_ros.errors import InputError, RephoError
 
 T = TypeVar("T")
 
@@ -105,11 +105,6 @@ def declare_config(node: Node, cls: type[T], prefix: str = "") -> T:
         # rclpy gives integer/double arrays as array.array: plain lists for the coercion in from_flat
         values[name] = list(value) if isinstance(value, (list, tuple, array.array)) else value
     return from_flat(cls, values, f"{node.get_fully_qualified_name()} parameters")
-
-
-def topic_types(node: Node) -> dict[str, list[str]]:
-    """Currently known topics and their types."""
-    return {name: list(types) for name, types in node.get_topic_names_and_types()}
 
 
 def wrong_type_publishers(node: Node, topic: str, expected: str) -> list[str]:
@@ -219,7 +214,3 @@ class RephoNode(Node):
                 return True
             self.executor.spin_once(timeout_sec=min(0.02, max(0.0, end - time.monotonic())))
         return bool(until()) if until is not None else False
-
-
-def dataclass_fields(cls: type) -> list[str]:
-    return [f.name for f in dataclasses.fields(cls)]

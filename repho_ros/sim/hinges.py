@@ -97,10 +97,6 @@ class HingeMap:
             o: np.array([n for n, oo in enumerate(orders) if oo == o], np.int64) for o in sorted(set(orders))
         }
 
-    @property
-    def num_hinges(self) -> int:
-        return 3 * len(self.joints)
-
     def axes(self) -> list[tuple[int, np.ndarray]]:
         """``(joint, (3, 3) unit axes in hinge order)`` for building the model."""
         out = []

@@ -54,7 +54,10 @@ def encode_d(d: np.ndarray, decay: float) -> np.ndarray:
 
 
 def heading_cos_sin(root_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """cos and sin (N,) of the heading of pelvis rotations (N, 3, 3) (``heading_inverse`` is [[c, s, 0], [-s, c, 0], [0, 0, 1]])."""
+    """cos and sin (N,) of the heading of pelvis rotations (N, 3, 3).
+
+    ``heading_inverse`` is [[c, s, 0], [-s, c, 0], [0, 0, 1]].
+    """
     fx, fy = root_rot[:, 0, 2], root_rot[:, 1, 2]
     norm = np.maximum(np.hypot(fx, fy), 1e-9)
     return fx / norm, fy / norm
@@ -66,11 +69,6 @@ def heading_inverse(root_rot: np.ndarray) -> np.ndarray:
     out = np.zeros((root_rot.shape[0], 3, 3))
     out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1], out[:, 2, 2] = c, s, -s, c, 1.0
     return out
-
-
-def rot6(rot: np.ndarray) -> np.ndarray:
-    """First two columns of rotation matrices (..., 3, 3) -> (..., 6)."""
-    return rot[..., :, :2].reshape(rot.shape[:-2] + (6,))
 
 
 def physical_size(num_joints: int) -> int:

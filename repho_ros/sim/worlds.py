@@ -15,8 +15,6 @@ import numpy as np
 from mujoco import batch as mjbatch
 from numba import njit
 
-from repho_ros.sim.kinematics import BodyState, state_from_fields
-
 
 class Worlds:
     """A batch of worlds with state read/write, stepping and instability detection.
@@ -81,10 +79,6 @@ class Worlds:
         self._warn_count = warn
         _flag_unstable(self.qpos, self.qvel, self.qacc, self.max_abs_qvel, bad)
         return bad
-
-    def body_state(self) -> BodyState:
-        """Kinematic state of all worlds (world frame)."""
-        return state_from_fields(self.hoi, self.xpos, self.xmat, self.cvel, self.subtree_com)
 
     def sensor(self, name: str) -> np.ndarray:
         """(N, dim) sensordata block of a named contact sensor of the model."""
