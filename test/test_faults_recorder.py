@@ -8,6 +8,8 @@ import signal
 import threading
 import time
 
+import pytest
+
 from repho_ros.cli.main import main
 from test.test_ros_nodes import (
     _stop_leftover_nodes,  # noqa: F401 - autouse fixture, applies to this module's tests
@@ -18,6 +20,9 @@ from test.test_ros_nodes import (
     stop,
     wait_until,
 )
+
+# Every test here starts ROS 2 node processes.
+pytestmark = pytest.mark.ros
 
 
 def test_recorder_never_truncates_an_unfinished_part(tmp_path):

@@ -191,6 +191,7 @@ def test_bad_bytes_raise_input_error_naming_topic():
         SequenceAssembler("/repho/kinematic").add("/repho/kinematic/human/joints", b"\x00\x01\x00\x00\xff")
 
 
+@pytest.mark.ros
 def test_cdr_bytes_match_rclpy_and_rosbags(rng):
     from geometry_msgs.msg import PoseArray
     from rclpy.serialization import deserialize_message

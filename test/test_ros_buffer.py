@@ -84,6 +84,7 @@ def test_state_and_probabilities_messages():
     np.testing.assert_array_equal(back["backward"], [0.0] + [0.2] * 5)
 
 
+@pytest.mark.ros
 def test_buffer_node_folds_reports_of_both_senders(tmp_path):
     import rclpy
     from std_msgs.msg import UInt8MultiArray

@@ -132,6 +132,7 @@ def test_runner_command_lines():
     assert "output:=o.mcap" in node_command(specs["recorder_node"], CONFIG_DIR / "graph.yaml")
 
 
+@pytest.mark.ros
 def test_declared_parameters_are_coerced_and_checked():
     import rclpy
     from rclpy.parameter import Parameter

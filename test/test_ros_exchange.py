@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from msg_adapters import buffer as bufmsg
 from msg_adapters import schemas
@@ -10,6 +11,9 @@ from msg_adapters.bagfile import read_messages
 from repho_ros.data.io_repho import save_sequence
 from test.fixtures import standing_box_sequence
 from test.test_ros_nodes import _stop_leftover_nodes, log_text, start_node, stop, wait_exit  # noqa: F401
+
+# Every test here starts ROS 2 node processes.
+pytestmark = pytest.mark.ros
 
 NUM_FRAMES = 20
 #: refine preset ``test`` (4 worlds x 8 steps per iteration): 64 samples = 2 iterations per tracker.

@@ -7,6 +7,7 @@ budget of 64 samples per tracker keep it to a few training iterations.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from msg_adapters import schemas
 from msg_adapters.bagfile import bag_info, read_messages, read_sequences
@@ -21,6 +22,9 @@ from test.test_ros_nodes import (
     stop,
     wait_exit,
 )
+
+# Every test here starts ROS 2 node processes.
+pytestmark = pytest.mark.ros
 
 
 def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):

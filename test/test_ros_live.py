@@ -6,12 +6,17 @@ from __future__ import annotations
 import re
 import time
 
+import pytest
+
 from msg_adapters.bagfile import bag_info, read_sequences
 from msg_adapters.revisions import RevisionCollector
 from msg_adapters.topics import SEQUENCE_TOPICS, topic
 from repho_ros.data.io_repho import save_sequence
 from test.fixtures import standing_box_sequence
 from test.test_ros_nodes import _stop_leftover_nodes, log_text, ros_node, start_node, stop, wait_exit  # noqa: F401
+
+# Every test here starts ROS 2 node processes.
+pytestmark = pytest.mark.ros
 
 NUM_FRAMES = 16
 

@@ -22,6 +22,9 @@ from msg_adapters.bagfile import bag_info, read_sequences
 from repho_ros.data.io_repho import save_sequence
 from test.fixtures import standing_box_sequence
 
+# Every test here starts ROS 2 node processes.
+pytestmark = pytest.mark.ros
+
 ROOT = Path(__file__).resolve().parent.parent
 _STARTED: list[subprocess.Popen] = []
 

@@ -7,9 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from msg_adapters.bagfile import read_sequences
 from repho_ros.data.io_repho import save_sequence
 from test.fixtures import standing_box_sequence
+
+# Every test here starts ROS 2 node processes.
+pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from msg_adapters.stream import SequenceEncoder
 from msg_adapters.topics import SEQUENCE_TOPICS, split_topic
 from repho_ros.nodes.common import message_class, qos_for
 from test.fixtures import standing_box_sequence
 from test.test_ros_nodes import _stop_leftover_nodes, error_lines, log_text, ros_node, start_node, stop  # noqa: F401
+
+# Every test here starts ROS 2 node processes.
+pytestmark = pytest.mark.ros
 
 
 def test_sequence_that_stops_arriving_fails_naming_topic(tmp_path, ros_node):
