@@ -21,9 +21,9 @@ import time
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from repho_ros.cli.refine import format_progress  # noqa: E402
 from repho_ros.synth import generate  # noqa: E402
 from repho_ros.train.config import load_refine_config  # noqa: E402
+from repho_ros.train.progress import format_progress  # noqa: E402
 from repho_ros.train.refiner import Refiner  # noqa: E402
 
 

@@ -6,10 +6,10 @@ import time
 
 import numpy as np
 
-from repho_ros.cli.refine import format_progress
 from repho_ros.metrics import evaluate
 from repho_ros.synth import apply_noise, generate
 from repho_ros.train.config import load_refine_config
+from repho_ros.train.progress import format_progress
 from repho_ros.train.refiner import Refiner
 
 IMPROVE_KEYS = ("ContRate-h", "ContDist-h", "Pen", "ObjFloat", "ObjJerk")

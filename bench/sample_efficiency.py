@@ -43,9 +43,9 @@ def run_variant(job: dict) -> dict:
     from refine_common import bundled_clip, eval_values
     from train_throughput import parse_overrides
 
-    from repho_ros.cli.refine import format_progress
     from repho_ros.metrics import evaluate
     from repho_ros.train.config import load_refine_config
+    from repho_ros.train.progress import format_progress
     from repho_ros.train.refiner import Refiner
 
     torch.set_num_threads(1)

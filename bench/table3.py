@@ -71,11 +71,11 @@ def run_cell(args) -> int:
     """Train one row on one clip; write the outputs and ``result.json`` into ``args.cell_dir``."""
     from refine_common import best_eval_sr_f
 
-    from repho_ros.cli.refine import format_progress
     from repho_ros.data.io_repho import save_sequence
     from repho_ros.metrics import compute_frame_metrics, totals_from_frames
     from repho_ros.metrics.report import write_atomic
     from repho_ros.train.config import load_refine_config
+    from repho_ros.train.progress import format_progress
     from repho_ros.train.refiner import Refiner
 
     kind, clip_seed = parse_clips(args.cell_clip)[0]

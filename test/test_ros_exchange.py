@@ -68,7 +68,7 @@ def test_forward_and_backward_trackers_share_the_buffer_node(tmp_path):
     assert senders == {"forward", "backward"}
     assert acks["forward"] >= 2 and acks["backward"] >= 2  # 64 samples = 2 iterations of 4 worlds x 8 steps each
     for d, proc in trackers.items():
-        assert f"{d} it    2" in log_text(proc)
+        assert f"{d} it {2:5d} |" in log_text(proc)
     with np.load(state) as z:
         counts = {d: int(z[f"{d}/report_counts"].sum()) for d in ("forward", "backward")}
     assert counts["forward"] > 0 and counts["backward"] > 0

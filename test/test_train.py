@@ -200,7 +200,7 @@ def test_evaluation_names_the_rule_that_ended_it(seq):
     ev = r.evaluate()
     assert ev["terminated"] and ev["failed_by"] == "root_height"
     assert ev["frames"] == 2 and ev["last_frame"] == 1  # the start state and the one failed step
-    from repho_ros.cli.refine import format_progress
+    from repho_ros.train.progress import format_progress
 
     line = format_progress(
         {
@@ -217,6 +217,16 @@ def test_evaluation_names_the_rule_that_ended_it(seq):
         }
     )
     assert "(ends f1 root_height)" in line
+
+
+def test_a_tracker_node_progress_line_names_its_direction_and_buffer_time():
+    from repho_ros.train.progress import format_progress
+
+    stats = {"iteration": 2, "samples": 1500, "samples_per_s": 30.0, "mean_rollout_len": 4.0, "coverage": 0.25}
+    line = format_progress(dict(stats, exchange_s=0.5), "backward")
+    assert line.startswith("backward it     2 |      1.5k samples |     30 samples/s | ep len    4.0 | SR-F   -  ")
+    assert line.endswith("| updated  25% | buffer 0.50 s | ETA --:--")
+    assert format_progress(stats).startswith("it     2 |") and "buffer" not in format_progress(stats)
 
 
 def test_init_policy_starts_training_from_a_pretrained_checkpoint(seq, tmp_path):

@@ -52,24 +52,6 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
-def format_progress(stats: dict) -> str:
-    """One progress line: iteration, samples, rate, episode length, eval SR-F (and where the evaluation
-    rollout ended, by which termination rules; ``avg``: the averaged actor's SR-F), coverage, ETA."""
-    eta = stats.get("eta_s", float("nan"))
-    failed = stats.get("eval_failed_by", "")
-    end = f" (ends f{stats['eval_last_frame']} {failed})" if failed and stats.get("evaluated") else ""
-    eta_txt = "--:--" if eta != eta else f"{int(eta) // 60:d}:{int(eta) % 60:02d}"
-    srf = stats.get("eval_sr_f", float("nan"))
-    avg = stats.get("eval_avg_sr_f", float("nan"))
-    avg_txt = f" avg {avg:.2f}" if avg == avg and stats.get("evaluated") else ""
-    return (
-        f"it {stats['iteration']:5d} | {stats['samples'] / 1000:8.1f}k samples "
-        f"| {stats['samples_per_s']:6.0f} samples/s"
-        f" | ep len {stats['mean_rollout_len']:6.1f} | SR-F {'  -  ' if srf != srf else f'{srf:.2f}'}{end}{avg_txt}"
-        f" | updated {100 * stats['coverage']:3.0f}% | ETA {eta_txt}"
-    )
-
-
 def load_input(path: str, object_dir: str | None = None, namespace: str = "/repho/kinematic", world=None):
     """Read any supported sequence: project .npz, VisTracker .pkl, BEHAVE/InterCap folder, or the
     ``namespace`` sequence of an MCAP bag (a crashed recording's ``.part`` up to its last complete chunk).
@@ -144,6 +126,7 @@ def refine_run(
     ``--resume`` continues from (a :class:`~repho_ros.cli.stopping.StopMarker` in ``run_dir`` records it).
     """
     from repho_ros.cli.stopping import StopMarker
+    from repho_ros.train.progress import format_progress
     from repho_ros.train.refiner import Refiner
 
     run_dir = Path(run_dir)

@@ -40,6 +40,7 @@ from repho_ros.errors import InputError
 from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, node_main
 from repho_ros.nodes.configs import TrackerNodeConfig, tracker_directions
 from repho_ros.nodes.sequence_io import SequencePublisher, SequenceSubscriber
+from repho_ros.train.progress import format_progress
 
 REPORTS, UPDATES = f"{NS_BUFFER}/reports", f"{NS_BUFFER}/updates"
 _STAT_KEYS = (
@@ -57,19 +58,6 @@ _STAT_KEYS = (
     "eta_s",
     "exchange_s",
 )
-
-
-def progress_line(direction: str, stats: dict) -> str:
-    """One log line of training progress."""
-    eta = stats.get("eta_s", float("nan"))
-    eta_txt = "--:--" if eta != eta else f"{int(eta) // 60:d}:{int(eta) % 60:02d}"
-    srf = stats.get("eval_sr_f", float("nan"))
-    return (
-        f"{direction} it {stats['iteration']:4d} | {int(stats['samples']):8d} samples | "
-        f"{stats['samples_per_s']:5.0f}/s | ep len {stats['mean_rollout_len']:5.1f} | SR-F "
-        f"{'  -  ' if srf != srf else f'{srf:.2f}'} | updated {100 * stats.get('coverage', 0.0):3.0f}% | "
-        f"buffer {stats.get('exchange_s', 0.0):4.2f} s | ETA {eta_txt}"
-    )
 
 
 class TrackerNode(RephoNode):
@@ -215,7 +203,7 @@ class TrackerNode(RephoNode):
             best = self.refiner.best
             if best is not None:
                 self.stats["best_sr_f"] = float(best.sr_f)
-            self.get_logger().info(progress_line(self.cfg.direction, self.stats))
+            self.get_logger().info(format_progress(self.stats, self.cfg.direction))
             self._maybe_publish_live()
             self._publish_diagnostics(force=True)
         elif self.phase == "refining":
