@@ -12,9 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
+from repho_ros.data.rotations import wrap_angle
 
 
 def quaternion_columns(nq: int) -> tuple[slice, slice]:
@@ -29,7 +27,7 @@ def blend_qpos(a: np.ndarray, b: np.ndarray, w: np.ndarray | float) -> np.ndarra
     w = np.broadcast_to(np.asarray(w, np.float64), a.shape[:-1])[..., None]
     out = a + w * (b - a)
     hinges = slice(7, nq - 7)
-    out[..., hinges] = a[..., hinges] + w * _wrap(b[..., hinges] - a[..., hinges])
+    out[..., hinges] = a[..., hinges] + w * wrap_angle(b[..., hinges] - a[..., hinges])
     for q in quaternion_columns(nq):
         qa, qb = a[..., q], b[..., q]
         sign = np.where((qa * qb).sum(-1, keepdims=True) < 0, -1.0, 1.0)

@@ -168,6 +168,14 @@ def rotation_between_vectors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.eye(3) + k + k @ k / (1.0 + c)
 
 
+def wrap_angle(a):
+    """Angles wrapped into [-pi, pi): ``(a + pi) mod 2 pi - pi`` [rad], the modulo taking the divisor's sign.
+
+    Plain arithmetic, so numba compiles the same function for the kernels (``sim/targets.py``).
+    """
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
 def rot_z(angle: np.ndarray) -> np.ndarray:
     """Rotations about +Z. angle (...) [rad] -> (..., 3, 3)."""
     angle = np.asarray(angle, dtype=np.float64)

@@ -8,14 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from repho_ros.data.rotations import wrap_angle
 from repho_ros.sim import rewards, termination
 from repho_ros.sim.hinges import exp_map
 from repho_ros.sim.kinematics import object_points_world
 from repho_ros.sim.observations import ObsState, encode_d, goal_size, observation, physical_size
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 def targets(env, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -25,7 +22,7 @@ def targets(env, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
     if not env.cfg.residual_actions:
         return hm.matrices_to_hinges(delta)
     euler = hm.matrices_to_hinges(env._r_local[rows] @ delta)
-    return env._r_hinge[rows] + _wrap(euler - env._r_euler[rows])
+    return env._r_hinge[rows] + wrap_angle(euler - env._r_euler[rows])
 
 
 def reward(env, s, prev, rows: np.ndarray) -> tuple[np.ndarray, dict]:

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from repho_ros.body.skeleton import LEFT_HAND, RIGHT_HAND
-from repho_ros.data.rotations import matrix_to_axis_angle, quat_to_matrix
+from repho_ros.data.rotations import matrix_to_axis_angle, quat_to_matrix, wrap_angle
 
 
 @dataclass
@@ -92,10 +92,6 @@ def state_from_qpos(hoi, qpos: np.ndarray, qvel: np.ndarray) -> BodyState:
     return state_from_fields(hoi, xpos, xmat, cvel, com)
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
-
-
 def _rot_log_rate(r_a: np.ndarray, r_b: np.ndarray, dt: np.ndarray) -> np.ndarray:
     """World angular velocity (..., 3) taking r_a to r_b over dt: log(r_b r_a^T) / dt."""
     return matrix_to_axis_angle(r_b @ np.swapaxes(r_a, -1, -2)) / dt[..., None]
@@ -119,7 +115,7 @@ def finite_difference_qvel(hoi, qpos: np.ndarray, fps: float) -> np.ndarray:
         w_world = _rot_log_rate(rot[prev], rot[nxt], dt)
         qvel[:, vs.start + 3 : vs.start + 6] = np.einsum("tji,tj->ti", rot, w_world)
     h = qpos[:, hoi.hinge_qpos]
-    qvel[:, hoi.hinge_qvel] = _wrap(h[nxt] - h[prev]) / dt[:, None]
+    qvel[:, hoi.hinge_qvel] = wrap_angle(h[nxt] - h[prev]) / dt[:, None]
     return qvel
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from repho_ros.data.rotations import wrap_angle
 from repho_ros.sim.hinges import joint_order
 
 
@@ -22,10 +23,9 @@ def hinge_orders(hinge_map) -> tuple[np.ndarray, np.ndarray]:
     return axes, np.where((axes[:, 1] - axes[:, 0]) % 3 == 1, 1.0, -1.0)
 
 
-@njit(cache=True, inline="always")
-def _wrap(a):
-    """(a + pi) mod 2 pi - pi, the modulo taking the divisor's sign (numpy's and Python's)."""
-    return (a + np.pi) % (2 * np.pi) - np.pi
+#: :func:`~repho_ros.data.rotations.wrap_angle` compiled for the kernel (numba's float modulo takes the
+#: divisor's sign, as numpy's does).
+_wrap = njit(cache=True, inline="always")(wrap_angle)
 
 
 @njit(cache=True)
