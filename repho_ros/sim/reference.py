@@ -45,8 +45,8 @@ def reference_contacts(hand_dist: np.ndarray, obj_lowest_z: np.ndarray, cfg) -> 
 
 
 @dataclass
-class Reference:
-    """Per-frame reference quantities, T rows in tracking order.
+class Reference(BodyState):
+    """Per-frame reference quantities, T rows in tracking order (a :class:`BodyState` with more fields).
 
     Attributes:
         fps: frame rate [Hz]. direction: ``"forward"`` or ``"backward"``.
@@ -68,14 +68,6 @@ class Reference:
     frames: np.ndarray
     qpos: np.ndarray
     qvel: np.ndarray
-    body_pos: np.ndarray
-    body_rot: np.ndarray
-    body_linvel: np.ndarray
-    body_angvel: np.ndarray
-    obj_pos: np.ndarray
-    obj_rot: np.ndarray
-    obj_linvel: np.ndarray
-    obj_angvel: np.ndarray
     d: np.ndarray
     c: np.ndarray
     hand_dist: np.ndarray
@@ -131,23 +123,23 @@ class Reference:
         if grip.shape != (t, hoi.nu):
             raise InputError("Reference.from_qpos", f"expected grip {(t, hoi.nu)}, got {grip.shape}", "grip")
         return Reference(
-            float(fps),
-            "forward",
-            np.arange(t),
-            qpos,
-            qvel,
-            st.body_pos,
-            st.body_rot,
-            st.body_linvel,
-            st.body_angvel,
-            st.obj_pos,
-            st.obj_rot,
-            st.obj_linvel,
-            st.obj_angvel,
-            d,
-            reference_contacts(hand, lowest_z, hoi.cfg),
-            hand,
-            grip,
+            fps=float(fps),
+            direction="forward",
+            frames=np.arange(t),
+            qpos=qpos,
+            qvel=qvel,
+            body_pos=st.body_pos,
+            body_rot=st.body_rot,
+            body_linvel=st.body_linvel,
+            body_angvel=st.body_angvel,
+            obj_pos=st.obj_pos,
+            obj_rot=st.obj_rot,
+            obj_linvel=st.obj_linvel,
+            obj_angvel=st.obj_angvel,
+            d=d,
+            c=reference_contacts(hand, lowest_z, hoi.cfg),
+            hand_dist=hand,
+            grip=grip,
         )
 
     def reversed(self) -> Reference:

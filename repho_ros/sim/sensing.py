@@ -12,13 +12,14 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 
-from repho_ros.sim.kinematics import norm_last, state_from_fields
+from repho_ros.sim.kinematics import BodyState, norm_last, state_from_fields
 from repho_ros.sim.nearest import scratch, surface_vector
 
 
 @dataclass
-class Sensed:
-    """Per-world quantities (leading dim N; J = observed joints).
+class Sensed(BodyState):
+    """Per-world quantities (leading dim N; J = observed joints): the :class:`BodyState` fields, then the
+    sensing ones.
 
     body_pos (N, J, 3), body_rot (N, J, 3, 3), body_linvel / body_angvel (N, J, 3) of the observed
     joints (the key bodies are the first 22; the pelvis is first), obj_pos (N, 3),
@@ -28,14 +29,6 @@ class Sensed:
     force norms [N]. obj_on_floor (N,): 1 when the object touches the floor.
     """
 
-    body_pos: np.ndarray
-    body_rot: np.ndarray
-    body_linvel: np.ndarray
-    body_angvel: np.ndarray
-    obj_pos: np.ndarray
-    obj_rot: np.ndarray
-    obj_linvel: np.ndarray
-    obj_angvel: np.ndarray
     d: np.ndarray
     hand_dist: np.ndarray
     hand_force_n: np.ndarray
