@@ -27,8 +27,9 @@ from dataclasses import asdict
 import numpy as np
 
 from repho_ros.errors import InputError
+from repho_ros.fileio import atomic_write
 from repho_ros.metrics import MetricsConfig, MetricTotals, compute_frame_metrics, totals_from_frames
-from repho_ros.metrics.report import format_value, write_atomic
+from repho_ros.metrics.report import format_value
 from repho_ros.synth import KINDS, NoiseConfig, apply_noise, generate
 
 #: The metric columns: Table 1's, plus ObjJerk restricted to the GT hold segments.
@@ -232,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
             "elapsed_s": elapsed,
             **result,
         }
-        write_atomic(args.json, json.dumps(payload, indent=2, default=float) + "\n")
+        atomic_write(args.json, json.dumps(payload, indent=2, default=float) + "\n")
     print(
         f"## Noise calibration: {len(kinds)} kinds x {len(seeds)} seeds, noise "
         f"{args.noise_config or 'NoiseConfig() defaults'}, metrics {'--fast' if args.fast else 'paper defaults'} "

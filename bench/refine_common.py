@@ -7,13 +7,13 @@ import time
 import numpy as np
 
 from repho_ros.metrics import evaluate
+from repho_ros.metrics.report import TABLE1_KEYS, markdown_table
 from repho_ros.synth import apply_noise, generate
 from repho_ros.train.config import load_refine_config
 from repho_ros.train.progress import format_progress
 from repho_ros.train.refiner import Refiner
 
 IMPROVE_KEYS = ("ContRate-h", "ContDist-h", "Pen", "ObjFloat", "ObjJerk")
-HIGHER_IS_BETTER = {"ContRate-h", "SR-B", "SR-F"}
 
 
 def bundled_clip(kind: str = "lift_box", seed: int = 0):
@@ -68,13 +68,8 @@ def samples_to_reach(curves_rows: list[dict], target: float) -> int | None:
     return None
 
 
-def metric_table(gt, rows: dict) -> str:
-    """Markdown of Table 1 metrics for {name: sequence}, each on its own valid frames."""
-    keys = ("CD-H", "CD-O", "ContRate-h", "ContDist-h", "ContDist-w", "Pen", "ObjFloat", "ObjJerk", "SR-B", "SR-F")
-    out = ["| method | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
-    values = {}
-    for name, seq in rows.items():
-        m = evaluate(gt, seq)
-        values[name] = m
-        out.append(f"| {name} | " + " | ".join("-" if m[k] is None else f"{m[k]:.2f}" for k in keys) + " |")
-    return "\n".join(out), values
+def metric_table(gt, rows: dict) -> tuple[str, dict]:
+    """(Markdown of the Table 1 metrics and SR-B/SR-F, {name: metrics}) for {name: sequence}, each evaluated
+    against ``gt`` on its own valid frames (the table layout of ``repho eval``: metrics/report.py)."""
+    values = {name: evaluate(gt, seq) for name, seq in rows.items()}
+    return markdown_table(list(values.items()), TABLE1_KEYS + ("SR-B", "SR-F")), values

@@ -19,7 +19,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from refine_common import (  # noqa: E402
-    HIGHER_IS_BETTER,
     IMPROVE_KEYS,
     add_run_arguments,
     bundled_clip,
@@ -28,6 +27,7 @@ from refine_common import (  # noqa: E402
 )
 
 from repho_ros.data.io_repho import save_sequence  # noqa: E402
+from repho_ros.metrics.report import HIGHER_IS_BETTER  # noqa: E402
 
 
 def main() -> int:

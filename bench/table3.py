@@ -72,8 +72,8 @@ def run_cell(args) -> int:
     from refine_common import best_eval_sr_f
 
     from repho_ros.data.io_repho import save_sequence
+    from repho_ros.fileio import atomic_write
     from repho_ros.metrics import compute_frame_metrics, totals_from_frames
-    from repho_ros.metrics.report import write_atomic
     from repho_ros.train.config import load_refine_config
     from repho_ros.train.progress import format_progress
     from repho_ros.train.refiner import Refiner
@@ -133,7 +133,7 @@ def run_cell(args) -> int:
         "eval_curve": curve,
         "totals": {k: dataclasses.asdict(v) for k, v in totals.items()},
     }
-    write_atomic(os.path.join(d, "result.json"), json.dumps(out, indent=1) + "\n")
+    atomic_write(os.path.join(d, "result.json"), json.dumps(out, indent=1) + "\n")
     print(f"[{tag}] done: SR-B {out['SR-B']:.0f} SR-F {out['SR-F']:.2f} in {out['wall_s'] / 60:.1f} min", flush=True)
     return 0
 
@@ -214,8 +214,9 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
     """Print and write Table 3, the pooled Table 1 metrics, samples to the target, the SR-F curves."""
     import numpy as np
 
+    from repho_ros.fileio import atomic_write
     from repho_ros.metrics import MetricTotals
-    from repho_ros.metrics.report import TABLE1_KEYS, csv_text, markdown_table, write_atomic
+    from repho_ros.metrics.report import TABLE1_KEYS, csv_text, markdown_table
 
     def cells_of(row, clip=None):
         return [r for r in results if r["row"] == row and (clip is None or r["clip"] == clip)]
@@ -268,7 +269,7 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
             for n, v in table1
         ],
     }
-    write_atomic(os.path.join(args.out, "results.csv"), csv_text(tables))
+    atomic_write(os.path.join(args.out, "results.csv"), csv_text(tables))
     summary = {
         "samples_per_cell": args.samples,
         "preset": args.preset,
@@ -281,7 +282,7 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
         "target": args.target,
         "cells": results,
     }
-    write_atomic(os.path.join(args.out, "results.json"), json.dumps(summary, indent=1) + "\n")
+    atomic_write(os.path.join(args.out, "results.json"), json.dumps(summary, indent=1) + "\n")
     plot_curves(os.path.join(args.out, "sr_f_vs_samples.png"), results, rows, args)
     print(f"\nwrote {args.out}/results.json, results.csv, sr_f_vs_samples.png", flush=True)
 

@@ -20,7 +20,7 @@ import os
 from pathlib import Path
 
 from repho_ros.errors import InputError
-from repho_ros.metrics.report import write_atomic
+from repho_ros.fileio import atomic_write
 
 MANIFEST_FORMAT = "repho-batch-1"
 MANIFEST_NAME = "batch.json"
@@ -81,7 +81,7 @@ class Manifest:
         self.save()
 
     def save(self) -> Path:
-        return write_atomic(
+        return atomic_write(
             self.path,
             json.dumps({"format": MANIFEST_FORMAT, "settings": self.settings, "sequences": self.sequences}, indent=2)
             + "\n",

@@ -25,7 +25,7 @@ from repho_ros.batch.manifest import Manifest, OutputLock
 from repho_ros.batch.summary import build_summary, sequence_totals, write_summary
 from repho_ros.batch.task import PROGRESS_NAME, RefineSettings, refine_task
 from repho_ros.errors import InputError, RephoError
-from repho_ros.metrics.report import write_atomic
+from repho_ros.fileio import atomic_write
 
 REFINED_NAME = "refined.npz"
 METRICS_NAME = "metrics.json"
@@ -227,7 +227,7 @@ def _save_outputs(seq_dir: Path, out: dict, gt_unit: SequenceInput | None) -> No
 
     save_sequence(out["refined"], seq_dir / REFINED_NAME)
     if out["metrics"] is not None:
-        write_atomic(
+        atomic_write(
             seq_dir / METRICS_NAME,
             json.dumps({"ground_truth": gt_unit.path if gt_unit else None, "totals": out["metrics"]}, indent=2) + "\n",
         )
@@ -252,7 +252,7 @@ def _metrics_of(out_dir: Path, unit: SequenceInput, index: dict, echo, world_ove
         {"input": load_unit(unit, world_override), "refined": load_sequence(out_dir / unit.name / REFINED_NAME)},
         gt_source=gt_unit.path,
     )
-    write_atomic(path, json.dumps({"ground_truth": gt_unit.path, "totals": totals}, indent=2) + "\n")
+    atomic_write(path, json.dumps({"ground_truth": gt_unit.path, "totals": totals}, indent=2) + "\n")
     return totals
 
 

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from repho_ros.fileio import atomic_write
 from repho_ros.metrics import MetricsConfig, MetricTotals, compute_frame_metrics, totals_from_frames
-from repho_ros.metrics.report import TABLE1_KEYS, TABLE2_KEYS, format_value, json_text, markdown_table, write_atomic
+from repho_ros.metrics.report import TABLE1_KEYS, TABLE2_KEYS, format_value, json_text, markdown_table
 
 #: The methods of the batch tables: the kinematic input and the refined output.
 METHODS = ("input", "refined")
@@ -122,6 +123,6 @@ def build_summary(sequences: dict[str, dict], metrics: dict[str, dict], batch_wa
 def write_summary(out_dir: Path, markdown: str, data: dict) -> tuple[Path, Path]:
     """Write ``summary.md`` and ``summary.json`` (atomically) into ``out_dir``."""
     return (
-        write_atomic(out_dir / "summary.md", markdown),
-        write_atomic(out_dir / "summary.json", json.dumps(data, indent=2, default=float) + "\n"),
+        atomic_write(out_dir / "summary.md", markdown),
+        atomic_write(out_dir / "summary.json", json.dumps(data, indent=2, default=float) + "\n"),
     )

@@ -81,7 +81,7 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
     from repho_ros.batch.summary import sequence_totals
     from repho_ros.cli.refine import budget_overrides, refine_run
     from repho_ros.errors import RephoError
-    from repho_ros.metrics.report import write_atomic
+    from repho_ros.fileio import atomic_write
     from repho_ros.train.config import load_refine_config
 
     exit_with_parent()
@@ -96,7 +96,7 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
             log_file.write(line + "\n")
 
         def report(stats: dict) -> None:
-            write_atomic(
+            atomic_write(
                 seq_dir / PROGRESS_NAME,
                 json.dumps(
                     {

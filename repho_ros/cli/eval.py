@@ -18,8 +18,9 @@ import numpy as np
 
 from repho_ros.config import load_config
 from repho_ros.errors import InputError
+from repho_ros.fileio import atomic_write
 from repho_ros.metrics import MetricsConfig, MetricTotals, compute_frame_metrics, totals_from_frames
-from repho_ros.metrics.report import TABLE1_KEYS, TABLE2_KEYS, csv_text, json_text, markdown_table, write_atomic
+from repho_ros.metrics.report import TABLE1_KEYS, TABLE2_KEYS, csv_text, json_text, markdown_table
 
 _SEQ_SUFFIXES = (".npz", ".pkl", ".pickle", ".mcap")
 
@@ -162,11 +163,11 @@ def run(args) -> int:
     )
     print(markdown_table(table2, TABLE2_KEYS))
     if args.json:
-        write_atomic(args.json, json_text(dict(table1)))
+        atomic_write(args.json, json_text(dict(table1)))
     if args.csv:
         info = {n: {"sequences": own[n].sequences, "evaluated_frames": own[n].evaluated_frames} for n in names}
         info2 = {n: {"sequences": inter[n].sequences, "evaluated_frames": inter[n].evaluated_frames} for n in names}
-        write_atomic(
+        atomic_write(
             args.csv,
             csv_text({"table1": [(n, v, info[n]) for n, v in table1], "table2": [(n, v, info2[n]) for n, v in table2]}),
         )

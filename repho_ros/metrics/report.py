@@ -1,4 +1,4 @@
-"""The paper's result tables as Markdown, CSV and JSON (written atomically)."""
+"""The paper's result tables as Markdown, CSV and JSON text (written with :func:`repho_ros.fileio.atomic_write`)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,6 @@ import csv
 import io
 import json
 import math
-import os
-from pathlib import Path
 
 from repho_ros.metrics.totals import METRIC_KEYS
 
@@ -66,10 +64,3 @@ def json_text(results: dict[str, dict]) -> str:
         for name, vals in results.items()
     }
     return json.dumps(clean, indent=2) + "\n"
-
-
-def write_atomic(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` to ``path`` via a temporary file and rename (never leaves a partial file)."""
-    from repho_ros.fileio import atomic_write
-
-    return atomic_write(path, text)

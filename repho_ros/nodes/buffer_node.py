@@ -32,6 +32,7 @@ from msg_adapters.topics import BUFFER_TOPICS, NS_BUFFER
 from repho_ros.buffer.adaptive import AdaptiveBuffer, BufferConfig
 from repho_ros.buffer.records import DIRECTIONS
 from repho_ros.errors import InputError
+from repho_ros.fileio import atomic_write
 from repho_ros.nodes.common import LATCHED_QOS, STREAM_QOS, RephoNode, declare_config, message_class, node_main
 from repho_ros.nodes.configs import BufferNodeConfig
 
@@ -48,12 +49,8 @@ def load_buffer_config(preset: str, path: str = "", method: str = "preset") -> B
 
 def save_state(buffer: AdaptiveBuffer, path: str | os.PathLike) -> Path:
     """Write ``buffer.state_dict()`` to ``path`` atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **buffer.state_dict())
-    os.replace(tmp, path)
-    return path
+    state = buffer.state_dict()
+    return atomic_write(path, lambda tmp: np.savez(tmp, **state))
 
 
 def load_state(buffer: AdaptiveBuffer, path: str | os.PathLike) -> None:

@@ -41,7 +41,7 @@ from msg_adapters.scene import end_from_msg
 from msg_adapters.schemas import decode
 from msg_adapters.topics import FRAMES, SEQUENCE_TOPICS, matches, split_topic
 from repho_ros.errors import InputError
-from repho_ros.fileio import check_writable
+from repho_ros.fileio import atomic_write, check_writable
 from repho_ros.nodes.common import RephoNode, declare_config, message_class, node_main
 from repho_ros.nodes.configs import RecorderConfig
 
@@ -264,13 +264,11 @@ class RecorderNode(RephoNode):
         """``.part`` -> ``output``; with ``keep_revisions: last`` a republished namespace keeps only its last
         complete revision (if that rewrite fails, the bag keeps every revision: nothing is lost)."""
         if self.cfg.keep_revisions == "last" and any(c.revisioned() for c in self.revisions.values()):
-            tmp = self.output.with_name(self.output.name + ".last")
+            kept = {}
             try:
-                kept = keep_last_revision(self.part, tmp)
-                os.replace(tmp, self.output)
+                atomic_write(self.output, lambda tmp: kept.update(keep_last_revision(self.part, tmp)))
                 self.part.unlink()
             except Exception as exc:  # noqa: BLE001 - any failure: keep the complete recording instead
-                tmp.unlink(missing_ok=True)
                 print(
                     f"[recorder_node] error: {self.output}: keeping every revision, the rewrite failed "
                     f"({exc.__class__.__name__}: {exc})",

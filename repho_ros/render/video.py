@@ -63,33 +63,36 @@ def write_video(frames, path: str | os.PathLike, fps: float) -> int:
     """Write an iterable of (H, W, 3) uint8 frames to ``path`` (.mp4 or .gif); returns the frame count."""
     import imageio.v2 as imageio
 
+    from repho_ros.fileio import atomic_write
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".part" + path.suffix)
     n = 0
-    if path.suffix == ".mp4":
-        writer = imageio.get_writer(
-            tmp,
-            format="FFMPEG",
-            fps=fps,
-            codec="libx264",
-            pixelformat="yuv420p",
-            quality=7,
-            macro_block_size=16,
-            ffmpeg_log_level="error",
-        )
-    else:
-        writer = imageio.get_writer(tmp, format="GIF", mode="I", duration=1000.0 / fps, loop=0)
-    try:
-        for frame in frames:
-            writer.append_data(frame)
-            n += 1
-    finally:
-        writer.close()
-    if n == 0:
-        tmp.unlink(missing_ok=True)
-        raise InputError(path, "no frames to write")
-    os.replace(tmp, path)
+
+    def write(tmp: Path) -> None:
+        nonlocal n
+        if path.suffix == ".mp4":
+            writer = imageio.get_writer(
+                tmp,
+                format="FFMPEG",
+                fps=fps,
+                codec="libx264",
+                pixelformat="yuv420p",
+                quality=7,
+                macro_block_size=16,
+                ffmpeg_log_level="error",
+            )
+        else:
+            writer = imageio.get_writer(tmp, format="GIF", mode="I", duration=1000.0 / fps, loop=0)
+        try:
+            for frame in frames:
+                writer.append_data(frame)
+                n += 1
+        finally:
+            writer.close()
+        if n == 0:
+            raise InputError(path, "no frames to write")
+
+    atomic_write(path, write)
     return n
 
 

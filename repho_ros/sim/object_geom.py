@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import numpy as np
 import trimesh
 
 from repho_ros.errors import InputError
+from repho_ros.fileio import atomic_write
 from repho_ros.sim.config import SimConfig
 
 
@@ -87,17 +87,13 @@ def _decompose(vertices: np.ndarray, faces: np.ndarray, cfg: SimConfig) -> list:
         coacd.Mesh(vertices, faces), threshold=cfg.decomposition_threshold, max_convex_hull=cfg.max_convex_hulls, seed=0
     )
     parts = [(np.asarray(v, np.float64), np.asarray(f, np.int64)) for v, f in raw if len(f) >= 4]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-    os.close(fd)
-    np.savez(
-        tmp,
-        counts_v=np.array([len(p[0]) for p in parts]),
-        counts_f=np.array([len(p[1]) for p in parts]),
-        vertices=np.concatenate([p[0] for p in parts]),
-        faces=np.concatenate([p[1] for p in parts]),
-    )
-    os.replace(tmp, path)
+    arrays = {
+        "counts_v": np.array([len(p[0]) for p in parts]),
+        "counts_f": np.array([len(p[1]) for p in parts]),
+        "vertices": np.concatenate([p[0] for p in parts]),
+        "faces": np.concatenate([p[1] for p in parts]),
+    }
+    atomic_write(path, lambda tmp: np.savez(tmp, **arrays))
     return parts
 
 
