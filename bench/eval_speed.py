@@ -3,7 +3,7 @@
     .venv/bin/python bench/eval_speed.py [--frames 300] [--threads 2] [--body-points N] [--chamfer-queries N]
 
 Prints the time of a cold call (object SDF built), a warm call (SDF cached, e.g. the next method of
-the same sequence) and the peak resident memory. Target (issue 3): <= 10 s and < 2 GB on 2 cores.
+the same sequence) and the peak resident memory. Target: <= 10 s and < 2 GB on 2 cores.
 The scene: the built-in body waving its arms around a held object (a ~2k-face capsule), with the
 reconstruction jittered in pose, root and object (a few cm, like a kinematic estimate).
 """

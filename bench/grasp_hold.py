@@ -1,4 +1,4 @@
-"""Can a simulated pair of hands hold the lifted object? The physics behind issue 5's learning target.
+"""Can a simulated pair of hands hold the lifted object? The physics behind the lift_box learning target.
 
 Two experiments, each printing how far the object falls (relative to what holds it) over 2 s:
 

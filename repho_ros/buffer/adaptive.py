@@ -65,7 +65,7 @@ class BufferConfig:
         0.0,
         "a state whose pelvis is farther than this from the input "
         "frame's is not used (a correction of noise, not another motion) [m]; "
-        "0 = no check (the default: 0.1 and 0.2 lowered lift_box's SR-F)",
+        "0 = no check (the default, since a limit of 0.1-0.2 m also rejects corrections lift_box needs)",
     )
     max_update_object_offset_m: float = doc_field(0.0, "the same for the object position [m]; 0 = no check")
     skip_first_steps: int = doc_field(5, "states this close to the episode start are not used (settling transient)")
