@@ -34,7 +34,8 @@ from repho_ros.synth import KINDS, NoiseConfig, apply_noise, generate
 
 #: The metric columns: Table 1's, plus ObjJerk restricted to the GT hold segments.
 COLUMNS = ("CD-H", "CD-O", "ContRate-h", "ContDist-h", "ContDist-w", "Pen", "ObjFloat", "ObjJerk", "ObjJerk-held")
-#: Calibration targets, around VisTracker's BEHAVE row: (low, high), None = unbounded. ObjJerk's target is on held segments.
+#: Calibration targets, around VisTracker's BEHAVE row: (low, high), None = unbounded.
+#: ObjJerk's target is on held segments.
 TARGETS = {
     "CD-H": (4.0, 7.0),
     "CD-O": (7.0, 12.0),

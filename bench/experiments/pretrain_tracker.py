@@ -1,7 +1,7 @@
 """Pretrain a tracking policy on clean synthetic clips, to fine-tune on a noisy one (the paper starts
 RePHO from a pretrained tracker, InterMimic's, trained on clean motion capture).
 
-    .venv/bin/python bench/pretrain_tracker.py [--clips lift_box:2,lift_box:3] [--minutes 12]
+    .venv/bin/python bench/experiments/pretrain_tracker.py [--clips lift_box:2,lift_box:3] [--minutes 12]
                                                [--rounds 1] [--out models/tracker_body.pt]
 
 Trains the cpu preset (both directions, kinematic updates as start states only) on the ground truth of
@@ -18,7 +18,7 @@ import os
 import sys
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", ".."))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from repho_ros.synth import generate  # noqa: E402

@@ -8,7 +8,7 @@ case (solver settings, physics rate, grip depth) it prints ObjJerk (m/s^3, the p
 difference of the object's surface points x fps^3, mean over points and frames) over the held frames,
 next to the ground truth's own jerk over the same frames, and the object's mean position error.
 
-    .venv/bin/python bench/hold_jerk.py [--first 85 --last 160]
+    .venv/bin/python bench/experiments/hold_jerk.py [--first 85 --last 160]
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import os
 import sys
 from dataclasses import replace
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", ".."))
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402

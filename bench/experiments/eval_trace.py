@@ -3,7 +3,7 @@ frame by frame: the interaction-graph ratio, the key-body and object errors, pel
 against the reference, hand distances and contacts (simulated / reference), the contact-loss counter,
 and the termination rules that end it.
 
-    .venv/bin/python bench/eval_trace.py [--minutes 3] [--kind lift_box] [--gt-input] [--every 3]
+    .venv/bin/python bench/experiments/eval_trace.py [--minutes 3] [--kind lift_box] [--gt-input] [--every 3]
                                          [--updates init_target|init|off] [--dual two|shared|off]
 """
 
@@ -13,7 +13,7 @@ import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))  # bench/: refine_common
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numpy as np  # noqa: E402

@@ -14,7 +14,7 @@ Two experiments, each printing how far the object falls (relative to what holds 
    far the object is from its reference after the lift and mid-hold, the wrists' lag, and the hand
    normal force: whether zero-residual tracking could carry the object at all.
 
-    .venv/bin/python bench/grasp_hold.py [--preset body]
+    .venv/bin/python bench/experiments/grasp_hold.py [--preset body]
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", ".."))
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
