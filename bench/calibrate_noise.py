@@ -157,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="seeds per kind (default 3): FIRST .. FIRST+N-1")
     ap.add_argument("--first-seed", type=int, default=0, help="first seed (default 0; e.g. 3 for a hold-out set)")
-    ap.add_argument("--kinds", default=",".join(KINDS), help="comma-separated kinds (default: all)")
+    ap.add_argument("--kinds", default=",".join(KINDS[:5]), help="comma-separated kinds (default: the five the "
+                    "calibration table was made on: lift_box, carry_box, push_box, sit_stool, turn_ball)")
     ap.add_argument("--noise-config", help="YAML with NoiseConfig fields (as `repho synth --noise-config`)")
     ap.add_argument("--json", help="write the table and the configuration as JSON here")
     ap.add_argument("--check", action="store_true", help="exit 1 when a pooled value is out of range or the GT fails")

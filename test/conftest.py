@@ -14,7 +14,8 @@ def _isolate_dds() -> None:
     os.environ["FASTDDS_BUILTIN_TRANSPORTS"] = "SHM"
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_LOCALHOST_ONLY"] = "1"
-    os.environ["ROS_DOMAIN_ID"] = str(60 + index)
+    # REPHO_TEST_DOMAIN_BASE: another base for test runs that share this machine at the same time
+    os.environ["ROS_DOMAIN_ID"] = str(int(os.environ.get("REPHO_TEST_DOMAIN_BASE", "60")) + index)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ.setdefault("MPLBACKEND", "Agg")
 

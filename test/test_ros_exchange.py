@@ -77,9 +77,8 @@ def test_full_method_on_the_cpu_preset_shares_updated_frames_between_trackers(tm
         assert stop(buf) == 0, log_text(buf)
     assert "kinematic updates init_target" in log_text(buf)
     with np.load(state) as z:
-        updated, source = z["updated"], z["update_source"]
-    by = {d: int((updated & (source == i)).sum()) for i, d in enumerate(("forward", "backward"))}
-    assert by["forward"] + by["backward"] > 0, by  # the buffer node stored updated frames
+        filled = (z["slots/score"][:, 1:] > 0).any(1)  # a simulated start slot beside the input frame
+    assert filled.sum() > 0  # the buffer node stored updated frames
     adopted = {}
     for d, proc in trackers.items():
         text = log_text(proc)

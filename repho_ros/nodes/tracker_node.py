@@ -155,11 +155,20 @@ class TrackerNode(RephoNode):
         local = self.refiner.buffer.state_dict()
         for d in self.directions:  # keep this node's own start-sampling progress
             state = bufmsg.merge_shared_state(state, local, d)
-        self.refiner.apply_buffer_state(state)
-        others = [DIRECTIONS.index(d) for d in DIRECTIONS if d not in self.directions]
-        updated = np.asarray(state["updated"], bool)
-        self._adopted = {"updated_frames": int(updated.sum()), "updated_by_others": int(
-            (updated & np.isin(np.asarray(state["update_source"]), others)).sum())}
+        had = self._updated_frames()
+        try:
+            self.refiner.apply_buffer_state(state)
+        except InputError as exc:
+            self.get_logger().error(f"{UPDATES}: update ignored: {exc}")
+            return
+        updated = self._updated_frames()
+        # frames updated in the shared state that this tracker's own buffer did not hold: found by another tracker
+        self._adopted = {"updated_frames": int(updated.sum()), "updated_by_others": int((updated & ~had).sum())}
+
+    def _updated_frames(self) -> np.ndarray:
+        """(T,) bool: frames with a simulated start slot or a simulated tracking-target segment."""
+        buf = self.refiner.buffer
+        return buf.slots.filled() | (buf.targets.weight > 0)
 
     def _exchange(self) -> None:
         records = self.refiner.take_reports()
