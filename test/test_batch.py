@@ -93,6 +93,7 @@ def test_discovery_names_every_format_and_keeps_unreadable_files(tmp_path):
         discover([paths["in"], tmp_path / "other"])
 
 
+@pytest.mark.slow
 def test_mixed_formats_finish_and_are_summarised(mixed_batch):
     out, rc, lines = mixed_batch
     manifest = json.loads((out / "batch.json").read_text())["sequences"]
@@ -117,6 +118,7 @@ def test_mixed_formats_finish_and_are_summarised(mixed_batch):
     assert any("ETA" in ln for ln in lines)
 
 
+@pytest.mark.slow
 def test_a_corrupt_sequence_fails_alone_with_its_error_line(mixed_batch):
     out, rc, lines = mixed_batch
     assert rc == 1
@@ -155,6 +157,7 @@ def _states(out: Path) -> dict:
         return {}
 
 
+@pytest.mark.slow
 def test_a_killed_batch_resumes_without_redoing_finished_sequences(tmp_path, local_ray):
     from msg_adapters.bagfile import write_sequence_bag
 
@@ -211,6 +214,7 @@ def test_a_killed_batch_resumes_without_redoing_finished_sequences(tmp_path, loc
     assert any("1 already done, 1 to refine" in ln for ln in lines)
 
 
+@pytest.mark.slow
 def test_a_worker_that_dies_is_retried_and_resumes_from_its_checkpoint(tmp_path, local_ray):
     import threading
 

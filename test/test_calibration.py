@@ -13,6 +13,7 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from repho_ros.cli.synth import load_noise_config
 from repho_ros.metrics import MetricsConfig, MetricTotals, compute_frame_metrics, totals_from_frames
@@ -61,6 +62,7 @@ def outside(values: dict) -> list[str]:
     return [k for k, (lo, hi) in WIDENED.items() if values[k] is None or not lo <= values[k] <= hi]
 
 
+@pytest.mark.slow
 def test_calibrated_defaults_land_in_the_widened_ranges_and_zero_noise_does_not():
     noisy = metrics(NoiseConfig())
     assert outside(noisy) == [], {k: noisy[k] for k in WIDENED}

@@ -74,6 +74,7 @@ def uninterrupted(bag, tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_sigterm_and_sigint_write_the_best_output_and_resume_exactly(bag, uninterrupted, tmp_path, capsys):
     from repho_ros.data.io_repho import load_sequence
 

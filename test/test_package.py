@@ -29,7 +29,6 @@ def resolve_like_ros2_run(package: str, executable: str, ament_prefix_path: str)
 
 
 @pytest.mark.ros
-@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("colcon", path=str(VENV_BIN)) is None, reason="colcon not installed in the venv")
 def test_colcon_build_and_ros2_run_resolution(tmp_path):
     env = dict(os.environ, PATH=f"{VENV_BIN}{os.pathsep}{os.environ.get('PATH', '')}")

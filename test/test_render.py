@@ -63,6 +63,7 @@ def test_render_writes_a_decodable_side_by_side_video(tmp_path, suffix):
     assert frames[0][40:-20].std() > 5  # the scene is drawn, not a blank image
 
 
+@pytest.mark.slow
 def test_render_without_a_gl_backend_is_one_error_line(tmp_path):
     src = save_sequence(standing_box_sequence(4), tmp_path / "in.npz")
     proc = repho("render", str(src), "--out", str(tmp_path / "x.mp4"), env={"MUJOCO_GL": "nonexistent"})

@@ -32,6 +32,7 @@ def buffer_traffic(bag) -> tuple[set, dict]:
     return senders, acks
 
 
+@pytest.mark.slow
 def test_forward_and_backward_trackers_share_the_buffer_node(tmp_path):
     src = save_sequence(standing_box_sequence(NUM_FRAMES), tmp_path / "noisy.npz")
     out = tmp_path / "buffer.mcap"
@@ -74,6 +75,7 @@ def test_forward_and_backward_trackers_share_the_buffer_node(tmp_path):
     assert counts["forward"] > 0 and counts["backward"] > 0
 
 
+@pytest.mark.slow
 def test_full_method_on_the_cpu_preset_shares_updated_frames_between_trackers(tmp_path):
     """The shipped cpu preset has kinematic updates off; method full turns them on in every node, so
     states one tracker finds reach the other one through the buffer node."""

@@ -27,6 +27,7 @@ from test.test_ros_nodes import (
 pytestmark = pytest.mark.ros
 
 
+@pytest.mark.slow
 def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):
     seq = standing_box_sequence(NUM_FRAMES)
     src = save_sequence(seq, tmp_path / "noisy.npz")
@@ -102,6 +103,7 @@ def call_trigger(service: str, timeout_s: float = 30.0):
         rclpy.shutdown()
 
 
+@pytest.mark.slow
 def test_inference_only_tracker_from_a_file(tmp_path):
     """policy:=<checkpoint> skips training; source:= reads the sequence from a file."""
     from repho_ros.train.config import load_refine_config

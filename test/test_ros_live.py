@@ -21,6 +21,7 @@ pytestmark = pytest.mark.ros
 NUM_FRAMES = 16
 
 
+@pytest.mark.slow
 def test_late_subscriber_gets_complete_revisions_and_progress_carries_sr_f(tmp_path, ros_node):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray

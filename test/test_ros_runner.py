@@ -46,6 +46,7 @@ def node_processes(marker: str) -> list[str]:
     return found
 
 
+@pytest.mark.slow
 def test_runner_refines_a_file_and_stops_every_node(tmp_path):
     src = save_sequence(standing_box_sequence(16), tmp_path / "noisy.npz")
     out = tmp_path / "out" / "refined.mcap"

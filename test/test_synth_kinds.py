@@ -60,7 +60,11 @@ def test_list_names_at_least_12_kinds_each_with_a_description(capsys):
             assert name in KNOWN_OBJECT_NAMES and DEFAULT_OBJECT_MASSES_KG[name] > 0
 
 
-@pytest.mark.parametrize("kind", KINDS)
+#: Kinds whose seeds take over ~10 s to check.
+SLOW_KINDS = ("one_hand_carry", "sit_chair")
+
+
+@pytest.mark.parametrize("kind", [pytest.param(k, marks=pytest.mark.slow) if k in SLOW_KINDS else k for k in KINDS])
 def test_invariants_hold_over_several_seeds(kind):
     surf = default_surface()
     for seed in seeds_of(kind):

@@ -267,6 +267,7 @@ def test_actor_average_is_the_hand_computed_moving_average():
         ActorAverage(1.0)
 
 
+@pytest.mark.slow
 def test_averaged_actor_is_evaluated_snapshotted_and_resumed(seq, tmp_path):
     cfg, env_cfg = _cfgs(
         max_samples=4 * 64, eval_interval_iterations=1, average_decay=0.5, checkpoint_interval_iterations=2
