@@ -24,7 +24,7 @@ from repho_ros.synth.scene import (
     elbow_poles,
     free_hands,
 )
-from repho_ros.synth.timing import schedule_phases, track
+from repho_ros.synth.timing import clip_frame_count, schedule_phases, track
 
 #: Elbow bend directions (forward, out, up) with the ball at the chest and overhead.
 CHEST_POLE = (-0.4, 1.0, -0.8)
@@ -74,7 +74,7 @@ def overhead_lift(
         ],
         max_s,
     )
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
     s_f, s_z = np.array([0.0, STAND_PELVIS_Z]) + shoulder_offset(bend)
     side = (lateral - SHOULDER_HALF_WIDTH_M) ** 2
@@ -166,7 +166,7 @@ def kick_ball(
         ],
         max_s,
     )
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
     k0, k1 = ph["kick"]
     hit = int(round(0.5 * (k0 + k1) * fps))  # contact on a frame, mid-swing (the foot at its fastest)

@@ -21,7 +21,7 @@ from repho_ros.synth.scene import (
     elbow_poles,
     free_hands,
 )
-from repho_ros.synth.timing import schedule_phases, track
+from repho_ros.synth.timing import clip_frame_count, schedule_phases, track
 
 
 def _seated_height(
@@ -87,7 +87,7 @@ def sit(
         ],
         max_s,
     )
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
     obj_rot = np.broadcast_to(frame.yaw(yaw), (n, 3, 3)).copy()
     obj_trans = np.broadcast_to(frame.world(stool_f, 0.0, shape.bottom_m), (n, 3)).copy()
@@ -99,26 +99,7 @@ def sit(
     seated = np.array([sit_f, sit_z, sit_bend])
     lean = rng.uniform(0.6, 0.8)
     mid = np.array([0.45 * sit_f, 0.5 * (STAND_PELVIS_Z + sit_z) + 0.04, lean])
-    down_mid = ph["down"][0] + 0.5 * (ph["down"][1] - ph["down"][0])
-    up_mid = ph["up"][0] + 0.5 * (ph["up"][1] - ph["up"][0])
-    body = track(
-        [
-            (0.0, stand),
-            (ph["down"][0], stand),
-            (down_mid, mid),
-            (ph["down"][1], seated),
-            (ph["seated"][1], seated),
-            (up_mid, mid),
-            (ph["up"][1], stand),
-        ],
-        t_s,
-    )
-    sitting = track([(ph["down"][0], 0.0), (ph["down"][1], 1.0), (ph["seated"][1], 1.0), (ph["up"][1], 0.0)], t_s)
-    arm = [
-        0.25 + sitting * (seated_arm[0] - 0.25),
-        0.12 + sitting * (seated_arm[1] - 0.12),
-        1.33 + sitting * (seated_arm[2] - 1.33),
-    ]
+    body, arm = sit_stand_track(ph, t_s, stand, mid, seated, seated_arm)
     pelvis_fz = body[:, :2]
     hands = free_hands(skel, frame, pelvis_fz, body[:, 2], *arm)
     targets = body_targets(
@@ -187,7 +168,7 @@ def turn_ball(
         ],
         max_s,
     )
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
     # Ball placement: in front of the chest, wrists at a comfortable distance from the shoulders.
     s_fz = np.array([0.0, STAND_PELVIS_Z]) + shoulder_offset(bend)
@@ -228,3 +209,34 @@ def turn_ball(
     )
     extra = {"turn_amplitude_rad": float(amp), "turn_axis": [float(v) for v in axis]}
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.ones(n, bool), np.zeros(n, bool), extra)
+
+
+def sit_stand_track(
+    ph: dict, t_s: np.ndarray, stand: np.ndarray, mid: np.ndarray, seated: np.ndarray, seated_arm: tuple
+) -> tuple[np.ndarray, list]:
+    """Sitting down over phase ``down`` and getting up over ``up`` (phases name -> (start, end) [s]).
+
+    ``stand``, ``mid``, ``seated``: (pelvis forward [m], pelvis height [m], bend [rad]) standing, halfway and
+    seated; ``seated_arm``: the seated arm pose (elbow flex, forward swing, lowering). Returns the body track
+    (T, 3) at times ``t_s`` (T,) and the three arm-pose tracks (T,) blended from standing to seated."""
+    down_mid = ph["down"][0] + 0.5 * (ph["down"][1] - ph["down"][0])
+    up_mid = ph["up"][0] + 0.5 * (ph["up"][1] - ph["up"][0])
+    body = track(
+        [
+            (0.0, stand),
+            (ph["down"][0], stand),
+            (down_mid, mid),
+            (ph["down"][1], seated),
+            (ph["seated"][1], seated),
+            (up_mid, mid),
+            (ph["up"][1], stand),
+        ],
+        t_s,
+    )
+    sitting = track([(ph["down"][0], 0.0), (ph["down"][1], 1.0), (ph["seated"][1], 1.0), (ph["up"][1], 0.0)], t_s)
+    arm = [
+        0.25 + sitting * (seated_arm[0] - 0.25),
+        0.12 + sitting * (seated_arm[1] - 0.12),
+        1.33 + sitting * (seated_arm[2] - 1.33),
+    ]
+    return body, arm

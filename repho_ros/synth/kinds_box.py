@@ -24,7 +24,7 @@ from repho_ros.synth.scene import (
     elbow_poles,
     free_hands,
 )
-from repho_ros.synth.timing import blend_anchors, schedule_phases, track, walk
+from repho_ros.synth.timing import blend_anchors, clip_frame_count, schedule_phases, track, walk
 
 #: Side grasps: the palm centre sits this far below the top of the side face [m].
 GRASP_BELOW_TOP_M = 0.05
@@ -164,7 +164,7 @@ def lift_or_carry(
         ("idle1", d(0.3, 0.6)),
     ]
     ph = schedule_phases(phases, max_s)
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
     rot_obj = frame.yaw(yaw)
 
@@ -305,7 +305,7 @@ def push(
         ],
         max_s,
     )
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
     rot_obj = frame.yaw(yaw)
 

@@ -24,7 +24,7 @@ from repho_ros.synth.kinds_box import (
 from repho_ros.synth.objects import template, template_sdf
 from repho_ros.synth.posture import choose_posture
 from repho_ros.synth.scene import ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, Script, attached, body_targets
-from repho_ros.synth.timing import schedule_phases, track, walk
+from repho_ros.synth.timing import clip_frame_count, schedule_phases, track, walk
 
 #: Lying on its side: the template's up axis (z) turned to the person's forward direction (-y).
 LYING = ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0))
@@ -97,7 +97,7 @@ def drag_long(
         ],
         max_s,
     )
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
     rot_l = frame.yaw(yaw)
     box0 = frame.world(rng.uniform(0.45, 0.55) + hy, 0.0, posed.bottom_m)

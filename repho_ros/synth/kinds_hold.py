@@ -37,7 +37,7 @@ from repho_ros.synth.scene import (
     body_targets,
     elbow_poles,
 )
-from repho_ros.synth.timing import schedule_phases, track
+from repho_ros.synth.timing import clip_frame_count, schedule_phases, track
 from repho_ros.synth.turning import step_angles, turn_about
 
 #: squat_pickup variants: extra box distance [m] and knee spread (forward, out) ratio.
@@ -116,7 +116,7 @@ def squat_pickup(
         ],
         max_s,
     )
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
     rot_obj = frame.yaw(yaw)
     floor_a = frame.world(near + hy, lat, shape.bottom_m)
@@ -210,7 +210,7 @@ def turn_hold(
     slot = rng.uniform(0.5, 0.6)
     d = lambda a, b: tempo * rng.uniform(a, b)  # noqa: E731
     ph = schedule_phases([("idle0", d(0.4, 0.8)), ("turn", num_steps * slot * tempo), ("idle1", d(0.4, 0.8))], max_s)
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
     rot_obj = frame.yaw(rng.uniform(-0.1, 0.1))
     carry_pose = np.array([0.0, STAND_PELVIS_Z - 0.01, bend_c])

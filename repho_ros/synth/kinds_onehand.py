@@ -25,7 +25,7 @@ from repho_ros.synth.scene import (
     body_targets,
     free_hands,
 )
-from repho_ros.synth.timing import blend_anchors, schedule_phases, track, walk
+from repho_ros.synth.timing import blend_anchors, clip_frame_count, schedule_phases, track, walk
 
 #: Elbow bend direction (forward, out, up) of the holding arm.
 ONE_HAND_POLE = (-0.8, 0.6, -0.2)
@@ -154,7 +154,7 @@ def one_hand_carry(
         ],
         max_s,
     )
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
 
     # Carry: the wrist hangs beside the hip, a little out and forward, the arm nearly straight.

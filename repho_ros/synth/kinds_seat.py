@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from repho_ros.body.skeleton import Skeleton
-from repho_ros.synth.kinds_body import _seated_height
+from repho_ros.synth.kinds_body import _seated_height, sit_stand_track
 from repho_ros.synth.objects import template
 from repho_ros.synth.scene import (
     ANKLE_BACK_M,
@@ -21,7 +21,7 @@ from repho_ros.synth.scene import (
     elbow_poles,
     free_hands,
 )
-from repho_ros.synth.timing import schedule_phases, track
+from repho_ros.synth.timing import clip_frame_count, schedule_phases
 
 
 def seat_of(shape: ObjectShape) -> tuple[np.ndarray, float, float]:
@@ -66,7 +66,7 @@ def sit_chair(
         ],
         max_s,
     )
-    n = min(int(np.floor(ph["idle1"][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+    n = clip_frame_count(ph, fps, max_s)
     t_s = np.arange(n) / fps
     rot = frame.yaw(yaw)
     centre = frame.world(seat_f, 0.0, shape.bottom_m) - rot @ np.array([seat_xy[0], seat_xy[1], 0.0])
@@ -81,26 +81,7 @@ def sit_chair(
     stand = np.array([0.0, STAND_PELVIS_Z, 0.0])
     seated = np.array([sit_f, sit_z, sit_bend])
     mid = np.array([0.45 * sit_f, 0.5 * (STAND_PELVIS_Z + sit_z) + 0.04, rng.uniform(0.6, 0.8)])
-    down_mid = ph["down"][0] + 0.5 * (ph["down"][1] - ph["down"][0])
-    up_mid = ph["up"][0] + 0.5 * (ph["up"][1] - ph["up"][0])
-    body = track(
-        [
-            (0.0, stand),
-            (ph["down"][0], stand),
-            (down_mid, mid),
-            (ph["down"][1], seated),
-            (ph["seated"][1], seated),
-            (up_mid, mid),
-            (ph["up"][1], stand),
-        ],
-        t_s,
-    )
-    sitting = track([(ph["down"][0], 0.0), (ph["down"][1], 1.0), (ph["seated"][1], 1.0), (ph["up"][1], 0.0)], t_s)
-    arm = [
-        0.25 + sitting * (seated_arm[0] - 0.25),
-        0.12 + sitting * (seated_arm[1] - 0.12),
-        1.33 + sitting * (seated_arm[2] - 1.33),
-    ]
+    body, arm = sit_stand_track(ph, t_s, stand, mid, seated, seated_arm)
     hands = free_hands(skel, frame, body[:, :2], body[:, 2], *arm)
     targets = body_targets(
         skel,

@@ -201,3 +201,9 @@ def schedule_phases(names_durations: list[tuple[str, float]], max_total_s: float
         out[name] = (t, t + d * k)
         t += d * k
     return out
+
+
+def clip_frame_count(phases: dict[str, tuple[float, float]], fps: float, max_s: float, last: str = "idle1") -> int:
+    """Frames [count] of a clip that ends with phase ``last`` of ``phases`` (name -> (start, end) [s]), at most
+    ``max_s`` seconds long at ``fps``."""
+    return min(int(np.floor(phases[last][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
