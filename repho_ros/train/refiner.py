@@ -285,7 +285,6 @@ class Refiner:
         version = self.buffer.target_version
         if version == self._target_version:
             return False
-        from repho_ros.sim import Reference
         from repho_ros.sim.kinematics import finite_difference_qvel
 
         self._target_version = version
@@ -304,7 +303,7 @@ class Refiner:
         ramp[1:] |= ramp[:-1].copy()
         if ramp.any():
             new_v[ramp] = finite_difference_qvel(self.hoi_model, new_q, self.seq.fps)[ramp]
-        self.set_reference(Reference.from_qpos(self.hoi_model, new_q, new_v, self.seq.fps, base.grip))
+        self.track_states(new_q, new_v)
         return True
 
     def set_reference(self, reference) -> None:
@@ -312,6 +311,12 @@ class Refiner:
         self.reference = reference
         for d, env in self.envs.items():
             env.set_reference(reference if d == "forward" else reference.reversed())
+
+    def track_states(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Track the states qpos (T, nq), qvel (T, nv) (forward time) with the input's grip offsets."""
+        from repho_ros.sim import Reference
+
+        self.set_reference(Reference.from_qpos(self.hoi_model, qpos, qvel, self.seq.fps, self.base_reference.grip))
 
     # ------------------------------------------------------------------ buffer exchange (ROS)
     def take_reports(self) -> list[RolloutRecord]:
@@ -390,21 +395,11 @@ class Refiner:
         candidates = [("last", *assemble_refined(self, env, deterministic_policy(self.algs["forward"])))]
         snap = self.best
         if self.cfg.final_policy == "best" and snap is not None and (snap.iteration != self.iteration or snap.averaged):
-            from repho_ros.sim import Reference
-
             current = self.reference
             same = np.array_equal(snap.reference_qpos, current.qpos)
             try:
                 if not same:
-                    self.set_reference(
-                        Reference.from_qpos(
-                            self.hoi_model,
-                            snap.reference_qpos,
-                            snap.reference_qvel,
-                            self.seq.fps,
-                            self.base_reference.grip,
-                        )
-                    )
+                    self.track_states(snap.reference_qpos, snap.reference_qvel)
                 with weights_loaded(self.algs["forward"].get_policy(), snap.actor_state):
                     candidates.append(
                         (snap.name, *assemble_refined(self, env, deterministic_policy(self.algs["forward"])))
@@ -420,8 +415,6 @@ class Refiner:
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike) -> Path:
         """Write policies, buffer, reference, RNG states and curves to ``path`` atomically."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         state = {
             "format": CHECKPOINT_FORMAT,
             "sequence": self.seq.name,
@@ -448,12 +441,11 @@ class Refiner:
         }
         from repho_ros.fileio import atomic_write
 
-        return atomic_write(path, lambda tmp: torch.save(state, tmp))
+        return atomic_write(Path(path), lambda tmp: torch.save(state, tmp))
 
     def load_state(self, path: str | os.PathLike, weights_only: bool = False) -> None:
         """Restore a checkpoint written by :meth:`save` (``weights_only``: just the policies)."""
         from repho_ros.errors import InputError
-        from repho_ros.sim import Reference
 
         try:
             state = torch.load(path, weights_only=False, map_location="cpu")
@@ -490,15 +482,7 @@ class Refiner:
             self.average.state = {k: v.clone() for k, v in state["average"].items()}
         self.best = PolicySnapshot.from_dict(state.get("best"))
         if not np.array_equal(state["reference_qpos"], self.reference.qpos):
-            self.set_reference(
-                Reference.from_qpos(
-                    self.hoi_model,
-                    state["reference_qpos"],
-                    state["reference_qvel"],
-                    self.seq.fps,
-                    self.base_reference.grip,
-                )
-            )
+            self.track_states(state["reference_qpos"], state["reference_qvel"])
         for d, env in self.envs.items():
             env.rng.bit_generator.state = state["env_rng"][d]
         self._reset_all_worlds()
