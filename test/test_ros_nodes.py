@@ -332,8 +332,12 @@ def test_publisher_loop_restarts_with_new_stamps(tmp_path):
         tmp_path,
     )
     try:
-        # 4 frames at 30 fps x4 real time: a loop every ~25 ms; wait for a few
-        assert wait_until(lambda: log_text(pub).count("published 4 frames") >= 4, 30), log_text(pub)
+        # The recorder subscribes once it has discovered the publisher's topics; loops published
+        # before that are not in the bag. 4 frames at 30 fps x4 real time: a loop every ~25 ms.
+        subscribed = "recording /repho/kinematic/end_of_sequence"
+        assert wait_until(lambda: subscribed in log_text(rec), 30), log_text(rec)
+        loops_then = log_text(pub).count("published 4 frames")
+        assert wait_until(lambda: log_text(pub).count("published 4 frames") >= loops_then + 4, 30), log_text(pub)
         time.sleep(1.0)
     finally:
         assert stop(pub) == 0
