@@ -6,7 +6,9 @@ loads each with ``repho_ros.formats.load_any`` as ``repho refine`` does, and pri
 * up error [deg] against the known camera pose;
 * floor error [cm] against the floor convention (the built-in skeleton's planted soles in upright
   frames of the clean file placed with the known camera pose), below the person's mean pelvis;
-* the lowest foot point at the first valid frame [cm] (where refinement starts; |z| <= 3 cm wanted);
+* the lowest foot point at the first valid frame of the loaded clip [cm];
+* the lowest foot point of the simulated reference at its first and last valid frames [cm], where the
+  forward and backward policies start (``sim.grounding`` puts near feet on the floor; <= 3 cm wanted);
 * the convention floor's offset from the true floor [cm] (the subject's legs against the built-in ones:
   nothing an estimate from the pose parameters can remove).
 
@@ -24,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from test.independent_corpus import evaluate_clip, write_corpus  # noqa: E402
+from test.independent_corpus import evaluate_clip, refinement_end_feet_z, write_corpus  # noqa: E402
 
 
 def _row(label: str, vals: np.ndarray, unit_scale: float = 1.0) -> str:
@@ -47,6 +49,7 @@ def main() -> None:
     for i, rec in enumerate(recs):
         for variant in results:
             results[variant].append(evaluate_clip(rec, variant))
+        results["noisy"][-1]["sim_end_feet_z_m"] = refinement_end_feet_z(rec, "noisy")
         if (i + 1) % 10 == 0:
             el = time.perf_counter() - t0
             print(
@@ -69,6 +72,12 @@ def main() -> None:
             f" (min {100 * first.min():.1f} cm, max {100 * first.max():.1f} cm)"
         )
         if variant == "noisy":
+            ends = np.array([r["sim_end_feet_z_m"] for r in res])
+            print(_row("|refinement start/end foot| [cm]", ends.ravel(), 100))
+            print(
+                f"clips whose simulated reference starts or ends with a foot beyond 3 cm: "
+                f"{int((np.abs(ends) > 0.03).any(axis=1).sum())} (the target is 0)"
+            )
             for key in ("kind", "format"):
                 for val in sorted({r[key] for r in res}):
                     sel = [r for r in res if r[key] == val]

@@ -447,3 +447,21 @@ def evaluate_clip(rec: dict, variant: str = "noisy") -> dict:
         "confidence": info.get("confidence", float("nan")),
         "warned": sum("world_frame" in str(w.message) for w in caught),
     }
+
+
+def refinement_end_feet_z(rec: dict, variant: str = "noisy") -> tuple[float, float]:
+    """Lowest foot point [m] of the simulated reference the Refiner builds from one corpus clip, at its
+    first valid frame (where the forward policy starts) and its last (the backward one)."""
+    import warnings
+
+    from repho_ros.formats import load_any
+    from repho_ros.sim import Reference, SimConfig, build_model_for
+    from repho_ros.sim.grounding import lowest_foot_z as sim_lowest_foot_z
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = load_any(rec[variant])
+    hoi = build_model_for(seq, SimConfig(preset="body"))
+    ref = Reference.from_sequence(seq, hoi)
+    ids = np.flatnonzero(np.asarray(seq.valid, bool))
+    return sim_lowest_foot_z(hoi, ref.qpos[ids[0]]), sim_lowest_foot_z(hoi, ref.qpos[ids[-1]])

@@ -30,8 +30,9 @@ def moving():
 
 @pytest.fixture(scope="module")
 def hoi(moving):
-    # the sliding cube rests on the floor untouched: the clean-up would hold it still (hold_untouched_object_m)
-    return build_model_for(moving, SimConfig(preset="body", hold_untouched_object_m=0.0))
+    # the sliding cube rests on the floor untouched: the clean-up would hold it still (hold_untouched_object_m);
+    # the bending knee puts a toe 1.6 cm into the floor at the last frame: grounding would lift the body
+    return build_model_for(moving, SimConfig(preset="body", hold_untouched_object_m=0.0, ground_ends_window_m=0.0))
 
 
 def test_velocities_by_hand(moving, hoi):

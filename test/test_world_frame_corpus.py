@@ -51,37 +51,30 @@ def test_clean_files_give_the_exact_frame(results):
 
 
 @pytest.mark.parametrize("variant", ["clean", "noisy"])
-def test_refinement_starts_with_the_feet_on_the_floor(results, variant):
+def test_loaded_clips_start_with_the_feet_near_the_floor(results, variant):
     for r in results[variant]:
         assert abs(r["first_foot_z_m"]) <= 0.03, r
 
 
-def test_the_simulated_reference_starts_where_the_loaded_sequence_does(corpus):
-    """The MuJoCo reference the Refiner builds starts from the loaded frame: same lowest foot point."""
-    import mujoco
-
+def test_the_simulated_reference_starts_with_the_feet_on_the_floor(corpus):
+    """The MuJoCo reference the Refiner builds starts (first valid frame, forward) and ends (last,
+    backward) with the lowest foot point within 1 cm of the floor: the loaded frame, moved onto the
+    floor when it was farther (sim.grounding)."""
     from repho_ros.sim import Reference, SimConfig, build_model_for
+    from repho_ros.sim.grounding import lowest_foot_z as sim_lowest_foot_z
 
-    rec = corpus[1]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FormatWarning)
-        seq = load_any(rec["noisy"])
-    hoi = build_model_for(seq, SimConfig(preset="body"))
-    ref = Reference.from_sequence(seq, hoi)
-    m, d = hoi.model, mujoco.MjData(hoi.model)
-    d.qpos[:] = ref.qpos[0]
-    mujoco.mj_kinematics(m, d)
-    feet = {int(hoi.body_ids[j]) for j in (7, 8, 10, 11)}
-    signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
-    low = min(
-        float((d.geom_xpos[g] + (signs * m.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T)[:, 2].min())
-        for g in range(m.ngeom)
-        if m.geom_bodyid[g] in feet and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
-    )
-    first = int(np.flatnonzero(seq.valid)[0])
-    assert first == 0
-    assert abs(low - lowest_foot_z(seq, 0)) < 1e-6
-    assert abs(low) <= 0.03
+    for rec in corpus[:4]:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FormatWarning)
+            seq = load_any(rec["noisy"])
+        hoi = build_model_for(seq, SimConfig(preset="body"))
+        ref = Reference.from_sequence(seq, hoi)
+        ids = np.flatnonzero(seq.valid)
+        for end in (int(ids[0]), int(ids[-1])):
+            loaded, simulated = lowest_foot_z(seq, end), sim_lowest_foot_z(hoi, ref.qpos[end])
+            assert abs(simulated) <= 0.01 + 1e-9, (rec["name"], end, loaded, simulated)
+            if abs(loaded) <= 0.01:  # near enough: the loaded frame as it is (the same foot boxes)
+                assert abs(simulated - loaded) < 1e-6
 
 
 def test_corpus_clips_do_what_they_claim():

@@ -119,6 +119,16 @@ class SimConfig:
         "such a held resting object is slid horizontally to stay this far from the legs and torso (at most 10 cm) [m]",
     )
     resting_clearance_m: float = doc_field(0.05, "the reference object rests when its lowest point is below this [m]")
+    ground_ends_tolerance_m: float = doc_field(
+        0.01,
+        "at the first and last valid frames (where the policies start) feet whose lowest point is "
+        "farther than this from the floor are moved onto it (0 = always) [m]",
+    )
+    ground_ends_window_m: float = doc_field(
+        0.08,
+        "...unless farther than this (a jump, a seat): such an end is left alone (0 = no grounding) [m]",
+    )
+    ground_ends_blend_s: float = doc_field(0.5, "that vertical shift fades out over this long into the clip [s]")
     carry_clearance_m: float = doc_field(
         0.03, "the reference object is off the floor when its lowest surface point is this high [m]"
     )

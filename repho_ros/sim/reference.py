@@ -15,6 +15,7 @@ import numpy as np
 from repho_ros.errors import InputError
 from repho_ros.sim.cleanup import clean_object_poses
 from repho_ros.sim.grasp import grip_offsets, snap_hands_to_object
+from repho_ros.sim.grounding import ground_clip_ends
 from repho_ros.sim.kinematics import (
     BodyState,
     SurfaceQuery,
@@ -80,11 +81,26 @@ class Reference(BodyState):
     @staticmethod
     def from_sequence(seq, hoi) -> Reference:
         """Forward reference of a sequence (qvel by central differences at ``seq.fps``), after the object
-        pose clean-up of :func:`repho_ros.sim.cleanup.clean_object_poses` and the grasp retargeting of
+        pose clean-up of :func:`repho_ros.sim.cleanup.clean_object_poses`, the feet put on the floor at
+        the clip's ends (:func:`repho_ros.sim.grounding.ground_clip_ends`) and the grasp retargeting of
         :func:`repho_ros.sim.grasp.snap_hands_to_object` (SimConfig switches)."""
         seq.validate(seq.name)
         qpos = clean_object_poses(hoi, seq_to_qpos(seq, hoi), seq.obj.mesh, seq.obj.scale)
         ref = Reference.from_qpos(hoi, qpos, None, seq.fps)
+        cfg = hoi.cfg
+        grounded = ground_clip_ends(
+            hoi,
+            qpos,
+            seq.valid,
+            seq.fps,
+            cfg.ground_ends_tolerance_m,
+            cfg.ground_ends_window_m,
+            cfg.ground_ends_blend_s,
+            held=ref.c.max(axis=1) > 0.5,
+        )
+        if not np.array_equal(grounded, qpos):
+            qpos = grounded
+            ref = Reference.from_qpos(hoi, qpos, None, seq.fps)
         if not ref.c.any():
             return ref
         if hoi.cfg.grasp_snap:
