@@ -40,7 +40,7 @@ def test_slerp_halfway_between_rotations():
 
 def test_walk_plants_one_foot_at_a_time_and_ends_together():
     t = np.arange(0, 5, 1 / 30)
-    progress, steps = walk(t, 0.5, 3.5, 2.0, 7, -0.05, lead_foot=0)
+    progress, steps = walk(t, (0.5, 4.0), 2.0, 7, -0.05, lead_foot=0)
     assert progress[0] == 0.0 and progress[-1] == pytest.approx(2.0)
     assert np.allclose(steps.ankle_f_m[-1], 1.95) and np.allclose(steps.ankle_f_m[0], -0.05)
     assert not np.any(~steps.stance[:, 0] & ~steps.stance[:, 1])  # never both feet in the air

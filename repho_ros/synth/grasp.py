@@ -17,6 +17,7 @@ import numpy as np
 from repho_ros.body.geometry import sample_body_surface
 from repho_ros.body.skeleton import LEFT_HAND, RIGHT_HAND, Skeleton
 from repho_ros.synth.pose import ARMS, trunk_locals
+from repho_ros.synth.scene import bisect
 
 #: Palm centre on the palm face, in the wrist frame, for the left hand (x mirrored for the right) [m].
 PALM_POINT_M = np.array([0.05, -0.021, 0.0])
@@ -88,13 +89,7 @@ def solve_grasp(
     def depth(s: float) -> float:
         return float(-np.min(sdf(base + s * n + pts)))
 
-    lo, hi = -0.15, 0.15
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        if depth(mid) > pen_m:
-            hi = mid
-        else:
-            lo = mid
+    lo, _ = bisect(lambda s: not depth(s) > pen_m, -0.15, 0.15, 40)
     return base + lo * n, rot
 
 

@@ -20,15 +20,34 @@ from repho_ros.synth.scene import (
     PersonFrame,
     Script,
     attached,
+    bisect,
     body_targets,
     elbow_poles,
     free_hands,
+    per_frame,
+    planted_feet,
+    relaxed_elbows,
 )
-from repho_ros.synth.timing import clip_frame_count, schedule_phases, track
+from repho_ros.synth.timing import phase_schedule, track
 
 #: Elbow bend directions (forward, out, up) with the ball at the chest and overhead.
 CHEST_POLE = (-0.4, 1.0, -0.8)
 OVERHEAD_POLE = (0.1, 1.0, 0.1)
+#: Phases (see :func:`phase_schedule`) of overhead_lift and kick_ball.
+OVERHEAD_LIFT_PHASES = (
+    ("idle0", (0.4, 0.8)),
+    ("raise", (1.0, 1.4)),
+    ("over", (0.5, 1.2)),
+    ("lower", (1.0, 1.4)),
+    ("idle1", (0.4, 0.8)),
+)
+KICK_BALL_PHASES = (
+    ("idle0", (0.5, 0.9)),
+    ("back", (0.45, 0.65)),
+    ("kick", (0.45, 0.6)),
+    ("back_down", (0.6, 0.9)),
+    ("idle1", (0.8, 1.4)),
+)
 
 
 def _rx(angle: np.ndarray) -> np.ndarray:
@@ -63,19 +82,8 @@ def overhead_lift(
     half_width = rng.uniform(0.09, 0.13)
     bend = rng.uniform(-0.03, 0.06)
     pitch_chest, pitch_over = rng.uniform(1.1, 1.4), rng.uniform(-0.1, 0.15)
-    d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases(
-        [
-            ("idle0", d(0.4, 0.8)),
-            ("raise", d(1.0, 1.4)),
-            ("over", d(0.5, 1.2)),
-            ("lower", d(1.0, 1.4)),
-            ("idle1", d(0.4, 0.8)),
-        ],
-        max_s,
-    )
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
+    ph, t_s = phase_schedule(rng, tempo, OVERHEAD_LIFT_PHASES, fps, max_s)
+    n = len(t_s)
     s_f, s_z = np.array([0.0, STAND_PELVIS_Z]) + shoulder_offset(bend)
     side = (lateral - SHOULDER_HALF_WIDTH_M) ** 2
 
@@ -110,19 +118,8 @@ def overhead_lift(
         elbow_poles(frame, np.ones(n), CHEST_POLE) * (1 - w)[:, None, None]
         + elbow_poles(frame, np.ones(n), OVERHEAD_POLE) * w[:, None, None]
     )
-    pelvis_fz = np.broadcast_to([0.0, STAND_PELVIS_Z], (n, 2)).copy()
-    targets = body_targets(
-        skel,
-        frame,
-        t_s,
-        pelvis_fz,
-        np.full(n, bend),
-        np.full((n, 2), -ANKLE_BACK_M),
-        np.zeros((n, 2)),
-        half_width,
-        hands,
-        pole,
-    )
+    pelvis_fz, bends = per_frame([0.0, STAND_PELVIS_Z], n), np.full(n, bend)
+    targets = body_targets(skel, frame, t_s, pelvis_fz, bends, *planted_feet(n), half_width, hands, pole)
     extra = {"overhead_wrist_z_m": float(w_over[2]), "chest_pitch_rad": float(pitch_chest)}
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.ones(n, bool), np.zeros(n, bool), extra)
 
@@ -155,35 +152,23 @@ def kick_ball(
     f_back, f_follow = -rng.uniform(0.22, 0.32), rng.uniform(0.2, 0.3)
     lift_back, lift_hit, lift_follow = rng.uniform(0.08, 0.12), rng.uniform(0.02, 0.04), rng.uniform(0.1, 0.15)
     lift_hit += 0.03 * variant
-    d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases(
-        [
-            ("idle0", d(0.5, 0.9)),
-            ("back", d(0.45, 0.65)),
-            ("kick", d(0.45, 0.6)),
-            ("back_down", d(0.6, 0.9)),
-            ("idle1", d(0.8, 1.4)),
-        ],
-        max_s,
-    )
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
+    ph, t_s = phase_schedule(rng, tempo, KICK_BALL_PHASES, fps, max_s)
+    n = len(t_s)
     k0, k1 = ph["kick"]
     hit = int(round(0.5 * (k0 + k1) * fps))  # contact on a frame, mid-swing (the foot at its fastest)
     k1 = 2 * hit / fps - k0
     b0, b1 = ph["back"]
     r1 = ph["back_down"][1]
-    ankle_f = np.full((n, 2), -ANKLE_BACK_M)
-    lift = np.zeros((n, 2))
+    ankle_f, lift = planted_feet(n)
     land = r1 - 0.2 * (r1 - k1)  # the foot is back over its place before it touches down (no slide)
     lifted = b0 + 0.2 * (b1 - b0)  # and leaves the floor before it swings back
     ankle_f[:, foot] = track([(lifted, -ANKLE_BACK_M), (b1, f_back), (k1, f_follow), (land, -ANKLE_BACK_M)], t_s)
     lift[:, foot] = track([(b0, 0.0), (b1, lift_back), (hit / fps, lift_hit), (k1, lift_follow), (r1, 0.0)], t_s)
     bend = track([(b1, 0.0), (hit / fps, -0.08), (r1, 0.0)], t_s) + rng.uniform(0.0, 0.08)
-    pelvis_fz = np.broadcast_to([0.0, STAND_PELVIS_Z], (n, 2)).copy()
+    pelvis_fz = per_frame([0.0, STAND_PELVIS_Z], n)
     hands = free_hands(skel, frame, pelvis_fz, bend, 0.35, 0.15, track([(b1, 1.33), (hit / fps, 1.1), (r1, 1.33)], t_s))
     targets = body_targets(
-        skel, frame, t_s, pelvis_fz, bend, ankle_f, lift, half_width, hands, elbow_poles(frame, np.zeros(n), (0, 0, 0))
+        skel, frame, t_s, pelvis_fz, bend, ankle_f, lift, half_width, hands, relaxed_elbows(frame, n)
     )
 
     # The ball: still until the hit, then rolling forward with an exponentially decaying speed.
@@ -201,10 +186,7 @@ def kick_ball(
         c = frame.world(ball_f + progress[frames], lateral, r)
         return float(np.max(r - np.linalg.norm(pts - c[:, None, :], axis=-1)))
 
-    lo, hi = 0.0, 1.2
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if depth(mid) > 0.002 else (lo, mid)
+    _, hi = bisect(lambda ball_f: depth(ball_f) > 0.002, 0.0, 1.2, 30)
     obj_trans = frame.world(hi + progress, lateral, r)
     obj_rot = _roll(progress, frame.forward, r) @ frame.yaw(rng.uniform(-np.pi, np.pi))
     extra = {

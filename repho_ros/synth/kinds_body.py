@@ -11,40 +11,56 @@ from repho_ros.synth.grasp import GRASP_PEN_M, shoulder_offset, solve_grasp
 from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M
 from repho_ros.synth.scene import (
-    ANKLE_BACK_M,
     STAND_PELVIS_Z,
     ObjectShape,
     PersonFrame,
     Script,
     attached,
+    bisect,
+    blend_arm,
     body_targets,
     elbow_poles,
     free_hands,
+    per_frame,
+    planted_feet,
+    relaxed_elbows,
 )
-from repho_ros.synth.timing import clip_frame_count, schedule_phases, track
+from repho_ros.synth.timing import phase_schedule, track
+
+#: The seated arm pose: elbow flexion, forward swing, lowering [rad] (the hands over the thighs).
+SEATED_ARM = (1.0, 0.35, 1.25)
+#: Phases (see :func:`phase_schedule`) of sit_stool and turn_ball.
+SIT_STOOL_PHASES = (
+    ("idle0", (0.4, 0.8)),
+    ("down", (1.3, 1.7)),
+    ("seated", (0.8, 1.6)),
+    ("up", (1.3, 1.7)),
+    ("idle1", (0.4, 0.8)),
+)
+TURN_BALL_PHASES = (
+    ("idle0", (0.3, 0.6)),
+    ("turn1", (0.9, 1.3)),
+    ("pause1", (0.2, 0.4)),
+    ("turn2", (1.5, 2.1)),
+    ("pause2", (0.2, 0.4)),
+    ("turn3", (0.9, 1.3)),
+    ("idle1", (0.3, 0.6)),
+)
 
 
 def _seated_height(
-    skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_width, arm, search_m: tuple | None = None
+    skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_width, search_m: tuple | None = None
 ) -> float:
-    """Lowest pelvis height [m] at which the seated body sinks at most ``GRASP_PEN_M`` into the seat,
-    searched within ``search_m`` (low, high) [m] (default: the object's centre height and 0.45 m above)."""
+    """Lowest pelvis height [m] at which the seated body (arms at ``SEATED_ARM``) sinks at most ``GRASP_PEN_M``
+    into the seat, searched within ``search_m`` (low, high) [m] (default: the object's centre height and
+    0.45 m above)."""
     surf = default_surface()
 
     def depth(z: float) -> float:
-        fz = np.array([[pelvis_f, z]])
-        hands = free_hands(skel, frame, fz, np.array([bend]), *arm)
+        fz, bends = np.array([[pelvis_f, z]]), np.array([bend])
+        hands = free_hands(skel, frame, fz, bends, *SEATED_ARM)
         tg = body_targets(
-            skel,
-            frame,
-            np.zeros(1),
-            fz,
-            np.array([bend]),
-            np.full((1, 2), -ANKLE_BACK_M),
-            np.zeros((1, 2)),
-            half_width,
-            hands,
-            elbow_poles(frame, np.zeros(1), (0, 0, 0)),
+            skel, frame, np.zeros(1), fz, bends, *planted_feet(1), half_width, hands, relaxed_elbows(frame, 1)
         )
         pose, trans, _ = solve_pose(skel, tg)
         pos, rot = skel.forward_kinematics(pose, trans)
@@ -53,13 +69,28 @@ def _seated_height(
         return float(-shape.sdf(local).min())
 
     lo, hi = search_m or (shape.bottom_m, shape.bottom_m + 0.45)
-    for _ in range(18):
-        mid = 0.5 * (lo + hi)
-        if depth(mid) > GRASP_PEN_M:
-            lo = mid
-        else:
-            hi = mid
-    return hi
+    return bisect(lambda z: depth(z) > GRASP_PEN_M, lo, hi, 18)[1]
+
+
+def sit_stand_targets(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    ph: dict,
+    t_s: np.ndarray,
+    seated: np.ndarray,
+    half_width: float,
+):
+    """Body targets of sitting down over phase ``down`` to ``seated`` (pelvis f, pelvis z, bend) and getting
+    up again over ``up``, the feet planted; the trunk's lean halfway is drawn from ``rng``."""
+    stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
+    mid = np.array([0.45 * seated[0], 0.5 * (STAND_PELVIS_Z + seated[1]) + 0.04, rng.uniform(0.6, 0.8)])
+    body, arm = sit_stand_track(ph, t_s, stand, mid, seated, SEATED_ARM)
+    hands = free_hands(skel, frame, body[:, :2], body[:, 2], *arm)
+    n = len(t_s)
+    return body_targets(
+        skel, frame, t_s, body[:, :2], body[:, 2], *planted_feet(n), half_width, hands, relaxed_elbows(frame, n)
+    )
 
 
 def sit(
@@ -76,44 +107,14 @@ def sit(
     yaw = rng.uniform(-0.3, 0.3)
     stool_f = -(max(hx, hy) + rng.uniform(0.17, 0.22))
     half_width = rng.uniform(0.1, 0.14)
-    d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases(
-        [
-            ("idle0", d(0.4, 0.8)),
-            ("down", d(1.3, 1.7)),
-            ("seated", d(0.8, 1.6)),
-            ("up", d(1.3, 1.7)),
-            ("idle1", d(0.4, 0.8)),
-        ],
-        max_s,
-    )
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
-    obj_rot = np.broadcast_to(frame.yaw(yaw), (n, 3, 3)).copy()
-    obj_trans = np.broadcast_to(frame.world(stool_f, 0.0, shape.bottom_m), (n, 3)).copy()
+    ph, t_s = phase_schedule(rng, tempo, SIT_STOOL_PHASES, fps, max_s)
+    n = len(t_s)
+    obj_rot = per_frame(frame.yaw(yaw), n)
+    obj_trans = per_frame(frame.world(stool_f, 0.0, shape.bottom_m), n)
     sit_f = stool_f + rng.uniform(0.0, 0.04)
     sit_bend = rng.uniform(0.1, 0.25)
-    seated_arm = (1.0, 0.35, 1.25)  # elbow flex, forward swing, lowering: hands over the thighs
-    sit_z = _seated_height(skel, frame, shape, obj_rot[0], obj_trans[0], sit_f, sit_bend, half_width, seated_arm)
-    stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
-    seated = np.array([sit_f, sit_z, sit_bend])
-    lean = rng.uniform(0.6, 0.8)
-    mid = np.array([0.45 * sit_f, 0.5 * (STAND_PELVIS_Z + sit_z) + 0.04, lean])
-    body, arm = sit_stand_track(ph, t_s, stand, mid, seated, seated_arm)
-    pelvis_fz = body[:, :2]
-    hands = free_hands(skel, frame, pelvis_fz, body[:, 2], *arm)
-    targets = body_targets(
-        skel,
-        frame,
-        t_s,
-        pelvis_fz,
-        body[:, 2],
-        np.full((n, 2), -ANKLE_BACK_M),
-        np.zeros((n, 2)),
-        half_width,
-        hands,
-        elbow_poles(frame, np.zeros(n), (0, 0, 0)),
-    )
+    sit_z = _seated_height(skel, frame, shape, obj_rot[0], obj_trans[0], sit_f, sit_bend, half_width)
+    targets = sit_stand_targets(skel, rng, frame, ph, t_s, np.array([sit_f, sit_z, sit_bend]), half_width)
     extra = {"seat_pelvis_z_m": float(sit_z), "object_yaw_rad": float(yaw)}
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.zeros(n, bool), np.ones(n, bool), extra)
 
@@ -155,21 +156,8 @@ def turn_ball(
     grasps = [solve_grasp(shape.sdf, s, contacts[s], inward[s], fingers, tilt_rad=0.2) for s in (0, 1)]
     half_width = rng.uniform(0.09, 0.13)
     bend = rng.uniform(0.0, 0.08)
-    d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases(
-        [
-            ("idle0", d(0.3, 0.6)),
-            ("turn1", d(0.9, 1.3)),
-            ("pause1", d(0.2, 0.4)),
-            ("turn2", d(1.5, 2.1)),
-            ("pause2", d(0.2, 0.4)),
-            ("turn3", d(0.9, 1.3)),
-            ("idle1", d(0.3, 0.6)),
-        ],
-        max_s,
-    )
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
+    ph, t_s = phase_schedule(rng, tempo, TURN_BALL_PHASES, fps, max_s)
+    n = len(t_s)
     # Ball placement: in front of the chest, wrists at a comfortable distance from the shoulders.
     s_fz = np.array([0.0, STAND_PELVIS_Z]) + shoulder_offset(bend)
     wrist_mid = 0.5 * (grasps[0][0] + grasps[1][0])  # object frame: +y is towards the person
@@ -192,21 +180,11 @@ def turn_ball(
     )
     base = frame.yaw(0.0)
     obj_rot = base @ axis_angle_to_matrix(angle[:, None] * axis[None, :])
-    obj_trans = np.broadcast_to(centre, (n, 3)).copy()
+    obj_trans = per_frame(centre, n)
     hands = [attached(obj_rot, obj_trans, p, q) for p, q in grasps]
-    pelvis_fz = np.broadcast_to([0.0, STAND_PELVIS_Z], (n, 2)).copy()
-    targets = body_targets(
-        skel,
-        frame,
-        t_s,
-        pelvis_fz,
-        np.full(n, bend),
-        np.full((n, 2), -ANKLE_BACK_M),
-        np.zeros((n, 2)),
-        half_width,
-        hands,
-        elbow_poles(frame, np.ones(n), BALL_POLES[variant]),
-    )
+    pelvis_fz, bends = per_frame([0.0, STAND_PELVIS_Z], n), np.full(n, bend)
+    poles = elbow_poles(frame, np.ones(n), BALL_POLES[variant])
+    targets = body_targets(skel, frame, t_s, pelvis_fz, bends, *planted_feet(n), half_width, hands, poles)
     extra = {"turn_amplitude_rad": float(amp), "turn_axis": [float(v) for v in axis]}
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.ones(n, bool), np.zeros(n, bool), extra)
 
@@ -234,9 +212,4 @@ def sit_stand_track(
         t_s,
     )
     sitting = track([(ph["down"][0], 0.0), (ph["down"][1], 1.0), (ph["seated"][1], 1.0), (ph["up"][1], 0.0)], t_s)
-    arm = [
-        0.25 + sitting * (seated_arm[0] - 0.25),
-        0.12 + sitting * (seated_arm[1] - 0.12),
-        1.33 + sitting * (seated_arm[2] - 1.33),
-    ]
-    return body, arm
+    return body, blend_arm(sitting, seated_arm)

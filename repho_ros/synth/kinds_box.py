@@ -11,6 +11,7 @@ import numpy as np
 
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.grasp import shoulder_offset, solve_grasp
+from repho_ros.synth.pose import BodyTargets
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
 from repho_ros.synth.posture import local_coords as _local
 from repho_ros.synth.scene import (
@@ -23,8 +24,10 @@ from repho_ros.synth.scene import (
     body_targets,
     elbow_poles,
     free_hands,
+    per_frame,
+    planted_feet,
 )
-from repho_ros.synth.timing import blend_anchors, clip_frame_count, schedule_phases, track, walk
+from repho_ros.synth.timing import blend_anchors, phase_schedule, track, walk
 
 #: Side grasps: the palm centre sits this far below the top of the side face [m].
 GRASP_BELOW_TOP_M = 0.05
@@ -82,10 +85,51 @@ def _grasp_pair(shape: ObjectShape, contacts, inward, fingers, tilt_rad: float =
     return out
 
 
+def side_grasps(shape: ObjectShape, y_m: float, finger_down_rad: float):
+    """Left/right (grasp, pre-grasp) wrist poses on the side faces x = +-hx of a box at depth ``y_m``
+    [m, object frame], the palm ``GRASP_BELOW_TOP_M`` below the top of the face, the fingers pointing
+    forward and ``finger_down_rad`` down."""
+    hx = shape.half_m[0]
+    zc = max(0.0, side_top_z(shape, hx, y_m) - GRASP_BELOW_TOP_M)
+    fingers = np.array([0.0, -np.cos(finger_down_rad), -np.sin(finger_down_rad)])
+    return _grasp_pair(
+        shape, [(hx, y_m, zc), (-hx, y_m, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers], tilt_rad=SIDE_TILT_RAD
+    )
+
+
+def box_side_grasps(rng: np.random.Generator, shape: ObjectShape):
+    """:func:`side_grasps` of a box standing on the floor: the hands a little behind its middle, the fingers
+    pointing 0.35-0.6 rad down (drawn from ``rng``)."""
+    return side_grasps(shape, 0.15 * shape.half_m[1], rng.uniform(0.35, 0.6))
+
+
+def grasp_wrists(obj_rot: np.ndarray, obj_trans_m: np.ndarray, grasps) -> list[tuple[np.ndarray, np.ndarray]]:
+    """World wrist poses (pos (3,), rot (3, 3)), left and right, of the grasps (not the pre-grasps) on an
+    object at one pose (rotation (3, 3), position (3,) [m])."""
+    return [(obj_trans_m + obj_rot @ g[0][0], obj_rot @ g[0][1]) for g in grasps]
+
+
+def grasp_anchors(obj_rot: np.ndarray, obj_trans_m: np.ndarray, grasps) -> list[tuple]:
+    """Per hand, the (grasp, pre-grasp) world wrist poses per frame on an object moving along
+    ``obj_rot`` (T, 3, 3), ``obj_trans_m`` (T, 3) (the anchors of :func:`_hands_and_poles`)."""
+    return [tuple(attached(obj_rot, obj_trans_m, p, r) for p, r in grasps[s]) for s in (0, 1)]
+
+
 def _shoulders(frame: PersonFrame, pelvis_fz: np.ndarray, bend: np.ndarray) -> np.ndarray:
     """World shoulder midpoints (T, 3) of trunk postures."""
     off = np.array([shoulder_offset(b) for b in np.atleast_1d(bend)])
     return frame.world(pelvis_fz[:, 0] + off[:, 0], 0.0, pelvis_fz[:, 1] + off[:, 1])
+
+
+def held_centre(frame: PersonFrame, carry_pose: np.ndarray, offset_fz: np.ndarray, lateral_m: float) -> np.ndarray:
+    """World centre (3,) of an object held at ``offset_fz`` (forward, up) [m] from the pelvis of ``carry_pose``
+    (pelvis f, pelvis z, bend), ``lateral_m`` to the left."""
+    return frame.world(carry_pose[0] + offset_fz[0], lateral_m, carry_pose[1] + offset_fz[1])
+
+
+def posture_shoulders(frame: PersonFrame, posture: np.ndarray) -> np.ndarray:
+    """World shoulder midpoint (3,) of one posture (pelvis f, pelvis z, bend)."""
+    return _shoulders(frame, posture[None, :2], posture[None, 2])[0]
 
 
 def _hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors_lr, keys, held_pole):
@@ -115,6 +159,57 @@ def _hand_keys(ph: dict, start: str, grasp_at: str, release: str) -> list[tuple[
     ]
 
 
+def lift_keys(span_s: tuple[float, float], low, mid, high) -> list[tuple[float, object]]:
+    """Keys of a legs-first lift over ``span_s`` (start, end) [s]: ``low`` at the start, ``mid`` 45 % of the
+    way and ``high`` at the end."""
+    a, b = span_s
+    return [(a, low), (a + 0.45 * (b - a), mid), (b, high)]
+
+
+def lower_keys(span_s: tuple[float, float], high, mid, low) -> list[tuple[float, object]]:
+    """Keys of putting down over ``span_s`` (start, end) [s]: ``high`` at the start, ``mid`` 55 % of the way
+    and ``low`` at the end (the reverse of :func:`lift_keys`)."""
+    a, b = span_s
+    return [(a, high), (a + 0.55 * (b - a), mid), (b, low)]
+
+
+def walk_dip(ph: dict, slot_s: float, t_s: np.ndarray) -> np.ndarray:
+    """How much lower (T,) [m] the pelvis goes while walking over phase ``walk``: 3 cm, eased in and out
+    over the first and last step slot of ``slot_s`` [s]."""
+    w0, w1 = ph["walk"]
+    return track([(w0, 0.0), (w0 + slot_s, 0.03), (w1 - slot_s, 0.03), (w1, 0.0)], t_s)
+
+
+def pickup_phases(walk_s: float, carry: bool) -> list[tuple[str, object]]:
+    """Phases (name, duration range [s] or duration [s]; see :func:`phase_schedule`) of picking an object
+    up from the floor, holding it (``carry``: walking ``walk_s`` [s] with it) and putting it back down."""
+    return [
+        ("idle0", (0.3, 0.6)),
+        ("reach", (1.0, 1.3)),
+        ("settle", (0.15, 0.3)),
+        ("lift", (1.0, 1.3)),
+        ("hold", (0.2, 0.35) if carry else (0.5, 1.0)),
+        ("walk", walk_s),
+        ("hold2", (0.2, 0.35) if carry else 0.0),
+        ("lower", (1.0, 1.3)),
+        ("settle2", (0.15, 0.3)),
+        ("release", (0.9, 1.2)),
+        ("idle1", (0.3, 0.6)),
+    ]
+
+
+def pickup_body_track(ph: dict, t_s: np.ndarray, low: np.ndarray, mid: np.ndarray, carry_pose: np.ndarray):
+    """Posture track (T, 3) (pelvis f, pelvis z, bend) of :func:`pickup_phases`: from standing down to
+    ``low`` over ``reach``, up through ``mid`` to ``carry_pose`` over ``lift``, back over ``lower``, and up
+    to standing once the hands have let go in ``release``."""
+    stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
+    q0, q1 = ph["release"]
+    rise0 = q0 + RELEASE_SHARE * (q1 - q0)
+    keys = [(0.0, stand), (ph["reach"][0], stand), (ph["reach"][1], low)]
+    keys += lift_keys(ph["lift"], low, mid, carry_pose) + lower_keys(ph["lower"], carry_pose, mid, low)
+    return track(keys + [(rise0, low), (q1, stand)], t_s)
+
+
 def lift_or_carry(
     skel: Skeleton,
     rng: np.random.Generator,
@@ -130,14 +225,8 @@ def lift_or_carry(
 
     ``variant`` (0..5) places the box farther (``NEAR_EXTRA_M``) and, from 3 on, spreads the knees.
     """
-    hx, hy, hz = shape.half_m
-    delta = rng.uniform(0.35, 0.6)  # fingers point forward and this much down [rad]
-    yc = 0.15 * hy
-    zc = max(0.0, side_top_z(shape, hx, yc) - GRASP_BELOW_TOP_M)
-    fingers = np.array([0.0, -np.cos(delta), -np.sin(delta)])
-    grasps = _grasp_pair(
-        shape, [(hx, yc, zc), (-hx, yc, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers], tilt_rad=SIDE_TILT_RAD
-    )
+    grasps = box_side_grasps(rng, shape)
+    hy = shape.half_m[1]
     half_width = rng.uniform(0.09, 0.13)
     near = rng.uniform(0.27, 0.33)
     yaw = rng.uniform(-0.12, 0.12)
@@ -149,42 +238,17 @@ def lift_or_carry(
     distance = rng.uniform(1.8, 2.2) if carry else 0.0
     steps = int(np.ceil(distance / 0.34)) + 1 if carry else 0
     slot = rng.uniform(0.48, 0.56)
-    d = lambda a, b: tempo * rng.uniform(a, b)  # noqa: E731
-    phases = [
-        ("idle0", d(0.3, 0.6)),
-        ("reach", d(1.0, 1.3)),
-        ("settle", d(0.15, 0.3)),
-        ("lift", d(1.0, 1.3)),
-        ("hold", d(0.5, 1.0) if not carry else d(0.2, 0.35)),
-        ("walk", steps * slot * tempo),
-        ("hold2", d(0.2, 0.35) if carry else 0.0),
-        ("lower", d(1.0, 1.3)),
-        ("settle2", d(0.15, 0.3)),
-        ("release", d(0.9, 1.2)),
-        ("idle1", d(0.3, 0.6)),
-    ]
-    ph = schedule_phases(phases, max_s)
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
+    ph, t_s = phase_schedule(rng, tempo, pickup_phases(steps * slot * tempo, carry), fps, max_s)
+    n = len(t_s)
     rot_obj = frame.yaw(yaw)
 
     # Postures (local f, z of the pelvis, trunk bend).
     g_local = [rot_obj @ grasps[s][0][0] for s in (0, 1)]  # wrist offsets from the object centre, world axes
     floor_a = frame.world(near + hy, lat, shape.bottom_m)
-    wrists_floor = [(floor_a + g_local[s], rot_obj @ grasps[s][0][1]) for s in (0, 1)]
+    wrists_floor = grasp_wrists(rot_obj, floor_a, grasps)
     squat, _ = choose_posture(
-        skel,
-        frame,
-        shape,
-        rot_obj,
-        floor_a,
-        wrists_floor,
-        np.full(2, -ANKLE_BACK_M),
-        half_width,
-        HELD_POLE,
-        knee_out=knee_out,
+        skel, frame, shape, rot_obj, floor_a, wrists_floor, half_width, HELD_POLE, knee_out=knee_out
     )
-    stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
     carry_pose = np.array([0.0, STAND_PELVIS_Z - (0.03 if carry else 0.0), bend_c])
     s_c = carry_pose[:2] + shoulder_offset(bend_c)
     w_floor = _local(frame, floor_a + 0.5 * (g_local[0] + g_local[1]))
@@ -198,68 +262,104 @@ def lift_or_carry(
 
     # Walk (carry only): pelvis progress and feet.
     if carry:
-        progress, st = walk(
-            t_s, ph["walk"][0], ph["walk"][1] - ph["walk"][0], distance, steps, -ANKLE_BACK_M, int(rng.integers(2))
-        )
+        progress, st = walk(t_s, ph["walk"], distance, steps, -ANKLE_BACK_M, int(rng.integers(2)))
         ankle_f, lift = st.ankle_f_m, st.ankle_lift_m
     else:
         progress = np.zeros(n)
-        ankle_f, lift = np.full((n, 2), -ANKLE_BACK_M), np.zeros((n, 2))
+        ankle_f, lift = planted_feet(n)
     # Lifting goes legs first: the pelvis rises and backs off with the trunk still bent while the box
     # rises straight up in front of the knees, then the trunk straightens and the box comes in.
-    (l0, l1), (d0, d1) = ph["lift"], ph["lower"]
-    l_mid, d_mid = l0 + 0.45 * (l1 - l0), d0 + 0.55 * (d1 - d0)
     mid_body = squat + np.array([-LIFT_BACK_M, LIFT_RISE_M, 0.0])
-    rise0 = ph["release"][0] + RELEASE_SHARE * (ph["release"][1] - ph["release"][0])
-    body = track(
-        [
-            (0.0, stand),
-            (ph["reach"][0], stand),
-            (ph["reach"][1], squat),
-            (l0, squat),
-            (l_mid, mid_body),
-            (l1, carry_pose),
-            (d0, carry_pose),
-            (d_mid, mid_body),
-            (d1, squat),
-            (rise0, squat),
-            (ph["release"][1], stand),
-        ],
-        t_s,
-    )
+    body = pickup_body_track(ph, t_s, squat, mid_body, carry_pose)
     if carry:  # crouch a little lower while walking
-        dip = track(
-            [(ph["walk"][0], 0.0), (ph["walk"][0] + slot, 0.03), (ph["walk"][1] - slot, 0.03), (ph["walk"][1], 0.0)],
-            t_s,
-        )
-        body[:, 1] -= dip
+        body[:, 1] -= walk_dip(ph, slot, t_s)
     pelvis_fz = np.stack([body[:, 0] + progress, body[:, 1]], -1)
     bend = body[:, 2]
 
     # Object: on the floor, or carried along with the shoulders. Relative to the shoulder midpoint it
     # goes from where it sat at the squat, a little up, to the carry pose; every key is within reach, so
     # is every blend of two (the reach is a ball), and the hands hold on throughout.
-    c_squat = floor_a - _shoulders(frame, squat[None, :2], squat[None, 2])[0]
-    c_carry = (
-        frame.world(carry_pose[0] + carry_off[0], lat, carry_pose[1] + carry_off[1])
-        - _shoulders(frame, carry_pose[None, :2], carry_pose[None, 2])[0]
-    )
+    c_squat = floor_a - posture_shoulders(frame, squat)
+    c_carry = held_centre(frame, carry_pose, carry_off, lat) - posture_shoulders(frame, carry_pose)
     c_mid = c_squat + np.array([0.0, 0.0, LIFT_RAISE_M])
-    c_rel = track([(l0, c_squat), (l_mid, c_mid), (l1, c_carry), (d0, c_carry), (d_mid, c_mid), (d1, c_squat)], t_s)
+    c_rel = track(
+        lift_keys(ph["lift"], c_squat, c_mid, c_carry) + lower_keys(ph["lower"], c_carry, c_mid, c_squat), t_s
+    )
     carried = _shoulders(frame, pelvis_fz, bend) + c_rel
     floor = floor_a + np.outer(progress, frame.forward)
-    in_hands = (t_s > l0) & (t_s < d1)
+    in_hands = (t_s > ph["lift"][0]) & (t_s < ph["lower"][1])
     obj_trans = np.where(in_hands[:, None], carried, floor)
-    obj_rot = np.broadcast_to(rot_obj, (n, 3, 3)).copy()
+    obj_rot = per_frame(rot_obj, n)
 
-    anchors = [tuple(attached(obj_rot, obj_trans, p, r) for p, r in grasps[s]) for s in (0, 1)]
     keys = _hand_keys(ph, "reach", "settle", "release")
+    anchors = grasp_anchors(obj_rot, obj_trans, grasps)
     hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors, keys, HELD_POLE)
     targets = body_targets(skel, frame, t_s, pelvis_fz, bend, ankle_f, lift, half_width, hands, poles, knee_out)
     holding = (t_s >= ph["settle"][1]) & (t_s <= ph["release"][0])
     supported = ~in_hands
     extra = {"walk_distance_m": float(distance), "object_yaw_rad": float(yaw)}
     return Script(t_s, shape, obj_rot, obj_trans, targets, holding, supported, extra)
+
+
+def crouch_walk_phases(walk_s: float) -> list[tuple[str, object]]:
+    """Phases (see :func:`phase_schedule`) of crouching at an object, walking ``walk_s`` [s] with it and letting go."""
+    return [
+        ("idle0", (0.3, 0.6)),
+        ("reach", (1.1, 1.4)),
+        ("settle", (0.15, 0.3)),
+        ("walk", walk_s),
+        ("settle2", (0.15, 0.3)),
+        ("release", (1.0, 1.3)),
+        ("idle1", (0.3, 0.6)),
+    ]
+
+
+def crouch_walk(
+    skel: Skeleton,
+    rng: np.random.Generator,
+    frame: PersonFrame,
+    t_s: np.ndarray,
+    ph: dict,
+    grasps,
+    rot_obj: np.ndarray,
+    box0: np.ndarray,
+    crouch: np.ndarray,
+    *,
+    pelvis_ahead_m: float,
+    walk_m: float,
+    steps: int,
+    lift_m: float,
+    half_width: float,
+    pole: tuple[float, float, float],
+    knee_out: float = 0.25,
+) -> tuple[np.ndarray, np.ndarray, BodyTargets, np.ndarray]:
+    """Body and object of :func:`crouch_walk_phases` (``push_box``, ``drag_long``): crouch at the object over
+    ``reach``, grip it by ``grasps`` in ``settle``, walk ``walk_m`` [m] (< 0: backwards) in ``steps`` steps over
+    ``walk`` with the object sliding along the floor, let go and stand up over ``release``.
+
+    ``crouch`` is the posture (pelvis f, pelvis z, bend) found for the object at ``box0`` (3,) [m] turned by
+    ``rot_obj`` (3, 3); the object is first moved along the heading so that the crouched pelvis is
+    ``pelvis_ahead_m`` ahead of the feet. Returns the object rotations (T, 3, 3) and positions (T, 3) [m],
+    the body targets and the holding mask (T,).
+    """
+    box0 = box0 - (crouch[0] - pelvis_ahead_m) * frame.forward
+    crouch = np.array([pelvis_ahead_m, crouch[1], crouch[2]])
+    stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
+    progress, st = walk(t_s, ph["walk"], walk_m, steps, -ANKLE_BACK_M, int(rng.integers(2)), lift_m=lift_m)
+    q0, q1 = ph["release"]
+    rise0 = q0 + RELEASE_SHARE * (q1 - q0)
+    body = track([(0.0, stand), (ph["reach"][0], stand), (ph["reach"][1], crouch), (rise0, crouch), (q1, stand)], t_s)
+    pelvis_fz = np.stack([body[:, 0] + progress, body[:, 1]], -1)
+    obj_trans = box0 + np.outer(progress, frame.forward)
+    obj_rot = per_frame(rot_obj, len(t_s))
+    anchors = grasp_anchors(obj_rot, obj_trans, grasps)
+    keys = _hand_keys(ph, "reach", "settle", "release")
+    hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, body[:, 2], anchors, keys, pole)
+    targets = body_targets(
+        skel, frame, t_s, pelvis_fz, body[:, 2], st.ankle_f_m, st.ankle_lift_m, half_width, hands, poles, knee_out
+    )
+    holding = (t_s >= ph["settle"][1]) & (t_s <= q0)
+    return obj_rot, obj_trans, targets, holding
 
 
 def push(
@@ -292,35 +392,19 @@ def push(
     distance = rng.uniform(0.8, 1.4)
     steps = int(np.ceil(distance / 0.28)) + 1
     slot = rng.uniform(0.5, 0.6)
-    d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases(
-        [
-            ("idle0", d(0.3, 0.6)),
-            ("reach", d(1.1, 1.4)),
-            ("settle", d(0.15, 0.3)),
-            ("walk", steps * slot * tempo),
-            ("settle2", d(0.15, 0.3)),
-            ("release", d(1.0, 1.3)),
-            ("idle1", d(0.3, 0.6)),
-        ],
-        max_s,
-    )
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
+    ph, t_s = phase_schedule(rng, tempo, crouch_walk_phases(steps * slot * tempo), fps, max_s)
     rot_obj = frame.yaw(yaw)
 
     # The box stands ahead; the crouch is searched for its grasp.
     box_f = rng.uniform(0.5, 0.62) + hy
     box0 = frame.world(box_f, 0.0, shape.bottom_m)
-    wrists = [(box0 + rot_obj @ grasps[s][0][0], rot_obj @ grasps[s][0][1]) for s in (0, 1)]
     crouch, _ = choose_posture(
         skel,
         frame,
         shape,
         rot_obj,
         box0,
-        wrists,
-        np.full(2, -ANKLE_BACK_M),
+        grasp_wrists(rot_obj, box0, grasps),
         half_width,
         PUSH_POLE,
         elevations=(1.2, 0.95, 0.7, 0.45, 0.2),
@@ -328,35 +412,22 @@ def push(
         clearance_m=PUSH_CLEARANCE_M,
         feet_follow=True,
     )
-    # Move the box so the crouched pelvis sits over the feet (plus the variant's extra distance).
-    box0 = box0 - (crouch[0] - PUSH_EXTRA_M[variant]) * frame.forward
-    crouch[0] = PUSH_EXTRA_M[variant]
-    stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
-
-    progress, st = walk(
+    obj_rot, obj_trans, targets, holding = crouch_walk(
+        skel,
+        rng,
+        frame,
         t_s,
-        ph["walk"][0],
-        ph["walk"][1] - ph["walk"][0],
-        distance,
-        steps,
-        -ANKLE_BACK_M,
-        int(rng.integers(2)),
+        ph,
+        grasps,
+        rot_obj,
+        box0,
+        crouch,
+        pelvis_ahead_m=PUSH_EXTRA_M[variant],
+        walk_m=distance,
+        steps=steps,
         lift_m=0.06,
+        half_width=half_width,
+        pole=PUSH_POLE,
     )
-    rise0 = ph["release"][0] + RELEASE_SHARE * (ph["release"][1] - ph["release"][0])
-    body = track(
-        [(0.0, stand), (ph["reach"][0], stand), (ph["reach"][1], crouch), (rise0, crouch), (ph["release"][1], stand)],
-        t_s,
-    )
-    pelvis_fz = np.stack([body[:, 0] + progress, body[:, 1]], -1)
-    obj_trans = box0 + np.outer(progress, frame.forward)
-    obj_rot = np.broadcast_to(rot_obj, (n, 3, 3)).copy()
-    anchors = [tuple(attached(obj_rot, obj_trans, p, r) for p, r in grasps[s]) for s in (0, 1)]
-    keys = _hand_keys(ph, "reach", "settle", "release")
-    hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, body[:, 2], anchors, keys, PUSH_POLE)
-    targets = body_targets(
-        skel, frame, t_s, pelvis_fz, body[:, 2], st.ankle_f_m, st.ankle_lift_m, half_width, hands, poles
-    )
-    holding = (t_s >= ph["settle"][1]) & (t_s <= ph["release"][0])
     extra = {"push_distance_m": float(distance), "object_yaw_rad": float(yaw)}
-    return Script(t_s, shape, obj_rot, obj_trans, targets, holding, np.ones(n, bool), extra)
+    return Script(t_s, shape, obj_rot, obj_trans, targets, holding, np.ones(len(t_s), bool), extra)

@@ -12,19 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from repho_ros.body.skeleton import Skeleton
-from repho_ros.synth.kinds_box import (
-    GRASP_BELOW_TOP_M,
-    HELD_POLE,
-    SIDE_TILT_RAD,
-    _grasp_pair,
-    _hand_keys,
-    _hands_and_poles,
-    side_top_z,
-)
+from repho_ros.synth.kinds_box import HELD_POLE, crouch_walk, crouch_walk_phases, grasp_wrists, side_grasps
 from repho_ros.synth.objects import template, template_sdf
 from repho_ros.synth.posture import choose_posture
-from repho_ros.synth.scene import ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, Script, attached, body_targets
-from repho_ros.synth.timing import clip_frame_count, schedule_phases, track, walk
+from repho_ros.synth.scene import ObjectShape, PersonFrame, Script
+from repho_ros.synth.timing import phase_schedule
 
 #: Lying on its side: the template's up axis (z) turned to the person's forward direction (-y).
 LYING = ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0))
@@ -71,45 +63,24 @@ def drag_long(
     ``variant`` (0..2) leaves the crouched pelvis ``DRAG_EXTRA_M`` ahead of the feet.
     """
     posed = PosedShape(shape.name, shape.scale, LYING)
-    hx, hy, _ = posed.half_m
+    hy = posed.half_m[1]
     y = hy - rng.uniform(0.08, 0.14)  # the grip, behind the near end
-    zc = max(0.0, side_top_z(posed, hx, y) - GRASP_BELOW_TOP_M)
-    delta = rng.uniform(0.3, 0.6)
-    fingers = np.array([0.0, -np.cos(delta), -np.sin(delta)])
-    grasps = _grasp_pair(
-        posed, [(hx, y, zc), (-hx, y, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers], tilt_rad=SIDE_TILT_RAD
-    )
+    grasps = side_grasps(posed, y, rng.uniform(0.3, 0.6))
     half_width = rng.uniform(0.11, 0.15)
     yaw = rng.uniform(-0.1, 0.1)
     distance = -rng.uniform(0.8, 1.4)
     steps = int(np.ceil(-distance / 0.25)) + 1
     slot = rng.uniform(0.5, 0.6)
-    d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases(
-        [
-            ("idle0", d(0.3, 0.6)),
-            ("reach", d(1.1, 1.4)),
-            ("settle", d(0.15, 0.3)),
-            ("walk", steps * slot * tempo),
-            ("settle2", d(0.15, 0.3)),
-            ("release", d(1.0, 1.3)),
-            ("idle1", d(0.3, 0.6)),
-        ],
-        max_s,
-    )
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
+    ph, t_s = phase_schedule(rng, tempo, crouch_walk_phases(steps * slot * tempo), fps, max_s)
     rot_l = frame.yaw(yaw)
     box0 = frame.world(rng.uniform(0.45, 0.55) + hy, 0.0, posed.bottom_m)
-    wrists = [(box0 + rot_l @ grasps[s][0][0], rot_l @ grasps[s][0][1]) for s in (0, 1)]
     crouch, _ = choose_posture(
         skel,
         frame,
         posed,
         rot_l,
         box0,
-        wrists,
-        np.full(2, -ANKLE_BACK_M),
+        grasp_wrists(rot_l, box0, grasps),
         half_width,
         HELD_POLE,
         z_range=(0.36, 0.8),
@@ -117,33 +88,23 @@ def drag_long(
         feet_follow=True,
         knee_out=0.6,
     )
-    box0 = box0 - (crouch[0] - DRAG_EXTRA_M[variant]) * frame.forward
-    crouch[0] = DRAG_EXTRA_M[variant]
-    stand = np.array([0.0, STAND_PELVIS_Z, 0.0])
-    progress, st = walk(
+    obj_rot_l, obj_trans, targets, holding = crouch_walk(
+        skel,
+        rng,
+        frame,
         t_s,
-        ph["walk"][0],
-        ph["walk"][1] - ph["walk"][0],
-        distance,
-        steps,
-        -ANKLE_BACK_M,
-        int(rng.integers(2)),
+        ph,
+        grasps,
+        rot_l,
+        box0,
+        crouch,
+        pelvis_ahead_m=DRAG_EXTRA_M[variant],
+        walk_m=distance,
+        steps=steps,
         lift_m=0.05,
+        half_width=half_width,
+        pole=HELD_POLE,
+        knee_out=0.6,
     )
-    rise0 = ph["release"][0] + 0.3 * (ph["release"][1] - ph["release"][0])
-    body = track(
-        [(0.0, stand), (ph["reach"][0], stand), (ph["reach"][1], crouch), (rise0, crouch), (ph["release"][1], stand)],
-        t_s,
-    )
-    pelvis_fz = np.stack([body[:, 0] + progress, body[:, 1]], -1)
-    obj_trans = box0 + np.outer(progress, frame.forward)
-    obj_rot_l = np.broadcast_to(rot_l, (n, 3, 3)).copy()
-    anchors = [tuple(attached(obj_rot_l, obj_trans, p, r) for p, r in grasps[s]) for s in (0, 1)]
-    keys = _hand_keys(ph, "reach", "settle", "release")
-    hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, body[:, 2], anchors, keys, HELD_POLE)
-    targets = body_targets(
-        skel, frame, t_s, pelvis_fz, body[:, 2], st.ankle_f_m, st.ankle_lift_m, half_width, hands, poles, 0.6
-    )
-    holding = (t_s >= ph["settle"][1]) & (t_s <= ph["release"][0])
     extra = {"drag_distance_m": float(-distance), "crouch_pelvis_z_m": float(crouch[1]), "object_yaw_rad": float(yaw)}
-    return Script(t_s, shape, obj_rot_l @ posed.rot, obj_trans, targets, holding, np.ones(n, bool), extra)
+    return Script(t_s, shape, obj_rot_l @ posed.rot, obj_trans, targets, holding, np.ones(len(t_s), bool), extra)

@@ -14,21 +14,22 @@ import numpy as np
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.grasp import shoulder_offset
 from repho_ros.synth.kinds_box import (
-    GRASP_BELOW_TOP_M,
     HELD_POLE,
     LIFT_BACK_M,
     LIFT_RAISE_M,
     LIFT_RISE_M,
-    SIDE_TILT_RAD,
-    _grasp_pair,
     _hands_and_poles,
     _shoulders,
-    side_top_z,
+    box_side_grasps,
+    grasp_anchors,
+    grasp_wrists,
+    held_centre,
+    lift_keys,
+    posture_shoulders,
 )
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
 from repho_ros.synth.posture import local_coords as _local
 from repho_ros.synth.scene import (
-    ANKLE_BACK_M,
     STAND_PELVIS_Z,
     ObjectShape,
     PersonFrame,
@@ -36,8 +37,10 @@ from repho_ros.synth.scene import (
     attached,
     body_targets,
     elbow_poles,
+    per_frame,
+    planted_feet,
 )
-from repho_ros.synth.timing import clip_frame_count, schedule_phases, track
+from repho_ros.synth.timing import phase_schedule, track
 from repho_ros.synth.turning import step_angles, turn_about
 
 #: squat_pickup variants: extra box distance [m] and knee spread (forward, out) ratio.
@@ -47,16 +50,16 @@ SQUAT_KNEE_OUT = (0.7, 1.1)
 SQUAT_LOWEST_M = 0.40
 
 
-def side_grasps(rng: np.random.Generator, shape: ObjectShape):
-    """Left/right (grasp, pre-grasp) wrist poses on the side faces of a box, fingers forward and down."""
-    hx, hy, _ = shape.half_m
-    delta = rng.uniform(0.35, 0.6)
-    yc = 0.15 * hy
-    zc = max(0.0, side_top_z(shape, hx, yc) - GRASP_BELOW_TOP_M)
-    fingers = np.array([0.0, -np.cos(delta), -np.sin(delta)])
-    return _grasp_pair(
-        shape, [(hx, yc, zc), (-hx, yc, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers], tilt_rad=SIDE_TILT_RAD
-    )
+#: Phases (see :func:`phase_schedule`) of squat_pickup.
+SQUAT_PICKUP_PHASES = [
+    ("idle0", (0.3, 0.6)),
+    ("down", (1.2, 1.6)),
+    ("settle", (0.2, 0.35)),
+    ("up", (1.3, 1.7)),
+    ("hold", (0.4, 0.8)),
+    ("twist", (0.8, 1.2)),
+    ("idle1", (0.4, 0.8)),
+]
 
 
 def held_offset(
@@ -94,7 +97,7 @@ def squat_pickup(
     and lets the pelvis go down to ``SQUAT_LOWEST_M``.
     """
     hy = float(shape.half_m[1])
-    grasps = side_grasps(rng, shape)
+    grasps = box_side_grasps(rng, shape)
     half_width = rng.uniform(0.13, 0.17)
     near = rng.uniform(0.30, 0.36) + SQUAT_EXTRA_M[variant % 3]
     yaw = rng.uniform(-0.15, 0.15)
@@ -103,83 +106,35 @@ def squat_pickup(
     z_top = rng.uniform(0.46, 0.52)  # the deepest pelvis height allowed [m]
     twist = rng.uniform(0.2, 0.5) * rng.choice([-1.0, 1.0])
     knee_out = SQUAT_KNEE_OUT[variant // 3]
-    d = lambda a, b: tempo * rng.uniform(a, b)  # noqa: E731
-    ph = schedule_phases(
-        [
-            ("idle0", d(0.3, 0.6)),
-            ("down", d(1.2, 1.6)),
-            ("settle", d(0.2, 0.35)),
-            ("up", d(1.3, 1.7)),
-            ("hold", d(0.4, 0.8)),
-            ("twist", d(0.8, 1.2)),
-            ("idle1", d(0.4, 0.8)),
-        ],
-        max_s,
-    )
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
+    ph, t_s = phase_schedule(rng, tempo, SQUAT_PICKUP_PHASES, fps, max_s)
+    n = len(t_s)
     rot_obj = frame.yaw(yaw)
     floor_a = frame.world(near + hy, lat, shape.bottom_m)
-    wrists_floor = [(floor_a + rot_obj @ grasps[s][0][0], rot_obj @ grasps[s][0][1]) for s in (0, 1)]
+    wrists_floor = grasp_wrists(rot_obj, floor_a, grasps)
+    z_range = (z_top - 0.06 if variant < 3 else SQUAT_LOWEST_M, z_top)
     squat, _ = choose_posture(
-        skel,
-        frame,
-        shape,
-        rot_obj,
-        floor_a,
-        wrists_floor,
-        np.full(2, -ANKLE_BACK_M),
-        half_width,
-        HELD_POLE,
-        knee_out=knee_out,
-        z_range=(z_top - 0.06 if variant < 3 else SQUAT_LOWEST_M, z_top),
+        skel, frame, shape, rot_obj, floor_a, wrists_floor, half_width, HELD_POLE, knee_out=knee_out, z_range=z_range
     )
     stand = np.array([0.0, STAND_PELVIS_Z, 0.0])
     carry_pose = np.array([0.0, STAND_PELVIS_Z - 0.01, bend_c])
     carry_off = held_offset(frame, shape, rot_obj, grasps, carry_pose)
 
     # Legs first on the way up (as lift_box): the pelvis rises and backs off, the trunk straightens last.
-    (u0, u1) = ph["up"]
-    u_mid = u0 + 0.45 * (u1 - u0)
     mid_body = squat + np.array([-LIFT_BACK_M, LIFT_RISE_M, 0.0])
-    body = track(
-        [
-            (0.0, stand),
-            (ph["down"][0], stand),
-            (ph["down"][1], squat),
-            (u0, squat),
-            (u_mid, mid_body),
-            (u1, carry_pose),
-        ],
-        t_s,
-    )
+    down_keys = [(0.0, stand), (ph["down"][0], stand), (ph["down"][1], squat)]
+    body = track(down_keys + lift_keys(ph["up"], squat, mid_body, carry_pose), t_s)
     pelvis_fz, bend = body[:, :2], body[:, 2]
-    c_squat = floor_a - _shoulders(frame, squat[None, :2], squat[None, 2])[0]
-    c_carry = (
-        frame.world(carry_pose[0] + carry_off[0], lat, carry_pose[1] + carry_off[1])
-        - _shoulders(frame, carry_pose[None, :2], carry_pose[None, 2])[0]
-    )
-    c_rel = track([(u0, c_squat), (u_mid, c_squat + np.array([0.0, 0.0, LIFT_RAISE_M])), (u1, c_carry)], t_s)
-    in_hands = t_s > u0
+    c_squat = floor_a - posture_shoulders(frame, squat)
+    c_carry = held_centre(frame, carry_pose, carry_off, lat) - posture_shoulders(frame, carry_pose)
+    c_rel = track(lift_keys(ph["up"], c_squat, c_squat + np.array([0.0, 0.0, LIFT_RAISE_M]), c_carry), t_s)
+    in_hands = t_s > ph["up"][0]
     obj_trans = np.where(in_hands[:, None], _shoulders(frame, pelvis_fz, bend) + c_rel, floor_a)
-    obj_rot = np.broadcast_to(rot_obj, (n, 3, 3)).copy()
-    anchors = [tuple(attached(obj_rot, obj_trans, p, r) for p, r in grasps[s]) for s in (0, 1)]
+    obj_rot = per_frame(rot_obj, n)
+    anchors = grasp_anchors(obj_rot, obj_trans, grasps)
     r0, r1 = ph["down"]
     keys = [(0.0, "free"), (r0 + 0.2 * (r1 - r0), "free"), (r1, "pre"), (ph["settle"][1], "grasp")]
     hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors, keys, HELD_POLE)
-    tg = body_targets(
-        skel,
-        frame,
-        t_s,
-        pelvis_fz,
-        bend,
-        np.full((n, 2), -ANKLE_BACK_M),
-        np.zeros((n, 2)),
-        half_width,
-        hands,
-        poles,
-        knee_out,
-    )
+    tg = body_targets(skel, frame, t_s, pelvis_fz, bend, *planted_feet(n), half_width, hands, poles, knee_out)
     turn = track([(ph["twist"][0], 0.0), (ph["twist"][1], twist)], t_s)
     tg, obj_rot, obj_trans = turn_about(tg, obj_rot, obj_trans, turn, frame.world(0.0, 0.0, 0.0))
     holding = t_s >= ph["settle"][1]
@@ -201,38 +156,26 @@ def turn_hold(
 
     ``variant`` (0..2) holds the box farther ahead (3 cm per variant).
     """
-    grasps = side_grasps(rng, shape)
+    grasps = box_side_grasps(rng, shape)
     half_width = rng.uniform(0.09, 0.13)
     bend_c = rng.uniform(0.05, 0.15)
     total = rng.uniform(np.pi / 3, np.pi) * rng.choice([-1.0, 1.0])
     max_step = rng.uniform(0.35, 0.5)
     num_steps = max(2, int(np.ceil(abs(total) / max_step)) + 1)
     slot = rng.uniform(0.5, 0.6)
-    d = lambda a, b: tempo * rng.uniform(a, b)  # noqa: E731
-    ph = schedule_phases([("idle0", d(0.4, 0.8)), ("turn", num_steps * slot * tempo), ("idle1", d(0.4, 0.8))], max_s)
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
+    phases = [("idle0", (0.4, 0.8)), ("turn", num_steps * slot * tempo), ("idle1", (0.4, 0.8))]
+    ph, t_s = phase_schedule(rng, tempo, phases, fps, max_s)
+    n = len(t_s)
     rot_obj = frame.yaw(rng.uniform(-0.1, 0.1))
     carry_pose = np.array([0.0, STAND_PELVIS_Z - 0.01, bend_c])
     off = held_offset(frame, shape, rot_obj, grasps, carry_pose, ahead_m=0.17 + 0.03 * variant)
     centre = frame.world(off[0], 0.0, carry_pose[1] + off[1])
-    obj_rot = np.broadcast_to(rot_obj, (n, 3, 3)).copy()
-    obj_trans = np.broadcast_to(centre, (n, 3)).copy()
+    obj_rot, obj_trans = per_frame(rot_obj, n), per_frame(centre, n)
     hands = [attached(obj_rot, obj_trans, *grasps[s][0]) for s in (0, 1)]
-    pelvis_fz = np.broadcast_to(carry_pose[:2], (n, 2)).copy()
-    tg = body_targets(
-        skel,
-        frame,
-        t_s,
-        pelvis_fz,
-        np.full(n, bend_c),
-        np.full((n, 2), -ANKLE_BACK_M),
-        np.zeros((n, 2)),
-        half_width,
-        hands,
-        elbow_poles(frame, np.ones(n), HELD_POLE),
-    )
-    yaw, st = step_angles(t_s, ph["turn"][0], ph["turn"][1] - ph["turn"][0], total, abs(total) / (num_steps - 1))
+    pelvis_fz, bend = per_frame(carry_pose[:2], n), np.full(n, bend_c)
+    poles = elbow_poles(frame, np.ones(n), HELD_POLE)
+    tg = body_targets(skel, frame, t_s, pelvis_fz, bend, *planted_feet(n), half_width, hands, poles)
+    yaw, st = step_angles(t_s, ph["turn"], total, abs(total) / (num_steps - 1))
     tg, obj_rot, obj_trans = turn_about(
         tg, obj_rot, obj_trans, yaw, frame.world(0.0, 0.0, 0.0), st.ankle_f_m, st.ankle_lift_m
     )

@@ -61,18 +61,9 @@ def penetration_of(
         pole_held: elbow bend direction (forward, out, up).
     """
     n = len(bend)
+    poles = elbow_poles(frame, np.ones(n), pole_held)
     tg = body_targets(
-        skel,
-        frame,
-        np.zeros(n),
-        pelvis_fz,
-        bend,
-        ankle_f,
-        np.zeros((n, 2)),
-        half_width,
-        hands,
-        elbow_poles(frame, np.ones(n), pole_held),
-        knee_out,
+        skel, frame, np.zeros(n), pelvis_fz, bend, ankle_f, np.zeros((n, 2)), half_width, hands, poles, knee_out
     )
     pose, trans, info = solve_pose(skel, tg)
     pos, rot = skel.forward_kinematics(pose, trans)
@@ -86,6 +77,37 @@ def penetration_of(
     return depth, err
 
 
+def posture_candidates(
+    wrist_fz: np.ndarray, lateral_gap_m: float, reaches, elevations, z_range: tuple[float, float], stride: int
+) -> np.ndarray:
+    """Candidate postures (N, 3) (pelvis f, pelvis z, bend) that put the shoulders at each of ``reaches`` [m]
+    and ``elevations`` [rad] from a wrist point at (forward, up) ``wrist_fz`` [m], ``lateral_gap_m`` [m] to the
+    side of the shoulder: every ``stride``-th trunk bend whose pelvis height is within ``z_range`` [m];
+    a single standing bend when there is none."""
+    bends, table = shoulder_table()
+    cands = []
+    for r in reaches:
+        r_fz = np.sqrt(max(r**2 - lateral_gap_m**2, 0.04))
+        for elev in elevations:
+            s = wrist_fz + r_fz * np.array([-np.cos(elev), np.sin(elev)])
+            pel = s[None, :] - table
+            ok = (bends >= -0.05) & (pel[:, 1] >= z_range[0]) & (pel[:, 1] <= z_range[1])
+            cands += [(pel[k, 0], pel[k, 1], bends[k]) for k in np.nonzero(ok)[0][::stride]]
+    return np.array(cands or [(0.0, STAND_PELVIS_Z, 0.3)])
+
+
+def best_posture(
+    cands: np.ndarray, depth: np.ndarray, err: np.ndarray, over_feet_m: float, max_pen_m: float, feet_weight: float
+) -> tuple[int, bool]:
+    """Index of the winning candidate posture (N, 3) and whether it is feasible (sinks at most ``max_pen_m``
+    [m] by ``depth`` (N,) [m] and reaches: ``err`` (N,) [m] about 0): the most upright, least crouched one, with
+    the pelvis nearest ``over_feet_m`` (weighted by ``feet_weight``); an infeasible one only when none is."""
+    effort = cands[:, 2] + 1.5 * (STAND_PELVIS_Z - cands[:, 1]) + feet_weight * np.abs(cands[:, 0] - over_feet_m)
+    feasible = (depth <= max_pen_m) & (err < 1e-6)
+    k = int(np.argmin(np.where(feasible, effort, 1e3 + 100 * depth + 100 * err + effort)))
+    return k, bool(feasible[k])
+
+
 def choose_posture(
     skel: Skeleton,
     frame: PersonFrame,
@@ -93,7 +115,6 @@ def choose_posture(
     obj_rot: np.ndarray,
     obj_trans: np.ndarray,
     wrists,
-    ankle_f: np.ndarray,
     half_width: float,
     pole_held,
     reaches=(0.40, 0.44, 0.48, 0.5),
@@ -104,7 +125,8 @@ def choose_posture(
     knee_out: float = 0.25,
     feet_follow: bool = False,
 ) -> tuple[np.ndarray, dict]:
-    """Best ``(pelvis f, pelvis z, bend)`` for wrists held at ``wrists`` ((pos (3,), rot (3, 3)) x 2).
+    """Best ``(pelvis f, pelvis z, bend)`` for wrists held at ``wrists`` ((pos (3,), rot (3, 3)) x 2), the feet
+    standing ``ANKLE_BACK_M`` behind the person's origin.
 
     Body points off the arms must keep ``clearance_m`` from the object; arms and hands may sink
     ``max_pen_m``. With ``feet_follow`` the feet keep their place relative to the pelvis (for a caller
@@ -114,21 +136,10 @@ def choose_posture(
     w_loc = [local_coords(frame, wrists[s][0]) for s in (0, 1)]
     mid = 0.5 * (w_loc[0] + w_loc[1])
     lateral = 0.5 * abs(w_loc[0][1] - w_loc[1][1])
-    bends, table = shoulder_table()
-    cands = []
-    for r in reaches:
-        r_fz = np.sqrt(max(r**2 - (lateral - SHOULDER_HALF_WIDTH_M) ** 2, 0.04))
-        for elev in elevations:
-            s = mid[[0, 2]] + r_fz * np.array([-np.cos(elev), np.sin(elev)])
-            pel = s[None, :] - table
-            ok = (bends >= -0.05) & (pel[:, 1] >= z_range[0]) & (pel[:, 1] <= z_range[1])
-            for k in np.nonzero(ok)[0][::4]:
-                cands.append((pel[k, 0], pel[k, 1], bends[k]))
-    if not cands:
-        cands = [(0.0, STAND_PELVIS_Z, 0.3)]
-    c = np.array(cands)
+    c = posture_candidates(mid[[0, 2]], lateral - SHOULDER_HALF_WIDTH_M, reaches, elevations, z_range, 4)
     n = len(c)
     hands = tuple((np.broadcast_to(wrists[s][0], (n, 3)), np.broadcast_to(wrists[s][1], (n, 3, 3))) for s in (0, 1))
+    ankle_f = np.full(2, -ANKLE_BACK_M)
     over_feet = np.mean(ankle_f) + ANKLE_BACK_M  # where the pelvis sits when standing
     feet = np.broadcast_to(ankle_f, (n, 2)) + (c[:, :1] - over_feet if feet_follow else 0.0)
     depth, err = penetration_of(
@@ -146,8 +157,5 @@ def choose_posture(
         clearance_m,
         knee_out,
     )
-    effort = c[:, 2] + 1.5 * (STAND_PELVIS_Z - c[:, 1]) + (0.0 if feet_follow else 2.0) * np.abs(c[:, 0] - over_feet)
-    feasible = (depth <= max_pen_m) & (err < 1e-6)
-    score = np.where(feasible, effort, 1e3 + 100 * depth + 100 * err + effort)
-    k = int(np.argmin(score))
-    return c[k], {"penetration_m": float(depth[k]), "reach_error_m": float(err[k]), "feasible": bool(feasible[k])}
+    k, feasible = best_posture(c, depth, err, over_feet, max_pen_m, 0.0 if feet_follow else 2.0)
+    return c[k], {"penetration_m": float(depth[k]), "reach_error_m": float(err[k]), "feasible": feasible}

@@ -21,6 +21,8 @@ from repho_ros.synth.pose import BodyTargets, free_wrists
 STAND_PELVIS_Z = 0.965
 #: Ankles sit this far behind the pelvis when standing [m].
 ANKLE_BACK_M = 0.05
+#: Relaxed arms: elbow flexion, forward swing and lowering [rad] (see :func:`free_hands`).
+RELAXED_ARM = (0.25, 0.12, 1.33)
 
 
 def sole_depth_m(skel: Skeleton) -> float:
@@ -118,6 +120,34 @@ def attached(
     return obj_rot @ pos_local + obj_trans_m, obj_rot @ rot_local
 
 
+def per_frame(value, n: int) -> np.ndarray:
+    """``n`` copies (n, ...) of ``value`` (an array or nested list), one per frame."""
+    return np.broadcast_to(value, (n, *np.shape(value))).copy()
+
+
+def planted_feet(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Ankle forward coordinate (n, 2) [m] and lift (n, 2) [m] of both feet standing still under the pelvis."""
+    return np.full((n, 2), -ANKLE_BACK_M), np.zeros((n, 2))
+
+
+def blend_arm(weight: np.ndarray, arm: tuple[float, float, float]) -> list[np.ndarray]:
+    """Arm pose tracks (elbow flexion, forward swing, lowering) [rad], each (T,), from :data:`RELAXED_ARM`
+    (``weight`` 0) to ``arm`` (``weight`` 1); ``weight`` (T,)."""
+    return [r + weight * (a - r) for r, a in zip(RELAXED_ARM, arm)]
+
+
+def bisect(moves_low_up, lo: float, hi: float, iterations: int) -> tuple[float, float]:
+    """Bracket ``(lo, hi)`` after ``iterations`` halvings: the midpoint replaces ``lo`` where
+    ``moves_low_up(mid)`` is true, else ``hi``."""
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if moves_low_up(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
 def segments(mask: np.ndarray) -> list[list[int]]:
     """``[[start, stop), ...]`` runs of True in a (T,) bool mask."""
     m = np.concatenate([[False], np.asarray(mask, bool), [False]])
@@ -172,9 +202,9 @@ def free_hands(
     frame: PersonFrame,
     pelvis_fz: np.ndarray,
     bend: np.ndarray,
-    elbow_flex_rad: np.ndarray | float = 0.25,
-    forward_rad: np.ndarray | float = 0.12,
-    down_rad: np.ndarray | float = 1.33,
+    elbow_flex_rad: np.ndarray | float = RELAXED_ARM[0],
+    forward_rad: np.ndarray | float = RELAXED_ARM[1],
+    down_rad: np.ndarray | float = RELAXED_ARM[2],
 ) -> tuple[tuple, tuple]:
     """World wrist poses of relaxed arms on the given trunk, as ((pos, rot) left, (pos, rot) right)."""
     n = len(bend)
@@ -192,11 +222,18 @@ def elbow_poles(
     held: tuple[float, float, float],
     free: tuple[float, float, float] = (-1.0, 0.3, -0.2),
 ) -> np.ndarray:
-    """(T, 2, 3) elbow bend directions blended from ``free`` to ``held`` (each (forward, out, up))."""
+    """(T, 2, 3) elbow bend directions blended from ``free`` to ``held`` (each (forward, out, up)) by
+    ``weights``: (T,) for both arms or (T, 2) per arm (left, right)."""
     out = []
     for s in (0, 1):
         sign = 1.0 if s == 0 else -1.0
         a = frame.direction(free[0], sign * free[1], free[2])
         b = frame.direction(held[0], sign * held[1], held[2])
-        out.append((1 - weights)[:, None] * a + weights[:, None] * b)
+        w = weights if weights.ndim == 1 else weights[:, s]
+        out.append((1 - w)[:, None] * a + w[:, None] * b)
     return np.stack(out, 1)
+
+
+def relaxed_elbows(frame: PersonFrame, n: int) -> np.ndarray:
+    """(n, 2, 3) elbow bend directions of relaxed arms (the ``free`` direction of :func:`elbow_poles`)."""
+    return elbow_poles(frame, np.zeros(n), (0, 0, 0))

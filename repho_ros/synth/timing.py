@@ -144,8 +144,7 @@ class Steps:
 
 def walk(
     t_s: np.ndarray,
-    start_s: float,
-    duration_s: float,
+    window_s: tuple[float, float],
     distance_m: float,
     num_steps: int,
     start_f_m: float,
@@ -157,7 +156,7 @@ def walk(
 
     Args:
         t_s: (T,) frame times.
-        start_s, duration_s: when the walk starts and how long it takes [s].
+        window_s: (start, end) of the walk [s] (a phase of :func:`phase_schedule`).
         distance_m: forward distance [m].
         num_steps: steps (>= 2); the last two bring both feet to ``start_f_m + distance_m``.
         start_f_m: forward coordinate of both ankles before the walk [m].
@@ -167,6 +166,7 @@ def walk(
     Returns:
         pelvis forward offset (T,) [m] (0 before, distance after) and the :class:`Steps`.
     """
+    start_s, duration_s = window_s[0], window_s[1] - window_s[0]
     n = max(2, int(num_steps))
     slot = duration_s / n
     progress = lambda t: distance_m * cruise_profile((np.asarray(t) - start_s) / duration_s)  # noqa: E731
@@ -207,3 +207,20 @@ def clip_frame_count(phases: dict[str, tuple[float, float]], fps: float, max_s: 
     """Frames [count] of a clip that ends with phase ``last`` of ``phases`` (name -> (start, end) [s]), at most
     ``max_s`` seconds long at ``fps``."""
     return min(int(np.floor(phases[last][1] * fps)) + 1, int(np.floor(max_s * fps + 1e-9)))
+
+
+def phase_schedule(
+    rng: np.random.Generator, tempo: float, phases: list[tuple[str, object]], fps: float, max_s: float
+) -> tuple[dict[str, tuple[float, float]], np.ndarray]:
+    """Draw the phases of a clip that ends with phase ``idle1``, and its frame times.
+
+    Args:
+        phases: ``[(name, duration), ...]`` in order; a duration is a range ``(lo, hi)`` [s], drawn
+            uniformly from ``rng`` (in list order) and scaled by ``tempo``, or a number [s] used as it is.
+    Returns:
+        phase name -> (start, end) [s] (see :func:`schedule_phases`) and the frame times ``t_s`` (T,) [s]
+        (see :func:`clip_frame_count`).
+    """
+    durations = [(name, tempo * rng.uniform(*d) if isinstance(d, tuple) else float(d)) for name, d in phases]
+    ph = schedule_phases(durations, max_s)
+    return ph, np.arange(clip_frame_count(ph, fps, max_s)) / fps

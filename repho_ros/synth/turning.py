@@ -69,15 +69,11 @@ def turn_about(
 
 
 def step_angles(
-    t_s: np.ndarray,
-    start_s: float,
-    duration_s: float,
-    total_rad: float,
-    max_step_rad: float = 0.45,
-    lift_m: float = 0.05,
+    t_s: np.ndarray, window_s: tuple[float, float], total_rad: float, max_step_rad: float = 0.45, lift_m: float = 0.05
 ) -> tuple[np.ndarray, Steps]:
-    """A turn on the spot in alternating steps: body yaw (T,) [rad] and per-foot :class:`Steps`
-    whose ``ankle_f_m`` holds each foot's yaw [rad] (the foot on the side turned to goes first)."""
+    """A turn on the spot in alternating steps over ``window_s`` (start, end) [s]: body yaw (T,) [rad] and
+    per-foot :class:`Steps` whose ``ankle_f_m`` holds each foot's yaw [rad] (the foot on the side turned to
+    goes first)."""
     num = max(2, int(np.ceil(abs(total_rad) / max_step_rad)) + 1)
     lead = 0 if total_rad > 0 else 1  # turning left (counter-clockwise): the left foot leads
-    return walk(t_s, start_s, duration_s, total_rad, num, 0.0, lead, lift_m=lift_m)
+    return walk(t_s, window_s, total_rad, num, 0.0, lead, lift_m=lift_m)
