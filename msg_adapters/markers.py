@@ -16,6 +16,8 @@ from repho_ros.data.rotations import matrix_to_quat
 
 LINE_LIST, SPHERE_LIST, TRIANGLE_LIST = 5, 7, 11
 COLORS = {"kinematic": (0.2, 0.4, 1.0, 1.0), "refined": (0.1, 0.8, 0.2, 1.0), "ground_truth": (0.6, 0.6, 0.6, 1.0)}
+#: Colour (r, g, b, a) of the object mesh.
+OBJECT_COLOR = (0.9, 0.6, 0.2, 0.8)
 
 
 def _point(p: np.ndarray) -> dict:
@@ -50,40 +52,37 @@ def markers_msg(
         triangles: from :func:`template_triangles`.
         stamp_ns: frame stamp [ns].
     """
-    hdr = header(stamp_ns)
     ident = pose_dict(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
     bones = []
     for j in range(1, len(PARENTS)):
         bones += [_point(joints_m[PARENTS[j]]), _point(joints_m[j])]
-    base = {"header": hdr, "ns": "repho", "action": 0, "frame_locked": False}
+    # (type, pose, scale (x, y, z), colour, points) of the markers with ids 0, 1, 2
+    markers = [
+        (LINE_LIST, ident, (0.01, 0.0, 0.0), color, bones),
+        (SPHERE_LIST, ident, (0.025, 0.025, 0.025), color, [_point(p) for p in joints_m]),
+        (
+            TRIANGLE_LIST,
+            pose_dict(np.asarray(obj_trans_m, float), matrix_to_quat(obj_rot)),
+            (obj_scale, obj_scale, obj_scale),
+            OBJECT_COLOR,
+            triangles,
+        ),
+    ]
+    hdr = header(stamp_ns)
     return {
         "markers": [
-            dict(
-                base,
-                id=0,
-                type=LINE_LIST,
-                pose=ident,
-                scale={"x": 0.01, "y": 0.0, "z": 0.0},
-                color=_color(color),
-                points=bones,
-            ),
-            dict(
-                base,
-                id=1,
-                type=SPHERE_LIST,
-                pose=ident,
-                scale={"x": 0.025, "y": 0.025, "z": 0.025},
-                color=_color(color),
-                points=[_point(p) for p in joints_m],
-            ),
-            dict(
-                base,
-                id=2,
-                type=TRIANGLE_LIST,
-                pose=pose_dict(np.asarray(obj_trans_m, float), matrix_to_quat(obj_rot)),
-                scale={"x": float(obj_scale), "y": float(obj_scale), "z": float(obj_scale)},
-                color=_color((0.9, 0.6, 0.2, 0.8)),
-                points=triangles,
-            ),
+            {
+                "header": hdr,
+                "ns": "repho",
+                "action": 0,
+                "frame_locked": False,
+                "id": marker_id,
+                "type": marker_type,
+                "pose": pose,
+                "scale": _point(scale),
+                "color": _color(rgba),
+                "points": points,
+            }
+            for marker_id, (marker_type, pose, scale, rgba, points) in enumerate(markers)
         ]
     }

@@ -117,14 +117,21 @@ def info_msg(seq: HOISequence, start_stamp_ns: int, revision: int | None = None)
     return {"data": json.dumps(info)}
 
 
+def _tagged_json(msg: Any, source: str, what: str, fmt: str) -> dict:
+    """The JSON object carried by a decoded ``std_msgs/String`` whose ``format`` is ``fmt``; InputError naming
+    ``source`` when it is not JSON (``what`` names the content in the message) or of another format."""
+    try:
+        data = json.loads(msg.data)
+    except ValueError as exc:
+        raise InputError(source, f"{what} is not JSON: {exc}", "data") from None
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        raise InputError(source, f"not a {fmt} message", "format")
+    return data
+
+
 def info_from_msg(msg: Any, source: str = "sequence_info") -> dict:
     """Decoded String -> the info dict (checked)."""
-    try:
-        info = json.loads(msg.data)
-    except ValueError as exc:
-        raise InputError(source, f"sequence info is not JSON: {exc}", "data") from None
-    if not isinstance(info, dict) or info.get("format") != INFO_FORMAT:
-        raise InputError(source, f"not a {INFO_FORMAT} message", "format")
+    info = _tagged_json(msg, source, "sequence info", INFO_FORMAT)
     for key in ("name", "fps", "num_frames", "frame_times_s", "start_stamp_ns", "betas", "obj_name", "obj_scale"):
         if key not in info:
             raise InputError(source, "missing key", key)
@@ -152,13 +159,8 @@ def end_msg(
 
 
 def end_from_msg(msg: Any, source: str = "end_of_sequence") -> dict:
-    try:
-        end = json.loads(msg.data)
-    except ValueError as exc:
-        raise InputError(source, f"end signal is not JSON: {exc}", "data") from None
-    if not isinstance(end, dict) or end.get("format") != END_FORMAT:
-        raise InputError(source, f"not a {END_FORMAT} message", "format")
-    return end
+    """Decoded String -> the end-of-sequence dict (checked)."""
+    return _tagged_json(msg, source, "end signal", END_FORMAT)
 
 
 def hand_object_distances(seq: HOISequence, joints_m: np.ndarray | None = None) -> np.ndarray:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import os
 import re
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -23,27 +24,16 @@ from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from repho_ros.data.sequence import HOISequence, HumanMotion, ObjectMotion
 from repho_ros.errors import InputError
-from repho_ros.formats.checks import (
-    as_float,
-    check_finite,
-    check_shape,
-    frame_grid,
-    frame_name,
-    gender_value,
-    hold_missing,
-    parse_frame_times,
-    repair_rotations,
-    require,
-    text_value,
-)
+from repho_ros.formats import checks
 from repho_ros.formats.common import (
     CAMERA_CONVENTION,
     atomic_write,
     atomic_write_bytes,
     centred_object,
+    read_human,
     resolve_template,
     shared_betas,
-    smplh_poses,
+    unknown_object,
     write_template,
 )
 from repho_ros.formats.templates import INTERCAP_OBJECTS, is_intercap_name, object_from_sequence_name
@@ -90,7 +80,7 @@ def _info(seq_dir: Path) -> dict:
 
 
 def _object_name(seq_name: str, info: dict, source: str) -> str:
-    cat = text_value(info.get("cat"))
+    cat = checks.text_value(info.get("cat"))
     if cat:
         m = re.fullmatch(r"obj(\d+)", cat)
         if m and 1 <= int(m.group(1)) <= len(INTERCAP_OBJECTS):
@@ -98,13 +88,7 @@ def _object_name(seq_name: str, info: dict, source: str) -> str:
         return cat
     name = object_from_sequence_name(seq_name)
     if not name:
-        raise InputError(
-            source,
-            f"cannot tell the object from the sequence name {seq_name!r} (not like "
-            "Date03_Sub03_boxmedium or ICapS01_sub01_obj01_Seg_0) and info.json has no 'cat'; "
-            "pass obj_name",
-            "obj_name",
-        )
+        raise unknown_object(source, seq_name, "info.json has no 'cat'")
     return name
 
 
@@ -126,36 +110,30 @@ def read_behave(
     hp, op = seq_dir / SMPL_FILE, seq_dir / OBJECT_FILE
     hs, os_ = str(hp), str(op)
     h, o = load_npz(hp), load_npz(op)
-    pose = smplh_poses(require(h, "poses", hs), "poses", hs)
+    pose, trans, h_names = read_human(h, hs, "frame_times")
     th = pose.shape[0]
-    trans = check_shape(as_float(require(h, "trans", hs), "trans", hs), (3,), "trans", hs, th, "poses")
-    h_names = require(h, "frame_times", hs).reshape(-1)
-    if len(h_names) != th:
-        raise InputError(hs, f"frame count mismatch: {len(h_names)} frames but poses has {th}", "frame_times")
-    betas = shared_betas(require(h, "betas", hs), "betas", hs, np.ones(th, bool), th, "poses")
-    check_finite(pose, "poses", hs)
-    check_finite(trans, "trans", hs)
+    betas = shared_betas(checks.require(h, "betas", hs), "betas", hs, np.ones(th, bool), th, "poses")
+    checks.check_finite(pose, "poses", hs)
+    checks.check_finite(trans, "trans", hs)
 
-    angles = as_float(require(o, "angles", os_), "angles", os_)
+    angles = checks.as_float(checks.require(o, "angles", os_), "angles", os_)
     to = angles.shape[0] if angles.ndim else 0
     if angles.ndim == 2 and angles.shape[1:] == (3,):
-        check_finite(angles, "angles", os_)
+        checks.check_finite(angles, "angles", os_)
         rot = axis_angle_to_matrix(angles)
     elif angles.ndim == 3 and angles.shape[1:] == (3, 3):
-        check_finite(angles, "angles", os_)
-        rot, _ = repair_rotations(angles, "angles", os_)
+        checks.check_finite(angles, "angles", os_)
+        rot, _ = checks.repair_rotations(angles, "angles", os_)
     else:
         raise InputError(os_, f"expected shape (T, 3) (axis-angle) or (T, 3, 3), got {angles.shape}", "angles")
-    obj_t = check_shape(as_float(require(o, "trans", os_), "trans", os_), (3,), "trans", os_, to, "angles")
-    check_finite(obj_t, "trans", os_)
-    o_names = require(o, "frame_times", os_).reshape(-1)
-    if len(o_names) != to:
-        raise InputError(os_, f"frame count mismatch: {len(o_names)} frames but angles has {to}", "frame_times")
+    obj_t = checks.frame_array(o, "trans", os_, (3,), to, "angles")
+    checks.check_finite(obj_t, "trans", os_)
+    o_names = checks.frame_names(o, "frame_times", os_, to, "angles")
 
-    th_s = parse_frame_times(h_names, "frame_times", hs)
-    to_s = parse_frame_times(o_names, "frame_times", os_)
+    th_s = checks.parse_frame_times(h_names, "frame_times", hs)
+    to_s = checks.parse_frame_times(o_names, "frame_times", os_)
     union = np.unique(np.round(np.concatenate([th_s, to_s]), 6))
-    fps, idx, length = frame_grid(union, "frame_times", f"{hs} + {os_}")
+    fps, idx, length = checks.frame_grid(union, "frame_times", f"{hs} + {os_}")
     slot_h = idx[np.searchsorted(union, np.round(th_s, 6))]
     slot_o = idx[np.searchsorted(union, np.round(to_s, 6))]
     for slots, src in ((slot_h, hs), (slot_o, os_)):
@@ -163,17 +141,13 @@ def read_behave(
             raise InputError(src, "duplicate frame times", "frame_times")
     has_h, has_o = np.zeros(length, bool), np.zeros(length, bool)
     has_h[slot_h], has_o[slot_o] = True, True
-
-    def grid(a: np.ndarray, slots: np.ndarray, present: np.ndarray) -> np.ndarray:
-        out = np.zeros((length,) + a.shape[1:])
-        out[slots] = a
-        return hold_missing(out, present)
+    on_grid = partial(checks.on_grid, length=length)
 
     info = _info(seq_dir)
     name = obj_name or _object_name(seq_dir.name, info, hs)
     mesh, template_src = resolve_template(name, object_dir, seq_dir, hs)
     intercap = is_intercap_name(seq_dir.name)
-    gender = gender_value(h["gender"] if "gender" in h else info.get("gender"), hs)
+    gender = checks.gender_value(h["gender"] if "gender" in h else info.get("gender"), hs)
     meta = {
         "source_format": "intercap" if intercap else "behave",
         "source_path": str(seq_dir),
@@ -187,8 +161,8 @@ def read_behave(
         fps=fps,
         frame_times_s=np.arange(length) / fps,
         valid=has_h & has_o,
-        human=HumanMotion(grid(pose, slot_h, has_h), betas, grid(trans, slot_h, has_h), gender),
-        obj=ObjectMotion(name, mesh, grid(rot, slot_o, has_o), grid(obj_t, slot_o, has_o), 1.0),
+        human=HumanMotion(on_grid(pose, slot_h, has_h), betas, on_grid(trans, slot_h, has_h), gender),
+        obj=ObjectMotion(name, mesh, on_grid(rot, slot_o, has_o), on_grid(obj_t, slot_o, has_o), 1.0),
         world_from_source=np.eye(4),
         meta=meta,
         world_convention=CAMERA_CONVENTION,
@@ -227,7 +201,7 @@ def write_behave(
     if keep.sum() < 2:
         raise InputError(seq.name, f"only {int(keep.sum())} valid frames to write", "valid")
     start = float(seq.meta.get("start_time_s", 0.0)) if isinstance(seq.meta, dict) else 0.0
-    names = np.array([frame_name(start + ft) for ft in cam.frame_times_s[keep]])
+    names = np.array([checks.frame_name(start + ft) for ft in cam.frame_times_s[keep]])
     n = int(keep.sum())
     smpl = {
         "poses": cam.human.pose_aa[keep].reshape(n, 156).astype(dtype),

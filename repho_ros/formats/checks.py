@@ -66,6 +66,26 @@ def check_shape(
     return arr
 
 
+def frame_array(
+    data: Mapping,
+    key: str,
+    source: str | os.PathLike,
+    trailing: tuple[int, ...],
+    num_frames: int | None = None,
+    count_key: str | None = None,
+) -> np.ndarray:
+    """``data[key]`` as a float64 (T, *trailing) array (:func:`require`, :func:`as_float`, :func:`check_shape`)."""
+    return check_shape(as_float(require(data, key, source), key, source), trailing, key, source, num_frames, count_key)
+
+
+def frame_names(data: Mapping, key: str, source: str | os.PathLike, num_frames: int, count_key: str) -> np.ndarray:
+    """``data[key]`` flattened to (T,) frame names, with T ``num_frames`` (the length of ``count_key``)."""
+    names = require(data, key, source).reshape(-1)
+    if len(names) != num_frames:
+        raise InputError(source, f"frame count mismatch: {len(names)} frames but {count_key} has {num_frames}", key)
+    return names
+
+
 def check_finite(arr: np.ndarray, key: str, source: str | os.PathLike, rows: np.ndarray | None = None) -> None:
     """InputError naming the first non-finite entry among the checked ``rows`` (all by default)."""
     bad = ~np.isfinite(arr)
@@ -201,6 +221,14 @@ def hold_missing(arr: np.ndarray, present: np.ndarray) -> np.ndarray:
     first = int(np.argmax(present))
     src = np.where(prev >= 0, prev, first)
     return arr[src]
+
+
+def on_grid(values: np.ndarray, slots: np.ndarray, present: np.ndarray, length: int) -> np.ndarray:
+    """Rows (N, ...) ``values`` placed at grid rows ``slots`` (N,) of a (length, ...) array; rows where
+    ``present`` (length,) is False hold a present one (:func:`hold_missing`)."""
+    out = np.zeros((length,) + values.shape[1:])
+    out[slots] = values
+    return hold_missing(out, present)
 
 
 def text_value(value, default: str | None = None) -> str | None:

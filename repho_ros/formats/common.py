@@ -10,7 +10,7 @@ import trimesh
 from repho_ros import fileio
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
-from repho_ros.formats.checks import as_float, check_finite, finite_rows, warn
+from repho_ros.formats.checks import as_float, check_finite, finite_rows, frame_array, frame_names, require, warn
 from repho_ros.formats.templates import find_template, load_template, mesh_ply_bytes, template_relpath
 
 #: ``world_convention`` label of a sequence still in the Kinect colour camera frame.
@@ -38,6 +38,25 @@ def smplh_poses(
         out[:, :66] = arr[:, :66]
         arr = out
     return arr.reshape(-1, 52, 3)
+
+
+def read_human(data: dict, source, names_key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The SMPL-H ``poses`` (T, 52, 3) [rad] (:func:`smplh_poses`), ``trans`` (T, 3) [m] and the (T,) frame
+    names under ``names_key`` of a BEHAVE / VisTracker parameter dict, their frame counts checked."""
+    pose = smplh_poses(require(data, "poses", source), "poses", source)
+    t = pose.shape[0]
+    trans = frame_array(data, "trans", source, (3,), t, "poses")
+    return pose, trans, frame_names(data, names_key, source, t, "poses")
+
+
+def unknown_object(source, seq_name: str, no_name_where: str) -> InputError:
+    """The error of a sequence whose object neither its name nor its file (``no_name_where``) tells."""
+    return InputError(
+        source,
+        f"cannot tell the object from the sequence name {seq_name!r} (not like "
+        f"Date03_Sub03_boxmedium or ICapS01_sub01_obj01_Seg_0) and {no_name_where}; pass obj_name",
+        "obj_name",
+    )
 
 
 def shared_betas(arr: np.ndarray, key: str, source, rows: np.ndarray, num_frames: int, count_key: str) -> np.ndarray:

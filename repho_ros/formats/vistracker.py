@@ -25,27 +25,15 @@ import numpy as np
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.sequence import HOISequence, HumanMotion, ObjectMotion
 from repho_ros.errors import InputError
-from repho_ros.formats.checks import (
-    as_float,
-    check_finite,
-    check_shape,
-    frame_grid,
-    frame_name,
-    gender_value,
-    hold_missing,
-    parse_frame_times,
-    repair_rotations,
-    require,
-    text_value,
-    warn,
-)
+from repho_ros.formats import checks
 from repho_ros.formats.common import (
     CAMERA_CONVENTION,
     atomic_write,
     centred_object,
+    read_human,
     resolve_template,
     shared_betas,
-    smplh_poses,
+    unknown_object,
     usable_rows,
     write_template,
 )
@@ -99,26 +87,18 @@ def read_vistracker(
     path = Path(path)
     src = str(path)
     data = _load_pickle(path)
-    pose = smplh_poses(require(data, "poses", src), "poses", src)
+    pose, trans, names = read_human(data, src, "frames")
     t = pose.shape[0]
-    trans = check_shape(as_float(require(data, "trans", src), "trans", src), (3,), "trans", src, t, "poses")
-    names = require(data, "frames", src).reshape(-1)
-    if len(names) != t:
-        raise InputError(src, f"frame count mismatch: {len(names)} frames but poses has {t}", "frames")
-    times = parse_frame_times(names, "frames", src)
+    times = checks.parse_frame_times(names, "frames", src)
     if "recon_exist" in data:
         valid = np.asarray(data["recon_exist"]).reshape(-1).astype(bool)
         if len(valid) != t:
             raise InputError(src, f"frame count mismatch: {len(valid)} frames but poses has {t}", "recon_exist")
     else:
         valid = np.ones(t, bool)
-    angles = check_shape(
-        as_float(require(data, "obj_angles", src), "obj_angles", src), (3, 3), "obj_angles", src, t, "poses"
-    )
-    obj_trans = check_shape(
-        as_float(require(data, "obj_trans", src), "obj_trans", src), (3,), "obj_trans", src, t, "poses"
-    )
-    scales = as_float(data.get("obj_scales", 1.0), "obj_scales", src).reshape(-1)
+    angles = checks.frame_array(data, "obj_angles", src, (3, 3), t, "poses")
+    obj_trans = checks.frame_array(data, "obj_trans", src, (3,), t, "poses")
+    scales = checks.as_float(data.get("obj_scales", 1.0), "obj_scales", src).reshape(-1)
     if scales.size == 1:
         scales = np.full(t, float(scales[0]))
     if scales.shape != (t,):
@@ -126,10 +106,10 @@ def read_vistracker(
     ok = usable_rows(
         valid, {"poses": pose, "trans": trans, "obj_angles": angles, "obj_trans": obj_trans, "obj_scales": scales}, src
     )
-    betas = shared_betas(require(data, "betas", src), "betas", src, valid, t, "poses")
+    betas = shared_betas(checks.require(data, "betas", src), "betas", src, valid, t, "poses")
     if np.any(scales[valid] <= 0):
         raise InputError(src, f"object scale must be positive, got {scales[valid].min()}", "obj_scales")
-    rot_t, rot_ok = repair_rotations(angles, "obj_angles", src, valid)
+    rot_t, rot_ok = checks.repair_rotations(angles, "obj_angles", src, valid)
     rot = np.swapaxes(rot_t, 1, 2)
     ok &= rot_ok & (scales > 0)
     use = valid & ok
@@ -140,7 +120,7 @@ def read_vistracker(
     scale = float(np.median(scales[use]))
     spread = float(np.abs(scales[use] - scale).max())
     if spread > 1e-4 * scale:
-        warn(
+        checks.warn(
             src,
             "obj_scales",
             f"object scale varies over frames ({scales[use].min():.4g}..{scales[use].max():.4g}); "
@@ -151,14 +131,14 @@ def read_vistracker(
     skel = skeleton or Skeleton.mean_shape()
     meta: dict = {"source_format": "vistracker", "source_path": src, "start_time_s": float(times[0])}
     if "root_joints" in data:
-        roots = check_shape(as_float(data["root_joints"], "root_joints", src), (3,), "root_joints", src, t, "poses")
-        check_finite(roots, "root_joints", src, use)
+        roots = checks.frame_array(data, "root_joints", src, (3,), t, "poses")
+        checks.check_finite(roots, "root_joints", src, use)
         offset = roots[use] - trans[use] - skel.pelvis_rest_m
         if len(offset):
             mid = np.median(offset, axis=0)
             drift = float(np.linalg.norm(offset - mid, axis=1).max())
             if drift > 0.01:
-                warn(
+                checks.warn(
                     src,
                     "root_joints",
                     f"root_joints do not follow trans + a fixed pelvis offset (up to "
@@ -166,27 +146,19 @@ def read_vistracker(
                 )
             meta["root_joint_offset_m"] = [float(v) for v in mid]
 
-    fps, idx, length = frame_grid(times, "frames", src)
+    fps, idx, length = checks.frame_grid(times, "frames", src)
     present = np.zeros(length, bool)
     present[idx] = ok  # rows with usable values (invalid frames keep theirs when usable)
     grid_valid = np.zeros(length, bool)
     grid_valid[idx] = valid & ok
 
     def grid(a: np.ndarray) -> np.ndarray:
-        out = np.zeros((length,) + a.shape[1:])
-        out[idx] = a
-        return hold_missing(out, present)
+        return checks.on_grid(a, idx, present, length)
 
     seq_name, kinect = sequence_name_of(path)
-    name = obj_name or text_value(data.get("obj_name")) or object_from_sequence_name(seq_name)
+    name = obj_name or checks.text_value(data.get("obj_name")) or object_from_sequence_name(seq_name)
     if not name:
-        raise InputError(
-            src,
-            f"cannot tell the object from the sequence name {seq_name!r} (not like "
-            "Date03_Sub03_boxmedium or ICapS01_sub01_obj01_Seg_0) and there is no obj_name key; "
-            "pass obj_name",
-            "obj_name",
-        )
+        raise unknown_object(src, seq_name, "there is no obj_name key")
     mesh, template_src = resolve_template(name, object_dir, path, src)
     meta.update(
         {
@@ -200,7 +172,7 @@ def read_vistracker(
         fps=fps,
         frame_times_s=np.arange(length) / fps,
         valid=grid_valid,
-        human=HumanMotion(grid(pose), betas, grid(trans), gender_value(data.get("gender"), src)),
+        human=HumanMotion(grid(pose), betas, grid(trans), checks.gender_value(data.get("gender"), src)),
         obj=ObjectMotion(name, mesh, grid(rot), grid(obj_t), scale),
         world_from_source=np.eye(4),
         meta=meta,
@@ -249,7 +221,7 @@ def write_vistracker(
         "obj_trans": (obj_t / scale).astype(dtype),
         "obj_scales": np.full(t, scale, dtype=dtype),
         "recon_exist": np.asarray(cam.valid, bool).copy(),
-        "frames": np.array([frame_name(start + ft) for ft in cam.frame_times_s]),
+        "frames": np.array([checks.frame_name(start + ft) for ft in cam.frame_times_s]),
         "gender": cam.human.gender,
         "obj_name": cam.obj.name,
     }
