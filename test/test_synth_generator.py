@@ -166,7 +166,7 @@ def test_config_picks_the_object_and_rejects_bad_choices():
 
 def test_side_grasp_height_ignores_the_suitcase_handle():
     """The side grasp sits below the top of the side face, not below the bounding box (handle) top."""
-    from repho_ros.synth.kinds_box import side_top_z
+    from repho_ros.synth.handling import side_top_z
     from repho_ros.synth.scene import ObjectShape
 
     box = ObjectShape("boxsmall", 1.0)

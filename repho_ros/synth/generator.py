@@ -21,6 +21,7 @@ kind adds ``hold_hands`` (``[0]`` = the left hand holds, ``[1]`` = the right).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -39,7 +40,7 @@ from repho_ros.synth.kinds_onehand import one_hand_carry
 from repho_ros.synth.kinds_seat import sit_chair
 from repho_ros.synth.objects import make_object
 from repho_ros.synth.pose import solve_pose
-from repho_ros.synth.scene import ObjectShape, PersonFrame, segments
+from repho_ros.synth.scene import ClipSetup, ObjectShape, PersonFrame, segments
 
 GENERATOR_TAG = "repho-synth-1"
 
@@ -107,8 +108,13 @@ NUM_VARIANTS = {
     "drag_long": 3,
     "one_hand_carry": 3,
 }
-#: Kinds built by one function ``f(skel, rng, frame, shape, fps, tempo, max_s, variant) -> Script``.
-_BUILDERS = {
+#: The builder ``f(setup: ClipSetup) -> Script`` of each kind.
+BUILDERS = {
+    "lift_box": partial(lift_or_carry, carry=False),
+    "carry_box": partial(lift_or_carry, carry=True),
+    "push_box": push,
+    "sit_stool": sit,
+    "turn_ball": turn_ball,
     "squat_pickup": squat_pickup,
     "turn_hold": turn_hold,
     "sit_chair": sit_chair,
@@ -117,18 +123,6 @@ _BUILDERS = {
     "drag_long": drag_long,
     "one_hand_carry": one_hand_carry,
 }
-
-
-def _build(kind, skel, rng, frame, shape, cfg, tempo, variant):
-    if kind in _BUILDERS:
-        return _BUILDERS[kind](skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, variant)
-    if kind in ("lift_box", "carry_box"):
-        return lift_or_carry(skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, kind == "carry_box", variant)
-    if kind == "push_box":
-        return push(skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, variant)
-    if kind == "sit_stool":
-        return sit(skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s)
-    return turn_ball(skel, rng, frame, shape, cfg.fps, tempo, cfg.max_duration_s, variant)
 
 
 def _attempt(kind: str, seed: int, cfg: SynthConfig, variant: int) -> HOISequence:
@@ -142,7 +136,8 @@ def _attempt(kind: str, seed: int, cfg: SynthConfig, variant: int) -> HOISequenc
     frame = PersonFrame(tuple(float(v) for v in origin), float(rng.uniform(-np.pi, np.pi)))
     tempo = float(rng.uniform(*cfg.tempo_range))
     skel = Skeleton.mean_shape()
-    script = _build(kind, skel, rng, frame, ObjectShape(name, scale), cfg, tempo, variant)
+    setup = ClipSetup(skel, rng, frame, ObjectShape(name, scale), cfg.fps, tempo, cfg.max_duration_s, variant)
+    script = BUILDERS[kind](setup)
     pose, trans, info = solve_pose(skel, script.targets)
     n = len(script.t_s)
     mean_xy = script.targets.pelvis_m[:, :2].mean(axis=0)

@@ -6,29 +6,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.rotations import axis_angle_to_matrix
 from repho_ros.synth.contacts import default_surface
 from repho_ros.synth.grasp import shoulder_offset, solve_grasp
 from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.posture import SHOULDER_HALF_WIDTH_M
 from repho_ros.synth.posture import local_coords as _local
-from repho_ros.synth.scene import (
+from repho_ros.synth.scene import ClipSetup, Script, attached, bisect, per_frame
+from repho_ros.synth.targets import (
     ANKLE_BACK_M,
     STAND_PELVIS_Z,
-    ObjectShape,
-    PersonFrame,
-    Script,
-    attached,
-    bisect,
     body_targets,
     elbow_poles,
     free_hands,
-    per_frame,
     planted_feet,
     relaxed_elbows,
 )
-from repho_ros.synth.timing import phase_schedule, track
+from repho_ros.synth.timing import track
 
 #: Elbow bend directions (forward, out, up) with the ball at the chest and overhead.
 CHEST_POLE = (-0.4, 1.0, -0.8)
@@ -55,22 +49,14 @@ def _rx(angle: np.ndarray) -> np.ndarray:
     return axis_angle_to_matrix(np.stack([a, 0 * a, 0 * a], -1))
 
 
-def overhead_lift(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def overhead_lift(setup: ClipSetup) -> Script:
     """Hold a ball at the chest, raise it overhead with the arms nearly straight, hold, bring it back.
 
     The grasp is fixed on the ball (palms on its sides, a little below the equator when overhead), so
     the ball pitches by about 70 degrees on the way up. ``variant`` (0..2) holds it 5 cm farther forward
     overhead per variant.
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
     r = float(shape.half_m[0])
     below = rng.uniform(0.1, 0.35)
     grasps = []
@@ -82,7 +68,7 @@ def overhead_lift(
     half_width = rng.uniform(0.09, 0.13)
     bend = rng.uniform(-0.03, 0.06)
     pitch_chest, pitch_over = rng.uniform(1.1, 1.4), rng.uniform(-0.1, 0.15)
-    ph, t_s = phase_schedule(rng, tempo, OVERHEAD_LIFT_PHASES, fps, max_s)
+    ph, t_s = setup.phases(OVERHEAD_LIFT_PHASES)
     n = len(t_s)
     s_f, s_z = np.array([0.0, STAND_PELVIS_Z]) + shoulder_offset(bend)
     side = (lateral - SHOULDER_HALF_WIDTH_M) ** 2
@@ -130,29 +116,22 @@ def _roll(progress_m: np.ndarray, direction: np.ndarray, radius_m: float) -> np.
     return axis_angle_to_matrix((progress_m / radius_m)[:, None] * axis[None, :])
 
 
-def kick_ball(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def kick_ball(setup: ClipSetup) -> Script:
     """Stand on one leg and kick a ball lying in front with the other foot; the ball rolls away.
 
     The foot swings back, then forward through the ball at its fastest; the ball starts rolling at the
     frame of contact, faster than the foot, and slows down exponentially. The ball is placed where the
     foot just touches it (searched on the posed body). ``variant`` (0..2) swings the foot 3 cm higher.
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
+    fps = setup.fps
     r = float(shape.half_m[0])
     foot = int(rng.integers(2))
     half_width = rng.uniform(0.09, 0.13)
     f_back, f_follow = -rng.uniform(0.22, 0.32), rng.uniform(0.2, 0.3)
     lift_back, lift_hit, lift_follow = rng.uniform(0.08, 0.12), rng.uniform(0.02, 0.04), rng.uniform(0.1, 0.15)
     lift_hit += 0.03 * variant
-    ph, t_s = phase_schedule(rng, tempo, KICK_BALL_PHASES, fps, max_s)
+    ph, t_s = setup.phases(KICK_BALL_PHASES)
     n = len(t_s)
     k0, k1 = ph["kick"]
     hit = int(round(0.5 * (k0 + k1) * fps))  # contact on a frame, mid-swing (the foot at its fastest)

@@ -10,22 +10,17 @@ from repho_ros.synth.contacts import default_surface
 from repho_ros.synth.grasp import GRASP_PEN_M, shoulder_offset, solve_grasp
 from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M
-from repho_ros.synth.scene import (
+from repho_ros.synth.scene import ClipSetup, PersonFrame, Script, attached, bisect, per_frame
+from repho_ros.synth.targets import (
     STAND_PELVIS_Z,
-    ObjectShape,
-    PersonFrame,
-    Script,
-    attached,
-    bisect,
     blend_arm,
     body_targets,
     elbow_poles,
     free_hands,
-    per_frame,
     planted_feet,
     relaxed_elbows,
 )
-from repho_ros.synth.timing import phase_schedule, track
+from repho_ros.synth.timing import track
 
 #: The seated arm pose: elbow flexion, forward swing, lowering [rad] (the hands over the thighs).
 SEATED_ARM = (1.0, 0.35, 1.25)
@@ -93,21 +88,14 @@ def sit_stand_targets(
     )
 
 
-def sit(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-) -> Script:
+def sit(setup: ClipSetup) -> Script:
     """Sit down on a stool behind the person and stand up again; the stool stays on the floor."""
+    skel, rng, frame, shape = setup.skel, setup.rng, setup.frame, setup.shape
     hx, hy, hz = shape.half_m
     yaw = rng.uniform(-0.3, 0.3)
     stool_f = -(max(hx, hy) + rng.uniform(0.17, 0.22))
     half_width = rng.uniform(0.1, 0.14)
-    ph, t_s = phase_schedule(rng, tempo, SIT_STOOL_PHASES, fps, max_s)
+    ph, t_s = setup.phases(SIT_STOOL_PHASES)
     n = len(t_s)
     obj_rot = per_frame(frame.yaw(yaw), n)
     obj_trans = per_frame(frame.world(stool_f, 0.0, shape.bottom_m), n)
@@ -124,20 +112,12 @@ BALL_POLES = ((-0.4, 1.0, -0.8), (-0.2, 1.0, -0.3), (-0.2, 1.0, -0.3))
 BALL_BEHIND_EXTRA_RAD = (0.0, 0.0, 0.25)
 
 
-def turn_ball(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def turn_ball(setup: ClipSetup) -> Script:
     """Hold a ball in front with both hands and turn it one way, the other way and back.
 
     ``variant`` (0..2) spreads the elbows (``BALL_POLES``) and moves the hands back (``BALL_BEHIND_EXTRA_RAD``).
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
     r = float(shape.half_m[0])
     behind = (0.2 if r < 0.2 else 0.6) + BALL_BEHIND_EXTRA_RAD[variant]  # contact behind the equator [rad]
     amp_max = min(1.0, 0.16 / (r + 0.04))
@@ -156,7 +136,7 @@ def turn_ball(
     grasps = [solve_grasp(shape.sdf, s, contacts[s], inward[s], fingers, tilt_rad=0.2) for s in (0, 1)]
     half_width = rng.uniform(0.09, 0.13)
     bend = rng.uniform(0.0, 0.08)
-    ph, t_s = phase_schedule(rng, tempo, TURN_BALL_PHASES, fps, max_s)
+    ph, t_s = setup.phases(TURN_BALL_PHASES)
     n = len(t_s)
     # Ball placement: in front of the chest, wrists at a comfortable distance from the shoulders.
     s_fz = np.array([0.0, STAND_PELVIS_Z]) + shoulder_offset(bend)

@@ -10,35 +10,27 @@ from __future__ import annotations
 import numpy as np
 
 from repho_ros.body.skeleton import Skeleton
-from repho_ros.synth.grasp import shoulder_offset, solve_grasp
+from repho_ros.synth.grasp import shoulder_offset
+from repho_ros.synth.handling import (
+    HELD_POLE,
+    RELEASE_SHARE,
+    box_side_grasps,
+    grasp_anchors,
+    grasp_pair,
+    grasp_wrists,
+    hand_keys,
+    hands_and_poles,
+    held_centre,
+    posture_shoulders,
+    shoulder_points,
+)
 from repho_ros.synth.pose import BodyTargets
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
 from repho_ros.synth.posture import local_coords as _local
-from repho_ros.synth.scene import (
-    ANKLE_BACK_M,
-    STAND_PELVIS_Z,
-    ObjectShape,
-    PersonFrame,
-    Script,
-    attached,
-    body_targets,
-    elbow_poles,
-    free_hands,
-    per_frame,
-    planted_feet,
-)
-from repho_ros.synth.timing import blend_anchors, phase_schedule, track, walk
+from repho_ros.synth.scene import ClipSetup, PersonFrame, Script, per_frame
+from repho_ros.synth.targets import ANKLE_BACK_M, STAND_PELVIS_Z, body_targets, planted_feet
+from repho_ros.synth.timing import track, walk
 
-#: Side grasps: the palm centre sits this far below the top of the side face [m].
-GRASP_BELOW_TOP_M = 0.05
-#: Pre-grasp: how far the wrist backs off the surface [m].
-PRE_GRASP_M = 0.07
-#: Share of the release phase the hands take to back off to the pre-grasp (the body rises after).
-RELEASE_SHARE = 0.3
-#: Elbow bend directions (forward, out, up) while holding a box at its sides / pushing its near face.
-HELD_POLE = (-0.5, 1.0, -0.6)
-#: Side grasps tip the fingers into the face so the forearm clears the box [rad].
-SIDE_TILT_RAD = 0.12
 #: Legs-first lifting: halfway through, the pelvis has risen and backed off this much [m] with the
 #: trunk still bent, and the box has risen this much relative to the shoulders [m].
 LIFT_RISE_M = 0.15
@@ -53,110 +45,6 @@ TALL_PUSH_M = 0.6
 #: While pushing, the legs swing forward: the crouch keeps the body this far from the box [m].
 PUSH_CLEARANCE_M = 0.08
 PUSH_POLE = (-0.3, 1.0, -0.7)
-
-
-def side_top_z(shape: ObjectShape, hx: float, y: float, step_m: float = 0.005) -> float:
-    """Height [m, object frame] of the top of the side face at x = +-``hx``, depth ``y``.
-
-    The bounding box is not enough: a handle (suitcase) or a lid raises it above the faces the hands
-    hold. Scans down the column just inside the face (1 cm in) for the first solid point.
-    """
-    hz = float(shape.half_m[2])
-    z = np.arange(hz + 0.2, -hz - 0.2, -step_m)
-    pts = np.stack([np.full_like(z, hx - 0.01), np.full_like(z, y), z], -1)
-    inside = np.flatnonzero(np.minimum(shape.sdf(pts), shape.sdf(pts * [-1, 1, 1])) < 0)
-    return float(z[inside[0]]) if inside.size else hz
-
-
-def _grasp_pair(shape: ObjectShape, contacts, inward, fingers, tilt_rad: float = 0.0):
-    """Left/right (grasp, pre-grasp) wrist poses in the object frame."""
-    out = []
-    for side in (0, 1):
-        pos, rot = solve_grasp(
-            shape.sdf,
-            side,
-            np.asarray(contacts[side]),
-            np.asarray(inward[side]),
-            np.asarray(fingers[side]),
-            tilt_rad=tilt_rad,
-        )
-        pre = pos - PRE_GRASP_M * np.asarray(inward[side], float) / np.linalg.norm(inward[side]) + [0, 0, 0.02]
-        out.append(((pos, rot), (pre, rot)))
-    return out
-
-
-def side_grasps(shape: ObjectShape, y_m: float, finger_down_rad: float):
-    """Left/right (grasp, pre-grasp) wrist poses on the side faces x = +-hx of a box at depth ``y_m``
-    [m, object frame], the palm ``GRASP_BELOW_TOP_M`` below the top of the face, the fingers pointing
-    forward and ``finger_down_rad`` down."""
-    hx = shape.half_m[0]
-    zc = max(0.0, side_top_z(shape, hx, y_m) - GRASP_BELOW_TOP_M)
-    fingers = np.array([0.0, -np.cos(finger_down_rad), -np.sin(finger_down_rad)])
-    return _grasp_pair(
-        shape, [(hx, y_m, zc), (-hx, y_m, zc)], [(-1, 0, 0), (1, 0, 0)], [fingers, fingers], tilt_rad=SIDE_TILT_RAD
-    )
-
-
-def box_side_grasps(rng: np.random.Generator, shape: ObjectShape):
-    """:func:`side_grasps` of a box standing on the floor: the hands a little behind its middle, the fingers
-    pointing 0.35-0.6 rad down (drawn from ``rng``)."""
-    return side_grasps(shape, 0.15 * shape.half_m[1], rng.uniform(0.35, 0.6))
-
-
-def grasp_wrists(obj_rot: np.ndarray, obj_trans_m: np.ndarray, grasps) -> list[tuple[np.ndarray, np.ndarray]]:
-    """World wrist poses (pos (3,), rot (3, 3)), left and right, of the grasps (not the pre-grasps) on an
-    object at one pose (rotation (3, 3), position (3,) [m])."""
-    return [(obj_trans_m + obj_rot @ g[0][0], obj_rot @ g[0][1]) for g in grasps]
-
-
-def grasp_anchors(obj_rot: np.ndarray, obj_trans_m: np.ndarray, grasps) -> list[tuple]:
-    """Per hand, the (grasp, pre-grasp) world wrist poses per frame on an object moving along
-    ``obj_rot`` (T, 3, 3), ``obj_trans_m`` (T, 3) (the anchors of :func:`_hands_and_poles`)."""
-    return [tuple(attached(obj_rot, obj_trans_m, p, r) for p, r in grasps[s]) for s in (0, 1)]
-
-
-def _shoulders(frame: PersonFrame, pelvis_fz: np.ndarray, bend: np.ndarray) -> np.ndarray:
-    """World shoulder midpoints (T, 3) of trunk postures."""
-    off = np.array([shoulder_offset(b) for b in np.atleast_1d(bend)])
-    return frame.world(pelvis_fz[:, 0] + off[:, 0], 0.0, pelvis_fz[:, 1] + off[:, 1])
-
-
-def held_centre(frame: PersonFrame, carry_pose: np.ndarray, offset_fz: np.ndarray, lateral_m: float) -> np.ndarray:
-    """World centre (3,) of an object held at ``offset_fz`` (forward, up) [m] from the pelvis of ``carry_pose``
-    (pelvis f, pelvis z, bend), ``lateral_m`` to the left."""
-    return frame.world(carry_pose[0] + offset_fz[0], lateral_m, carry_pose[1] + offset_fz[1])
-
-
-def posture_shoulders(frame: PersonFrame, posture: np.ndarray) -> np.ndarray:
-    """World shoulder midpoint (3,) of one posture (pelvis f, pelvis z, bend)."""
-    return _shoulders(frame, posture[None, :2], posture[None, 2])[0]
-
-
-def _hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors_lr, keys, held_pole):
-    free = free_hands(skel, frame, pelvis_fz, bend)
-    hands = []
-    for side in (0, 1):
-        (grasp, pre) = anchors_lr[side]
-        anchors = {"free": free[side], "pre": pre, "grasp": grasp}
-        hands.append(blend_anchors(keys, anchors, t_s, _shoulders(frame, pelvis_fz, bend), ("free",)))
-    w = track([(t, 0.0 if name == "free" else 1.0) for t, name in keys], t_s)
-    return hands, elbow_poles(frame, w, held_pole)
-
-
-def _hand_keys(ph: dict, start: str, grasp_at: str, release: str) -> list[tuple[float, str]]:
-    """Hands leave late on the way in (the trunk leads) and early on the way out (the hands lead)."""
-    r0, r1 = ph[start]
-    g = ph[grasp_at][1]
-    q0, q1 = ph[release]
-    return [
-        (0.0, "free"),
-        (r0 + 0.2 * (r1 - r0), "free"),
-        (r1, "pre"),
-        (g, "grasp"),
-        (q0, "grasp"),
-        (q0 + RELEASE_SHARE * (q1 - q0), "pre"),
-        (q0 + 0.8 * (q1 - q0), "free"),
-    ]
 
 
 def lift_keys(span_s: tuple[float, float], low, mid, high) -> list[tuple[float, object]]:
@@ -210,21 +98,12 @@ def pickup_body_track(ph: dict, t_s: np.ndarray, low: np.ndarray, mid: np.ndarra
     return track(keys + [(rise0, low), (q1, stand)], t_s)
 
 
-def lift_or_carry(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    carry: bool,
-    variant: int = 0,
-) -> Script:
+def lift_or_carry(setup: ClipSetup, carry: bool) -> Script:
     """Lift a box from the floor and put it back (``carry`` = walk ~2 m with it in between).
 
     ``variant`` (0..5) places the box farther (``NEAR_EXTRA_M``) and, from 3 on, spreads the knees.
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
     grasps = box_side_grasps(rng, shape)
     hy = shape.half_m[1]
     half_width = rng.uniform(0.09, 0.13)
@@ -238,7 +117,7 @@ def lift_or_carry(
     distance = rng.uniform(1.8, 2.2) if carry else 0.0
     steps = int(np.ceil(distance / 0.34)) + 1 if carry else 0
     slot = rng.uniform(0.48, 0.56)
-    ph, t_s = phase_schedule(rng, tempo, pickup_phases(steps * slot * tempo, carry), fps, max_s)
+    ph, t_s = setup.phases(pickup_phases(steps * slot * setup.tempo, carry))
     n = len(t_s)
     rot_obj = frame.yaw(yaw)
 
@@ -285,15 +164,15 @@ def lift_or_carry(
     c_rel = track(
         lift_keys(ph["lift"], c_squat, c_mid, c_carry) + lower_keys(ph["lower"], c_carry, c_mid, c_squat), t_s
     )
-    carried = _shoulders(frame, pelvis_fz, bend) + c_rel
+    carried = shoulder_points(frame, pelvis_fz, bend) + c_rel
     floor = floor_a + np.outer(progress, frame.forward)
     in_hands = (t_s > ph["lift"][0]) & (t_s < ph["lower"][1])
     obj_trans = np.where(in_hands[:, None], carried, floor)
     obj_rot = per_frame(rot_obj, n)
 
-    keys = _hand_keys(ph, "reach", "settle", "release")
+    keys = hand_keys(ph, "reach", "settle", "release")
     anchors = grasp_anchors(obj_rot, obj_trans, grasps)
-    hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors, keys, HELD_POLE)
+    hands, poles = hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors, keys, HELD_POLE)
     targets = body_targets(skel, frame, t_s, pelvis_fz, bend, ankle_f, lift, half_width, hands, poles, knee_out)
     holding = (t_s >= ph["settle"][1]) & (t_s <= ph["release"][0])
     supported = ~in_hands
@@ -353,8 +232,8 @@ def crouch_walk(
     obj_trans = box0 + np.outer(progress, frame.forward)
     obj_rot = per_frame(rot_obj, len(t_s))
     anchors = grasp_anchors(obj_rot, obj_trans, grasps)
-    keys = _hand_keys(ph, "reach", "settle", "release")
-    hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, body[:, 2], anchors, keys, pole)
+    keys = hand_keys(ph, "reach", "settle", "release")
+    hands, poles = hands_and_poles(skel, frame, t_s, pelvis_fz, body[:, 2], anchors, keys, pole)
     targets = body_targets(
         skel, frame, t_s, pelvis_fz, body[:, 2], st.ankle_f_m, st.ankle_lift_m, half_width, hands, poles, knee_out
     )
@@ -362,20 +241,12 @@ def crouch_walk(
     return obj_rot, obj_trans, targets, holding
 
 
-def push(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def push(setup: ClipSetup) -> Script:
     """Bend down, put both hands on the near face of a box and push it ~1 m along the floor.
 
     ``variant`` (0..2) leaves the crouched pelvis ``PUSH_EXTRA_M`` ahead of the feet (box farther).
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
     hx, hy, hz = shape.half_m
     a = min(0.17, hx - 0.05)
     edge = rng.uniform(0.06, 0.1)
@@ -386,13 +257,13 @@ def push(
     else:  # a low box: palms on the top face behind the near edge, fingers forward
         contacts = [(a, hy - edge, hz), (-a, hy - edge, hz)]
         fingers, inward = [(-tilt, -1.0, 0.0), (tilt, -1.0, 0.0)], [(0, 0, -1), (0, 0, -1)]
-    grasps = _grasp_pair(shape, contacts, inward, fingers)
+    grasps = grasp_pair(shape, contacts, inward, fingers)
     half_width = rng.uniform(0.1, 0.14)
     yaw = rng.uniform(-0.1, 0.1)
     distance = rng.uniform(0.8, 1.4)
     steps = int(np.ceil(distance / 0.28)) + 1
     slot = rng.uniform(0.5, 0.6)
-    ph, t_s = phase_schedule(rng, tempo, crouch_walk_phases(steps * slot * tempo), fps, max_s)
+    ph, t_s = setup.phases(crouch_walk_phases(steps * slot * setup.tempo))
     rot_obj = frame.yaw(yaw)
 
     # The box stands ahead; the crouch is searched for its grasp.

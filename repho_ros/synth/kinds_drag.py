@@ -11,12 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from repho_ros.body.skeleton import Skeleton
-from repho_ros.synth.kinds_box import HELD_POLE, crouch_walk, crouch_walk_phases, grasp_wrists, side_grasps
+from repho_ros.synth.handling import HELD_POLE, grasp_wrists, side_grasps
+from repho_ros.synth.kinds_box import crouch_walk, crouch_walk_phases
 from repho_ros.synth.objects import template, template_sdf
 from repho_ros.synth.posture import choose_posture
-from repho_ros.synth.scene import ObjectShape, PersonFrame, Script
-from repho_ros.synth.timing import phase_schedule
+from repho_ros.synth.scene import ClipSetup, ObjectShape, Script
 
 #: Lying on its side: the template's up axis (z) turned to the person's forward direction (-y).
 LYING = ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0))
@@ -48,20 +47,12 @@ class PosedShape(ObjectShape):
         return self.scale * template_sdf(self.name, (np.asarray(points) @ self.rot) / self.scale)
 
 
-def drag_long(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def drag_long(setup: ClipSetup) -> Script:
     """Crouch, grip the sides of a lying long object at its near end and walk backwards dragging it.
 
     ``variant`` (0..2) leaves the crouched pelvis ``DRAG_EXTRA_M`` ahead of the feet.
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
     posed = PosedShape(shape.name, shape.scale, LYING)
     hy = posed.half_m[1]
     y = hy - rng.uniform(0.08, 0.14)  # the grip, behind the near end
@@ -71,7 +62,7 @@ def drag_long(
     distance = -rng.uniform(0.8, 1.4)
     steps = int(np.ceil(-distance / 0.25)) + 1
     slot = rng.uniform(0.5, 0.6)
-    ph, t_s = phase_schedule(rng, tempo, crouch_walk_phases(steps * slot * tempo), fps, max_s)
+    ph, t_s = setup.phases(crouch_walk_phases(steps * slot * setup.tempo))
     rot_l = frame.yaw(yaw)
     box0 = frame.world(rng.uniform(0.45, 0.55) + hy, 0.0, posed.bottom_m)
     crouch, _ = choose_posture(

@@ -11,36 +11,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.grasp import shoulder_offset
-from repho_ros.synth.kinds_box import (
+from repho_ros.synth.handling import (
     HELD_POLE,
-    LIFT_BACK_M,
-    LIFT_RAISE_M,
-    LIFT_RISE_M,
-    _hands_and_poles,
-    _shoulders,
     box_side_grasps,
     grasp_anchors,
     grasp_wrists,
+    hands_and_poles,
     held_centre,
-    lift_keys,
     posture_shoulders,
+    shoulder_points,
 )
+from repho_ros.synth.kinds_box import LIFT_BACK_M, LIFT_RAISE_M, LIFT_RISE_M, lift_keys
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
 from repho_ros.synth.posture import local_coords as _local
-from repho_ros.synth.scene import (
-    STAND_PELVIS_Z,
-    ObjectShape,
-    PersonFrame,
-    Script,
-    attached,
-    body_targets,
-    elbow_poles,
-    per_frame,
-    planted_feet,
-)
-from repho_ros.synth.timing import phase_schedule, track
+from repho_ros.synth.scene import ClipSetup, ObjectShape, PersonFrame, Script, attached, per_frame
+from repho_ros.synth.targets import STAND_PELVIS_Z, body_targets, elbow_poles, planted_feet
+from repho_ros.synth.timing import track
 from repho_ros.synth.turning import step_angles, turn_about
 
 #: squat_pickup variants: extra box distance [m] and knee spread (forward, out) ratio.
@@ -81,21 +68,13 @@ def held_offset(
     return np.array([w_f + y_w - carry_pose[0], w_z - w_loc[2] - carry_pose[1]])
 
 
-def squat_pickup(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def squat_pickup(setup: ClipSetup) -> Script:
     """Stand in place, squat deeply (heels down) to take a box from the floor, stand up holding it, twist.
 
     ``variant`` (0..5) places the box farther (``SQUAT_EXTRA_M``) and, from 3 on, spreads the knees more
     and lets the pelvis go down to ``SQUAT_LOWEST_M``.
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
     hy = float(shape.half_m[1])
     grasps = box_side_grasps(rng, shape)
     half_width = rng.uniform(0.13, 0.17)
@@ -106,7 +85,7 @@ def squat_pickup(
     z_top = rng.uniform(0.46, 0.52)  # the deepest pelvis height allowed [m]
     twist = rng.uniform(0.2, 0.5) * rng.choice([-1.0, 1.0])
     knee_out = SQUAT_KNEE_OUT[variant // 3]
-    ph, t_s = phase_schedule(rng, tempo, SQUAT_PICKUP_PHASES, fps, max_s)
+    ph, t_s = setup.phases(SQUAT_PICKUP_PHASES)
     n = len(t_s)
     rot_obj = frame.yaw(yaw)
     floor_a = frame.world(near + hy, lat, shape.bottom_m)
@@ -128,12 +107,12 @@ def squat_pickup(
     c_carry = held_centre(frame, carry_pose, carry_off, lat) - posture_shoulders(frame, carry_pose)
     c_rel = track(lift_keys(ph["up"], c_squat, c_squat + np.array([0.0, 0.0, LIFT_RAISE_M]), c_carry), t_s)
     in_hands = t_s > ph["up"][0]
-    obj_trans = np.where(in_hands[:, None], _shoulders(frame, pelvis_fz, bend) + c_rel, floor_a)
+    obj_trans = np.where(in_hands[:, None], shoulder_points(frame, pelvis_fz, bend) + c_rel, floor_a)
     obj_rot = per_frame(rot_obj, n)
     anchors = grasp_anchors(obj_rot, obj_trans, grasps)
     r0, r1 = ph["down"]
     keys = [(0.0, "free"), (r0 + 0.2 * (r1 - r0), "free"), (r1, "pre"), (ph["settle"][1], "grasp")]
-    hands, poles = _hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors, keys, HELD_POLE)
+    hands, poles = hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors, keys, HELD_POLE)
     tg = body_targets(skel, frame, t_s, pelvis_fz, bend, *planted_feet(n), half_width, hands, poles, knee_out)
     turn = track([(ph["twist"][0], 0.0), (ph["twist"][1], twist)], t_s)
     tg, obj_rot, obj_trans = turn_about(tg, obj_rot, obj_trans, turn, frame.world(0.0, 0.0, 0.0))
@@ -142,20 +121,12 @@ def squat_pickup(
     return Script(t_s, shape, obj_rot, obj_trans, tg, holding, ~in_hands, extra)
 
 
-def turn_hold(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def turn_hold(setup: ClipSetup) -> Script:
     """Hold a box in front with both hands and turn on the spot by 60-180 degrees in small steps.
 
     ``variant`` (0..2) holds the box farther ahead (3 cm per variant).
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
     grasps = box_side_grasps(rng, shape)
     half_width = rng.uniform(0.09, 0.13)
     bend_c = rng.uniform(0.05, 0.15)
@@ -163,8 +134,8 @@ def turn_hold(
     max_step = rng.uniform(0.35, 0.5)
     num_steps = max(2, int(np.ceil(abs(total) / max_step)) + 1)
     slot = rng.uniform(0.5, 0.6)
-    phases = [("idle0", (0.4, 0.8)), ("turn", num_steps * slot * tempo), ("idle1", (0.4, 0.8))]
-    ph, t_s = phase_schedule(rng, tempo, phases, fps, max_s)
+    phases = [("idle0", (0.4, 0.8)), ("turn", num_steps * slot * setup.tempo), ("idle1", (0.4, 0.8))]
+    ph, t_s = setup.phases(phases)
     n = len(t_s)
     rot_obj = frame.yaw(rng.uniform(-0.1, 0.1))
     carry_pose = np.array([0.0, STAND_PELVIS_Z - 0.01, bend_c])

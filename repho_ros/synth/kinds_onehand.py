@@ -11,19 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.grasp import shoulder_offset, solve_grasp
-from repho_ros.synth.kinds_box import (
-    PRE_GRASP_M,
-    _hand_keys,
-    _shoulders,
-    lift_keys,
-    lower_keys,
-    pickup_body_track,
-    pickup_phases,
-    posture_shoulders,
-    walk_dip,
-)
+from repho_ros.synth.handling import PRE_GRASP_M, hand_keys, posture_shoulders, shoulder_points
+from repho_ros.synth.kinds_box import lift_keys, lower_keys, pickup_body_track, pickup_phases, walk_dip
 from repho_ros.synth.posture import (
     SHOULDER_HALF_WIDTH_M,
     best_posture,
@@ -31,20 +21,9 @@ from repho_ros.synth.posture import (
     penetration_of,
     posture_candidates,
 )
-from repho_ros.synth.scene import (
-    ANKLE_BACK_M,
-    STAND_PELVIS_Z,
-    ObjectShape,
-    PersonFrame,
-    Script,
-    attached,
-    blend_arm,
-    body_targets,
-    elbow_poles,
-    free_hands,
-    per_frame,
-)
-from repho_ros.synth.timing import blend_anchors, phase_schedule, track, walk
+from repho_ros.synth.scene import ClipSetup, ObjectShape, Script, attached, per_frame
+from repho_ros.synth.targets import ANKLE_BACK_M, STAND_PELVIS_Z, blend_arm, body_targets, elbow_poles, free_hands
+from repho_ros.synth.timing import blend_anchors, track, walk
 
 #: Elbow bend direction (forward, out, up) of the holding arm.
 ONE_HAND_POLE = (-0.8, 0.6, -0.2)
@@ -96,20 +75,12 @@ def choose_one_hand_posture(
     return c[k], feasible
 
 
-def one_hand_carry(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def one_hand_carry(setup: ClipSetup) -> Script:
     """Pick a small object up with one hand, carry it at the side while walking, put it down.
 
     ``variant`` (0..2) carries it 3 cm farther out to the side per variant.
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
     side = int(rng.integers(2))
     sign = 1.0 if side == 0 else -1.0
     yaw = np.pi / 2 + rng.uniform(-0.15, 0.15)  # long side along the walking direction
@@ -125,7 +96,7 @@ def one_hand_carry(
     distance = rng.uniform(1.2, 1.8)
     steps = int(np.ceil(distance / 0.34)) + 1
     slot = rng.uniform(0.48, 0.56)
-    ph, t_s = phase_schedule(rng, tempo, pickup_phases(steps * slot * tempo, carry=True), fps, max_s)
+    ph, t_s = setup.phases(pickup_phases(steps * slot * setup.tempo, carry=True))
     n = len(t_s)
 
     # Carry: the wrist hangs beside the hip, a little out and forward, the arm nearly straight.
@@ -148,7 +119,7 @@ def one_hand_carry(
     dip = walk_dip(ph, slot, t_s)  # crouch a little lower while walking
     pelvis_fz = np.stack([body[:, 0] + progress, body[:, 1] - dip], -1)
     bend = body[:, 2]
-    shoulders = _shoulders(frame, pelvis_fz, bend)
+    shoulders = shoulder_points(frame, pelvis_fz, bend)
     c_floor = floor_c - posture_shoulders(frame, stoop)
     c_carry = wrist_c - rot_obj @ pos - posture_shoulders(frame, carry_pose)
     c_mid = c_floor + np.array([0.0, 0.0, 0.08])
@@ -169,7 +140,7 @@ def one_hand_carry(
         "pre": attached(obj_rot, obj_trans, pre, rot),
         "grasp": attached(obj_rot, obj_trans, pos, rot),
     }
-    keys = _hand_keys(ph, "reach", "settle", "release")
+    keys = hand_keys(ph, "reach", "settle", "release")
     held = blend_anchors(keys, anchors, t_s, shoulders, ("free",))
     hands = (held, free_arm[1]) if side == 0 else (free_arm[0], held)
     held_weight = np.zeros((n, 2))  # the holding arm's elbow turns to ONE_HAND_POLE, the other stays free

@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.kinds_body import _seated_height, sit_stand_targets
 from repho_ros.synth.objects import template
-from repho_ros.synth.scene import ObjectShape, PersonFrame, Script, per_frame
-from repho_ros.synth.timing import phase_schedule
+from repho_ros.synth.scene import ClipSetup, ObjectShape, Script, per_frame
 
 #: Phases (see :func:`phase_schedule`) of sit_chair.
 SIT_CHAIR_PHASES = (
@@ -37,25 +35,17 @@ def seat_of(shape: ObjectShape) -> tuple[np.ndarray, float, float]:
     return shape.scale * np.asarray(seat.centre[:2], float), shape.scale * float(front), top
 
 
-def sit_chair(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def sit_chair(setup: ClipSetup) -> Script:
     """Sit down on a chair behind the person and stand up again.
 
     ``variant`` (0..2) puts the chair 3 cm farther back per variant.
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
     seat_xy, seat_front, seat_top = seat_of(shape)
     yaw = np.pi + rng.uniform(-0.25, 0.25)  # template -y (the backrest) points backwards
     seat_f = -(seat_front + rng.uniform(0.14, 0.19) + 0.03 * variant)
     half_width = rng.uniform(0.1, 0.14)
-    ph, t_s = phase_schedule(rng, tempo, SIT_CHAIR_PHASES, fps, max_s)
+    ph, t_s = setup.phases(SIT_CHAIR_PHASES)
     n = len(t_s)
     rot = frame.yaw(yaw)
     centre = frame.world(seat_f, 0.0, shape.bottom_m) - rot @ np.array([seat_xy[0], seat_xy[1], 0.0])

@@ -15,7 +15,8 @@ from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.contacts import default_surface
 from repho_ros.synth.grasp import shoulder_table
 from repho_ros.synth.pose import solve_pose
-from repho_ros.synth.scene import ANKLE_BACK_M, STAND_PELVIS_Z, ObjectShape, PersonFrame, body_targets, elbow_poles
+from repho_ros.synth.scene import ObjectShape, PersonFrame
+from repho_ros.synth.targets import ANKLE_BACK_M, STAND_PELVIS_Z, body_targets, elbow_poles
 
 #: Lateral position of the shoulders [m].
 SHOULDER_HALF_WIDTH_M = 0.195
