@@ -11,7 +11,6 @@ from repho_ros.synth.contacts import default_surface
 from repho_ros.synth.grasp import shoulder_offset, solve_grasp
 from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.posture import SHOULDER_HALF_WIDTH_M
-from repho_ros.synth.posture import local_coords as _local
 from repho_ros.synth.scene import ClipSetup, Script, attached, bisect, per_frame
 from repho_ros.synth.targets import (
     ANKLE_BACK_M,
@@ -22,26 +21,14 @@ from repho_ros.synth.targets import (
     planted_feet,
     relaxed_elbows,
 )
-from repho_ros.synth.timing import track
+from repho_ros.synth.timing import phase_ranges, track
 
 #: Elbow bend directions (forward, out, up) with the ball at the chest and overhead.
 CHEST_POLE = (-0.4, 1.0, -0.8)
 OVERHEAD_POLE = (0.1, 1.0, 0.1)
-#: Phases (see :func:`phase_schedule`) of overhead_lift and kick_ball.
-OVERHEAD_LIFT_PHASES = (
-    ("idle0", (0.4, 0.8)),
-    ("raise", (1.0, 1.4)),
-    ("over", (0.5, 1.2)),
-    ("lower", (1.0, 1.4)),
-    ("idle1", (0.4, 0.8)),
-)
-KICK_BALL_PHASES = (
-    ("idle0", (0.5, 0.9)),
-    ("back", (0.45, 0.65)),
-    ("kick", (0.45, 0.6)),
-    ("back_down", (0.6, 0.9)),
-    ("idle1", (0.8, 1.4)),
-)
+#: Phases of overhead_lift and kick_ball: name and duration range [s] (``timing.phase_schedule``).
+OVERHEAD_LIFT_PHASES = phase_ranges("idle0 0.4-0.8, raise 1.0-1.4, over 0.5-1.2, lower 1.0-1.4, idle1 0.4-0.8")
+KICK_BALL_PHASES = phase_ranges("idle0 0.5-0.9, back 0.45-0.65, kick 0.45-0.6, back_down 0.6-0.9, idle1 0.8-1.4")
 
 
 def _rx(angle: np.ndarray) -> np.ndarray:
@@ -74,7 +61,7 @@ def overhead_lift(setup: ClipSetup) -> Script:
     side = (lateral - SHOULDER_HALF_WIDTH_M) ** 2
 
     def wrist_mid(pitch: float, centre_f: float | None, w_f: float | None, reach: float, up: bool) -> np.ndarray:
-        rm = _local(frame, frame.world(0, 0, 0) + frame.yaw() @ _rx(pitch)[0] @ mid)  # R m in (f, l, z)
+        rm = frame.local(frame.world(0, 0, 0) + frame.yaw() @ _rx(pitch)[0] @ mid)  # R m in (f, l, z)
         f = centre_f + rm[0] if w_f is None else w_f
         dz = np.sqrt(max(reach**2 - side - (f - s_f) ** 2, 0.01))
         return np.array([f, 0.0, s_z + dz if up else s_z - dz + 0.04])

@@ -20,30 +20,18 @@ from repho_ros.synth.targets import (
     planted_feet,
     relaxed_elbows,
 )
-from repho_ros.synth.timing import track
+from repho_ros.synth.timing import phase_ranges, track
 
 #: The seated arm pose: elbow flexion, forward swing, lowering [rad] (the hands over the thighs).
 SEATED_ARM = (1.0, 0.35, 1.25)
-#: Phases (see :func:`phase_schedule`) of sit_stool and turn_ball.
-SIT_STOOL_PHASES = (
-    ("idle0", (0.4, 0.8)),
-    ("down", (1.3, 1.7)),
-    ("seated", (0.8, 1.6)),
-    ("up", (1.3, 1.7)),
-    ("idle1", (0.4, 0.8)),
-)
-TURN_BALL_PHASES = (
-    ("idle0", (0.3, 0.6)),
-    ("turn1", (0.9, 1.3)),
-    ("pause1", (0.2, 0.4)),
-    ("turn2", (1.5, 2.1)),
-    ("pause2", (0.2, 0.4)),
-    ("turn3", (0.9, 1.3)),
-    ("idle1", (0.3, 0.6)),
+#: Phases of sit_stool and turn_ball: name and duration range [s] (``timing.phase_schedule``).
+SIT_STOOL_PHASES = phase_ranges("idle0 0.4-0.8, down 1.3-1.7, seated 0.8-1.6, up 1.3-1.7, idle1 0.4-0.8")
+TURN_BALL_PHASES = phase_ranges(
+    "idle0 0.3-0.6, turn1 0.9-1.3, pause1 0.2-0.4, turn2 1.5-2.1, pause2 0.2-0.4, turn3 0.9-1.3, idle1 0.3-0.6"
 )
 
 
-def _seated_height(
+def seated_height(
     skel, frame, shape, obj_rot, obj_trans, pelvis_f, bend, half_width, search_m: tuple | None = None
 ) -> float:
     """Lowest pelvis height [m] at which the seated body (arms at ``SEATED_ARM``) sinks at most ``GRASP_PEN_M``
@@ -101,7 +89,7 @@ def sit(setup: ClipSetup) -> Script:
     obj_trans = per_frame(frame.world(stool_f, 0.0, shape.bottom_m), n)
     sit_f = stool_f + rng.uniform(0.0, 0.04)
     sit_bend = rng.uniform(0.1, 0.25)
-    sit_z = _seated_height(skel, frame, shape, obj_rot[0], obj_trans[0], sit_f, sit_bend, half_width)
+    sit_z = seated_height(skel, frame, shape, obj_rot[0], obj_trans[0], sit_f, sit_bend, half_width)
     targets = sit_stand_targets(skel, rng, frame, ph, t_s, np.array([sit_f, sit_z, sit_bend]), half_width)
     extra = {"seat_pelvis_z_m": float(sit_z), "object_yaw_rad": float(yaw)}
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.zeros(n, bool), np.ones(n, bool), extra)

@@ -7,9 +7,10 @@ and while they hold, the grasp is fixed in the object frame so the hands move wi
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.grasp import shoulder_offset
 from repho_ros.synth.handling import (
     HELD_POLE,
@@ -24,10 +25,8 @@ from repho_ros.synth.handling import (
     posture_shoulders,
     shoulder_points,
 )
-from repho_ros.synth.pose import BodyTargets
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
-from repho_ros.synth.posture import local_coords as _local
-from repho_ros.synth.scene import ClipSetup, PersonFrame, Script, per_frame
+from repho_ros.synth.scene import ClipSetup, Script, per_frame
 from repho_ros.synth.targets import ANKLE_BACK_M, STAND_PELVIS_Z, body_targets, planted_feet
 from repho_ros.synth.timing import track, walk
 
@@ -130,8 +129,8 @@ def lift_or_carry(setup: ClipSetup, carry: bool) -> Script:
     )
     carry_pose = np.array([0.0, STAND_PELVIS_Z - (0.03 if carry else 0.0), bend_c])
     s_c = carry_pose[:2] + shoulder_offset(bend_c)
-    w_floor = _local(frame, floor_a + 0.5 * (g_local[0] + g_local[1]))
-    lateral = 0.5 * abs(_local(frame, floor_a + g_local[0])[1] - _local(frame, floor_a + g_local[1])[1])
+    w_floor = frame.local(floor_a + 0.5 * (g_local[0] + g_local[1]))
+    lateral = 0.5 * abs(frame.local(floor_a + g_local[0])[1] - frame.local(floor_a + g_local[1])[1])
     y_w = (near + hy) - w_floor[0]  # wrists this far behind the object centre
     w_f = max(0.17 + hy - y_w, s_c[0] + 0.12)
     r2 = ARM_REACH_M**2 - (lateral - SHOULDER_HALF_WIDTH_M) ** 2 - (w_f - s_c[0]) ** 2
@@ -193,38 +192,50 @@ def crouch_walk_phases(walk_s: float) -> list[tuple[str, object]]:
     ]
 
 
+@dataclass(frozen=True)
+class CrouchWalk:
+    """How a kind of :func:`crouch_walk` holds and walks.
+
+    Attributes:
+        pelvis_ahead_m: per variant, how far the crouched pelvis is ahead of the feet [m].
+        lift_m: swing-foot clearance [m].
+        pole: elbow bend direction (forward, out, up) while holding.
+        knee_out: knee spread (``targets.body_targets``).
+    """
+
+    pelvis_ahead_m: tuple[float, ...]
+    lift_m: float
+    pole: tuple[float, float, float]
+    knee_out: float = 0.25
+
+
 def crouch_walk(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    t_s: np.ndarray,
+    setup: ClipSetup,
+    how: CrouchWalk,
     ph: dict,
+    t_s: np.ndarray,
     grasps,
     rot_obj: np.ndarray,
     box0: np.ndarray,
     crouch: np.ndarray,
-    *,
-    pelvis_ahead_m: float,
     walk_m: float,
     steps: int,
-    lift_m: float,
     half_width: float,
-    pole: tuple[float, float, float],
-    knee_out: float = 0.25,
-) -> tuple[np.ndarray, np.ndarray, BodyTargets, np.ndarray]:
-    """Body and object of :func:`crouch_walk_phases` (``push_box``, ``drag_long``): crouch at the object over
+) -> Script:
+    """The clip of a :func:`crouch_walk_phases` kind (``push_box``, ``drag_long``): crouch at the object over
     ``reach``, grip it by ``grasps`` in ``settle``, walk ``walk_m`` [m] (< 0: backwards) in ``steps`` steps over
     ``walk`` with the object sliding along the floor, let go and stand up over ``release``.
 
     ``crouch`` is the posture (pelvis f, pelvis z, bend) found for the object at ``box0`` (3,) [m] turned by
     ``rot_obj`` (3, 3); the object is first moved along the heading so that the crouched pelvis is
-    ``pelvis_ahead_m`` ahead of the feet. Returns the object rotations (T, 3, 3) and positions (T, 3) [m],
-    the body targets and the holding mask (T,).
+    ``how.pelvis_ahead_m[setup.variant]`` ahead of the feet. The script's ``extra`` is left to the caller.
     """
+    skel, rng, frame = setup.skel, setup.rng, setup.frame
+    pelvis_ahead_m = how.pelvis_ahead_m[setup.variant]
     box0 = box0 - (crouch[0] - pelvis_ahead_m) * frame.forward
     crouch = np.array([pelvis_ahead_m, crouch[1], crouch[2]])
     stand = np.array([0.0, STAND_PELVIS_Z, 0.0])  # upright: pelvis = heading x CANONICAL_TO_ZUP
-    progress, st = walk(t_s, ph["walk"], walk_m, steps, -ANKLE_BACK_M, int(rng.integers(2)), lift_m=lift_m)
+    progress, st = walk(t_s, ph["walk"], walk_m, steps, -ANKLE_BACK_M, int(rng.integers(2)), lift_m=how.lift_m)
     q0, q1 = ph["release"]
     rise0 = q0 + RELEASE_SHARE * (q1 - q0)
     body = track([(0.0, stand), (ph["reach"][0], stand), (ph["reach"][1], crouch), (rise0, crouch), (q1, stand)], t_s)
@@ -233,12 +244,16 @@ def crouch_walk(
     obj_rot = per_frame(rot_obj, len(t_s))
     anchors = grasp_anchors(obj_rot, obj_trans, grasps)
     keys = hand_keys(ph, "reach", "settle", "release")
-    hands, poles = hands_and_poles(skel, frame, t_s, pelvis_fz, body[:, 2], anchors, keys, pole)
+    hands, poles = hands_and_poles(skel, frame, t_s, pelvis_fz, body[:, 2], anchors, keys, how.pole)
     targets = body_targets(
-        skel, frame, t_s, pelvis_fz, body[:, 2], st.ankle_f_m, st.ankle_lift_m, half_width, hands, poles, knee_out
+        skel, frame, t_s, pelvis_fz, body[:, 2], st.ankle_f_m, st.ankle_lift_m, half_width, hands, poles, how.knee_out
     )
     holding = (t_s >= ph["settle"][1]) & (t_s <= q0)
-    return obj_rot, obj_trans, targets, holding
+    return Script(t_s, setup.shape, obj_rot, obj_trans, targets, holding, np.ones(len(t_s), bool))
+
+
+#: push_box's crouch-walk: forward, the feet lifted 6 cm.
+PUSH_WALK = CrouchWalk(PUSH_EXTRA_M, 0.06, PUSH_POLE)
 
 
 def push(setup: ClipSetup) -> Script:
@@ -246,7 +261,7 @@ def push(setup: ClipSetup) -> Script:
 
     ``variant`` (0..2) leaves the crouched pelvis ``PUSH_EXTRA_M`` ahead of the feet (box farther).
     """
-    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
+    skel, rng, frame, shape = setup.skel, setup.rng, setup.frame, setup.shape
     hx, hy, hz = shape.half_m
     a = min(0.17, hx - 0.05)
     edge = rng.uniform(0.06, 0.1)
@@ -283,22 +298,6 @@ def push(setup: ClipSetup) -> Script:
         clearance_m=PUSH_CLEARANCE_M,
         feet_follow=True,
     )
-    obj_rot, obj_trans, targets, holding = crouch_walk(
-        skel,
-        rng,
-        frame,
-        t_s,
-        ph,
-        grasps,
-        rot_obj,
-        box0,
-        crouch,
-        pelvis_ahead_m=PUSH_EXTRA_M[variant],
-        walk_m=distance,
-        steps=steps,
-        lift_m=0.06,
-        half_width=half_width,
-        pole=PUSH_POLE,
-    )
-    extra = {"push_distance_m": float(distance), "object_yaw_rad": float(yaw)}
-    return Script(t_s, shape, obj_rot, obj_trans, targets, holding, np.ones(len(t_s), bool), extra)
+    script = crouch_walk(setup, PUSH_WALK, ph, t_s, grasps, rot_obj, box0, crouch, distance, steps, half_width)
+    script.extra = {"push_distance_m": float(distance), "object_yaw_rad": float(yaw)}
+    return script

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from repho_ros.synth.handling import HELD_POLE, grasp_wrists, side_grasps
-from repho_ros.synth.kinds_box import crouch_walk, crouch_walk_phases
+from repho_ros.synth.kinds_box import CrouchWalk, crouch_walk, crouch_walk_phases
 from repho_ros.synth.objects import template, template_sdf
 from repho_ros.synth.posture import choose_posture
 from repho_ros.synth.scene import ClipSetup, ObjectShape, Script
@@ -21,6 +21,8 @@ from repho_ros.synth.scene import ClipSetup, ObjectShape, Script
 LYING = ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0))
 #: Variants: the crouched pelvis this far ahead of the feet [m].
 DRAG_EXTRA_M = (0.0, -0.06, 0.06)
+#: drag_long's crouch-walk: backwards, the feet lifted 5 cm, the knees spread.
+DRAG_WALK = CrouchWalk(DRAG_EXTRA_M, 0.05, HELD_POLE, 0.6)
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,7 @@ def drag_long(setup: ClipSetup) -> Script:
 
     ``variant`` (0..2) leaves the crouched pelvis ``DRAG_EXTRA_M`` ahead of the feet.
     """
-    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
+    skel, rng, frame, shape = setup.skel, setup.rng, setup.frame, setup.shape
     posed = PosedShape(shape.name, shape.scale, LYING)
     hy = posed.half_m[1]
     y = hy - rng.uniform(0.08, 0.14)  # the grip, behind the near end
@@ -79,23 +81,11 @@ def drag_long(setup: ClipSetup) -> Script:
         feet_follow=True,
         knee_out=0.6,
     )
-    obj_rot_l, obj_trans, targets, holding = crouch_walk(
-        skel,
-        rng,
-        frame,
-        t_s,
-        ph,
-        grasps,
-        rot_l,
-        box0,
-        crouch,
-        pelvis_ahead_m=DRAG_EXTRA_M[variant],
-        walk_m=distance,
-        steps=steps,
-        lift_m=0.05,
-        half_width=half_width,
-        pole=HELD_POLE,
-        knee_out=0.6,
-    )
-    extra = {"drag_distance_m": float(-distance), "crouch_pelvis_z_m": float(crouch[1]), "object_yaw_rad": float(yaw)}
-    return Script(t_s, shape, obj_rot_l @ posed.rot, obj_trans, targets, holding, np.ones(len(t_s), bool), extra)
+    script = crouch_walk(setup, DRAG_WALK, ph, t_s, grasps, rot_l, box0, crouch, distance, steps, half_width)
+    script.obj_rot = script.obj_rot @ posed.rot  # the template lies on its side
+    script.extra = {
+        "drag_distance_m": float(-distance),
+        "crouch_pelvis_z_m": float(crouch[1]),
+        "object_yaw_rad": float(yaw),
+    }
+    return script

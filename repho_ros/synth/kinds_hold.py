@@ -24,10 +24,9 @@ from repho_ros.synth.handling import (
 )
 from repho_ros.synth.kinds_box import LIFT_BACK_M, LIFT_RAISE_M, LIFT_RISE_M, lift_keys
 from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
-from repho_ros.synth.posture import local_coords as _local
 from repho_ros.synth.scene import ClipSetup, ObjectShape, PersonFrame, Script, attached, per_frame
 from repho_ros.synth.targets import STAND_PELVIS_Z, body_targets, elbow_poles, planted_feet
-from repho_ros.synth.timing import track
+from repho_ros.synth.timing import phase_ranges, track
 from repho_ros.synth.turning import step_angles, turn_about
 
 #: squat_pickup variants: extra box distance [m] and knee spread (forward, out) ratio.
@@ -37,16 +36,10 @@ SQUAT_KNEE_OUT = (0.7, 1.1)
 SQUAT_LOWEST_M = 0.40
 
 
-#: Phases (see :func:`phase_schedule`) of squat_pickup.
-SQUAT_PICKUP_PHASES = [
-    ("idle0", (0.3, 0.6)),
-    ("down", (1.2, 1.6)),
-    ("settle", (0.2, 0.35)),
-    ("up", (1.3, 1.7)),
-    ("hold", (0.4, 0.8)),
-    ("twist", (0.8, 1.2)),
-    ("idle1", (0.4, 0.8)),
-]
+#: Phases of squat_pickup: name and duration range [s] (``timing.phase_schedule``).
+SQUAT_PICKUP_PHASES = phase_ranges(
+    "idle0 0.3-0.6, down 1.2-1.6, settle 0.2-0.35, up 1.3-1.7, hold 0.4-0.8, twist 0.8-1.2, idle1 0.4-0.8"
+)
 
 
 def held_offset(
@@ -58,8 +51,8 @@ def held_offset(
     hy = float(shape.half_m[1])
     g = [rot_obj @ grasps[s][0][0] for s in (0, 1)]
     o = np.array([frame.origin_xy[0], frame.origin_xy[1], 0.0])
-    w_loc = _local(frame, o + 0.5 * (g[0] + g[1]))  # wrist midpoint vs the object centre (f, l, z)
-    lateral = 0.5 * abs(_local(frame, o + g[0])[1] - _local(frame, o + g[1])[1])
+    w_loc = frame.local(o + 0.5 * (g[0] + g[1]))  # wrist midpoint vs the object centre (f, l, z)
+    lateral = 0.5 * abs(frame.local(o + g[0])[1] - frame.local(o + g[1])[1])
     s_c = carry_pose[:2] + shoulder_offset(carry_pose[2])
     y_w = -w_loc[0]  # wrists this far behind the object centre
     w_f = max(ahead_m + hy - y_w + carry_pose[0], s_c[0] + 0.12)

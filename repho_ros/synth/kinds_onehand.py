@@ -14,13 +14,7 @@ import numpy as np
 from repho_ros.synth.grasp import shoulder_offset, solve_grasp
 from repho_ros.synth.handling import PRE_GRASP_M, hand_keys, posture_shoulders, shoulder_points
 from repho_ros.synth.kinds_box import lift_keys, lower_keys, pickup_body_track, pickup_phases, walk_dip
-from repho_ros.synth.posture import (
-    SHOULDER_HALF_WIDTH_M,
-    best_posture,
-    local_coords,
-    penetration_of,
-    posture_candidates,
-)
+from repho_ros.synth.posture import SHOULDER_HALF_WIDTH_M, best_posture, penetration_of, posture_candidates
 from repho_ros.synth.scene import ClipSetup, ObjectShape, Script, attached, per_frame
 from repho_ros.synth.targets import ANKLE_BACK_M, STAND_PELVIS_Z, blend_arm, body_targets, elbow_poles, free_hands
 from repho_ros.synth.timing import blend_anchors, track, walk
@@ -59,7 +53,7 @@ def choose_one_hand_posture(
     """Best ``(pelvis f, pelvis z, bend)`` for one wrist at ``wrist`` ((pos (3,), rot (3, 3))) of hand
     ``side``, the feet standing; the other hand hangs relaxed. Returns the posture (3,) and whether it is
     feasible."""
-    w = local_coords(frame, wrist[0])
+    w = frame.local(wrist[0])
     sign = 1.0 if side == 0 else -1.0
     c = posture_candidates(w[[0, 2]], w[1] - sign * SHOULDER_HALF_WIDTH_M, reaches, elevations, z_range, 8)
     n = len(c)
@@ -104,11 +98,11 @@ def one_hand_carry(setup: ClipSetup) -> Script:
     carry_pose = np.array([0.0, STAND_PELVIS_Z - 0.02, bend_c])
     s_f, s_z = carry_pose[:2] + shoulder_offset(bend_c)
     hy_w = float(
-        np.abs(local_coords(frame, frame.world(0, 0, 0) + rot_obj @ shape.half_m * [1, 0, 0])[1])
-        + np.abs(local_coords(frame, frame.world(0, 0, 0) + rot_obj @ shape.half_m * [0, 1, 0])[1])
+        np.abs(frame.local(frame.world(0, 0, 0) + rot_obj @ shape.half_m * [1, 0, 0])[1])
+        + np.abs(frame.local(frame.world(0, 0, 0) + rot_obj @ shape.half_m * [0, 1, 0])[1])
     )
     c_l = sign * (CARRY_CLEAR_M + hy_w + rng.uniform(0.0, 0.03) + 0.03 * variant)  # object centre, lateral
-    w_l = c_l + local_coords(frame, frame.world(0, 0, 0) + rot_obj @ pos)[1]
+    w_l = c_l + frame.local(frame.world(0, 0, 0) + rot_obj @ pos)[1]
     w_f = s_f + rng.uniform(0.0, 0.06)
     reach = rng.uniform(0.46, 0.49)
     w_z = s_z - np.sqrt(max(reach**2 - (w_l - sign * SHOULDER_HALF_WIDTH_M) ** 2 - (w_f - s_f) ** 2, 0.01))

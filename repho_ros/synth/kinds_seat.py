@@ -8,18 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from repho_ros.synth.kinds_body import _seated_height, sit_stand_targets
+from repho_ros.synth.kinds_body import seated_height, sit_stand_targets
 from repho_ros.synth.objects import template
 from repho_ros.synth.scene import ClipSetup, ObjectShape, Script, per_frame
+from repho_ros.synth.timing import phase_ranges
 
-#: Phases (see :func:`phase_schedule`) of sit_chair.
-SIT_CHAIR_PHASES = (
-    ("idle0", (0.4, 0.8)),
-    ("down", (1.3, 1.7)),
-    ("seated", (0.8, 1.8)),
-    ("up", (1.4, 1.8)),
-    ("idle1", (0.4, 0.8)),
-)
+#: Phases of sit_chair: name and duration range [s] (``timing.phase_schedule``).
+SIT_CHAIR_PHASES = phase_ranges("idle0 0.4-0.8, down 1.3-1.7, seated 0.8-1.8, up 1.4-1.8, idle1 0.4-0.8")
 
 
 def seat_of(shape: ObjectShape) -> tuple[np.ndarray, float, float]:
@@ -51,7 +46,7 @@ def sit_chair(setup: ClipSetup) -> Script:
     centre = frame.world(seat_f, 0.0, shape.bottom_m) - rot @ np.array([seat_xy[0], seat_xy[1], 0.0])
     sit_f = seat_f + rng.uniform(0.02, 0.06)
     sit_bend = rng.uniform(0.05, 0.2)
-    sit_z = _seated_height(skel, frame, shape, rot, centre, sit_f, sit_bend, half_width, (seat_top, seat_top + 0.4))
+    sit_z = seated_height(skel, frame, shape, rot, centre, sit_f, sit_bend, half_width, (seat_top, seat_top + 0.4))
     targets = sit_stand_targets(skel, rng, frame, ph, t_s, np.array([sit_f, sit_z, sit_bend]), half_width)
     extra = {"seat_pelvis_z_m": float(sit_z), "object_yaw_rad": float(yaw)}
     return Script(

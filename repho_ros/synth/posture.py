@@ -28,12 +28,6 @@ ARM_JOINTS = (16, 17, 18, 19, 20, 21)
 SEARCH_POINTS = 1500
 
 
-def local_coords(frame: PersonFrame, p: np.ndarray) -> np.ndarray:
-    """Person-frame (forward, left, up) coordinates (..., 3) of world points (..., 3) [m]."""
-    d = np.asarray(p) - np.array([frame.origin_xy[0], frame.origin_xy[1], 0.0])
-    return np.stack([d @ frame.forward, d @ frame.left, d[..., 2]], -1)
-
-
 def penetration_of(
     skel: Skeleton,
     frame: PersonFrame,
@@ -134,7 +128,7 @@ def choose_posture(
     that then moves the object so the pelvis lands where it wants).
     Returns the posture (3,) and ``{"penetration_m", "reach_error_m", "feasible"}`` of the winner.
     """
-    w_loc = [local_coords(frame, wrists[s][0]) for s in (0, 1)]
+    w_loc = [frame.local(wrists[s][0]) for s in (0, 1)]
     mid = 0.5 * (w_loc[0] + w_loc[1])
     lateral = 0.5 * abs(w_loc[0][1] - w_loc[1][1])
     c = posture_candidates(mid[[0, 2]], lateral - SHOULDER_HALF_WIDTH_M, reaches, elevations, z_range, 4)

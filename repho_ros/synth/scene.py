@@ -24,15 +24,17 @@ from repho_ros.synth.timing import phase_schedule
 class PersonFrame:
     """Ground frame of the person: origin (x, y) on the floor [m] and heading [rad] (0 faces -Y)."""
 
-    origin_xy: tuple
+    origin_xy: tuple[float, float]
     heading_rad: float
 
     @property
     def forward(self) -> np.ndarray:
+        """World unit vector (3,) the person faces."""
         return rot_z(self.heading_rad) @ np.array([0.0, -1.0, 0.0])
 
     @property
     def left(self) -> np.ndarray:
+        """World unit vector (3,) to the person's left."""
         return rot_z(self.heading_rad) @ np.array([1.0, 0.0, 0.0])
 
     def world(self, fwd, left, up) -> np.ndarray:
@@ -41,6 +43,12 @@ class PersonFrame:
         o = np.array([self.origin_xy[0], self.origin_xy[1], 0.0])
         z_axis = np.array([0.0, 0.0, 1.0])
         return o + fwd[..., None] * self.forward + left[..., None] * self.left + up[..., None] * z_axis
+
+    def local(self, points_m) -> np.ndarray:
+        """Person-frame (forward, left, up) coordinates (..., 3) of world points (..., 3) [m] (the inverse of
+        :meth:`world`)."""
+        d = np.asarray(points_m) - np.array([self.origin_xy[0], self.origin_xy[1], 0.0])
+        return np.stack([d @ self.forward, d @ self.left, d[..., 2]], -1)
 
     def direction(self, fwd, left, up) -> np.ndarray:
         """World direction (3,) of a local direction (forward, left, up)."""

@@ -224,3 +224,14 @@ def phase_schedule(
     durations = [(name, tempo * rng.uniform(*d) if isinstance(d, tuple) else float(d)) for name, d in phases]
     ph = schedule_phases(durations, max_s)
     return ph, np.arange(clip_frame_count(ph, fps, max_s)) / fps
+
+
+def phase_ranges(text: str) -> list[tuple[str, tuple[float, float]]]:
+    """Phases written ``"name low-high, ..."`` (duration ranges [s]) as ``[(name, (low, high)), ...]``, the
+    input of :func:`phase_schedule`."""
+    out = []
+    for item in text.split(","):
+        name, span = item.split()
+        low, high = span.split("-")
+        out.append((name, (float(low), float(high))))
+    return out
