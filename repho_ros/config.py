@@ -178,6 +178,19 @@ def _coerce(val: Any, typ: Any, source: str, default: Any = None) -> Any:
     return val
 
 
+def read_yaml_mapping(path: str | os.PathLike) -> dict:
+    """The top-level mapping of a YAML settings file (an empty file gives ``{}``); InputError naming the
+    file when it cannot be read or holds something else."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(path, f"cannot read YAML config: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError(path, f"expected a YAML mapping of settings, got {type(data).__name__}")
+    return data
+
+
 def load_config(
     cls: type[T], path: str | os.PathLike | None = None, node: str | None = None, section: str | None = None
 ) -> T:
@@ -193,12 +206,7 @@ def load_config(
     if path is None:
         return cls()
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise InputError(path, f"cannot read YAML config: {exc}") from None
-    if not isinstance(data, dict):
-        raise InputError(path, f"expected a YAML mapping of settings, got {type(data).__name__}")
+    data = read_yaml_mapping(path)
     if node is not None:
         data = data.get(node, data.get("/" + node.lstrip("/"), data.get(node.lstrip("/"), {})))
     data = data.get("ros__parameters", data)

@@ -15,7 +15,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from repho_ros.errors import InputError
 
@@ -36,24 +35,18 @@ def add_parser(sub) -> None:
 
 def load_noise_config(path: str | None):
     """:class:`NoiseConfig` from a YAML file (flat, ``ros__parameters`` or ``/synth`` -> ``noise``)."""
-    from repho_ros.config import from_dict
+    from repho_ros.config import from_dict, read_yaml_mapping
     from repho_ros.synth import NoiseConfig
 
     if path is None:
         return NoiseConfig()
-    p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise InputError(p, f"cannot read YAML noise config: {exc}") from None
-    if not isinstance(data, dict):
-        raise InputError(p, f"expected a mapping of NoiseConfig fields, got {type(data).__name__}")
+    data = read_yaml_mapping(path)
     for key in ("/synth", "synth"):
         if isinstance(data.get(key), dict):
             data = data[key]
     data = data.get("ros__parameters", data)
     data = data.get("noise", data) if isinstance(data.get("noise"), dict) else data
-    return from_dict(NoiseConfig, data, str(p))
+    return from_dict(NoiseConfig, data, str(path))
 
 
 def run(args) -> int:
