@@ -102,6 +102,10 @@ def posture_shoulders(frame: PersonFrame, posture: np.ndarray) -> np.ndarray:
 
 
 def hands_and_poles(skel, frame, t_s, pelvis_fz, bend, anchors_lr, keys, held_pole):
+    """Both hands' world wrist poses ((pos (T, 3), rot (T, 3, 3)) left, right) and elbow bend directions
+    (T, 2, 3) along ``keys`` (``[(time_s, "free" | "pre" | "grasp"), ...]``, see :func:`hand_keys`): relaxed
+    arms on the trunk (``pelvis_fz`` (T, 2), ``bend`` (T,)) or the per-hand (grasp, pre-grasp) anchors
+    ``anchors_lr``, blended relative to the shoulders; the elbows turn to ``held_pole`` off the free key."""
     free = free_hands(skel, frame, pelvis_fz, bend)
     hands = []
     for side in (0, 1):

@@ -2,7 +2,9 @@
 
 Every motion is written in the person's frame (see ``scene.py``) as min-jerk keyframes between a
 few postures; the hands blend between relaxed arms, a pre-grasp 7 cm off the surface and the grasp,
-and while they hold, the grasp is fixed in the object frame so the hands move with the box.
+and while they hold, the grasp is fixed in the object frame so the hands move with the box
+(``handling.py``). The lifting tracks here also serve ``squat_pickup`` and ``one_hand_carry``, the
+crouch-walk (:func:`crouch_walk`) also ``drag_long``.
 """
 
 from __future__ import annotations
