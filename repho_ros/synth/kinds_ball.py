@@ -6,29 +6,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from repho_ros.body.skeleton import Skeleton
 from repho_ros.data.rotations import axis_angle_to_matrix
 from repho_ros.synth.contacts import default_surface
 from repho_ros.synth.grasp import shoulder_offset, solve_grasp
 from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.posture import SHOULDER_HALF_WIDTH_M
-from repho_ros.synth.posture import local_coords as _local
-from repho_ros.synth.scene import (
+from repho_ros.synth.scene import ClipSetup, Script, attached, bisect, per_frame
+from repho_ros.synth.targets import (
     ANKLE_BACK_M,
     STAND_PELVIS_Z,
-    ObjectShape,
-    PersonFrame,
-    Script,
-    attached,
     body_targets,
     elbow_poles,
     free_hands,
+    planted_feet,
+    relaxed_elbows,
 )
-from repho_ros.synth.timing import clip_frame_count, schedule_phases, track
+from repho_ros.synth.timing import phase_ranges, track
 
 #: Elbow bend directions (forward, out, up) with the ball at the chest and overhead.
 CHEST_POLE = (-0.4, 1.0, -0.8)
 OVERHEAD_POLE = (0.1, 1.0, 0.1)
+#: Phases of overhead_lift and kick_ball: name and duration range [s] (``timing.phase_schedule``).
+OVERHEAD_LIFT_PHASES = phase_ranges("idle0 0.4-0.8, raise 1.0-1.4, over 0.5-1.2, lower 1.0-1.4, idle1 0.4-0.8")
+KICK_BALL_PHASES = phase_ranges("idle0 0.5-0.9, back 0.45-0.65, kick 0.45-0.6, back_down 0.6-0.9, idle1 0.8-1.4")
 
 
 def _rx(angle: np.ndarray) -> np.ndarray:
@@ -36,22 +36,14 @@ def _rx(angle: np.ndarray) -> np.ndarray:
     return axis_angle_to_matrix(np.stack([a, 0 * a, 0 * a], -1))
 
 
-def overhead_lift(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def overhead_lift(setup: ClipSetup) -> Script:
     """Hold a ball at the chest, raise it overhead with the arms nearly straight, hold, bring it back.
 
     The grasp is fixed on the ball (palms on its sides, a little below the equator when overhead), so
     the ball pitches by about 70 degrees on the way up. ``variant`` (0..2) holds it 5 cm farther forward
     overhead per variant.
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
     r = float(shape.half_m[0])
     below = rng.uniform(0.1, 0.35)
     grasps = []
@@ -63,24 +55,13 @@ def overhead_lift(
     half_width = rng.uniform(0.09, 0.13)
     bend = rng.uniform(-0.03, 0.06)
     pitch_chest, pitch_over = rng.uniform(1.1, 1.4), rng.uniform(-0.1, 0.15)
-    d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases(
-        [
-            ("idle0", d(0.4, 0.8)),
-            ("raise", d(1.0, 1.4)),
-            ("over", d(0.5, 1.2)),
-            ("lower", d(1.0, 1.4)),
-            ("idle1", d(0.4, 0.8)),
-        ],
-        max_s,
-    )
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
+    ph, t_s = setup.phases(OVERHEAD_LIFT_PHASES)
+    n = len(t_s)
     s_f, s_z = np.array([0.0, STAND_PELVIS_Z]) + shoulder_offset(bend)
     side = (lateral - SHOULDER_HALF_WIDTH_M) ** 2
 
     def wrist_mid(pitch: float, centre_f: float | None, w_f: float | None, reach: float, up: bool) -> np.ndarray:
-        rm = _local(frame, frame.world(0, 0, 0) + frame.yaw() @ _rx(pitch)[0] @ mid)  # R m in (f, l, z)
+        rm = frame.local(frame.world(0, 0, 0) + frame.yaw() @ _rx(pitch)[0] @ mid)  # R m in (f, l, z)
         f = centre_f + rm[0] if w_f is None else w_f
         dz = np.sqrt(max(reach**2 - side - (f - s_f) ** 2, 0.01))
         return np.array([f, 0.0, s_z + dz if up else s_z - dz + 0.04])
@@ -110,19 +91,8 @@ def overhead_lift(
         elbow_poles(frame, np.ones(n), CHEST_POLE) * (1 - w)[:, None, None]
         + elbow_poles(frame, np.ones(n), OVERHEAD_POLE) * w[:, None, None]
     )
-    pelvis_fz = np.broadcast_to([0.0, STAND_PELVIS_Z], (n, 2)).copy()
-    targets = body_targets(
-        skel,
-        frame,
-        t_s,
-        pelvis_fz,
-        np.full(n, bend),
-        np.full((n, 2), -ANKLE_BACK_M),
-        np.zeros((n, 2)),
-        half_width,
-        hands,
-        pole,
-    )
+    pelvis_fz, bends = per_frame([0.0, STAND_PELVIS_Z], n), np.full(n, bend)
+    targets = body_targets(skel, frame, t_s, pelvis_fz, bends, *planted_feet(n), half_width, hands, pole)
     extra = {"overhead_wrist_z_m": float(w_over[2]), "chest_pitch_rad": float(pitch_chest)}
     return Script(t_s, shape, obj_rot, obj_trans, targets, np.ones(n, bool), np.zeros(n, bool), extra)
 
@@ -133,57 +103,38 @@ def _roll(progress_m: np.ndarray, direction: np.ndarray, radius_m: float) -> np.
     return axis_angle_to_matrix((progress_m / radius_m)[:, None] * axis[None, :])
 
 
-def kick_ball(
-    skel: Skeleton,
-    rng: np.random.Generator,
-    frame: PersonFrame,
-    shape: ObjectShape,
-    fps: float,
-    tempo: float,
-    max_s: float,
-    variant: int = 0,
-) -> Script:
+def kick_ball(setup: ClipSetup) -> Script:
     """Stand on one leg and kick a ball lying in front with the other foot; the ball rolls away.
 
     The foot swings back, then forward through the ball at its fastest; the ball starts rolling at the
     frame of contact, faster than the foot, and slows down exponentially. The ball is placed where the
     foot just touches it (searched on the posed body). ``variant`` (0..2) swings the foot 3 cm higher.
     """
+    skel, rng, frame, shape, variant = setup.skel, setup.rng, setup.frame, setup.shape, setup.variant
+    fps = setup.fps
     r = float(shape.half_m[0])
     foot = int(rng.integers(2))
     half_width = rng.uniform(0.09, 0.13)
     f_back, f_follow = -rng.uniform(0.22, 0.32), rng.uniform(0.2, 0.3)
     lift_back, lift_hit, lift_follow = rng.uniform(0.08, 0.12), rng.uniform(0.02, 0.04), rng.uniform(0.1, 0.15)
     lift_hit += 0.03 * variant
-    d = lambda lo, hi: tempo * rng.uniform(lo, hi)  # noqa: E731
-    ph = schedule_phases(
-        [
-            ("idle0", d(0.5, 0.9)),
-            ("back", d(0.45, 0.65)),
-            ("kick", d(0.45, 0.6)),
-            ("back_down", d(0.6, 0.9)),
-            ("idle1", d(0.8, 1.4)),
-        ],
-        max_s,
-    )
-    n = clip_frame_count(ph, fps, max_s)
-    t_s = np.arange(n) / fps
+    ph, t_s = setup.phases(KICK_BALL_PHASES)
+    n = len(t_s)
     k0, k1 = ph["kick"]
     hit = int(round(0.5 * (k0 + k1) * fps))  # contact on a frame, mid-swing (the foot at its fastest)
     k1 = 2 * hit / fps - k0
     b0, b1 = ph["back"]
     r1 = ph["back_down"][1]
-    ankle_f = np.full((n, 2), -ANKLE_BACK_M)
-    lift = np.zeros((n, 2))
+    ankle_f, lift = planted_feet(n)
     land = r1 - 0.2 * (r1 - k1)  # the foot is back over its place before it touches down (no slide)
     lifted = b0 + 0.2 * (b1 - b0)  # and leaves the floor before it swings back
     ankle_f[:, foot] = track([(lifted, -ANKLE_BACK_M), (b1, f_back), (k1, f_follow), (land, -ANKLE_BACK_M)], t_s)
     lift[:, foot] = track([(b0, 0.0), (b1, lift_back), (hit / fps, lift_hit), (k1, lift_follow), (r1, 0.0)], t_s)
     bend = track([(b1, 0.0), (hit / fps, -0.08), (r1, 0.0)], t_s) + rng.uniform(0.0, 0.08)
-    pelvis_fz = np.broadcast_to([0.0, STAND_PELVIS_Z], (n, 2)).copy()
+    pelvis_fz = per_frame([0.0, STAND_PELVIS_Z], n)
     hands = free_hands(skel, frame, pelvis_fz, bend, 0.35, 0.15, track([(b1, 1.33), (hit / fps, 1.1), (r1, 1.33)], t_s))
     targets = body_targets(
-        skel, frame, t_s, pelvis_fz, bend, ankle_f, lift, half_width, hands, elbow_poles(frame, np.zeros(n), (0, 0, 0))
+        skel, frame, t_s, pelvis_fz, bend, ankle_f, lift, half_width, hands, relaxed_elbows(frame, n)
     )
 
     # The ball: still until the hit, then rolling forward with an exponentially decaying speed.
@@ -201,10 +152,7 @@ def kick_ball(
         c = frame.world(ball_f + progress[frames], lateral, r)
         return float(np.max(r - np.linalg.norm(pts - c[:, None, :], axis=-1)))
 
-    lo, hi = 0.0, 1.2
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if depth(mid) > 0.002 else (lo, mid)
+    _, hi = bisect(lambda ball_f: depth(ball_f) > 0.002, 0.0, 1.2, 30)
     obj_trans = frame.world(hi + progress, lateral, r)
     obj_rot = _roll(progress, frame.forward, r) @ frame.yaw(rng.uniform(-np.pi, np.pi))
     extra = {
