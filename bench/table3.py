@@ -95,7 +95,7 @@ def run_cell(args) -> int:
     refiner = Refiner(noisy, cfg, env_cfg, seed=args.cell_seed)
     ckpt = os.path.join(d, "checkpoint.pt")
     if os.path.exists(ckpt):
-        refiner.load_state(ckpt)
+        refiner.load(ckpt)
         print(f"resumed at {refiner.samples} samples", flush=True)
     last = [0.0]
     tag = f"{args.cell_row} {clip_name(kind, clip_seed)} s{args.cell_seed}"

@@ -109,7 +109,7 @@ def main() -> int:
     for d, env in refiner.envs.items():
         timers.wrap(env.worlds.batch, "step", "physics")
         timers.wrap(env, "step", "env step")
-        alg = refiner.algs[d]
+        alg = refiner.policies.for_direction(d)
         timers.wrap(alg, "act", "policy inference")
         timers.wrap(alg, "process_env_step", "rollout storage")
         timers.wrap(alg, "compute_returns", "rollout storage")

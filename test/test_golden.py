@@ -39,11 +39,7 @@ def test_short_refine_run_gives_the_pinned_numbers(seq, ablation):
     r = Refiner(seq, cfg, env_cfg, seed=7)
     r.run()
     out, res = r.refine_sequence()
-    weights = sum(
-        float(v.double().abs().sum())
-        for n in r._policy_names()
-        for v in r._alg_by_name(n).get_policy().state_dict().values()
-    )
+    weights = sum(float(v.double().abs().sum()) for alg in r.policies for v in alg.get_policy().state_dict().values())
     iterations, w, trans, obj = PINNED[ablation]
     assert (r.iteration, r.samples) == (iterations, 256)
     assert weights == pytest.approx(w, rel=1e-6)

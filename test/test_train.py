@@ -25,10 +25,7 @@ def seq():
 
 
 def _weights(refiner):
-    return {
-        n: {k: v.clone() for k, v in refiner._alg_by_name(n).get_policy().state_dict().items()}
-        for n in refiner._policy_names()
-    }
+    return {n: {k: v.clone() for k, v in alg.get_policy().state_dict().items()} for n, alg in refiner.policies.items()}
 
 
 def test_iteration_collects_the_configured_samples_and_reports_to_the_buffer(seq):
@@ -38,7 +35,9 @@ def test_iteration_collects_the_configured_samples_and_reports_to_the_buffer(seq
     # test preset: 4 worlds x 8 steps per direction, two directions
     assert st["samples"] == 2 * 4 * 8 and r.samples == 64
     assert sum(r.buffer.start_counts["forward"]) >= 4 and sum(r.buffer.start_counts["backward"]) >= 4
-    assert r.directions == ("forward", "backward") and r.algs["forward"] is not r.algs["backward"]
+    assert r.directions == ("forward", "backward") and r.policies.for_direction(
+        "forward"
+    ) is not r.policies.for_direction("backward")
 
 
 def test_ablation_switches_change_what_is_trained(seq):
@@ -46,7 +45,8 @@ def test_ablation_switches_change_what_is_trained(seq):
     assert naive.directions == ("forward",)
     assert naive.buffer.cfg.adaptive_sampling is False and naive.buffer.cfg.kinematic_updates == "off"
     shared = Refiner(seq, *_cfgs("dual_shared"), seed=0)
-    assert shared.algs["forward"] is shared.algs["backward"] and shared._policy_names() == ["shared"]
+    assert shared.policies.for_direction("forward") is shared.policies.for_direction("backward")
+    assert shared.policies.names == ["shared"] and len(shared.policies) == 1
     init_only = Refiner(seq, *_cfgs("dual_init_only"), seed=0)
     for _ in range(3):
         init_only.iterate()
@@ -100,7 +100,7 @@ def test_resume_equals_uninterrupted(seq, tmp_path):
     first = Refiner(seq, half_cfg, env_cfg, seed=5)
     first.run(checkpoint_path=tmp_path / "half.pt")  # "killed" after the iteration-2 checkpoint
     resumed = Refiner(seq, cfg, env_cfg, seed=5)
-    resumed.load_state(tmp_path / "half.pt")
+    resumed.load(tmp_path / "half.pt")
     assert resumed.iteration == 2
     resumed.run()
     assert resumed.iteration == full.iteration == 4
@@ -130,7 +130,7 @@ def test_bad_checkpoint_is_one_clear_error(seq, tmp_path):
     bad.write_bytes(b"not a checkpoint")
     r = Refiner(seq, *_cfgs(), seed=0)
     with pytest.raises(InputError, match="bad.pt"):
-        r.load_state(bad)
+        r.load(bad)
 
 
 def test_a_backward_only_refiner_evaluates_its_own_direction(seq):
@@ -162,14 +162,14 @@ def test_best_evaluated_policy_is_kept_checkpointed_and_used(seq, tmp_path):
     # A snapshot that covered the whole clip in its evaluation beats a broken last policy.
     r.best.sr_f, r.best.frames, r.best.iteration = 1.0, seq.num_frames, 1
     with torch.no_grad():
-        for p in r.algs["forward"].get_policy().parameters():
+        for p in r.policies.actor("forward").parameters():
             p.add_(torch.randn(p.shape, generator=torch.Generator().manual_seed(0)) * 5.0)
     live = _weights(r)["forward"]
     snap_state = r.best.actor_state
     seen = []
 
-    def fake_assemble(refiner, env, policy):  # SR-F 1 only for the rollout run with the snapshot's weights
-        state = refiner.algs["forward"].get_policy().state_dict()
+    def fake_assemble(*args, **kwargs):  # SR-F 1 only for the rollout run with the snapshot's weights
+        state = r.policies.actor("forward").state_dict()
         seen.append(all(torch.equal(v, state[k]) for k, v in snap_state.items()))
         return seq.copy(), {"SR-F": float(seen[-1]), "valid_fraction": 1.0}
 
@@ -185,7 +185,7 @@ def test_best_evaluated_policy_is_kept_checkpointed_and_used(seq, tmp_path):
     assert all(torch.equal(v, _weights(r)["forward"][k]) for k, v in live.items())  # live weights restored
     r.save(tmp_path / "ck.pt")
     r2 = Refiner(seq, cfg, env_cfg, seed=0)
-    r2.load_state(tmp_path / "ck.pt")
+    r2.load(tmp_path / "ck.pt")
     assert r2.best.iteration == 1 and r2.best.sr_f == 1.0
     for k, v in r.best.actor_state.items():
         assert torch.equal(v, r2.best.actor_state[k])
@@ -295,7 +295,7 @@ def test_averaged_actor_is_evaluated_snapshotted_and_resumed(seq, tmp_path):
     )
     Refiner(seq, half_cfg, env_cfg, seed=0).run(checkpoint_path=tmp_path / "half.pt")
     resumed = Refiner(seq, cfg, env_cfg, seed=0)
-    resumed.load_state(tmp_path / "half.pt")
+    resumed.load(tmp_path / "half.pt")
     assert all(torch.equal(v, resumed.average.state[k]) for k, v in r.average.state.items())  # r is at iteration 2 too
     resumed.run()
     assert resumed.iteration == full.iteration == 4

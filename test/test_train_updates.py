@@ -36,7 +36,7 @@ def test_updates_off_gives_the_numbers_the_naive_row_always_gave(seq):
     assert r.fidelity is None
     r.run()
     rewards = [row["forward/mean_reward"] for row in r.curves.rows]
-    weights = float(sum(v.double().sum() for v in r.algs["forward"].get_policy().state_dict().values()))
+    weights = float(sum(v.double().sum() for v in r.policies.actor("forward").state_dict().values()))
     assert rewards == pytest.approx([0.8324747085571289, 0.7226019203662872, 0.8001203835010529], abs=1e-9)
     assert weights == pytest.approx(590.5422813747023, abs=1e-6)
 
@@ -84,7 +84,7 @@ def test_an_accepted_segment_is_tracked_blended_in_both_directions(seq, tmp_path
     assert (r.buffer.targets.weight > 0).sum() == 29 and r.buffer.coverage() == pytest.approx(29 / 40)
     r.save(tmp_path / "c.pt")
     again = Refiner(seq, cfg, env_cfg, seed=0)
-    again.load_state(tmp_path / "c.pt")
+    again.load(tmp_path / "c.pt")
     assert np.array_equal(again.reference.qpos, q) and not again.refresh_reference()
     r.iterate()  # trains on the blended target
     assert np.isfinite(r.curves.rows[-1]["forward/mean_reward"])

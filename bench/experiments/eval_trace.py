@@ -52,7 +52,7 @@ def main() -> int:
             )
     fwd = refiner.envs["forward"]
     env = TrackingEnv(refiner.hoi_model, fwd.reference, fwd.cfg, 1, 0, "forward")
-    policy = deterministic_policy(refiner.algs["forward"])
+    policy = deterministic_policy(refiner.policies.for_direction("forward"))
     env.reset_to(np.zeros(1, np.int64), np.array([0]), None)
     obs, ref, key = env.get_observations(), env.reference, list(range(22))
     min_sq, floor = env_cfg.reward.interaction_min_sq_m2, env_cfg.termination.interaction_floor_m

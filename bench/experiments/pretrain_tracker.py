@@ -45,7 +45,7 @@ def main() -> int:
             )
             refiner = Refiner(generate(kind, seed), cfg, env_cfg, seed=args.seed + 100 * rnd + i)
             if rnd or i:
-                refiner.load_state(args.out, weights_only=True)
+                refiner.load(args.out, weights_only=True)
             last = [0.0]
 
             def progress(stats, tag=f"{kind}:{seed} r{rnd}", last=last):

@@ -138,14 +138,14 @@ def refine_run(
     stopped = False
     if policy:
         try:
-            refiner.load_state(policy, weights_only=True)
+            refiner.load(policy, weights_only=True)
         except InputError as exc:
             raise one_line(exc) from None
     else:
         if resume:
             if ckpt.exists():
                 try:
-                    refiner.load_state(ckpt)
+                    refiner.load(ckpt)
                 except InputError as exc:
                     raise one_line(exc) from None
                 log(f"resumed at iteration {refiner.iteration} ({refiner.samples} samples)")

@@ -129,7 +129,7 @@ class TrackerNode(RephoNode):
         seed = cfg.seed + DIRECTIONS.index(cfg.direction)
         self.refiner = Refiner(seq, refine_cfg, env_cfg, seed=seed, directions=self.directions)
         if cfg.policy:
-            self.refiner.load_state(cfg.policy, weights_only=True)
+            self.refiner.load(cfg.policy, weights_only=True)
         if cfg.direction == "forward" and cfg.publish_refined:
             self.output = SequencePublisher(self, cfg.output_namespace, seq.num_frames)
         self.phase = "refining" if cfg.policy else "training"

@@ -22,30 +22,20 @@ import numpy as np
 import torch
 
 from repho_ros.buffer.adaptive import AdaptiveBuffer
-from repho_ros.buffer.blend import blend_qpos, blend_qvel
 from repho_ros.buffer.records import RolloutRecord
 from repho_ros.data.sequence import HOISequence
+from repho_ros.errors import InputError
+from repho_ros.train import schedule
+from repho_ros.train.checkpoint import CHECKPOINT_FORMAT, read_checkpoint, resolve_policy_path, write_checkpoint
 from repho_ros.train.config import FINAL_POLICIES, RefineConfig
 from repho_ros.train.curves import LearningCurves
 from repho_ros.train.fidelity import OriginalFidelity
-from repho_ros.train.learner import build_ppo, collect_and_update, deterministic_policy
-from repho_ros.train.output import assemble_refined
-from repho_ros.train.schedule import DIRECTION_SPLITS, collection_schedule, direction_failure
+from repho_ros.train.from_buffer import blended_target_states, start_sampler
+from repho_ros.train.learner import collect_and_update, deterministic_policy
+from repho_ros.train.output import assemble_refined, evaluation, restart_states, rollout_segments
+from repho_ros.train.policies import Policies
+from repho_ros.train.rng import TorchRNG
 from repho_ros.train.snapshot import ActorAverage, PolicySnapshot, choose_refined, take_snapshot, weights_loaded
-
-CHECKPOINT_FORMAT = "repho-refiner-1"
-
-
-def resolve_policy_path(path: str) -> Path:
-    """``RefineConfig.init_policy`` as a file: absolute, relative to the working directory, or relative to the
-    package root (where ``models/`` lives). Raises InputError naming the path when it is none of these."""
-    from repho_ros.config import CONFIG_DIR
-    from repho_ros.errors import InputError
-
-    for candidate in (Path(path), CONFIG_DIR.parent / path):
-        if candidate.is_file():
-            return candidate
-    raise InputError(path, "pretrained policy not found (refine.init_policy; '' trains from scratch)")
 
 
 class Refiner:
@@ -79,35 +69,37 @@ class Refiner:
                 self.cfg, buffer=dataclasses.replace(self.cfg.buffer, max_episode_steps=self.env_cfg.max_episode_steps)
             )
         self.directions = tuple(directions or self.cfg.directions())
+        schedule.check_direction_split(self.cfg.direction_split)
+        if self.cfg.final_policy not in FINAL_POLICIES:
+            raise ValueError(f"final_policy must be one of {FINAL_POLICIES}, got {self.cfg.final_policy!r}")
         torch.set_num_threads(max(1, self.cfg.torch_threads))
-        saved_rng = torch.get_rng_state()
-        torch.manual_seed(self.seed)  # network initialisation
-        self.hoi_model = build_model_for(seq, self.env_cfg.sim)
-        self.base_reference = Reference.from_sequence(seq, self.hoi_model)
-        self.reference = self.base_reference
-        self.buffer = buffer or AdaptiveBuffer(
-            seq.num_frames,
-            self.cfg.buffer,
-            directions=self.cfg.directions(),
-            anchor_qpos=self.base_reference.qpos,
-            root_column=0,
-            object_column=self.hoi_model.obj_qpos.start,
-        )
-        if self.cfg.direction_split not in DIRECTION_SPLITS:
-            raise ValueError(f"direction_split must be one of {DIRECTION_SPLITS}, got {self.cfg.direction_split!r}")
-        self.fidelity = (
-            None
-            if self.buffer.cfg.kinematic_updates == "off"
-            else OriginalFidelity(self.hoi_model, self.base_reference, self.env_cfg.reward)
-        )
+        # This refiner's own torch stream (network initialisation, then action sampling): two never interfere.
+        self._torch_rng = TorchRNG(self.seed)
+        with self._torch_rng.active():
+            self.hoi_model = build_model_for(seq, self.env_cfg.sim)
+            self.base_reference = Reference.from_sequence(seq, self.hoi_model)
+            self.reference = self.base_reference
+            self.buffer = buffer or AdaptiveBuffer(
+                seq.num_frames,
+                self.cfg.buffer,
+                directions=self.cfg.directions(),
+                anchor_qpos=self.base_reference.qpos,
+                root_column=0,
+                object_column=self.hoi_model.obj_qpos.start,
+            )
+            self.fidelity = (
+                None
+                if self.buffer.cfg.kinematic_updates == "off"
+                else OriginalFidelity(self.hoi_model, self.base_reference, self.env_cfg.reward)
+            )
+            self.envs = {}
+            for i, d in enumerate(self.directions):
+                ref = self.reference if d == "forward" else self.reference.reversed()
+                env = TrackingEnv(self.hoi_model, ref, self.env_cfg, self.cfg.num_envs, self.seed + 1000 * i, d)
+                env.set_start_sampler(start_sampler(self.buffer, self.base_reference, d))
+                self.envs[d] = env
+            self.policies = Policies(self.envs, self.cfg.ppo, self.cfg.num_steps_per_env, self.cfg.dual == "shared")
         self._target_version = 0  # the buffer's target version the tracked reference was built from
-        self.envs = {}
-        for i, d in enumerate(self.directions):
-            ref = self.reference if d == "forward" else self.reference.reversed()
-            env = TrackingEnv(self.hoi_model, ref, self.env_cfg, self.cfg.num_envs, self.seed + 1000 * i, d)
-            env.set_start_sampler(self._make_sampler(d))
-            self.envs[d] = env
-        self.algs = self._build_algs()
         self.obs = {d: None for d in self.directions}
         self.iteration, self.samples, self.elapsed_s = 0, 0, 0.0
         self.samples_by_direction = {d: 0 for d in self.directions}
@@ -116,51 +108,20 @@ class Refiner:
         self.average = (
             ActorAverage(self.cfg.average_decay) if self.cfg.average_decay > 0 and "forward" in self.envs else None
         )
-        if self.cfg.final_policy not in FINAL_POLICIES:
-            raise ValueError(f"final_policy must be one of {FINAL_POLICIES}, got {self.cfg.final_policy!r}")
         self.best: PolicySnapshot | None = None  # the best-evaluated forward policy (snapshot.py)
         self.best_revision = 0  # +1 whenever a strictly better ``best`` is taken (live results)
         self.curves = LearningCurves()
         self._reports: list[RolloutRecord] = []
-        # This refiner's own torch RNG stream (action sampling), so two refiners never interfere.
-        self._torch_rng = torch.get_rng_state()
-        torch.set_rng_state(saved_rng)
         if self.cfg.init_policy:
-            self.load_state(resolve_policy_path(self.cfg.init_policy), weights_only=True)
+            self.load(resolve_policy_path(self.cfg.init_policy), weights_only=True)
         self._reset_all_worlds()
 
     # ------------------------------------------------------------------ wiring
-    def _build_algs(self) -> dict:
-        first = self.envs[self.directions[0]]
-        if self.cfg.dual == "shared" and len(self.directions) > 1:
-            alg = build_ppo(first, self.cfg.ppo, self.cfg.num_steps_per_env)
-            return {d: alg for d in self.directions}
-        return {d: build_ppo(self.envs[d], self.cfg.ppo, self.cfg.num_steps_per_env) for d in self.directions}
-
-    def _policy_names(self) -> list[str]:
-        return ["shared"] if self.cfg.dual == "shared" and len(self.directions) > 1 else list(self.directions)
-
-    def _alg_by_name(self, name: str):
-        return self.algs[self.directions[0]] if name == "shared" else self.algs[name]
-
-    def _make_sampler(self, direction: str):
-        def sample(n: int, rng: np.random.Generator):
-            """Start frames from the buffer; states from a start slot (slot 0: the original input frame)."""
-            frames = self.buffer.sample_starts(direction, n, rng)
-            qpos = self.base_reference.qpos[frames].copy()
-            qvel = self.base_reference.qvel[frames].copy()
-            simulated, slot_q, slot_v = self.buffer.start_states(frames, rng)
-            if slot_q is not None and simulated.any():
-                qpos[simulated], qvel[simulated] = slot_q[simulated], slot_v[simulated]
-            return frames, (qpos, qvel)
-
-        return sample
-
     def _reset_all_worlds(self) -> None:
         """Start every world afresh from the sampler (also at checkpoint boundaries, for exact resume)."""
         for d, env in self.envs.items():
             env.pop_finished_rollouts()
-            frames, states = self._make_sampler(d)(env.num_envs, env.rng)
+            frames, states = start_sampler(self.buffer, self.base_reference, d)(env.num_envs, env.rng)
             env.reset_to(np.arange(env.num_envs), frames, states)
             env.pop_finished_rollouts()
             self.obs[d] = env.get_observations()
@@ -169,40 +130,18 @@ class Refiner:
     @property
     def finished(self) -> bool:
         """True once the sample or time budget is spent."""
-        c = self.cfg
-        return bool(
-            (c.max_samples and self.samples >= c.max_samples) or (c.max_seconds and self.elapsed_s >= c.max_seconds)
-        )
+        return schedule.budget_spent(self.cfg, self.samples, self.elapsed_s)
 
     def iterate(self) -> dict:
         """One PPO iteration per trained direction; returns the iteration's statistics."""
         t0 = time.perf_counter()
         stats: dict = {"iteration": self.iteration + 1}
         lengths = []
-        outer_rng = torch.get_rng_state()
-        torch.set_rng_state(self._torch_rng)
-        for d in self.collection_schedule():
-            env = self.envs[d]
-            self.obs[d], st = collect_and_update(
-                self.algs[d], env, self.obs[d], self.cfg.num_steps_per_env, self.cfg.update_threads
-            )
-            records = env.pop_finished_rollouts()
-            if self.fidelity is not None:
-                self.fidelity.annotate(records, self.buffer.fidelity_needed)
-            self._reports.extend(records)
-            self.buffer.report(records)
-            lengths += [r.length for r in records]
-            stats[f"{d}/mean_reward"] = st["mean_reward"]
-            stats[f"{d}/action_std"] = st["action_std"]
-            stats[f"{d}/learning_rate"] = st["learning_rate"]
-            stats[f"{d}/collect_s"], stats[f"{d}/learn_s"] = st["collect_s"], st["learn_s"]
-            stats[f"{d}/episodes"] = stats.get(f"{d}/episodes", 0) + len(records)
-            self.samples += env.num_envs * self.cfg.num_steps_per_env
-            self.samples_by_direction[d] += env.num_envs * self.cfg.num_steps_per_env
-        self._torch_rng = torch.get_rng_state()
-        torch.set_rng_state(outer_rng)
+        with self._torch_rng.active():
+            for d in self.collection_schedule():
+                lengths += self._collect(d, stats)
         if self.average is not None:
-            self.average.update(self.algs["forward"].get_policy())
+            self.average.update(self.policies.actor("forward"))
         self.iteration += 1
         if (
             self.buffer.cfg.kinematic_updates == "init_target"
@@ -214,7 +153,7 @@ class Refiner:
             self.last_eval = self.evaluate()
             self._consider_snapshot(self.last_eval)
             if self.average is not None:
-                with self.average.loaded(self.algs["forward"].get_policy()):
+                with self.average.loaded(self.policies.actor("forward")):
                     self.last_eval_average = self.evaluate()
                     self._consider_snapshot(self.last_eval_average, averaged=True)
         dt = time.perf_counter() - t0
@@ -229,7 +168,7 @@ class Refiner:
                 "eval_sr_f": self.last_eval.get("SR-F", float("nan")),
                 "eval_sr_b": self.last_eval.get("SR-B", float("nan")),
                 "eval_avg_sr_f": self.last_eval_average.get("SR-F", float("nan")),
-                "eta_s": self._eta(),
+                "eta_s": schedule.budget_eta_s(self.cfg, self.samples, self.elapsed_s),
                 "evaluated": int(evaluated),
                 "eval_last_frame": self.last_eval.get("last_frame", -1),
                 "eval_failed_by": self.last_eval.get("failed_by", ""),
@@ -238,21 +177,29 @@ class Refiner:
         self.curves.add(stats)
         return stats
 
+    def _collect(self, d: str, stats: dict) -> list[int]:
+        """One collection and PPO update in direction ``d``; the finished episodes go to the buffer. Adds the
+        direction's figures to ``stats``; returns the finished episodes' lengths."""
+        env = self.envs[d]
+        self.obs[d], st = collect_and_update(
+            self.policies.for_direction(d), env, self.obs[d], self.cfg.num_steps_per_env, self.cfg.update_threads
+        )
+        records = env.pop_finished_rollouts()
+        if self.fidelity is not None:
+            self.fidelity.annotate(records, self.buffer.fidelity_needed)
+        self._reports.extend(records)
+        self.buffer.report(records)
+        for key in ("mean_reward", "action_std", "learning_rate", "collect_s", "learn_s"):
+            stats[f"{d}/{key}"] = st[key]
+        stats[f"{d}/episodes"] = stats.get(f"{d}/episodes", 0) + len(records)
+        self.samples += env.num_envs * self.cfg.num_steps_per_env
+        self.samples_by_direction[d] += env.num_envs * self.cfg.num_steps_per_env
+        return [r.length for r in records]
+
     def collection_schedule(self) -> list[str]:
         """The directions this iteration collects for, one entry per collection (``schedule.py``)."""
-        return collection_schedule(
-            self.cfg, self.directions, direction_failure(self.buffer, self.directions), self.samples_by_direction
-        )
-
-    def _eta(self) -> float:
-        c = self.cfg
-        rate = self.samples / max(self.elapsed_s, 1e-9)
-        eta = []
-        if c.max_samples:
-            eta.append(max(c.max_samples - self.samples, 0) / max(rate, 1e-9))
-        if c.max_seconds:
-            eta.append(max(c.max_seconds - self.elapsed_s, 0.0))
-        return float(min(eta)) if eta else float("nan")
+        failure = schedule.direction_failure(self.buffer, self.directions)
+        return schedule.collection_schedule(self.cfg, self.directions, failure, self.samples_by_direction)
 
     def run(self, progress=None, stop_event=None, checkpoint_path: str | os.PathLike | None = None) -> None:
         """Iterate until the budget is spent or ``stop_event`` is set.
@@ -279,31 +226,17 @@ class Refiner:
 
     def refresh_reference(self) -> bool:
         """Track the buffer's targets: if segments were accepted since the last rebuild, the reference becomes
-        ``blend(original, overlay, weight)`` per frame (``repho_ros.buffer.blend``). Frames with weight 1 take
-        the segment's simulated velocities; frames being blended in (0 < weight < 1) and their neighbours take
-        central differences of the blended poses, so the velocities match the motion of the spliced target."""
+        the input blended with them (``from_buffer.blended_target_states``). Returns whether it was rebuilt."""
         version = self.buffer.target_version
         if version == self._target_version:
             return False
-        from repho_ros.sim.kinematics import finite_difference_qvel
-
         self._target_version = version
         overlay = self.buffer.target_overlay()
         base = self.base_reference
         if overlay is None:
             self.set_reference(base)
-            return True
-        weight, over_q, over_v = overlay
-        on = weight > 0
-        new_q, new_v = base.qpos.copy(), base.qvel.copy()
-        new_q[on] = blend_qpos(base.qpos[on], over_q[on], weight[on])
-        new_v[on] = blend_qvel(base.qvel[on], over_v[on], weight[on])
-        ramp = on & (weight < 1.0)
-        ramp[:-1] |= ramp[1:]  # and the frames next to a ramp, whose central differences it changes
-        ramp[1:] |= ramp[:-1].copy()
-        if ramp.any():
-            new_v[ramp] = finite_difference_qvel(self.hoi_model, new_q, self.seq.fps)[ramp]
-        self.track_states(new_q, new_v)
+        else:
+            self.track_states(*blended_target_states(base.qpos, base.qvel, overlay, self.hoi_model, self.seq.fps))
         return True
 
     def set_reference(self, reference) -> None:
@@ -328,8 +261,6 @@ class Refiner:
         """Adopt a shared buffer's state (from the buffer node); the next refresh tracks its targets. A state
         that does not fit this buffer (other frame count, slot count or layout) leaves the buffer as it was
         and raises InputError."""
-        from repho_ros.errors import InputError
-
         before = self.buffer.target_overlay()
         backup = self.buffer.state_dict()
         try:
@@ -345,26 +276,11 @@ class Refiner:
 
     # ------------------------------------------------------------------ output
     def evaluate(self, direction: str | None = None) -> dict:
-        """Deterministic rollout of ``direction``'s policy (default: forward if trained here, else the
-        first trained direction) from its first frame: SR-B, SR-F, length, the last frame reached and
-        the termination rules that ended it (``failed_by``, comma-separated; empty when it reached the end)."""
-        from repho_ros.metrics import success_rates
-
+        """Deterministic rollout of ``direction``'s policy (default: forward if trained here, else the first
+        trained direction) from its first frame (``output.evaluation``: SR-B, SR-F, frames, failed_by ...)."""
         direction = direction or ("forward" if "forward" in self.envs else self.directions[0])
-        env = self.envs[direction]
-        policy = deterministic_policy(self.algs[direction])
-        qpos, frames, terminated = env.evaluate_rollout(policy, start_frame=None)
-        valid = np.zeros(self.seq.num_frames, bool)
-        valid[np.asarray(frames, np.int64)] = True
-        rates = success_rates(valid, self.seq.fps)
-        return {
-            "SR-B": float(rates["SR-B"]),
-            "SR-F": float(rates["SR-F"]),
-            "frames": int(len(frames)),
-            "terminated": bool(terminated),
-            "last_frame": int(frames[-1]),
-            "failed_by": ",".join(env.last_eval_failure),
-        }
+        policy = deterministic_policy(self.policies.for_direction(direction))
+        return evaluation(self.envs[direction], policy, self.seq.num_frames, self.seq.fps)
 
     def _consider_snapshot(self, evaluation: dict, averaged: bool = False) -> None:
         """Keep the forward actor (as loaded now; ``averaged``: the averaged weights) if this evaluation of it
@@ -372,13 +288,9 @@ class Refiner:
         if self.cfg.final_policy != "best" or "forward" not in self.envs:
             return
         if self.best is None or self.best.not_better_than(evaluation):
-            improved = self.best is None or (float(evaluation["SR-F"]), int(evaluation["frames"])) > (
-                self.best.sr_f,
-                self.best.frames,
-            )
-            self.best = take_snapshot(
-                self.algs["forward"], self.iteration, self.samples, evaluation, self.reference, averaged
-            )
+            improved = self.best is None or self.best.beaten_by(evaluation)
+            alg = self.policies.for_direction("forward")
+            self.best = take_snapshot(alg, self.iteration, self.samples, evaluation, self.reference, averaged)
             self.best_revision += int(improved)
 
     def refine_sequence(self) -> tuple[HOISequence, dict]:
@@ -391,8 +303,7 @@ class Refiner:
         """
         if "forward" not in self.envs:
             raise RuntimeError("refine_sequence needs the forward policy")
-        env = self.envs["forward"]
-        candidates = [("last", *assemble_refined(self, env, deterministic_policy(self.algs["forward"])))]
+        candidates = [("last", *self._refined_by_forward_policy())]
         snap = self.best
         if self.cfg.final_policy == "best" and snap is not None and (snap.iteration != self.iteration or snap.averaged):
             current = self.reference
@@ -400,10 +311,8 @@ class Refiner:
             try:
                 if not same:
                     self.track_states(snap.reference_qpos, snap.reference_qvel)
-                with weights_loaded(self.algs["forward"].get_policy(), snap.actor_state):
-                    candidates.append(
-                        (snap.name, *assemble_refined(self, env, deterministic_policy(self.algs["forward"])))
-                    )
+                with weights_loaded(self.policies.actor("forward"), snap.actor_state):
+                    candidates.append((snap.name, *self._refined_by_forward_policy()))
             finally:
                 if not same:
                     self.set_reference(current)
@@ -412,10 +321,27 @@ class Refiner:
         seq.meta["policy"] = name
         return seq, result
 
+    def _refined_by_forward_policy(self) -> tuple[HOISequence, dict]:
+        """``output.py``'s refined sequence and result from the forward actor as loaded now, tracking the
+        current reference."""
+        restart_qpos, restart_qvel = restart_states(self.reference, self.buffer)
+        rollout = rollout_segments(
+            self.envs["forward"],
+            deterministic_policy(self.policies.for_direction("forward")),
+            self.base_reference.qpos,
+            restart_qpos,
+            restart_qvel,
+            invalid_tail_steps=self.cfg.invalid_tail_steps,
+            restart_after_failure=self.cfg.restart_after_failure,
+        )
+        return assemble_refined(self.seq, self.hoi_model, rollout, iteration=self.iteration, samples=self.samples)
+
     # ------------------------------------------------------------------ persistence
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write policies, buffer, reference, RNG states and curves to ``path`` atomically."""
-        state = {
+    def state_dict(self) -> dict:
+        """Everything an exact resume needs (policies, buffer, reference, RNG states, curves, snapshots) as one
+        ``torch.save``-able dict tagged ``format: CHECKPOINT_FORMAT``. Like torch's, it holds live tensors and
+        arrays: copy it to keep it past further training."""
+        return {
             "format": CHECKPOINT_FORMAT,
             "sequence": self.seq.name,
             "num_frames": self.seq.num_frames,
@@ -427,9 +353,9 @@ class Refiner:
             "elapsed_s": self.elapsed_s,
             "seed": self.seed,
             "samples_by_direction": dict(self.samples_by_direction),
-            "policies": {n: self._alg_by_name(n).save() for n in self._policy_names()},
+            "policies": self.policies.state_dict(),
             "buffer": self.buffer.state_dict(),
-            "torch_rng": self._torch_rng,
+            "torch_rng": self._torch_rng.state,
             "env_rng": {d: env.rng.bit_generator.state for d, env in self.envs.items()},
             "reference_qpos": self.reference.qpos,
             "reference_qvel": self.reference.qvel,
@@ -439,42 +365,27 @@ class Refiner:
             "average": None if self.average is None else self.average.state,
             "best": None if self.best is None else self.best.to_dict(),
         }
-        from repho_ros.fileio import atomic_write
 
-        return atomic_write(Path(path), lambda tmp: torch.save(state, tmp))
-
-    def load_state(self, path: str | os.PathLike, weights_only: bool = False) -> None:
-        """Restore a checkpoint written by :meth:`save` (``weights_only``: just the policies)."""
-        from repho_ros.errors import InputError
-
-        try:
-            state = torch.load(path, weights_only=False, map_location="cpu")
-        except Exception as exc:  # torch raises many types on a corrupt file
-            raise InputError(path, f"cannot read checkpoint ({exc.__class__.__name__}: {exc})") from None
+    def load_state_dict(self, state: dict, weights_only: bool = False) -> None:
+        """Restore :meth:`state_dict`'s output (``weights_only``: just the policies' networks) and restart every
+        world. Raises InputError (source ``checkpoint``) when it does not fit this refiner."""
         if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-            raise InputError(path, f"not a {CHECKPOINT_FORMAT} checkpoint")
-        policies = state["policies"]
-        for name in self._policy_names():
-            src = (
-                policies.get(name) or policies.get("forward") or policies.get("shared") or next(iter(policies.values()))
-            )
-            load_cfg = {"actor": True, "critic": True, "optimizer": not weights_only}
-            try:
-                self._alg_by_name(name).load(src, load_cfg, strict=True)
-            except RuntimeError as exc:
-                raise InputError(path, f"policy does not fit this sequence's model: {exc}") from None
+            raise InputError("checkpoint", f"not a {CHECKPOINT_FORMAT} checkpoint")
+        self.policies.load_state_dict(state["policies"], weights_only)
         if weights_only:
             return
         if state["num_frames"] != self.seq.num_frames:
-            raise InputError(path, f"checkpoint has {state['num_frames']} frames, sequence has {self.seq.num_frames}")
+            raise InputError(
+                "checkpoint", f"checkpoint has {state['num_frames']} frames, sequence has {self.seq.num_frames}"
+            )
         self.iteration, self.samples, self.elapsed_s = state["iteration"], state["samples"], state["elapsed_s"]
         try:
             self.buffer.load_state_dict(state["buffer"])
         except (ValueError, KeyError) as exc:
-            raise InputError(path, f"buffer state does not fit: {exc}") from None
+            raise InputError("checkpoint", f"buffer state does not fit: {exc}") from None
         self._target_version = self.buffer.target_version  # the checkpointed reference is the one built from it
         self.samples_by_direction.update(state.get("samples_by_direction") or {})
-        self._torch_rng = state["torch_rng"].clone()
+        self._torch_rng.state = state["torch_rng"].clone()
         self.curves.rows = list(state["curves"])
         self.last_eval = dict(state["last_eval"])
         self.last_eval_average = dict(state.get("last_eval_average") or {})
@@ -486,3 +397,15 @@ class Refiner:
         for d, env in self.envs.items():
             env.rng.bit_generator.state = state["env_rng"][d]
         self._reset_all_worlds()
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write :meth:`state_dict` to the checkpoint file ``path`` atomically; returns the path."""
+        return write_checkpoint(path, self.state_dict())
+
+    def load(self, path: str | os.PathLike, weights_only: bool = False) -> None:
+        """:meth:`load_state_dict` from a checkpoint file :meth:`save` wrote; InputErrors name ``path``."""
+        state = read_checkpoint(path)
+        try:
+            self.load_state_dict(state, weights_only)
+        except InputError as exc:
+            raise InputError(path, exc.problem, exc.key) from None

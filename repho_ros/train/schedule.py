@@ -1,4 +1,4 @@
-"""How the two directions share the samples (``RefineConfig.direction_split``).
+"""How the two directions share the samples (``RefineConfig.direction_split``), and the budget.
 
 Each training iteration makes one collection (``num_envs * num_steps_per_env`` samples, then a PPO
 update) per trained direction. ``halves`` gives every direction one of them, so each direction gets
@@ -6,7 +6,8 @@ half of the budget. ``failing`` gives each collection to the direction furthest 
 share of all samples so far; the target share is proportional to how much the direction still
 fails, ``1 - mean normalised rollout length from its start frames`` (the buffer's per-frame EMA),
 and at least ``min_direction_share``. A direction that has learnt its clip thus yields samples to
-the one that has not, and with equal failure the split is halves again.
+the one that has not, and with equal failure the split is halves again. Training ends when either
+budget, ``max_samples`` or ``max_seconds`` (0: none), is spent.
 """
 
 from __future__ import annotations
@@ -14,6 +15,12 @@ from __future__ import annotations
 import numpy as np
 
 DIRECTION_SPLITS = ("halves", "failing")
+
+
+def check_direction_split(direction_split: str) -> None:
+    """Raise ValueError unless ``direction_split`` is one of :data:`DIRECTION_SPLITS`."""
+    if direction_split not in DIRECTION_SPLITS:
+        raise ValueError(f"direction_split must be one of {DIRECTION_SPLITS}, got {direction_split!r}")
 
 
 def direction_failure(buffer, directions: tuple[str, ...]) -> dict[str, float]:
@@ -30,8 +37,7 @@ def collection_schedule(
         cfg: ``RefineConfig`` (``direction_split``, ``min_direction_share``, ``num_envs``, ``num_steps_per_env``).
         failure: :func:`direction_failure`. samples_by_direction: samples each direction collected so far.
     """
-    if cfg.direction_split not in DIRECTION_SPLITS:
-        raise ValueError(f"direction_split must be one of {DIRECTION_SPLITS}, got {cfg.direction_split!r}")
+    check_direction_split(cfg.direction_split)
     if cfg.direction_split == "halves" or len(directions) < 2:
         return list(directions)
     total = sum(failure[d] for d in directions)
@@ -47,3 +53,19 @@ def collection_schedule(
         out.append(d)
         done[d] += per
     return out
+
+
+def budget_spent(cfg, samples: int, elapsed_s: float) -> bool:
+    """Whether ``RefineConfig`` ``cfg``'s sample or time budget is spent after ``samples`` in ``elapsed_s``."""
+    return bool((cfg.max_samples and samples >= cfg.max_samples) or (cfg.max_seconds and elapsed_s >= cfg.max_seconds))
+
+
+def budget_eta_s(cfg, samples: int, elapsed_s: float) -> float:
+    """Seconds until the first budget is spent, at the sample rate so far (NaN without a budget)."""
+    rate = samples / max(elapsed_s, 1e-9)
+    eta = []
+    if cfg.max_samples:
+        eta.append(max(cfg.max_samples - samples, 0) / max(rate, 1e-9))
+    if cfg.max_seconds:
+        eta.append(max(cfg.max_seconds - elapsed_s, 0.0))
+    return float(min(eta)) if eta else float("nan")

@@ -52,6 +52,10 @@ class PolicySnapshot:
         covered; a tie goes to the newer policy)."""
         return (float(evaluation["SR-F"]), int(evaluation["frames"])) >= (self.sr_f, self.frames)
 
+    def beaten_by(self, evaluation: dict) -> bool:
+        """Whether a new evaluation ``{"SR-F", "frames"}`` beats this one strictly (SR-F, then frames covered)."""
+        return (float(evaluation["SR-F"]), int(evaluation["frames"])) > (self.sr_f, self.frames)
+
     def to_dict(self) -> dict:
         return dict(vars(self))
 
