@@ -49,3 +49,10 @@ def blended_target_states(
     if ramp.any():
         new_v[ramp] = finite_difference_qvel(hoi_model, new_q, fps)[ramp]
     return new_q, new_v
+
+
+def same_overlay(a: tuple | None, b: tuple | None) -> bool:
+    """Whether two ``AdaptiveBuffer.target_overlay()`` results (None or ``(weight, qpos, qvel)``) are equal."""
+    if a is None or b is None:
+        return a is None and b is None
+    return all(np.array_equal(x, y) for x, y in zip(a, b))

@@ -30,7 +30,7 @@ from repho_ros.train.checkpoint import CHECKPOINT_FORMAT, read_checkpoint, resol
 from repho_ros.train.config import FINAL_POLICIES, RefineConfig
 from repho_ros.train.curves import LearningCurves
 from repho_ros.train.fidelity import OriginalFidelity
-from repho_ros.train.from_buffer import blended_target_states, start_sampler
+from repho_ros.train.from_buffer import blended_target_states, same_overlay, start_sampler
 from repho_ros.train.learner import collect_and_update, deterministic_policy
 from repho_ros.train.output import assemble_refined, evaluation, restart_states, rollout_segments
 from repho_ros.train.policies import Policies
@@ -268,10 +268,7 @@ class Refiner:
         except (ValueError, KeyError) as exc:
             self.buffer.load_state_dict(backup)
             raise InputError("buffer state", f"does not fit this tracker's buffer: {exc}") from None
-        after = self.buffer.target_overlay()
-        if (before is None) != (after is None) or (
-            after is not None and not all(np.array_equal(x, y) for x, y in zip(before, after))
-        ):
+        if not same_overlay(before, self.buffer.target_overlay()):
             self._target_version = -1  # other targets than the ones tracked: rebuild at the next refresh
 
     # ------------------------------------------------------------------ output
