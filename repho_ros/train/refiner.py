@@ -9,6 +9,9 @@ slots) come from the buffer; every state a rollout reports is scored against the
 (``fidelity.py``). With updates as targets, every ``target_refresh_iterations`` the tracked reference
 is rebuilt as the original input blended with the buffer's accepted segments, and both directions
 track it (the backward one reversed). docs/METHOD.md describes the mechanism.
+
+Parts: the learners (``policies.py``, one shared or one per direction), the refiner's own torch stream
+(``rng.py``), the refined output (``output.py``), the checkpoint file (``checkpoint.py``).
 """
 
 from __future__ import annotations
