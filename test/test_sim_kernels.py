@@ -14,7 +14,8 @@ from repho_ros.sim.hinges import HingeMap, exp_map
 from repho_ros.sim.kinematics import SurfaceQuery, object_points_world
 from repho_ros.sim.nearest import PointTree, surface_vectors
 from repho_ros.sim.observations import ObsState, encode_d, observation, observation_kernel
-from repho_ros.sim.outcome import TERMS, OutcomeParams, outcome_kernel
+from repho_ros.sim.outcome import TERMS, OutcomeParams, OutcomeTables, compiled_outcome
+from repho_ros.sim.sensing import Sensed
 from repho_ros.sim.targets import hinge_orders, targets_kernel
 from test.fixtures import standing_box_sequence
 
@@ -187,55 +188,44 @@ def _outcome_numpy(sim, ref, pts, rows, lost, rc: RewardConfig, tc: TerminationC
     return np.stack(terms, 1), np.stack([flags[x] for x in termination.RULES], 1), lost
 
 
+def _sensed(sim, prefix=""):
+    """The dict inputs as a Sensed (``prefix="prev_"``: the previous step's object velocities)."""
+    n = sim["pos"].shape[0]
+    return Sensed(
+        sim["pos"],
+        sim["rot"],
+        sim["lin"],
+        sim["ang"],
+        sim["opos"],
+        sim["orot"],
+        sim[prefix + "olin"],
+        sim[prefix + "oang"],
+        sim["d"],
+        sim["hd"],
+        np.zeros((n, 2)),
+        sim["c"],
+        sim["force"],
+        np.zeros(n),
+    )
+
+
 def _outcome_compiled(sim, ref, pts, rows, lost, rc, tc, nkey=4, fps=30.0):
-    s, r, p = sim, ref, OutcomeParams(rc, tc)
+    s, r, p = (
+        sim,
+        ref,
+        OutcomeParams(rc, tc, num_key_bodies=nkey, hinge_qvel_start=3, control_hz=fps, term_points_m=pts),
+    )
     w_ref, den = termination.reference_terms(r["d"], rc.interaction_min_sq_m2)
-    n = rows.size
-    terms, flags, lost = np.empty((n, len(TERMS))), np.empty((n, 5), bool), lost.copy()
-    outcome_kernel(
-        rows,
-        nkey,
-        s["pos"],
-        s["rot"],
-        s["lin"],
-        s["ang"],
-        r["pos"],
-        r["rot"],
-        r["lin"],
-        r["ang"],
-        s["opos"],
-        s["orot"],
-        s["olin"],
-        s["oang"],
-        r["opos"],
-        r["orot"],
-        r["olin"],
-        r["oang"],
-        s["c"],
-        r["c"],
-        s["hd"],
-        r["hd"],
-        s["d"],
-        r["d"],
+    tables = OutcomeTables(
+        *(r[k] for k in ("pos", "rot", "lin", "ang", "opos", "orot", "olin", "oang", "c", "hd", "d")),
         w_ref,
         den,
-        s["qvel"],
-        3,
-        s["prev_h"],
-        s["prev_olin"],
-        s["prev_oang"],
-        s["force"],
-        fps,
-        pts,
         object_points_world(pts, r["opos"], r["orot"]),
-        lost,
-        p.reward,
-        p.enabled,
-        p.limits,
-        terms,
-        flags,
     )
-    return terms, flags, lost
+    lost = lost.copy()
+    out = compiled_outcome(p, tables, rows, _sensed(s), _sensed(s, "prev_"), s["qvel"], s["prev_h"], lost)
+    np.testing.assert_array_equal(out.reward, out.terms[:, TERMS.index("total")])
+    return out.terms, out.rule_flags, lost
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -22,7 +22,7 @@ def _rollout(seq, preset="body", steps=None, grasp=True):
             out["done"].append(True)
             out["time_out"].append(bool(extras["time_outs"][0]))
             break
-        s = env._sensed
+        s = env.sensed
         out["pelvis"].append(s.body_pos[0, 0].copy())
         out["obj"].append(s.obj_pos[0].copy())
         out["wrists"].append(0.5 * (s.body_pos[0, 20] + s.body_pos[0, 21]))

@@ -58,20 +58,20 @@ def main() -> int:
     min_sq, floor = env_cfg.reward.interaction_min_sq_m2, env_cfg.termination.interaction_floor_m
     for k in range(ref.num_frames):
         obs, _, done, _ = env.step(policy(obs))
-        s, row = env._sensed, int(env.row[0])
+        s, row = env.sensed, int(env.row[0])
         if done[0]:  # the world was reset already: name the frame it failed at and the rules
             rules = [r for r, f in zip(termination.RULES, env.last_rule_flags[0]) if f] or ["unstable"]
             print(f"f{k + 1:3d} ended by: {', '.join(rules)}")
             break
         if k % args.every == 0:
-            ratio = termination.interaction_ratio(s.d, env._r_d[[row]], min_sq, floor)[0]
+            ratio = termination.interaction_ratio(s.d, env.tables.outcome.d_m[[row]], min_sq, floor)[0]
             body = np.linalg.norm(s.body_pos[0, key] - ref.body_pos[row, key], axis=-1).mean()
             print(
                 f"f{row:3d} ratio {ratio:4.2f} body {body:.3f} m "
                 f"obj {np.linalg.norm(s.obj_pos[0] - ref.obj_pos[row]):.3f} m"
                 f" | pelvis z {s.body_pos[0, 0, 2]:.2f}/{ref.body_pos[row, 0, 2]:.2f} obj z {s.obj_pos[0, 2]:.2f}/"
                 f"{ref.obj_pos[row, 2]:.2f} | hands {np.round(s.hand_dist[0], 3)}/{np.round(ref.hand_dist[row], 3)} m"
-                f" c {s.c[0].astype(int)}/{ref.c[row].astype(int)} lost {env._lost[0]}"
+                f" c {s.c[0].astype(int)}/{ref.c[row].astype(int)} lost {env.contact_lost_steps[0]}"
             )
     return 0
 

@@ -7,10 +7,10 @@ joint j is ``R_ref,j(t+1) @ exp(action_scale * a_j)``, converted to the three hi
 reference pose); otherwise ``exp(action_scale * a_j)`` alone. The observation is described in
 ``observations.py``; the reward is ``r_h r_o r_c r_d r_e`` (``rewards.py``); terminations are in
 ``termination.py``. The per-world work of a step (PD targets, sensing with the nearest-surface
-queries, rewards and terminations, observations) runs in compiled single-threaded kernels
-(``targets.py``, ``sensing.py``, ``outcome.py``, ``observations.py``); ``kernels=False`` runs the
-plain-numpy versions instead (same results up to rounding). A world whose simulation goes unstable (MuJoCo warning,
-non-finite or huge
+queries, rewards and terminations, observations) is done by a backend chosen once at construction
+(``backend.py``): the compiled single-threaded kernels, or with ``kernels=False`` the plain-numpy
+versions (same results up to rounding). Its inputs are the reference's tables and the environment's
+constants (``tables.py``). A world whose simulation goes unstable (MuJoCo warning, non-finite or huge
 velocities) ends its episode as a failure and is reset alone; ``extras['log']['/sim/unstable_total']``
 counts them.
 
@@ -28,25 +28,19 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from repho_ros.body.skeleton import KEY_BODIES
 from repho_ros.buffer.records import DIRECTIONS, RolloutRecord
 from repho_ros.errors import InputError
-from repho_ros.sim import env_numpy, rewards, termination
+from repho_ros.sim import termination
+from repho_ros.sim.backend import make_backend
 from repho_ros.sim.config import EnvConfig
-from repho_ros.sim.kinematics import SurfaceQuery, hand_columns, object_points_world
-from repho_ros.sim.nearest import PointTree
-from repho_ros.sim.observations import ObsState, encode_d, goal_size, observation_kernel, physical_size
-from repho_ros.sim.outcome import TERMS, OutcomeParams, outcome_kernel
+from repho_ros.sim.observations import NUM_CRITIC_EXTRA, critic_extras
 from repho_ros.sim.recorder import EpisodeRecorder
 from repho_ros.sim.reference import Reference
-from repho_ros.sim.sensing import Sensed, SenseTables, sense, sense_numpy
-from repho_ros.sim.targets import hinge_orders, targets_kernel
+from repho_ros.sim.sensing import Sensed
+from repho_ros.sim.tables import ReferenceTables
 from repho_ros.sim.worlds import Worlds
 
-#: Object surface points used for the object-error termination (the first of the fixed sample).
-NUM_TERMINATION_POINTS = 32
-#: Privileged critic features appended to the policy observation.
-NUM_CRITIC_EXTRA = 6
+__all__ = ["NUM_CRITIC_EXTRA", "TrackingEnv"]
 
 
 class TrackingEnv(VecEnv):
@@ -78,31 +72,22 @@ class TrackingEnv(VecEnv):
             raise InputError("TrackingEnv", f"num_envs must be >= 1, got {num_envs}", "num_envs")
         self.hoi, self.cfg, self.direction = hoi_model, cfg or EnvConfig(), direction
         self.kernels = bool(kernels)
+        #: The per-world work of a step (``backend.py``): compiled kernels or plain numpy, chosen here once.
+        self.backend = make_backend(hoi_model, self.cfg, self.kernels)
         self.num_envs, self.num_actions, self.device = int(num_envs), int(hoi_model.nu), "cpu"
         self.max_episode_length = int(self.cfg.max_episode_steps)
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
         self.seed = int(seed)
         self.rng = np.random.default_rng(seed)
         self.worlds = Worlds(hoi_model, self.num_envs, self.cfg.num_threads, self.cfg.max_abs_qvel)
-        self._obs_j = np.array(hoi_model.obs_joints, np.int64)
-        self._hands = hand_columns(hoi_model.obs_joints)
-        assert tuple(hoi_model.obs_joints[: len(KEY_BODIES)]) == tuple(KEY_BODIES)
-        self._key = slice(0, len(KEY_BODIES))  # key bodies lead the observed joints
-        self._query = SurfaceQuery(hoi_model.obj.points_m)
-        self._sense_tables = SenseTables(
-            hoi_model, self._obs_j, self._hands, PointTree(hoi_model.obj.points_m), hoi_model.obj.points_m
-        )
-        self._outcome_params = OutcomeParams(self.cfg.reward, self.cfg.termination)
-        self._hinge_axes, self._hinge_parity = hinge_orders(hoi_model.hinge_map)
-        self._ctrl_lo, self._ctrl_hi = (np.ascontiguousarray(hoi_model.ctrl_range[:, i]) for i in (0, 1))
-        self._term_pts = hoi_model.obj.points_m[:NUM_TERMINATION_POINTS]
-        self._offsets = np.array(self.cfg.goal_offsets, np.int64)
+        self._goal_offsets = np.array(self.cfg.goal_offsets, np.int64)
         self._sampler = None
         self._eval_env: TrackingEnv | None = None
         self.last_eval_failure: list[str] = []
         n = self.num_envs
         self.row = np.zeros(n, np.int64)
-        self._lost = np.zeros(n, np.int64)
+        #: (N,) int64: consecutive steps in which some hand with reference contact has none.
+        self.contact_lost_steps = np.zeros(n, np.int64)
         #: (N, len(termination.RULES)) bool: the rules each world broke in the last step.
         self.last_rule_flags = np.zeros((n, len(termination.RULES)), bool)
         self._unstable_total = 0
@@ -111,7 +96,8 @@ class TrackingEnv(VecEnv):
         self.recorder = EpisodeRecorder(
             n, self.max_episode_length + 1, hoi_model.nq, hoi_model.nv, direction, self.cfg.max_pending_states
         )
-        self._sensed: Sensed | None = None
+        #: What the worlds read after the last step or reset (a :class:`~repho_ros.sim.sensing.Sensed`).
+        self.sensed: Sensed | None = None
         self._prev_hinge_qvel = np.zeros((n, hoi_model.hinge_qvel.stop - hoi_model.hinge_qvel.start))
         frames, states = self._sample_starts(n)
         self.reset_to(np.arange(n), frames, states)
@@ -138,34 +124,10 @@ class TrackingEnv(VecEnv):
                 f"{reference.num_frames} frames, the environment tracks {self._ref.num_frames}",
                 "reference",
             )
-        r, hoi, oj = reference, self.hoi, self._obs_j
-        self._ref = r
-        self.T = r.num_frames
-        hinge = np.ascontiguousarray(r.qpos[:, hoi.hinge_qpos])
-        self._r_hinge = hinge
-        self._r_grip = np.ascontiguousarray(r.grip)
-        self._has_grip = bool(np.any(self._r_grip))
-        self._r_local = hoi.hinge_map.hinges_to_matrices(hinge)
-        self._r_euler = hoi.hinge_map.matrices_to_hinges(self._r_local)
-        self._r_d = r.d[:, oj]
-        kj = list(KEY_BODIES)
-        self._r_key = (r.body_pos[:, kj], r.body_rot[:, kj], r.body_linvel[:, kj], r.body_angvel[:, kj])
-        # contiguous copies for the kernels (one compiled layout whatever the reference's views)
-        self._r_obj = tuple(np.ascontiguousarray(a) for a in (r.obj_pos, r.obj_rot, r.obj_linvel, r.obj_angvel))
-        self._r_c, self._r_hand_dist = np.ascontiguousarray(r.c), np.ascontiguousarray(r.hand_dist)
-        # goals read rotations as their first two columns (T, J, 3, 2) / (T, 3, 2), see observations.py
-        self._r_goal = ObsState(
-            r.body_pos[:, oj],
-            np.ascontiguousarray(r.body_rot[:, oj][..., :2]),
-            self._r_obj[0],
-            np.ascontiguousarray(r.obj_rot[..., :2]),
-            encode_d(self._r_d, self.cfg.d_encoding_decay),
-            self._r_c,
-        )
-        min_sq = self.cfg.reward.interaction_min_sq_m2
-        self._r_w_ref = rewards.interaction_weights(self._r_d, min_sq)  # (T, J) reward weights of d_ref
-        self._r_d_terms = termination.reference_terms(self._r_d, min_sq)  # (T, J), (T,) termination rule
-        self._r_obj_pts = object_points_world(self._term_pts, r.obj_pos, r.obj_rot)
+        self._ref = reference
+        self.T = reference.num_frames
+        #: What the backend reads of the tracked reference (:class:`~repho_ros.sim.tables.ReferenceTables`).
+        self.tables = ReferenceTables.build(reference, self.hoi, self.cfg)
 
     def set_reference(self, reference: Reference) -> None:
         """Track ``reference`` (same frame count, either direction) from the next step on."""
@@ -213,7 +175,7 @@ class TrackingEnv(VecEnv):
                 qvel = -qvel
         self.recorder.finish(ids[self.recorder.length[ids] > 1], np.zeros(ids.size, bool))
         self._reset_worlds(ids, rows, qpos, qvel)
-        if self._sensed is not None:
+        if self.sensed is not None:
             self._obs = self._compute_obs()
 
     def _reset_worlds(self, ids, rows, qpos, qvel) -> None:
@@ -222,17 +184,15 @@ class TrackingEnv(VecEnv):
         self.worlds.set_state(ids, qpos, qvel, qpos[:, self.hoi.hinge_qpos])
         self.row[ids] = rows
         self.episode_length_buf[torch.from_numpy(ids)] = 0
-        self._lost[ids] = 0
+        self.contact_lost_steps[ids] = 0
         self._prev_hinge_qvel[ids] = qvel[:, self.hoi.hinge_qvel]
         fwd_v = qvel if self.direction == "forward" else -qvel
         if self.cfg.record_rollouts:
             self.recorder.start(ids, self._ref.frames[rows], qpos, fwd_v)
-        if self._sensed is None:
-            self._sensed = sense(self, ids) if self.kernels else sense_numpy(self, ids)
-        elif self.kernels:
-            sense(self, ids, into=self._sensed)
+        if self.sensed is None:
+            self.sensed = self.backend.sense(self.worlds, ids)
         else:
-            self._sensed.assign(ids, sense_numpy(self, ids))
+            self.backend.sense_into(self.worlds, ids, self.sensed)
 
     def reset(self):
         """Reset every world to sampled starts; returns ``(observations, extras)``."""
@@ -241,33 +201,6 @@ class TrackingEnv(VecEnv):
         return self.get_observations(), {}
 
     # ----------------------------------------------------------------- stepping
-    def _targets(self, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """PD targets (N, nu) [rad] of actions (N, nu) at reference rows (N,) plus the reference's grip
-        offsets, clipped to the actuator range."""
-        if not self.kernels:
-            out = env_numpy.targets(self, rows, actions)
-        else:
-            out = np.empty_like(actions)
-            targets_kernel(
-                actions,
-                float(self.cfg.action_scale),
-                rows,
-                self._r_local,
-                self._r_hinge,
-                self._r_euler,
-                self._hinge_axes,
-                self._hinge_parity,
-                bool(self.cfg.residual_actions),
-                self._ctrl_lo,
-                self._ctrl_hi,
-                out,
-            )
-            if not self._has_grip:
-                return out
-        if self._has_grip:
-            out += self._r_grip[rows]
-        return np.clip(out, self._ctrl_lo, self._ctrl_hi, out=out)
-
     def step(self, actions: torch.Tensor):
         """Advance all worlds one control step. Returns ``(obs, rewards (N,), dones (N,), extras)``."""
         a = np.asarray(torch.as_tensor(actions).detach().cpu(), np.float64).reshape(self.num_envs, self.num_actions)
@@ -276,22 +209,20 @@ class TrackingEnv(VecEnv):
             a = np.where(np.isfinite(a), a, 0.0)
             self._bad_actions_total += int(bad_a.sum())
         nxt = np.minimum(self.row + 1, self.T - 1)
-        ctrl = self._targets(nxt, a)
+        ctrl = self.backend.targets(self.tables, nxt, a)
         unstable = self.worlds.step(ctrl, self.hoi.substeps)
         self.row = nxt
         self.episode_length_buf += 1
-        prev = self._sensed
-        if self.kernels:
-            s = sense(self, None)
-            rew, terms, flags, failed = self._outcome(s, prev, nxt)
-        else:
-            s = sense_numpy(self, None)
-            rew, terms, flags, failed = env_numpy.outcome(self, s, prev, nxt)
-        failed |= unstable
+        prev, s = self.sensed, self.backend.sense(self.worlds)
+        out = self.backend.outcome(
+            self.tables, nxt, s, prev, self.worlds.qvel, self._prev_hinge_qvel, self.contact_lost_steps
+        )
+        self.last_rule_flags = out.rule_flags
+        failed = out.failed | unstable
         ep_len = self.episode_length_buf.numpy()
         time_out = ~failed & ((ep_len >= self.max_episode_length) | (nxt >= self.T - 1))
         done = failed | time_out
-        rew = np.where(unstable | ~np.isfinite(rew), 0.0, rew)
+        rew = np.where(unstable | ~np.isfinite(out.reward), 0.0, out.reward)
         self._unstable_total += int(unstable.sum())
         ok = np.flatnonzero(~unstable)
         if self.cfg.record_rollouts and ok.size:
@@ -305,7 +236,7 @@ class TrackingEnv(VecEnv):
                 rew if every else rew[ok],
             )
         self._prev_hinge_qvel = np.array(self.worlds.qvel[:, self.hoi.hinge_qvel])
-        self._sensed = s
+        self.sensed = s
         done_ids = np.flatnonzero(done)
         if done_ids.size:
             if self.cfg.record_rollouts:
@@ -314,8 +245,8 @@ class TrackingEnv(VecEnv):
             self.reset_to(done_ids, frames, states)  # recomputes the observation
         else:
             self._obs = self._compute_obs()
-        log = {f"/reward/{k}": v for k, v in terms.items()}
-        log.update({f"/termination/{k}": v for k, v in flags.items()})
+        log = {f"/reward/{k}": v for k, v in out.term_means.items()}
+        log.update({f"/termination/{k}": v for k, v in out.rule_fractions.items()})
         log.update(
             {
                 "/termination/time_out": float(time_out.mean()),
@@ -327,109 +258,15 @@ class TrackingEnv(VecEnv):
         extras = {"time_outs": torch.from_numpy(time_out.copy()), "log": log}
         return self._obs, torch.from_numpy(rew.astype(np.float32)), torch.from_numpy(done.astype(np.int64)), extras
 
-    def _outcome(self, s: Sensed, prev: Sensed, rows: np.ndarray):
-        """Compiled rewards and terminations: ``(reward (N,), {term: mean}, {rule: fraction of worlds},
-        failed (N,) bool)``; updates the contact-loss counters."""
-        n, p = self.num_envs, self._outcome_params
-        terms, flags = np.empty((n, len(TERMS))), np.empty((n, len(termination.RULES)), bool)
-        kp, kr, kv, kw = self._r_key
-        outcome_kernel(
-            rows,
-            len(KEY_BODIES),
-            s.body_pos,
-            s.body_rot,
-            s.body_linvel,
-            s.body_angvel,
-            kp,
-            kr,
-            kv,
-            kw,
-            s.obj_pos,
-            s.obj_rot,
-            s.obj_linvel,
-            s.obj_angvel,
-            *self._r_obj,
-            s.c,
-            self._r_c,
-            s.hand_dist,
-            self._r_hand_dist,
-            s.d,
-            self._r_d,
-            self._r_w_ref,
-            self._r_d_terms[1],
-            self.worlds.qvel,
-            self.hoi.hinge_qvel.start,
-            self._prev_hinge_qvel,
-            prev.obj_linvel,
-            prev.obj_angvel,
-            s.force_sum_n,
-            float(self.hoi.cfg.control_hz),
-            self._term_pts,
-            self._r_obj_pts,
-            self._lost,
-            p.reward,
-            p.enabled,
-            p.limits,
-            terms,
-            flags,
-        )
-        self.last_rule_flags = flags
-        return (
-            terms[:, -1],
-            dict(zip(TERMS, terms.mean(0).tolist())),
-            dict(zip(termination.RULES, flags.mean(0).tolist())),
-            flags.any(1),
-        )
-
     # ----------------------------------------------------------------- observations
     def _compute_obs(self) -> TensorDict:
         """The observation TensorDict: ``policy`` (N, D) and ``critic`` (N, D + NUM_CRITIC_EXTRA) float32."""
-        n = self.num_envs
-        if self.kernels:
-            policy, crit = self._obs_arrays()
-        else:
-            crit, dim = env_numpy.critic_array(self, NUM_CRITIC_EXTRA)
-            policy = crit[:, :dim].copy()
-        return TensorDict({"policy": torch.from_numpy(policy), "critic": torch.from_numpy(crit)}, batch_size=[n])
-
-    def _obs_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """Clipped policy (N, D) and critic (N, D + NUM_CRITIC_EXTRA) observations, float32 (compiled)."""
-        s, n, tab = self._sensed, self.num_envs, self._r_goal
-        dim = physical_size(s.body_pos.shape[1]) + len(self._offsets) * goal_size(s.body_pos.shape[1])
-        extra = np.empty((n, NUM_CRITIC_EXTRA))
-        extra[:, 0:2] = s.hand_force_n / 100.0
-        extra[:, 2] = s.force_sum_n / 100.0
-        extra[:, 3] = s.obj_on_floor
-        extra[:, 4] = self.episode_length_buf.numpy() / max(self.max_episode_length, 1)
-        extra[:, 5] = (self.T - 1 - self.row) / max(self.T - 1, 1)
-        crit = np.empty((n, dim + NUM_CRITIC_EXTRA), np.float32)  # policy observation, then the extras
-        policy = np.empty((n, dim), np.float32)
-        goal_rows = np.minimum(self.row[None, :] + self._offsets[:, None], self.T - 1)
-        observation_kernel(
-            s.body_pos,
-            s.body_rot,
-            s.obj_pos,
-            s.obj_rot,
-            s.d,
-            s.c,
-            s.body_linvel,
-            s.body_angvel,
-            s.obj_linvel,
-            s.obj_angvel,
-            float(self.cfg.d_encoding_decay),
-            tab.body_pos,
-            tab.body_rot,
-            tab.obj_pos,
-            tab.obj_rot,
-            tab.d_enc,
-            tab.c,
-            goal_rows,
-            extra,
-            float(self.cfg.obs_clip),
-            crit,
-            policy,
+        extra = critic_extras(self.sensed, self.episode_length_buf.numpy(), self.max_episode_length, self.row, self.T)
+        goal_rows = np.minimum(self.row[None, :] + self._goal_offsets[:, None], self.T - 1)  # (G, N)
+        policy, crit = self.backend.observations(self.tables, self.sensed, goal_rows, extra)
+        return TensorDict(
+            {"policy": torch.from_numpy(policy), "critic": torch.from_numpy(crit)}, batch_size=[self.num_envs]
         )
-        return policy, crit
 
     def get_observations(self) -> TensorDict:
         return self._obs

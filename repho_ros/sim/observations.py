@@ -14,17 +14,22 @@ goal per offset k (21 J + 20):
     difference (2); raw reference joint rotations (6 J), positions (3 J), object rotation (6) and
     position (3).
 
-:func:`observation` is the plain-numpy version; :func:`observation_kernel` (compiled, what the
-environment runs) computes the same numbers world by world, reading the goals straight from the
-reference tables and writing clipped float32.
+:func:`observation` is the plain-numpy version; :func:`observation_kernel` (compiled) computes the
+same numbers world by world, reading the goals straight from the reference tables (:func:`goal_tables`)
+and writing clipped float32; :func:`compiled_observations` is its one caller. The critic also sees
+:data:`NUM_CRITIC_EXTRA` privileged features (:func:`critic_extras`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+#: Privileged critic features appended to the policy observation (see :func:`critic_extras`).
+NUM_CRITIC_EXTRA = 6
 
 
 @dataclass
@@ -51,6 +56,83 @@ def encode_d(d: np.ndarray, decay: float) -> np.ndarray:
     """``d / |d| * exp(-decay |d|)`` for vectors (..., 3) [m] (zero vectors stay zero)."""
     n = np.sqrt((d * d).sum(-1, keepdims=True))  # = np.linalg.norm, without its call overhead
     return d * (np.exp(-decay * n) / np.maximum(n, 1e-9))
+
+
+class ObsParams(NamedTuple):
+    """Observation settings: d_encoding_decay [1/m] (:func:`encode_d`); clip: every value is clipped to
+    +- clip (NaN -> 0)."""
+
+    d_encoding_decay: float
+    clip: float
+
+
+def goal_tables(reference, obs_joints: np.ndarray, decay: float) -> ObsState:
+    """The goal side of the observation (T rows) of a :class:`repho_ros.sim.reference.Reference`:
+    rotations as their first two columns (T, J, 3, 2) / (T, 3, 2), d encoded with ``decay`` [1/m];
+    contiguous, for the kernel."""
+    r = reference
+    return ObsState(
+        r.body_pos[:, obs_joints],
+        np.ascontiguousarray(r.body_rot[:, obs_joints][..., :2]),
+        np.ascontiguousarray(r.obj_pos),
+        np.ascontiguousarray(r.obj_rot[..., :2]),
+        encode_d(r.d[:, obs_joints], decay),
+        np.ascontiguousarray(r.c),
+    )
+
+
+def critic_extras(sensed, episode_steps: np.ndarray, max_episode_steps: int, rows: np.ndarray, num_rows: int):
+    """The critic's privileged features (N, NUM_CRITIC_EXTRA) float64 of N worlds: hand-object force
+    norms (2) and their sum with the rest of the body (1) [N] / 100, object on the floor (1), the
+    elapsed fraction of the episode (1) and the fraction of the reference left (1).
+
+    sensed: a :class:`~repho_ros.sim.sensing.Sensed`; episode_steps (N,) int; rows (N,) reference rows
+    of the ``num_rows`` (T).
+    """
+    extra = np.empty((rows.shape[0], NUM_CRITIC_EXTRA))
+    extra[:, 0:2] = sensed.hand_force_n / 100.0
+    extra[:, 2] = sensed.force_sum_n / 100.0
+    extra[:, 3] = sensed.obj_on_floor
+    extra[:, 4] = episode_steps / max(max_episode_steps, 1)
+    extra[:, 5] = (num_rows - 1 - rows) / max(num_rows - 1, 1)
+    return extra
+
+
+def compiled_observations(
+    params: ObsParams, goals: ObsState, sensed, goal_rows: np.ndarray, extra: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Clipped policy (N, D) and critic (N, D + E) observations, float32, of sensed worlds (a
+    :class:`~repho_ros.sim.sensing.Sensed`, raw d) against the goal tables at goal_rows (G, N), with
+    the critic's extra features (N, E) (compiled)."""
+    s, n, j = sensed, goal_rows.shape[1], sensed.body_pos.shape[1]
+    dim = physical_size(j) + goal_rows.shape[0] * goal_size(j)
+    critic = np.empty((n, dim + extra.shape[1]), np.float32)  # policy observation, then the extras
+    policy = np.empty((n, dim), np.float32)
+    observation_kernel(
+        s.body_pos,
+        s.body_rot,
+        s.obj_pos,
+        s.obj_rot,
+        s.d,
+        s.c,
+        s.body_linvel,
+        s.body_angvel,
+        s.obj_linvel,
+        s.obj_angvel,
+        float(params.d_encoding_decay),
+        goals.body_pos,
+        goals.body_rot,
+        goals.obj_pos,
+        goals.obj_rot,
+        goals.d_enc,
+        goals.c,
+        goal_rows,
+        extra,
+        float(params.clip),
+        critic,
+        policy,
+    )
+    return policy, critic
 
 
 def heading_cos_sin(root_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

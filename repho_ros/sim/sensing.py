@@ -12,8 +12,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numba import njit
 
-from repho_ros.sim.kinematics import BodyState, norm_last, state_from_fields
-from repho_ros.sim.nearest import scratch, surface_vector
+from repho_ros.sim.kinematics import BodyState, SurfaceQuery, hand_columns, norm_last, state_from_fields
+from repho_ros.sim.nearest import PointTree, scratch, surface_vector
 
 
 @dataclass
@@ -42,14 +42,43 @@ class Sensed(BodyState):
             getattr(self, f.name)[ids] = getattr(other, f.name)
 
 
-def sense_numpy(env, ids: np.ndarray | None) -> Sensed:
-    """Read worlds ``ids`` (None: all) of ``env.worlds`` into a :class:`Sensed` (plain numpy, cKDTree)."""
-    w, hoi = env.worlds, env.hoi
+class SenseTables:
+    """What sensing needs of the model and config besides the worlds (built once per environment).
+
+    obs_joints (J,): the observed SMPL-H joints. body_sel (J + 1,): MjData body of each observed joint,
+    then the object. com_sel (J + 1,): the body whose subtree com their ``cvel`` refers to (the humanoid
+    root, then the object). left, right: hand columns among the observed joints. sensor (4,):
+    sensordata offsets of the ``lhand_obj``, ``rhand_obj``, ``human_obj`` force sensors (force at
+    +1..+3) and ``obj_floor``. points_m (P, 3): the object's surface sample (template frame) [m], with
+    ``tree`` (:class:`~repho_ros.sim.nearest.PointTree` arrays, compiled path) and ``query``
+    (:class:`~repho_ros.sim.kinematics.SurfaceQuery`, numpy path) over it. contact_force_n: a hand is in
+    contact when its hand-object net force exceeds this [N].
+    """
+
+    def __init__(self, hoi, contact_force_n: float, compiled: bool = True):
+        self.obs_joints = np.array(hoi.obs_joints, np.int64)
+        ids = hoi.body_ids[self.obs_joints]
+        self.body_sel = np.append(ids, hoi.obj_body_id).astype(np.int64)
+        self.com_sel = np.array([int(hoi.body_ids[0])] * len(ids) + [hoi.obj_body_id], np.int64)
+        self.left, self.right = (np.asarray(h, np.int64) for h in hand_columns(hoi.obs_joints))
+        self.sensor = np.array(
+            [hoi.sensor[k].start for k in ("lhand_obj", "rhand_obj", "human_obj", "obj_floor")], np.int64
+        )
+        self.points_m = np.ascontiguousarray(hoi.obj.points_m, np.float64)
+        self.tree = PointTree(hoi.obj.points_m).arrays if compiled else None
+        self.query = None if compiled else SurfaceQuery(hoi.obj.points_m)
+        self.contact_force_n = float(contact_force_n)
+
+
+def sense_numpy(worlds, hoi, tables: SenseTables, ids: np.ndarray | None) -> Sensed:
+    """Read worlds ``ids`` (None: all) of ``worlds`` (model ``hoi``) into a :class:`Sensed` (plain numpy,
+    cKDTree)."""
+    w, tab = worlds, tables
     sel = slice(None) if ids is None else ids
-    st = state_from_fields(hoi, w.xpos[sel], w.xmat[sel], w.cvel[sel], w.subtree_com[sel], env._obs_j)
-    d = env._query.vectors(st.body_pos, st.obj_pos, st.obj_rot)
+    st = state_from_fields(hoi, w.xpos[sel], w.xmat[sel], w.cvel[sel], w.subtree_com[sel], tab.obs_joints)
+    d = tab.query.vectors(st.body_pos, st.obj_pos, st.obj_rot)
     dist = norm_last(d)
-    left, right = env._hands
+    left, right = tab.left, tab.right
     hand_dist = np.stack([dist[:, left].min(-1), dist[:, right].min(-1)], -1)
     sd = w.sensordata[sel]
     f_l, f_r, f_h = (sd[:, hoi.sensor[k]][:, 1:4] for k in ("lhand_obj", "rhand_obj", "human_obj"))
@@ -68,37 +97,17 @@ def sense_numpy(env, ids: np.ndarray | None) -> Sensed:
         d,
         hand_dist,
         hand_force,
-        (hand_force > env.cfg.contact_force_n).astype(np.float64),
+        (hand_force > tab.contact_force_n).astype(np.float64),
         force_sum,
         floor,
     )
 
 
-class SenseTables:
-    """What :func:`sense` needs of the model besides the worlds (built once per environment).
-
-    body_sel (J + 1,): MjData body of each observed joint, then the object. com_sel (J + 1,): the body
-    whose subtree com their ``cvel`` refers to (the humanoid root, then the object). left, right: hand
-    columns among the observed joints. sensor (4,): sensordata offsets of the ``lhand_obj``,
-    ``rhand_obj``, ``human_obj`` force sensors (force at +1..+3) and ``obj_floor``.
-    """
-
-    def __init__(self, hoi, obs_joints: np.ndarray, hands: tuple[np.ndarray, np.ndarray], tree, points_m: np.ndarray):
-        ids = hoi.body_ids[np.asarray(obs_joints, np.int64)]
-        self.body_sel = np.append(ids, hoi.obj_body_id).astype(np.int64)
-        self.com_sel = np.array([int(hoi.body_ids[0])] * len(ids) + [hoi.obj_body_id], np.int64)
-        self.left, self.right = (np.asarray(h, np.int64) for h in hands)
-        self.sensor = np.array(
-            [hoi.sensor[k].start for k in ("lhand_obj", "rhand_obj", "human_obj", "obj_floor")], np.int64
-        )
-        self.tree, self.points_m = tree.arrays, np.ascontiguousarray(points_m, np.float64)
-
-
-def sense(env, ids: np.ndarray | None, into: Sensed | None = None) -> Sensed:
-    """Read worlds ``ids`` (None: all) of ``env.worlds`` into a new :class:`Sensed` (compiled; equals
+def sense(worlds, tables: SenseTables, ids: np.ndarray | None, into: Sensed | None = None) -> Sensed:
+    """Read worlds ``ids`` (None: all) of ``worlds`` into a new :class:`Sensed` (compiled; equals
     :func:`sense_numpy` up to rounding, with the same nearest surface points), or into rows ``ids``
     of ``into`` (a Sensed of all worlds, returned)."""
-    w, tab = env.worlds, env._sense_tables
+    w, tab = worlds, tables
     ids = np.arange(w.n) if ids is None else np.asarray(ids, np.int64)
     n, j = ids.size, tab.body_sel.size - 1
     if into is None:
@@ -138,7 +147,7 @@ def sense(env, ids: np.ndarray | None, into: Sensed | None = None) -> Sensed:
         tab.left,
         tab.right,
         tab.sensor,
-        float(env.cfg.contact_force_n),
+        tab.contact_force_n,
         s.body_pos,
         s.body_rot,
         s.body_linvel,

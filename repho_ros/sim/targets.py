@@ -1,19 +1,22 @@
-"""PD targets from exp-map actions, compiled world by world (numba, single-threaded).
+"""PD targets from exp-map actions: the compiled kernel, its plain-numpy reference, and their inputs.
 
-:func:`targets_kernel` computes what :meth:`repho_ros.sim.env.TrackingEnv._targets_numpy` computes
-with :func:`repho_ros.sim.hinges.exp_map` and :meth:`HingeMap.matrices_to_hinges` (the reference it
-is tested against): per hinged joint j, ``delta = exp(action_scale * a_j)``; residual actions turn
-``R_ref,j @ delta`` into hinge angles ``q_ref + wrap(euler(R_ref delta) - euler(R_ref))``, otherwise
-``delta`` alone; the result is clipped to the actuator range.
+Per hinged joint j, ``delta = exp(action_scale * a_j)``; residual actions turn ``R_ref,j @ delta``
+into hinge angles ``q_ref + wrap(euler(R_ref delta) - euler(R_ref))``, otherwise ``delta`` alone;
+the reference's grip offsets are added and the result is clipped to the actuator range.
+:func:`compiled_targets` runs :func:`targets_kernel` (numba, world by world, single-threaded);
+:func:`numpy_targets` computes the same with :func:`repho_ros.sim.hinges.exp_map` and
+:meth:`HingeMap.matrices_to_hinges` (the reference it is tested against).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from repho_ros.data.rotations import wrap_angle
-from repho_ros.sim.hinges import joint_order
+from repho_ros.sim.hinges import exp_map, joint_order
 
 
 def hinge_orders(hinge_map) -> tuple[np.ndarray, np.ndarray]:
@@ -21,6 +24,89 @@ def hinge_orders(hinge_map) -> tuple[np.ndarray, np.ndarray]:
     Tait-Bryan parity (J,) of that order (+1 when the middle axis follows the first cyclically)."""
     axes = np.array([["xyz".index(c) for c in joint_order(j)] for j in hinge_map.joints], np.int64).reshape(-1, 3)
     return axes, np.where((axes[:, 1] - axes[:, 0]) % 3 == 1, 1.0, -1.0)
+
+
+class TargetParams(NamedTuple):
+    """The model and config side of the PD targets (one per environment; J hinged joints).
+
+    hinge_axes (J, 3) int64 and hinge_parity (J,): each joint's Euler order, from :func:`hinge_orders`.
+    ctrl_lo, ctrl_hi (3 J,): actuator range [rad]. action_scale: exp-map angle of one action unit
+    [rad]. residual: act around the reference pose (else the action alone is the target rotation).
+    """
+
+    hinge_axes: np.ndarray
+    hinge_parity: np.ndarray
+    ctrl_lo: np.ndarray
+    ctrl_hi: np.ndarray
+    action_scale: float
+    residual: bool
+
+    @classmethod
+    def build(cls, hoi, action_scale: float, residual: bool) -> TargetParams:
+        axes, parity = hinge_orders(hoi.hinge_map)
+        lo, hi = (np.ascontiguousarray(hoi.ctrl_range[:, i]) for i in (0, 1))
+        return cls(axes, parity, lo, hi, float(action_scale), bool(residual))
+
+
+class TargetTables(NamedTuple):
+    """The reference side of the PD targets (T rows, J hinged joints), contiguous for the kernel.
+
+    joint_rot (T, J, 3, 3): local rotation of each hinged joint. hinge_rad (T, 3 J): its hinge angles
+    as stored [rad]; hinge_euler_rad (T, 3 J): the same re-decomposed from joint_rot [rad].
+    grip_rad (T, 3 J): grip offsets added to the targets [rad]; has_grip: any of them is non-zero.
+    """
+
+    joint_rot: np.ndarray
+    hinge_rad: np.ndarray
+    hinge_euler_rad: np.ndarray
+    grip_rad: np.ndarray
+    has_grip: bool
+
+    @classmethod
+    def build(cls, hoi, reference) -> TargetTables:
+        """From a :class:`repho_ros.sim.reference.Reference` of model ``hoi``."""
+        hinge = np.ascontiguousarray(reference.qpos[:, hoi.hinge_qpos])
+        joint_rot = hoi.hinge_map.hinges_to_matrices(hinge)
+        grip = np.ascontiguousarray(reference.grip)
+        return cls(joint_rot, hinge, hoi.hinge_map.matrices_to_hinges(joint_rot), grip, bool(np.any(grip)))
+
+
+def compiled_targets(params: TargetParams, ref: TargetTables, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """PD targets (N, 3 J) [rad] of actions (N, 3 J) at reference rows (N,), grip added, clipped (compiled)."""
+    out = np.empty_like(actions)
+    targets_kernel(
+        actions,
+        params.action_scale,
+        rows,
+        ref.joint_rot,
+        ref.hinge_rad,
+        ref.hinge_euler_rad,
+        params.hinge_axes,
+        params.hinge_parity,
+        params.residual,
+        params.ctrl_lo,
+        params.ctrl_hi,
+        out,
+    )
+    if not ref.has_grip:
+        return out
+    out += ref.grip_rad[rows]
+    return np.clip(out, params.ctrl_lo, params.ctrl_hi, out=out)
+
+
+def numpy_targets(
+    hinge_map, params: TargetParams, ref: TargetTables, rows: np.ndarray, actions: np.ndarray
+) -> np.ndarray:
+    """What :func:`compiled_targets` computes, in plain numpy (``hinge_map``: the model's HingeMap)."""
+    delta = exp_map(actions.reshape(actions.shape[0], -1, 3) * params.action_scale)
+    if params.residual:
+        euler = hinge_map.matrices_to_hinges(ref.joint_rot[rows] @ delta)
+        out = ref.hinge_rad[rows] + wrap_angle(euler - ref.hinge_euler_rad[rows])
+    else:
+        out = hinge_map.matrices_to_hinges(delta)
+    if ref.has_grip:
+        out += ref.grip_rad[rows]
+    return np.clip(out, params.ctrl_lo, params.ctrl_hi, out=out)
 
 
 #: :func:`~repho_ros.data.rotations.wrap_angle` compiled for the kernel (numba's float modulo takes the
