@@ -15,7 +15,7 @@ goal per offset k (21 J + 20):
     position (3).
 
 :func:`observation` is the plain-numpy version; :func:`observation_kernel` (compiled) computes the
-same numbers world by world, reading the goals straight from the reference tables (:func:`goal_tables`)
+same numbers world by world, reading the goals straight from the reference tables (``tables.py``)
 and writing clipped float32; :func:`compiled_observations` is its one caller. The critic also sees
 :data:`NUM_CRITIC_EXTRA` privileged features (:func:`critic_extras`).
 """
@@ -64,21 +64,6 @@ class ObsParams(NamedTuple):
 
     d_encoding_decay: float
     clip: float
-
-
-def goal_tables(reference, obs_joints: np.ndarray, decay: float) -> ObsState:
-    """The goal side of the observation (T rows) of a :class:`repho_ros.sim.reference.Reference`:
-    rotations as their first two columns (T, J, 3, 2) / (T, 3, 2), d encoded with ``decay`` [1/m];
-    contiguous, for the kernel."""
-    r = reference
-    return ObsState(
-        r.body_pos[:, obs_joints],
-        np.ascontiguousarray(r.body_rot[:, obs_joints][..., :2]),
-        np.ascontiguousarray(r.obj_pos),
-        np.ascontiguousarray(r.obj_rot[..., :2]),
-        encode_d(r.d[:, obs_joints], decay),
-        np.ascontiguousarray(r.c),
-    )
 
 
 def critic_extras(sensed, episode_steps: np.ndarray, max_episode_steps: int, rows: np.ndarray, num_rows: int):

@@ -15,9 +15,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from repho_ros.sim import rewards, termination
 from repho_ros.sim.config import RewardConfig, TerminationConfig
-from repho_ros.sim.kinematics import object_points_world
 from repho_ros.sim.termination import RULES
 
 #: Columns of the kernel's reward-term output.
@@ -92,7 +90,8 @@ class OutcomeTables(NamedTuple):
     obj_angvel (T, 3) [rad/s]; c (T, 2) hand contacts; hand_dist_m (T, 2); d_m (T, J, 3) joint to
     nearest object point; d_weights (T, J): normalised weights 1 / max(|d|^2, min_sq) of d_m;
     d_ratio_den_m (T,): ``sum_j d_weights |d_m|``; term_points_m (T, P, 3): the term points posed by
-    the reference object [m]. Contiguous, for the kernel.
+    the reference object [m]. Contiguous, for the kernel (built by
+    :meth:`repho_ros.sim.tables.ReferenceTables.build`).
     """
 
     key_body_pos: np.ndarray
@@ -109,27 +108,6 @@ class OutcomeTables(NamedTuple):
     d_weights: np.ndarray
     d_ratio_den_m: np.ndarray
     term_points_m: np.ndarray
-
-    @classmethod
-    def build(cls, reference, obs_joints: np.ndarray, key_bodies: list, min_sq_m2: float, term_points_m: np.ndarray):
-        """From a :class:`repho_ros.sim.reference.Reference`; ``min_sq_m2``: RewardConfig.interaction_min_sq_m2."""
-        r = reference
-        d = r.d[:, obs_joints]
-        w, den = termination.reference_terms(d, min_sq_m2)
-        obj = tuple(np.ascontiguousarray(a) for a in (r.obj_pos, r.obj_rot, r.obj_linvel, r.obj_angvel))
-        return cls(
-            r.body_pos[:, key_bodies],
-            r.body_rot[:, key_bodies],
-            r.body_linvel[:, key_bodies],
-            r.body_angvel[:, key_bodies],
-            *obj,
-            np.ascontiguousarray(r.c),
-            np.ascontiguousarray(r.hand_dist),
-            d,
-            rewards.interaction_weights(d, min_sq_m2),
-            den,
-            object_points_world(term_points_m, r.obj_pos, r.obj_rot),
-        )
 
 
 class Outcome(NamedTuple):

@@ -62,14 +62,6 @@ class TargetTables(NamedTuple):
     grip_rad: np.ndarray
     has_grip: bool
 
-    @classmethod
-    def build(cls, hoi, reference) -> TargetTables:
-        """From a :class:`repho_ros.sim.reference.Reference` of model ``hoi``."""
-        hinge = np.ascontiguousarray(reference.qpos[:, hoi.hinge_qpos])
-        joint_rot = hoi.hinge_map.hinges_to_matrices(hinge)
-        grip = np.ascontiguousarray(reference.grip)
-        return cls(joint_rot, hinge, hoi.hinge_map.matrices_to_hinges(joint_rot), grip, bool(np.any(grip)))
-
 
 def compiled_targets(params: TargetParams, ref: TargetTables, rows: np.ndarray, actions: np.ndarray) -> np.ndarray:
     """PD targets (N, 3 J) [rad] of actions (N, 3 J) at reference rows (N,), grip added, clipped (compiled)."""
