@@ -9,6 +9,7 @@ from scipy.spatial import cKDTree
 
 from repho_ros.data.rotations import axis_angle_to_matrix, rot_z
 from repho_ros.sim import EnvConfig, Reference, SimConfig, TrackingEnv, build_model_for, rewards, termination
+from repho_ros.sim.backend import make_backend
 from repho_ros.sim.config import RewardConfig, TerminationConfig
 from repho_ros.sim.hinges import HingeMap, exp_map
 from repho_ros.sim.kinematics import SurfaceQuery, object_points_world
@@ -16,6 +17,7 @@ from repho_ros.sim.nearest import PointTree, surface_vectors
 from repho_ros.sim.observations import ObsState, encode_d, observation, observation_kernel
 from repho_ros.sim.outcome import TERMS, OutcomeParams, OutcomeTables, compiled_outcome
 from repho_ros.sim.sensing import Sensed
+from repho_ros.sim.tables import ReferenceTables
 from repho_ros.sim.targets import hinge_orders, targets_kernel
 from test.fixtures import standing_box_sequence
 
@@ -323,6 +325,17 @@ def test_env_kernels_match_the_numpy_path():
         for k, v in b[3]["log"].items():
             assert a[3]["log"][k] == pytest.approx(v, rel=1e-6, abs=1e-9), k
     np.testing.assert_allclose(fast.worlds.qpos, slow.worlds.qpos, atol=1e-9)
+
+
+def test_both_backends_put_a_zero_action_on_the_reference_pose_plus_the_grip():
+    seq = standing_box_sequence(10)
+    hoi = build_model_for(seq, SimConfig(preset="body"))
+    ref, cfg = Reference.from_sequence(seq, hoi), EnvConfig()
+    tables, rows = ReferenceTables.build(ref, hoi, cfg), np.array([0, 3, 8])
+    want = np.clip(ref.qpos[rows][:, hoi.hinge_qpos] + ref.grip[rows], hoi.ctrl_range[:, 0], hoi.ctrl_range[:, 1])
+    for backend in (make_backend(hoi, cfg, kernels=True), make_backend(hoi, cfg, kernels=False)):
+        got = backend.targets(tables, rows, np.zeros((3, hoi.nu)))
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
 
 
 def test_unstable_flags_match_numpy():
