@@ -33,6 +33,7 @@ class OutcomeParams:
     interaction_floor_m, max_contact_loss_steps. num_key_bodies: the key bodies lead the observed
     joints. hinge_qvel_start: first hinge column of qvel. control_hz: control rate [1/s].
     term_points_m (P, 3): object surface points (template frame) of the object-error rule [m].
+    reward, termination: the two configs themselves (what the numpy reference reads).
     """
 
     def __init__(
