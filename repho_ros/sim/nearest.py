@@ -130,15 +130,16 @@ def query_many(pts, index, boxes, nodes, q, out):
 
 
 @njit(cache=True, inline="always")
-def surface_vector(pts, index, boxes, nodes, points_m, obj_pos, obj_rot, qx, qy, qz, out, stack, stack_d2):
-    """Vector ``out`` (3,) [m, world frame] from query point (qx, qy, qz) [m] to its nearest object point.
+def surface_vector(tree, obj_pos, obj_rot, q, out, stack, stack_d2):
+    """Vector ``out`` (3,) [m, world frame] from query point ``q`` (3,) [m] to its nearest object point.
 
-    pts, index, boxes, nodes: :attr:`PointTree.arrays` of the tree over ``points_m`` (P, 3), the
-    object-frame points; obj_pos (3,) [m], obj_rot (3, 3) world from object. Same arithmetic as
+    tree: ``(pts, index, boxes, nodes, points_m)``, the :attr:`PointTree.arrays` of the tree over
+    ``points_m`` (P, 3), the object-frame points; obj_pos (3,) [m], obj_rot (3, 3) world from object. Same arithmetic as
     :meth:`SurfaceQuery.vectors`: the query is taken
     into the object frame (``R^T (q - t)``), the difference to the nearest point back to the world.
     """
-    ux, uy, uz = qx - obj_pos[0], qy - obj_pos[1], qz - obj_pos[2]
+    pts, index, boxes, nodes, points_m = tree
+    ux, uy, uz = q[0] - obj_pos[0], q[1] - obj_pos[1], q[2] - obj_pos[2]
     lx = ux * obj_rot[0, 0] + uy * obj_rot[1, 0] + uz * obj_rot[2, 0]
     ly = ux * obj_rot[0, 1] + uy * obj_rot[1, 1] + uz * obj_rot[2, 1]
     lz = ux * obj_rot[0, 2] + uy * obj_rot[1, 2] + uz * obj_rot[2, 2]
@@ -153,20 +154,7 @@ def surface_vectors(pts, index, boxes, nodes, points_m, query_world, obj_pos, ob
     """Vectors ``out`` (N, Q, 3) [m] from query points (N, Q, 3) to their nearest object points, objects
     posed by obj_pos (N, 3) [m], obj_rot (N, 3, 3)."""
     stack, stack_d2 = scratch()
+    tree = (pts, index, boxes, nodes, points_m)
     for n in range(query_world.shape[0]):
         for i in range(query_world.shape[1]):
-            surface_vector(
-                pts,
-                index,
-                boxes,
-                nodes,
-                points_m,
-                obj_pos[n],
-                obj_rot[n],
-                query_world[n, i, 0],
-                query_world[n, i, 1],
-                query_world[n, i, 2],
-                out[n, i],
-                stack,
-                stack_d2,
-            )
+            surface_vector(tree, obj_pos[n], obj_rot[n], query_world[n, i], out[n, i], stack, stack_d2)

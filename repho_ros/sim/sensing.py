@@ -224,6 +224,7 @@ def _sense_kernel(
     """
     nj = body_sel.size - 1
     stack, stack_d2 = scratch()
+    tree = (pts, index, boxes, nodes, points_m)
     for i in range(ids.size):
         w, r = ids[i], out_rows[i]
         for m in range(nj):
@@ -242,21 +243,7 @@ def _sense_kernel(
             )
         _body(xpos, xmat, cvel, com, w, body_sel[nj], com_sel[nj], obj_pos[r], obj_rot[r], obj_linvel[r], obj_angvel[r])
         for m in range(nj):
-            surface_vector(
-                pts,
-                index,
-                boxes,
-                nodes,
-                points_m,
-                obj_pos[r],
-                obj_rot[r],
-                body_pos[r, m, 0],
-                body_pos[r, m, 1],
-                body_pos[r, m, 2],
-                d[r, m],
-                stack,
-                stack_d2,
-            )
+            surface_vector(tree, obj_pos[r], obj_rot[r], body_pos[r, m], d[r, m], stack, stack_d2)
         for h, cols in ((0, left), (1, right)):
             best = np.inf
             for m in cols:
