@@ -236,3 +236,59 @@ def test_a_worker_that_dies_is_retried_and_resumes_from_its_checkpoint(tmp_path,
     assert len(headers) == 2 and "starting" in headers[0] and "resuming" in headers[1]
     entry = json.loads((out / "batch.json").read_text())["sequences"]["seq_retry"]
     assert entry["state"] == "done" and entry["resumed"] is True
+
+
+@pytest.mark.slow
+def test_sigterm_stops_a_batch_with_the_best_outputs_so_far_and_a_rerun_resumes(tmp_path, local_ray, capsys):
+    import threading
+
+    import torch
+
+    for name in ("seq_a", "seq_b"):
+        save_sequence(_seq(name), tmp_path / "in" / f"{name}.npz")
+    out = tmp_path / "out"
+    # 6 iterations of 64 samples each per sequence, a checkpoint every 2; both sequences at once
+    args = ["batch", str(tmp_path / "in"), "--out", str(out), "--preset", "test", "--samples", "384", "--workers", "2"]
+
+    def sigterm_after_first_iterations():
+        _wait_for(lambda: all((out / n / "progress.json").is_file() for n in ("seq_a", "seq_b")), 120, "iterations")
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=sigterm_after_first_iterations, daemon=True).start()
+    assert main(args) == 143
+    err = capsys.readouterr().err
+    assert "SIGTERM" in err and "run the same command again to resume" in err and "Traceback" not in err
+    manifest = json.loads((out / "batch.json").read_text())["sequences"]
+    resume_from = {}
+    for name in ("seq_a", "seq_b"):
+        entry = manifest[name]
+        assert entry["state"] == "interrupted" and entry["attempts"] == 1
+        stopped_at, resume_from[name] = entry["stopped"]["iteration"], entry["stopped"]["resume_iteration"]
+        assert 1 <= stopped_at < 6 and resume_from[name] == stopped_at // 2 * 2
+        # the best output so far, and the checkpoint of the last boundary (none before iteration 2)
+        assert load_sequence(out / name / "refined.npz").meta["stopped_at_iteration"] == stopped_at
+        ckpt = out / name / "run" / "checkpoint.pt"
+        assert ckpt.is_file() == (resume_from[name] > 0)
+        if ckpt.is_file():
+            assert torch.load(ckpt, weights_only=False)["iteration"] == resume_from[name]
+        assert json.loads((out / name / "run" / "stopped.json").read_text())["signal"] == "SIGTERM"
+        assert f"stopped after iteration {stopped_at}" in (out / name / "log.txt").read_text()
+    assert "2 interrupted" in (out / "summary.md").read_text()
+
+    assert main(args) == 0
+    capsys.readouterr()
+    manifest = json.loads((out / "batch.json").read_text())["sequences"]
+    for name in ("seq_a", "seq_b"):
+        entry = manifest[name]
+        assert entry["state"] == "done" and entry["attempts"] == 2 and entry["stopped"] is None
+        assert entry["resumed"] is (resume_from[name] > 0)
+        log = (out / name / "log.txt").read_text()
+        assert (f"resumed at iteration {resume_from[name]}" in log) is (resume_from[name] > 0)
+        assert "stopped_at_iteration" not in load_sequence(out / name / "refined.npz").meta
+        assert not (out / name / "run" / "stopped.json").exists()
+    # resumed = uninterrupted: the same task, in this process, without a stop
+    from repho_ros.batch import refine_task
+
+    reference = refine_task(_seq("seq_a"), None, RefineSettings(preset="test", samples=384), 1, str(tmp_path / "ref"))
+    save_sequence(reference["refined"], tmp_path / "ref.npz")
+    assert (tmp_path / "ref.npz").read_bytes() == (out / "seq_a" / "refined.npz").read_bytes()

@@ -3,9 +3,14 @@
 Manifest (``repho-batch-1``)::
 
     {"format": "repho-batch-1", "settings": {preset, config, ablation, minutes, samples, seed},
-     "sequences": {name: {"state": "pending" | "running" | "done" | "failed", "source": path,
-                          "kind": ..., "error": one line | null, "attempts": n, "wall_s": s | null,
-                          "result": {"SR-B", "SR-F", "valid_fraction"} | null}}}
+     "sequences": {name: {"state": "pending" | "running" | "interrupted" | "done" | "failed",
+                          "source": path, "kind": ..., "error": one line | null, "attempts": n,
+                          "wall_s": s | null, "result": {"SR-B", "SR-F", "valid_fraction"} | null,
+                          "stopped": {"iteration", "resume_iteration"} | null}}}
+
+``interrupted``: a stop signal ended the sequence's training after ``stopped.iteration``; its
+``refined.npz`` is the best output so far, and a rerun resumes it from the checkpoint of
+``stopped.resume_iteration`` (0: from the beginning).
 
 Every change is written at once, atomically (temporary file + rename), so a killed batch leaves the
 last state. A sequence is finished when it is ``done`` and its refined file exists; anything else is
@@ -25,7 +30,7 @@ from repho_ros.fileio import atomic_write
 MANIFEST_FORMAT = "repho-batch-1"
 MANIFEST_NAME = "batch.json"
 LOCK_NAME = ".batch.lock"
-STATES = ("pending", "running", "done", "failed")
+STATES = ("pending", "running", "interrupted", "done", "failed")
 
 
 class Manifest:

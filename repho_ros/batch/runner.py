@@ -21,9 +21,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from repho_ros.batch.discover import SequenceInput, discover, ground_truth_index, load_unit, match_ground_truth
-from repho_ros.batch.manifest import Manifest, OutputLock
+from repho_ros.batch.manifest import STATES, Manifest, OutputLock
+from repho_ros.batch.progress import Progress, _fmt_s, task_eta_s
 from repho_ros.batch.summary import build_summary, sequence_totals, write_summary
-from repho_ros.batch.task import PROGRESS_NAME, RefineSettings, refine_task
+from repho_ros.batch.task import PROGRESS_NAME, RefineSettings, StopFlag, refine_task
 from repho_ros.errors import InputError, RephoError
 from repho_ros.fileio import atomic_write
 
@@ -31,6 +32,8 @@ REFINED_NAME = "refined.npz"
 METRICS_NAME = "metrics.json"
 #: Seconds between progress lines while nothing finishes.
 PROGRESS_INTERVAL_S = 30.0
+#: Seconds between the driver's looks at its stop signal while it waits for the tasks.
+STOP_POLL_S = 0.5
 #: Object store of a local Ray instance [bytes]: room for the in-flight inputs and results.
 LOCAL_OBJECT_STORE_BYTES = 256 * 1024 * 1024
 
@@ -61,13 +64,6 @@ class BatchOptions:
     world_override: object = None
 
 
-def _fmt_s(seconds: float | None) -> str:
-    if seconds is None or seconds != seconds:
-        return "--:--"
-    s = int(round(seconds))
-    return f"{s // 3600:d}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60:d}:{s % 60:02d}"
-
-
 def error_line(exc: BaseException) -> str:
     """The one-line error of a failed task (the original exception, not Ray's wrapper)."""
     import ray.exceptions
@@ -84,48 +80,6 @@ def error_line(exc: BaseException) -> str:
         text = f"{exc.__class__.__name__}: {exc}"
     lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
     return lines[0] if lines else exc.__class__.__name__
-
-
-class Progress:
-    """Progress over sequences with an ETA.
-
-    A sequence's duration is estimated by the mean wall time of those finished in this run, before
-    the first finishes by the running tasks' elapsed time plus their own ETA (``progress.json``). The
-    time left (pending sequences at that estimate, running ones at their own ETA or the estimate
-    minus their elapsed time) is shared by the workers.
-    """
-
-    def __init__(self, total: int, workers: int, echo):
-        self.total, self.workers, self.echo = total, max(1, workers), echo
-        self.start = time.monotonic()
-        self.durations: list[float] = []
-        self.last_line = 0.0
-
-    def eta_s(self, pending: int, running: list[tuple[float, float | None]]) -> float:
-        """Seconds left; ``running``: (elapsed, the task's own ETA or None) per running sequence."""
-        own = [(e, r) for e, r in running if r is not None and r == r]
-        if self.durations:
-            per_seq = sum(self.durations) / len(self.durations)
-        elif own:
-            per_seq = sum(e + r for e, r in own) / len(own)
-        else:
-            return float("nan")
-        left = pending * per_seq + sum(
-            r if r is not None and r == r else max(per_seq - e, 0.1 * per_seq) for e, r in running
-        )
-        return left / min(self.workers, max(1, pending + len(running)))
-
-    def line(self, counts: dict, running: list[tuple[float, float | None]]) -> None:
-        finished = counts["done"] + counts["failed"]
-        width = 20
-        fill = int(width * finished / max(self.total, 1))
-        eta = self.eta_s(counts["pending"], running) if counts["pending"] or running else 0.0
-        self.echo(
-            f"batch [{'#' * fill}{'.' * (width - fill)}] {finished}/{self.total}: {counts['done']} done, "
-            f"{counts['failed']} failed, {counts['running']} running, {counts['pending']} pending | "
-            f"{_fmt_s(time.monotonic() - self.start)} elapsed | ETA {_fmt_s(eta)}"
-        )
-        self.last_line = time.monotonic()
 
 
 def check_reachable(address: str, timeout_s: float = 5.0) -> None:
@@ -178,14 +132,6 @@ def start_ray(address: str | None, num_cpus: int) -> bool:
         **common,
     )
     return True
-
-
-def task_eta_s(seq_dir: Path) -> float | None:
-    """The running task's own ETA from ``progress.json`` (None before its first iteration)."""
-    try:
-        return float(json.loads((seq_dir / PROGRESS_NAME).read_text())["eta_s"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
 
 
 def _finished(out_dir: Path, name: str, entry: dict) -> bool:
@@ -257,7 +203,9 @@ def _metrics_of(out_dir: Path, unit: SequenceInput, index: dict, echo, world_ove
 
 
 def run_batch(inputs: list[str], opts: BatchOptions, echo=None) -> int:
-    """Refine every sequence of ``inputs`` into ``opts.out_dir``; returns 0 if all are done, 1 if any failed.
+    """Refine every sequence of ``inputs`` into ``opts.out_dir``; returns 0 if all are done, 1 if any failed,
+    130 / 143 when SIGINT / SIGTERM stopped it (the running sequences finish their current iteration and
+    write their best output so far; the manifest marks them ``interrupted``, a rerun resumes them).
 
     Raises:
         InputError: an input or ``--gt`` that does not exist, clashing names, a manifest written
@@ -287,8 +235,7 @@ def run_batch(inputs: list[str], opts: BatchOptions, echo=None) -> int:
         manifest.save()
         skipped = len(units) - len(todo)
         echo(f"batch: {len(units)} sequences, {skipped} already done, {len(todo)} to refine into {out_dir}")
-        if todo:
-            _run_tasks(todo, opts, c, manifest, out_dir, gt_index, echo)
+        stop_code = _run_tasks(todo, opts, c, manifest, out_dir, gt_index, echo) if todo else None
         metrics = {}
         for u in units:
             if manifest.sequences[u.name]["state"] == "done" and gt_index:
@@ -303,98 +250,135 @@ def run_batch(inputs: list[str], opts: BatchOptions, echo=None) -> int:
         markdown, data = build_summary(entries, metrics, time.monotonic() - t_start)
         md_path, _ = write_summary(out_dir, markdown, data)
     print(markdown, flush=True)
-    counts = {s: sum(e["state"] == s for e in entries.values()) for s in ("done", "failed")}
-    echo(f"batch: {counts['done']} done, {counts['failed']} failed; summary in {md_path} and summary.json")
+    counts = {s: sum(e["state"] == s for e in entries.values()) for s in STATES}
+    stopped = f", {counts['interrupted']} interrupted, {counts['pending']} not started" if stop_code else ""
+    echo(f"batch: {counts['done']} done, {counts['failed']} failed{stopped}; summary in {md_path} and summary.json")
+    if stop_code:
+        echo(f"batch: stopped; run the same command again to resume ({manifest.path})")
+        return stop_code
     return 1 if counts["failed"] else 0
+
+
+def _collect(ref, unit, gt_unit, t0: float, manifest: Manifest, out_dir: Path, progress: Progress, echo) -> None:
+    """Write the outputs of a finished (or stopped) task and its manifest entry."""
+    import ray
+
+    try:
+        out = ray.get(ref)
+    except Exception as exc:  # the task's own error or a worker that died every attempt
+        manifest.set(unit.name, state="failed", error=error_line(exc), wall_s=time.monotonic() - t0)
+        echo(f"batch: failed {unit.name}: {manifest.sequences[unit.name]['error']}")
+        return
+    _save_outputs(out_dir / unit.name, out, gt_unit)
+    stopped = out.get("stopped")
+    if not stopped:
+        progress.durations.append(time.monotonic() - t0)
+    manifest.set(
+        unit.name,
+        state="interrupted" if stopped else "done",
+        error=None,
+        wall_s=out["wall_s"],
+        result=out["result"],
+        resumed=out["resumed"],
+        stopped=stopped,
+    )
+    r = out["result"]
+    what = f"interrupted {unit.name} after iteration {stopped['iteration']}" if stopped else f"done {unit.name}"
+    echo(
+        f"batch: {what}: SR-B {r['SR-B']:.0f}, SR-F {r['SR-F']:.2f}, "
+        f"{_fmt_s(out['wall_s'])}{' (resumed)' if out['resumed'] else ''}"
+        + (f"; resumes from iteration {stopped['resume_iteration']}" if stopped else "")
+    )
+    if out.get("metrics_error"):
+        echo(f"batch: {unit.name}: not evaluated: {out['metrics_error']}")
 
 
 def _run_tasks(
     todo: list[SequenceInput], opts: BatchOptions, c: int, manifest: Manifest, out_dir: Path, gt_index: dict, echo
-) -> None:
+) -> int | None:
+    """Run the tasks of ``todo``; returns the stop signal's exit code (130 / 143) or None."""
     import ray
+
+    from repho_ros.cli.stopping import StopSignals
 
     workers = opts.workers or max(1, (os.cpu_count() or 1) // c)
     preinitialised = ray.is_initialized()
     owned = start_ray(opts.address, workers * c)
-    try:
-        cluster_cpus = int(ray.cluster_resources().get("CPU", 0))
-        if c > cluster_cpus:
-            raise InputError("--cpus-per-sequence", f"{c} CPUs per sequence but the Ray cluster has {cluster_cpus}")
-        if (opts.address or preinitialised) and not opts.workers:
-            workers = max(1, cluster_cpus // c)
-        remote = ray.remote(refine_task)
-        queue, running = deque(todo), {}
-        names = [u.name for u in todo]
-        progress = Progress(len(todo), workers, echo)
+    # after ray.init, which sets its own SIGTERM handler in the driver
+    with StopSignals(echo) as stop:
+        try:
+            return _schedule(todo, opts, c, manifest, out_dir, gt_index, echo, workers, preinitialised, stop)
+        finally:
+            if owned:
+                ray.shutdown()  # a local instance stops; a cluster only loses this driver
 
-        def counts() -> dict:
-            states = [manifest.sequences[n]["state"] for n in names]
-            return {s: states.count(s) for s in ("pending", "running", "done", "failed")}
 
-        def running_times() -> list[tuple[float, float | None]]:
-            now = time.monotonic()
-            return [(now - t0, task_eta_s(out_dir / u.name)) for u, _, t0 in running.values()]
+def _schedule(todo, opts, c, manifest, out_dir, gt_index, echo, workers, preinitialised, stop) -> int | None:
+    import ray
 
-        where = (
-            f"the cluster at {opts.address}"
-            if opts.address
-            else "this process's Ray instance"
-            if preinitialised
-            else "a local Ray instance"
-        )
-        echo(f"batch: {workers} at a time, {c} CPU(s) each, on {where} ({cluster_cpus} CPUs)")
-        while queue or running:
-            while queue and len(running) < workers:
-                unit = queue.popleft()
-                entry = manifest.sequences[unit.name]
-                try:
-                    seq = load_unit(unit, opts.world_override)
-                except RephoError as exc:
-                    manifest.set(unit.name, state="failed", error=error_line(exc))
-                    echo(f"batch: failed {unit.name}: {entry['error']}")
-                    continue
-                gt_unit, gt = _load_gt(unit, seq, gt_index, echo, opts.world_override)
-                seq_dir = out_dir / unit.name
-                for stale in (PROGRESS_NAME, METRICS_NAME):  # rewritten by this attempt
-                    (seq_dir / stale).unlink(missing_ok=True)
-                ref = remote.options(
-                    num_cpus=c, max_retries=int(opts.retries), retry_exceptions=False, name=f"refine {unit.name}"
-                ).remote(seq, gt, opts.settings, c, str(seq_dir))
-                running[ref] = (unit, gt_unit, time.monotonic())
-                manifest.set(unit.name, state="running", error=None, attempts=entry.get("attempts", 0) + 1)
-                progress.last_line = 0.0  # a line after this round of submissions
-            if not running:
-                break
-            if progress.last_line == 0.0:
-                progress.line(counts(), running_times())
-            ready, _ = ray.wait(list(running), num_returns=1, timeout=PROGRESS_INTERVAL_S)
-            for ref in ready:
-                unit, gt_unit, t0 = running.pop(ref)
-                try:
-                    out = ray.get(ref)
-                except Exception as exc:  # the task's own error or a worker that died every attempt
-                    manifest.set(unit.name, state="failed", error=error_line(exc), wall_s=time.monotonic() - t0)
-                    echo(f"batch: failed {unit.name}: {manifest.sequences[unit.name]['error']}")
-                    continue
-                _save_outputs(out_dir / unit.name, out, gt_unit)
-                progress.durations.append(time.monotonic() - t0)
-                manifest.set(
-                    unit.name,
-                    state="done",
-                    error=None,
-                    wall_s=out["wall_s"],
-                    result=out["result"],
-                    resumed=out["resumed"],
-                )
-                r = out["result"]
-                echo(
-                    f"batch: done {unit.name}: SR-B {r['SR-B']:.0f}, SR-F {r['SR-F']:.2f}, "
-                    f"{_fmt_s(out['wall_s'])}{' (resumed)' if out['resumed'] else ''}"
-                )
-                if out.get("metrics_error"):
-                    echo(f"batch: {unit.name}: not evaluated: {out['metrics_error']}")
-            if ready or time.monotonic() - progress.last_line >= PROGRESS_INTERVAL_S:
-                progress.line(counts(), running_times())
-    finally:
-        if owned:
-            ray.shutdown()  # a local instance stops; a cluster only loses this driver
+    cluster_cpus = int(ray.cluster_resources().get("CPU", 0))
+    if c > cluster_cpus:
+        raise InputError("--cpus-per-sequence", f"{c} CPUs per sequence but the Ray cluster has {cluster_cpus}")
+    if (opts.address or preinitialised) and not opts.workers:
+        workers = max(1, cluster_cpus // c)
+    remote = ray.remote(refine_task)
+    stop_flag = ray.remote(num_cpus=0)(StopFlag).remote()
+    flag_sent = False
+    queue, running = deque(todo), {}
+    names = [u.name for u in todo]
+    progress = Progress(len(todo), workers, echo)
+
+    def counts() -> dict:
+        states = [manifest.sequences[n]["state"] for n in names]
+        return {s: states.count(s) for s in STATES}
+
+    def running_times() -> list[tuple[float, float | None]]:
+        now = time.monotonic()
+        return [(now - t0, task_eta_s(out_dir / u.name)) for u, _, t0 in running.values()]
+
+    where = (
+        f"the cluster at {opts.address}"
+        if opts.address
+        else "this process's Ray instance"
+        if preinitialised
+        else "a local Ray instance"
+    )
+    echo(f"batch: {workers} at a time, {c} CPU(s) each, on {where} ({cluster_cpus} CPUs)")
+    while queue or running:
+        while queue and len(running) < workers and not stop.is_set():
+            unit = queue.popleft()
+            entry = manifest.sequences[unit.name]
+            try:
+                seq = load_unit(unit, opts.world_override)
+            except RephoError as exc:
+                manifest.set(unit.name, state="failed", error=error_line(exc))
+                echo(f"batch: failed {unit.name}: {entry['error']}")
+                continue
+            gt_unit, gt = _load_gt(unit, seq, gt_index, echo, opts.world_override)
+            seq_dir = out_dir / unit.name
+            for stale in (PROGRESS_NAME, METRICS_NAME):  # rewritten by this attempt
+                (seq_dir / stale).unlink(missing_ok=True)
+            ref = remote.options(
+                num_cpus=c, max_retries=int(opts.retries), retry_exceptions=False, name=f"refine {unit.name}"
+            ).remote(seq, gt, opts.settings, c, str(seq_dir), stop_flag)
+            running[ref] = (unit, gt_unit, time.monotonic())
+            manifest.set(unit.name, state="running", error=None, attempts=entry.get("attempts", 0) + 1)
+            progress.last_line = 0.0  # a line after this round of submissions
+        if not running:
+            break
+        if stop.is_set() and not flag_sent:
+            stop_flag.set.remote(stop.signal_name)
+            flag_sent = True
+            echo(
+                f"batch: {stop.signal_name}: {len(running)} running sequence(s) finish their current iteration and "
+                f"write their best output so far; {len(queue)} not started"
+            )
+        if progress.last_line == 0.0:
+            progress.line(counts(), running_times())
+        # short waits: a stop signal is acted on at once
+        ready, _ = ray.wait(list(running), num_returns=1, timeout=STOP_POLL_S)
+        for ref in ready:
+            _collect(ref, *running.pop(ref), manifest, out_dir, progress, echo)
+        if ready or time.monotonic() - progress.last_line >= PROGRESS_INTERVAL_S:
+            progress.line(counts(), running_times())
+    return stop.exit_code if stop.is_set() else None

@@ -87,8 +87,10 @@ def build_summary(sequences: dict[str, dict], metrics: dict[str, dict], batch_wa
     """
     done = sum(s["state"] == "done" for s in sequences.values())
     failed = sum(s["state"] == "failed" for s in sequences.values())
+    interrupted = sum(s["state"] == "interrupted" for s in sequences.values())
     md = [
         f"# Batch summary\n\n{len(sequences)} sequences: {done} done, {failed} failed"
+        + (f", {interrupted} interrupted (best output so far; rerun to resume)" if interrupted else "")
         + (f"; this run took {_fmt_s(batch_wall_s)}" if batch_wall_s is not None else "")
         + ".\n",
         sequence_table(sequences),

@@ -4,6 +4,10 @@
 The task gets the input (and ground-truth) sequence through Ray's object store and hands back the
 refined sequence, its success rates and metric totals the same way; the training state stays in the
 run folder (checkpoints every ``checkpoint_interval_iterations``), from which a later attempt resumes.
+
+A stop request of the driver (SIGINT / SIGTERM to ``repho batch``) reaches the tasks through a
+:class:`StopFlag` actor (Ray's pattern of one actor that synchronises tasks): every task asks it after
+each iteration, and a set flag ends the training there, as the stop event of ``repho refine`` does.
 """
 
 from __future__ import annotations
@@ -23,6 +27,24 @@ LOG_NAME = "log.txt"
 #: ``DIR/<seq>/progress.json``: the running task's last iteration (``iteration``, ``samples``, ``eta_s``).
 PROGRESS_NAME = "progress.json"
 CHECKPOINT_NAME = "checkpoint.pt"
+#: Seconds a task waits for the :class:`StopFlag`'s answer before it trains on (an unreachable flag).
+STOP_FLAG_TIMEOUT_S = 5.0
+
+
+class StopFlag:
+    """The body of the batch's stop actor (``ray.remote(num_cpus=0)(StopFlag).remote()``): the driver
+    calls :meth:`set` with the signal's name on a stop signal, each task :meth:`reason` after every
+    iteration."""
+
+    def __init__(self):
+        self._reason: str | None = None
+
+    def set(self, reason: str) -> None:
+        self._reason = str(reason)
+
+    def reason(self) -> str | None:
+        """The stop request's reason (the signal's name), None while there is none."""
+        return self._reason
 
 
 @dataclass(frozen=True)
@@ -38,6 +60,19 @@ class RefineSettings:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+def stop_requested(flag) -> str | None:
+    """The reason of the :class:`StopFlag` actor ``flag`` (None: no flag, not set, or it cannot be asked
+    because the driver is gone, which ends its tasks anyway)."""
+    if flag is None:
+        return None
+    import ray
+
+    try:
+        return ray.get(flag.reason.remote(), timeout=STOP_FLAG_TIMEOUT_S)
+    except (ray.exceptions.RayError, TimeoutError):
+        return None
 
 
 def exit_with_parent(interval_s: float = PARENT_CHECK_INTERVAL_S) -> None:
@@ -63,7 +98,7 @@ def run_dir_of(seq_dir: str | os.PathLike) -> Path:
     return Path(seq_dir) / RUN_DIR_NAME
 
 
-def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -> dict:
+def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str, stop_flag=None) -> dict:
     """Refine ``seq`` with ``settings`` using ``threads`` cores; resume if ``seq_dir/run`` has a checkpoint.
 
     Args:
@@ -74,12 +109,16 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
         threads: physics threads and PPO update threads (the CPUs this task reserved).
         seq_dir: ``DIR/<seq>/``; receives ``run/`` (checkpoint, curves, buffer plot), ``log.txt`` and
             ``progress.json`` (rewritten every iteration; the driver's ETA reads it).
+        stop_flag: a :class:`StopFlag` actor handle or None; once it is set, training ends after the
+            current iteration and the result is the best output so far (``repho refine``'s stop).
     Returns:
         ``{"refined": HOISequence, "result": {"SR-B", "SR-F", "valid_fraction"}, "wall_s": s,
-        "resumed": bool, "metrics": sequence totals or None, "metrics_error": one line or None}``.
+        "resumed": bool, "metrics": sequence totals or None, "metrics_error": one line or None,
+        "stopped": None or {"iteration": last iteration run, "resume_iteration": the checkpoint's}}``.
     """
     from repho_ros.batch.summary import sequence_totals
     from repho_ros.cli.refine import budget_overrides, refine_run
+    from repho_ros.cli.stopping import StopMarker
     from repho_ros.errors import RephoError
     from repho_ros.fileio import atomic_write
     from repho_ros.train.config import load_refine_config
@@ -90,6 +129,7 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
     run_dir = run_dir_of(seq_dir)
     resume = (run_dir / CHECKPOINT_NAME).is_file()
     seq_dir.mkdir(parents=True, exist_ok=True)
+    stop, reason = threading.Event(), [None]
     with open(seq_dir / LOG_NAME, "a", buffering=1) as log_file:
 
         def log(line: str) -> None:
@@ -107,6 +147,11 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
                 )
                 + "\n",
             )
+            if not stop.is_set():
+                reason[0] = stop_requested(stop_flag)
+                if reason[0]:
+                    stop.set()
+                    log(f"{reason[0]} to the batch: stopping after iteration {int(stats['iteration'])}")
 
         log(
             f"== {time.strftime('%Y-%m-%d %H:%M:%S')} pid {os.getpid()} {'resuming' if resume else 'starting'} "
@@ -127,7 +172,12 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
                 title=f"{seq.name} ({settings.ablation})",
                 log=log,
                 on_iteration=report,
+                stop_event=stop,
             )
+            stopped = None
+            if result["stopped"]:
+                stopped = {"iteration": result["stopped_at_iteration"], "resume_iteration": result["resume_iteration"]}
+                StopMarker(run_dir).write(reason[0], stopped["iteration"], stopped["resume_iteration"])
             metrics, metrics_error = None, None
             if gt is not None:
                 try:
@@ -141,8 +191,10 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
             log(traceback.format_exc().rstrip())
             raise
         wall_s = time.monotonic() - start
+        what = f"stopped after iteration {stopped['iteration']}" if stopped else "finished"
         log(
-            f"finished: SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, "
+            f"{what}: "
+            f"SR-B {result['SR-B']:.0f}, SR-F {result['SR-F']:.2f}, "
             f"{100 * result['valid_fraction']:.0f}% frames refined, {wall_s:.1f} s"
         )
     return {
@@ -151,5 +203,6 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str) -
         "resumed": resume,
         "metrics": metrics,
         "metrics_error": metrics_error,
+        "stopped": stopped,
         "result": {k: float(result[k]) for k in ("SR-B", "SR-F", "valid_fraction")},
     }

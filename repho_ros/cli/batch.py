@@ -5,7 +5,9 @@ BEHAVE / InterCap sequence folders or a BEHAVE-layout root, MCAP bags). ``DIR/<s
 refined ``refined.npz``, the run folder ``run/`` (checkpoints, curves) and ``log.txt``;
 ``DIR/batch.json`` records every sequence's state; ``DIR/summary.md`` / ``summary.json`` the results
 (with ``--gt``, the paper's Tables 1 and 2 over the set). Running the same command again skips the
-finished sequences and resumes the interrupted ones. Exit code 1 if any sequence failed.
+finished sequences and resumes the interrupted ones. Exit code 1 if any sequence failed. SIGINT /
+SIGTERM: the running sequences finish their current iteration and write their best output so far,
+the manifest marks them interrupted, exit code 130 / 143.
 """
 
 from __future__ import annotations
@@ -81,7 +83,7 @@ def run(args) -> int:
     )
     try:
         return run_batch(args.inputs, opts)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # a second Ctrl-C: stop at once
         print(
             f"repho batch: interrupted; run the same command again to resume ({Path(args.out) / 'batch.json'})",
             file=sys.stderr,
