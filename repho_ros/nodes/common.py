@@ -119,12 +119,22 @@ def run_node(
 
     The node may set ``node.exit_code`` and call ``node.request_shutdown()`` (see :class:`RephoNode`).
     Bad input (:class:`RephoError`) while building or spinning logs one line and exits with code 2.
+    SIGINT / SIGTERM end the spin loop after the current :meth:`RephoNode.step`; then
+    :meth:`RephoNode.on_stop_signal` writes what the node has done so far, and when it says its work
+    was interrupted the exit code is 128 + the signal number (130 / 143). A second signal while it
+    writes stops at once if the node sets ``second_signal_stops_at_once``.
     """
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     node = None
+    received: list[int] = []
 
     def on_signal(signum, _frame):
+        if received and node is not None and node.second_signal_stops_at_once:
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        received.append(signum)
         stop.set()
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -140,6 +150,8 @@ def run_node(
             executor.spin_once(timeout_sec=0.1 if node.idle() else 0.0)
             node.step()
         code = int(getattr(node, "exit_code", 0) or 0)
+        if received and not code and node.on_stop_signal(signal.Signals(received[0]).name):
+            code = 128 + received[0]
     except RephoError as exc:
         name = node.get_name() if node is not None else name
         print(f"[{name}] error: {exc}", file=sys.stderr, flush=True)
@@ -184,6 +196,8 @@ class RephoNode(Node):
         super().__init__(name, **kwargs)
         self.exit_code = 0
         self.stop_event: threading.Event | None = None
+        #: A second SIGINT / SIGTERM during :meth:`on_stop_signal` ends the process at once.
+        self.second_signal_stops_at_once = False
 
     def request_shutdown(self, code: int = 0) -> None:
         """Ask :func:`run_node` to stop spinning and exit with ``code`` (first non-zero code wins)."""
@@ -198,6 +212,12 @@ class RephoNode(Node):
 
     def on_shutdown(self) -> None:
         """Finish files etc. (override)."""
+
+    def on_stop_signal(self, signal_name: str) -> bool:
+        """SIGINT / SIGTERM ended the spin loop (after the current :meth:`step`): write what was done so
+        far (override); True if that interrupted the node's work (exit code 128 + the signal number),
+        False for a normal stop (exit code 0, the default)."""
+        return False
 
     def idle(self) -> bool:
         """True when :meth:`step` has nothing to do (the spin loop then waits for events)."""

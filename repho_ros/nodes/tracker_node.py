@@ -15,7 +15,9 @@ sequence is published under ``output_namespace`` as a new revision (``revision``
 ``frame_status`` and ``end_of_sequence``, ``final: false``; transient-local, so a late subscriber gets
 the latest). -> *refining* (forward only: the final refined sequence, ``final: true``) -> *done*
 (serves the ``~/republish`` ``std_srvs/Trigger`` service; exits if ``exit_when_done``). ``policy:=<checkpoint>``
-skips training.
+skips training. SIGINT / SIGTERM before *done*: the current iteration finishes, the node writes its
+``checkpoint`` (if set) and publishes the best refined sequence so far as the final one (``meta``
+``stopped_at_iteration``), waits for its delivery like ``exit_when_done``, and exits 130 / 143.
 Progress goes to ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``, status
 ``repho/tracker/<direction>``) and to the log.
 
@@ -85,6 +87,7 @@ class TrackerNode(RephoNode):
         self._acked = -1
         self._last_diag = 0.0
         self.output: SequencePublisher | None = None
+        self.second_signal_stops_at_once = True
         self.pub_diag = self.create_publisher(message_class(DIAGNOSTICS_TOPIC[1]), DIAGNOSTICS_TOPIC[0], 10)
         if cfg.use_buffer_node and not cfg.policy:
             self.pub_reports = self.create_publisher(message_class(BUFFER_TOPICS[REPORTS][0]), REPORTS, STREAM_QOS)
@@ -237,15 +240,46 @@ class TrackerNode(RephoNode):
                 )
             self.request_shutdown(0)
 
-    def _publish_refined(self, final: bool) -> None:
-        """Roll out the current best policy and publish the refined sequence as the next revision."""
+    def on_stop_signal(self, signal_name: str) -> bool:
+        """Stopped before *done*: the checkpoint and the best refined sequence so far, as at the normal end."""
+        if self.phase == "done":
+            return False
+        if self.refiner is None:
+            self.get_logger().warning(f"{signal_name} before the sequence arrived: nothing to refine")
+            return True
+        cfg = self.cfg
+        self.get_logger().warning(
+            f"{signal_name} received: stopped after iteration {self.refiner.iteration}; writing "
+            f"{'the checkpoint and ' if cfg.checkpoint and not cfg.policy else ''}the best refined output so far "
+            f"(send it again to stop at once)"
+        )
+        self._apply_update()
+        if cfg.checkpoint and not cfg.policy:
+            self.refiner.save(cfg.checkpoint)
+            self.get_logger().info(f"policy checkpoint written to {cfg.checkpoint}")
+        if self.output is not None:
+            self._publish_refined(final=True, stopped=True)
+            if not self.output.wait_for_delivery(10.0):
+                self.get_logger().warning(
+                    "exiting although not every refined topic has a subscriber that acknowledged the sequence (10 s)"
+                )
+        self.phase = "stopped"
+        self._publish_diagnostics(force=True)
+        return True
+
+    def _publish_refined(self, final: bool, stopped: bool = False) -> None:
+        """Roll out the current best policy and publish the refined sequence as the next revision
+        (``stopped``: a stop signal ended training; ``meta["stopped_at_iteration"]`` says where)."""
         self.refined, self.result = self.refiner.refine_sequence()
         self.refined.meta.update({k: float(v) for k, v in self.result.items() if isinstance(v, (int, float))})
         self.revision += 1
         self.refined.meta.update(revision=self.revision, iteration=self.refiner.iteration)
+        if stopped:
+            self.refined.meta["stopped_at_iteration"] = self.refiner.iteration
         n = self.output.publish_sequence(self.refined, self.start_stamp_ns, self.revision, final)
+        what = f"{'final' if final else 'live'} refined sequence{' of the stopped run' if stopped else ''}"
         self.get_logger().info(
-            f"published the {'final' if final else 'live'} refined sequence (revision "
+            f"published the {what} (revision "
             f"{self.revision}, {n} messages, policy {self.result.get('policy', '?')}) under "
             f"{self.cfg.output_namespace}: SR-B {self.result.get('SR-B', float('nan')):.0f}, "
             f"SR-F {self.result.get('SR-F', float('nan')):.2f}"
