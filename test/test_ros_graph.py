@@ -59,6 +59,8 @@ def test_graph_refines_records_and_exchanges_buffer_updates(tmp_path):
     finally:
         codes = {name: stop(proc) for name, proc in procs.items()}
     assert republish.success and republish.message == f"republished {2 + 5 * NUM_FRAMES + 1} messages"
+    # the backward tracker may still be training when the forward one's result ended the run: interrupted, 130
+    assert codes.pop("bwd") in (0, 130), log_text(procs["bwd"])[-1500:]
     assert all(c == 0 for c in codes.values()), (codes, {n: log_text(p)[-1500:] for n, p in procs.items()})
     # one refined message per frame per per-frame topic, the latched ones once
     topics = bag_info(out)["topics"]

@@ -12,7 +12,8 @@ block or ``--preset`` / ``--method``) is passed to every node, and it decides th
 policy trains both directions there).
 ``launch/repho_graph.launch.py`` starts the same graph for full ROS installs.
 
-Exit code: 0 on success, the failing node's code (2 = bad input) otherwise, 130 on Ctrl-C.
+Exit code: 0 on success, the failing node's code (2 = bad input) otherwise, 130 on Ctrl-C / SIGTERM (the
+trackers are stopped first, so that the recorder gets the best refined sequence so far).
 """
 
 from __future__ import annotations
@@ -178,6 +179,23 @@ def stop_all(procs: dict[str, subprocess.Popen], timeout_s: float = 20.0) -> Non
             proc.wait(5)
 
 
+def stop_trackers_first(procs: dict[str, subprocess.Popen], tracker_timeout_s: float = 120.0) -> None:
+    """On Ctrl-C: SIGINT the trackers alone, so that each finishes its iteration and the forward one
+    publishes the best refined sequence so far; the recorder then stops on it by itself (``stop_on_topic``),
+    given up to 15 s."""
+    trackers = {n: p for n, p in procs.items() if n.startswith("tracker_") and p.poll() is None}
+    if not trackers:
+        return
+    print("[repho_graph] stopping the trackers: each writes its best result so far", file=sys.stderr, flush=True)
+    stop_all(trackers, tracker_timeout_s)
+    recorder = procs.get("recorder_node")
+    if recorder is not None:
+        try:
+            recorder.wait(15.0)
+        except subprocess.TimeoutExpired:
+            pass
+
+
 def run_graph(args) -> int:
     """Start the graph, wait for the recorded result, stop everything; returns the exit code."""
     import tempfile
@@ -228,6 +246,8 @@ def run_graph(args) -> int:
                 break
             time.sleep(0.2)
     finally:
+        if interrupted:
+            stop_trackers_first(procs)
         stop_all(procs)
         params_dir.cleanup()
         for s, h in old.items():
