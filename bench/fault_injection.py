@@ -5,7 +5,10 @@
 
 1. Recorder: ``--recorder-runs`` runs of ``recorder_node`` (separate process, spread over the flush
    periods) while this process publishes numbered messages at ``--rate-hz``; each run is SIGKILLed at
-   a random time, then its ``.part`` is recovered with ``repho bag recover``. Per flush period: kills,
+   a random time after its first message reached the file (the start-up before that, from the
+   publisher's match to the first flushed message, is DDS delivery to a starting process, not what
+   the flush period bounds; it is reported on its own), then its ``.part`` is recovered with
+   ``repho bag recover``. Per flush period: start-up (mean, max), kills,
    unreadable recordings after recovery (target 0), recovered messages that are not a gap-free prefix
    of what was sent (target 0), messages lost per kill (sent before the kill minus recovered: mean,
    max) against one flush period's worth (rate x period; target: max within it, up to the delivery and
@@ -91,6 +94,13 @@ def recorder_run(tmp: Path, index: int, flush_s: float, kill_after_s: float, rat
 
         thread = threading.Thread(target=publish)
         thread.start()
+        started_at = time.monotonic()
+        startup_s = first_message_on_disk(out.with_name(out.name + ".part"), 30.0)
+        if startup_s is None:
+            stop.set()
+            thread.join(5)
+            return {"flush_s": flush_s, "started": False}
+        startup_s -= started_at
         time.sleep(kill_after_s)
         rec.send_signal(signal.SIGKILL)
         killed_at = time.monotonic()
@@ -122,7 +132,25 @@ def recorder_run(tmp: Path, index: int, flush_s: float, kill_after_s: float, rat
         "recovered": len(got),
         "lost": sent_before - len(got),
         "worth": worth,
+        "startup_s": startup_s,
     }
+
+
+def first_message_on_disk(part: Path, timeout_s: float) -> float | None:
+    """``time.monotonic()`` when the recording ``part`` first holds a message in a complete chunk (None:
+    not within ``timeout_s``)."""
+    from msg_adapters.bagfile import read_messages
+    from repho_ros.errors import InputError
+
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        try:
+            if part.exists() and next(iter(read_messages(part)), None) is not None:
+                return time.monotonic()
+        except InputError:
+            pass
+        time.sleep(0.02)
+    return None
 
 
 def bench_recorder(args, rng: np.random.Generator) -> None:
@@ -142,8 +170,9 @@ def bench_recorder(args, rng: np.random.Generator) -> None:
             row = recorder_run(Path(tmp), i, flush_s, kill_after, args.rate_hz, node)
             rows.append(row)
             print(
-                f"recorder {i + 1}/{args.recorder_runs}: flush {flush_s:g} s, killed after {kill_after:.2f} s: "
+                f"recorder {i + 1}/{args.recorder_runs}: flush {flush_s:g} s, "
                 + (
+                    f"first message on disk after {row['startup_s']:.2f} s, killed {kill_after:.2f} s later: "
                     f"{row['recovered']}/{row['sent']} recovered, lost {row['lost']} (one flush period: {row['worth']})"
                     if row["started"]
                     else "did not start"
@@ -155,23 +184,25 @@ def bench_recorder(args, rng: np.random.Generator) -> None:
     rclpy.shutdown()
     print(f"\n## Recorder SIGKILL + recover ({args.rate_hz:g} msg/s published)\n")
     print(
-        "| flush period [s] | kills | unreadable | not a prefix | lost per kill mean | max | one period's worth "
-        "(mean) | kills over it |"
+        "| flush period [s] | start-up mean [s] | max [s] | kills | unreadable | not a prefix | lost per kill mean "
+        "| max | one period's worth (mean) | kills over it |"
     )
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for f in args.flush_periods:
         rs = [r for r in rows if r["flush_s"] == f and r["started"]]
         if not rs:
             continue
         lost = np.array([r["lost"] for r in rs])
         worth = np.array([r["worth"] for r in rs])
+        startup = np.array([r["startup_s"] for r in rs])
         print(
-            f"| {f:g} | {len(rs)} | {sum(not r['readable'] for r in rs)} | {sum(not r['prefix'] for r in rs)} | "
+            f"| {f:g} | {startup.mean():.2f} | {startup.max():.2f} | {len(rs)} | "
+            f"{sum(not r['readable'] for r in rs)} | {sum(not r['prefix'] for r in rs)} | "
             f"{lost.mean():.1f} | {lost.max()} | {worth.mean():.1f} | {int((lost > worth).sum())} |"
         )
     missed = sum(not r["started"] for r in rows)
     if missed:
-        print(f"\n{missed} recorder(s) did not subscribe within 60 s (not counted)")
+        print(f"\n{missed} recorder(s) did not subscribe within 60 s or record within 30 s (not counted)")
 
 
 # ---------------------------------------------------------------- refine
@@ -251,8 +282,8 @@ def main() -> int:
     p.add_argument("--recorder-runs", type=int, default=100)
     p.add_argument("--flush-periods", type=float, nargs="+", default=[0.1, 0.25, 0.5, 1.0])
     p.add_argument("--rate-hz", type=float, default=200.0, help="messages published per second")
-    p.add_argument("--min-kill-s", type=float, default=0.5, help="earliest kill after publishing starts [s]")
-    p.add_argument("--max-kill-s", type=float, default=3.0, help="latest kill after publishing starts [s]")
+    p.add_argument("--min-kill-s", type=float, default=0.5, help="earliest kill after the first message on disk [s]")
+    p.add_argument("--max-kill-s", type=float, default=3.0, help="latest kill after the first message on disk [s]")
     p.add_argument("--refine-runs", type=int, default=20)
     p.add_argument("--refine-samples", type=int, default=512, help="budget of each refine run (64 per iteration)")
     p.add_argument("--refine-seconds", type=float, default=1.5, help="length of the synthetic sequence [s]")

@@ -130,7 +130,7 @@ def test_a_corrupt_sequence_fails_alone_with_its_error_line(mixed_batch):
 def test_bad_arguments_end_with_one_line_and_exit_code_2(tmp_path, capsys):
     assert main(["batch", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "missing" in err[0] and "no such file" in err[0]
+    assert len(err) == 1 and "missing" in err[0] and "no such file" in err[0] and "Traceback" not in err[0]
     save_sequence(_seq("seq_npz"), tmp_path / "a.npz")
     assert main(["batch", str(tmp_path / "a.npz"), "--out", str(tmp_path / "o2"), "--address", "127.0.0.1:1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

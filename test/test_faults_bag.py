@@ -21,6 +21,10 @@ def run_cli(capsys, *argv) -> tuple[int, str, str]:
     return code, cap.out, cap.err
 
 
+def assert_one_line(err: str) -> None:
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+
+
 def write_messages(writer: BagWriter, msgs, num_frames: int) -> int:
     for msg in msgs:
         if not writer.has_topic(msg.topic):
@@ -79,7 +83,8 @@ def test_info_export_and_recover_read_a_crashed_part(tmp_path, capsys):
         assert sum(1 for _ in reader.iter_messages()) == kept
     assert part.read_bytes() == before  # the .part is left as it was
     code, out, err = run_cli(capsys, "bag", "recover", part)
-    assert code == 2 and "already exists" in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "already exists" in err
+    assert_one_line(err)
 
 
 def test_info_describes_a_partial_recording(tmp_path, capsys):
@@ -90,7 +95,8 @@ def test_info_describes_a_partial_recording(tmp_path, capsys):
     line = next(ln for ln in out.splitlines() if "sequence /repho/kinematic" in ln)
     assert "incomplete: 8 of 20 frames received" in line and "12 object/pose" in line
     code, out, err = run_cli(capsys, "bag", "export", part, "--out", tmp_path / "x.npz")
-    assert code == 2 and "missing" in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "missing" in err
+    assert_one_line(err)
 
 
 def test_bag_mistakes_end_in_one_clear_line(tmp_path, capsys):
@@ -101,19 +107,23 @@ def test_bag_mistakes_end_in_one_clear_line(tmp_path, capsys):
     w.finish()
     code, _, err = run_cli(capsys, "bag", "export", other, "--out", tmp_path / "x.npz")
     assert code == 2 and "holds no sequence" in err and "[]" not in err
+    assert_one_line(err)
     folder = tmp_path / "rosbag2_folder"
     folder.mkdir()
     code, _, err = run_cli(capsys, "bag", "info", folder)
     assert code == 2 and "is a folder" in err and "not found" not in err
+    assert_one_line(err)
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(crashed_recording(tmp_path / "c.mcap.part", 20)[0].read_bytes())
     code, _, err = run_cli(capsys, "bag", "info", cut)
-    assert code == 2 and "bag recover" in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "bag recover" in err
+    assert_one_line(err)
 
 
 def test_recover_refuses_junk_with_one_line(tmp_path, capsys):
     junk = tmp_path / "junk.mcap.part"
     junk.write_bytes(b"no mcap here" * 10)
     code, _, err = run_cli(capsys, "bag", "recover", junk)
-    assert code == 2 and "corrupt or truncated" in err and len(err.strip().splitlines()) == 1
+    assert code == 2 and "corrupt or truncated" in err
+    assert_one_line(err)
     assert not (tmp_path / "junk.mcap").exists()

@@ -110,7 +110,9 @@ def test_resume_with_another_model_is_one_line(bag, uninterrupted, tmp_path, cap
     err = capsys.readouterr().err
     assert code == 2
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and "checkpoint.pt" in lines[0] and "does not fit" in lines[0], err
+    assert len(lines) == 1 and "checkpoint.pt" in lines[0] and "does not fit" in lines[0] and "Traceback" not in err, (
+        err
+    )
 
 
 @pytest.mark.parametrize(

@@ -221,3 +221,26 @@ def test_writes_never_leave_partial_files(tmp_path, cam, monkeypatch):
         write_vistracker(seq, tmp_path, cam)
     assert path.read_bytes() == before
     assert sorted(p.name for p in path.parent.iterdir()) == [path.name]
+
+
+@pytest.mark.parametrize("defect", ["truncated", "missing key", "wrong shape", "non-finite", "reflection", "object"])
+def test_bad_files_end_the_cli_in_one_line_without_a_traceback(pkl, defect, capsys):
+    from repho_ros.cli.main import main
+
+    data = joblib.load(pkl)
+    if defect == "truncated":
+        _truncate(pkl)
+    elif defect == "missing key":
+        edit_pickle(pkl, obj_trans=None)
+    elif defect == "wrong shape":
+        edit_pickle(pkl, trans=np.zeros((20, 2)))
+    elif defect == "non-finite":
+        edit_pickle(pkl, trans=np.where(np.arange(20)[:, None] == 4, np.nan, data["trans"]))
+    elif defect == "reflection":
+        edit_pickle(pkl, obj_angles=-data["obj_angles"].astype(np.float64))
+    else:
+        edit_pickle(pkl, obj_name="spaceship")
+    assert main(["eval", "--gt", str(pkl), "--pred", str(pkl), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "error" in lines[0] and pkl.name in lines[0] and "Traceback" not in err, err

@@ -132,6 +132,7 @@ def test_buffer_node_folds_reports_of_both_senders(tmp_path):
     assert code == 0, log_text(node_proc)
     errors = error_lines(log_text(node_proc))
     assert len(errors) == 1 and "/repho/buffer/reports" in errors[0] and "wrong-label" in errors[0]
+    assert "Traceback" not in log_text(node_proc)
     saved = AdaptiveBuffer(20, BufferConfig())
     with np.load(state_out) as z:
         saved.load_state_dict({k: z[k] for k in z.files})

@@ -255,6 +255,7 @@ def test_recorder_keeps_an_existing_output(tmp_path):
     assert rec.wait(30) == 2
     errors = error_lines(log_text(rec))
     assert len(errors) == 1 and "keep.mcap" in errors[0] and "already exists" in errors[0]
+    assert "Traceback" not in log_text(rec)
     assert out.read_bytes() == b"precious"
 
 
@@ -277,6 +278,7 @@ def test_publisher_bad_sources_exit_2_with_one_line(tmp_path):
         assert proc.wait(30) == 2, log_text(proc)
         errors = error_lines(log_text(proc))
         assert len(errors) == 1 and src.name in errors[0] and problem in errors[0], errors
+        assert "Traceback" not in log_text(proc)
         assert errors[0].startswith("[kinematics_publisher] error: ")
 
 

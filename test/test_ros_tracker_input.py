@@ -46,7 +46,7 @@ def test_sequence_that_stops_arriving_fails_naming_topic(tmp_path, ros_node):
     assert any("/repho/kinematic/object/pose: a publisher offers type std_msgs/msg/Int32" in e for e in errors), errors
     fatal = [e for e in errors if "stopped arriving" in e]
     assert len(fatal) == 1 and "/repho/kinematic/human/joints" in fatal[0] and "15 of 20 frames missing" in fatal[0]
-    assert len(errors) == 2
+    assert len(errors) == 2 and "Traceback" not in log_text(tracker)
 
 
 def test_bad_source_exits_2_with_one_line(tmp_path):
@@ -56,4 +56,5 @@ def test_bad_source_exits_2_with_one_line(tmp_path):
     assert tracker.wait(60) == 2, log_text(tracker)
     errors = error_lines(log_text(tracker))
     assert len(errors) == 1 and errors[0].startswith("[tracker_node] error: ") and "broken.npz" in errors[0]
+    assert "Traceback" not in log_text(tracker)
     np.testing.assert_equal(bad.read_bytes(), b"PK\x03\x04 truncated")
