@@ -78,3 +78,49 @@ def test_runner_stops_the_graph_when_a_node_fails(tmp_path):
     assert "kinematics_publisher exited with code 2; stopping the graph" in proc.stderr
     assert "missing.mcap" in proc.stderr
     assert node_processes(str(tmp_path)) == []
+
+
+@pytest.mark.slow
+def test_sigterm_to_the_runner_records_the_best_result_so_far(tmp_path):
+    import signal
+    import time
+
+    src = save_sequence(standing_box_sequence(16), tmp_path / "noisy.npz")
+    out = tmp_path / "refined.mcap"
+    log = tmp_path / "graph.log"
+    # a budget of 1000 iterations per tracker: only the signal ends this run
+    args = ["--source", str(src), "--output", str(out), "--preset", "test", "--max-samples", "64000"]
+    with open(log, "w") as f:
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "repho_ros.nodes.graph_runner",
+                *args,
+                "--max-seconds",
+                "0",
+                "--live-period-s",
+                "-1",
+            ],
+            cwd=tmp_path,
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            env=dict(os.environ, PYTHONPATH=str(ROOT), REPHO_TEST_MARK=str(tmp_path), PYTHONUNBUFFERED="1"),
+        )
+    try:
+        end = time.monotonic() + 180
+        while "forward it" not in log.read_text():
+            assert proc.poll() is None and time.monotonic() < end, log.read_text()[-3000:]
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(120) == 143, log.read_text()[-3000:]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+    text = log.read_text()
+    assert "stopping the trackers" in text and "the recorder wrote the best result so far" in text
+    assert "Traceback" not in text
+    refined = read_sequences(out, ["/repho/refined"])["/repho/refined"]
+    assert refined.num_frames == 16 and int(refined.meta["stopped_at_iteration"]) >= 1
+    assert node_processes(str(tmp_path)) == []

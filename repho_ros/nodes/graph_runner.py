@@ -12,8 +12,8 @@ block or ``--preset`` / ``--method``) is passed to every node, and it decides th
 policy trains both directions there).
 ``launch/repho_graph.launch.py`` starts the same graph for full ROS installs.
 
-Exit code: 0 on success, the failing node's code (2 = bad input) otherwise, 130 on Ctrl-C / SIGTERM (the
-trackers are stopped first, so that the recorder gets the best refined sequence so far).
+Exit code: 0 on success, the failing node's code (2 = bad input) otherwise, 130 / 143 on SIGINT (Ctrl-C) /
+SIGTERM (the trackers are stopped first, so that the recorder gets the best refined sequence so far).
 """
 
 from __future__ import annotations
@@ -205,11 +205,11 @@ def run_graph(args) -> int:
     params_dir = tempfile.TemporaryDirectory(prefix="repho_graph_")
     params_file = resolve_params(args.params_file or GRAPH_YAML, Path(params_dir.name) / "graph.yaml")
     procs: dict[str, subprocess.Popen] = {}
-    interrupted = False
+    interrupted = 0  # the stop signal's number
 
     def on_signal(signum, _frame):
         nonlocal interrupted
-        interrupted = True
+        interrupted = interrupted or signum
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     t0 = time.monotonic()
@@ -253,7 +253,9 @@ def run_graph(args) -> int:
         for s, h in old.items():
             signal.signal(s, h)
     if interrupted:
-        return 130
+        if out.exists():
+            print(f"[repho_graph] interrupted; the recorder wrote the best result so far to {out}", flush=True)
+        return 128 + interrupted
     wall = time.monotonic() - t0
     if code == 0:
         print(f"[repho_graph] done in {wall:.1f} s: {out}", flush=True)

@@ -248,10 +248,17 @@ class TrackerNode(RephoNode):
             self.get_logger().warning(f"{signal_name} before the sequence arrived: nothing to refine")
             return True
         cfg = self.cfg
+        writes = [
+            w
+            for w, on in (
+                ("the checkpoint", cfg.checkpoint and not cfg.policy),
+                ("the best refined output so far", self.output is not None),
+            )
+            if on
+        ]
         self.get_logger().warning(
-            f"{signal_name} received: stopped after iteration {self.refiner.iteration}; writing "
-            f"{'the checkpoint and ' if cfg.checkpoint and not cfg.policy else ''}the best refined output so far "
-            f"(send it again to stop at once)"
+            f"{signal_name} received: stopped after iteration {self.refiner.iteration}"
+            + (f"; writing {' and '.join(writes)} (send it again to stop at once)" if writes else "")
         )
         self._apply_update()
         if cfg.checkpoint and not cfg.policy:
