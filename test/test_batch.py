@@ -247,8 +247,9 @@ def test_sigterm_stops_a_batch_with_the_best_outputs_so_far_and_a_rerun_resumes(
     for name in ("seq_a", "seq_b"):
         save_sequence(_seq(name), tmp_path / "in" / f"{name}.npz")
     out = tmp_path / "out"
-    # 6 iterations of 64 samples each per sequence, a checkpoint every 2; both sequences at once
-    args = ["batch", str(tmp_path / "in"), "--out", str(out), "--preset", "test", "--samples", "384", "--workers", "2"]
+    # 15 iterations of 64 samples each per sequence (room for the stop to arrive on a loaded machine),
+    # a checkpoint every 2; both sequences at once
+    args = ["batch", str(tmp_path / "in"), "--out", str(out), "--preset", "test", "--samples", "960", "--workers", "2"]
 
     def sigterm_after_first_iterations():
         _wait_for(lambda: all((out / n / "progress.json").is_file() for n in ("seq_a", "seq_b")), 120, "iterations")
@@ -264,7 +265,7 @@ def test_sigterm_stops_a_batch_with_the_best_outputs_so_far_and_a_rerun_resumes(
         entry = manifest[name]
         assert entry["state"] == "interrupted" and entry["attempts"] == 1
         stopped_at, resume_from[name] = entry["stopped"]["iteration"], entry["stopped"]["resume_iteration"]
-        assert 1 <= stopped_at < 6 and resume_from[name] == stopped_at // 2 * 2
+        assert 1 <= stopped_at < 15 and resume_from[name] == stopped_at // 2 * 2
         # the best output so far, and the checkpoint of the last boundary (none before iteration 2)
         assert load_sequence(out / name / "refined.npz").meta["stopped_at_iteration"] == stopped_at
         ckpt = out / name / "run" / "checkpoint.pt"
@@ -289,6 +290,6 @@ def test_sigterm_stops_a_batch_with_the_best_outputs_so_far_and_a_rerun_resumes(
     # resumed = uninterrupted: the same task, in this process, without a stop
     from repho_ros.batch import refine_task
 
-    reference = refine_task(_seq("seq_a"), None, RefineSettings(preset="test", samples=384), 1, str(tmp_path / "ref"))
+    reference = refine_task(_seq("seq_a"), None, RefineSettings(preset="test", samples=960), 1, str(tmp_path / "ref"))
     save_sequence(reference["refined"], tmp_path / "ref.npz")
     assert (tmp_path / "ref.npz").read_bytes() == (out / "seq_a" / "refined.npz").read_bytes()
