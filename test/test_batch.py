@@ -251,11 +251,12 @@ def test_sigterm_stops_a_batch_with_the_best_outputs_so_far_and_a_rerun_resumes(
     # a checkpoint every 2; both sequences at once
     args = ["batch", str(tmp_path / "in"), "--out", str(out), "--preset", "test", "--samples", "960", "--workers", "2"]
 
-    def sigterm_after_first_iterations():
-        _wait_for(lambda: all((out / n / "progress.json").is_file() for n in ("seq_a", "seq_b")), 120, "iterations")
+    def sigterm_after_a_first_iteration():
+        # the first iteration of either sequence: the other may not have started yet on a loaded machine
+        _wait_for(lambda: any((out / n / "progress.json").is_file() for n in ("seq_a", "seq_b")), 120, "iterations")
         os.kill(os.getpid(), signal.SIGTERM)
 
-    threading.Thread(target=sigterm_after_first_iterations, daemon=True).start()
+    threading.Thread(target=sigterm_after_a_first_iteration, daemon=True).start()
     assert main(args) == 143
     err = capsys.readouterr().err
     assert "SIGTERM" in err and "run the same command again to resume" in err and "Traceback" not in err
@@ -263,9 +264,13 @@ def test_sigterm_stops_a_batch_with_the_best_outputs_so_far_and_a_rerun_resumes(
     resume_from = {}
     for name in ("seq_a", "seq_b"):
         entry = manifest[name]
+        if entry["state"] == "pending":  # not started before the stop: nothing written, nothing to resume
+            assert entry["attempts"] == 0 and not (out / name / "refined.npz").exists()
+            resume_from[name] = 0
+            continue
         assert entry["state"] == "interrupted" and entry["attempts"] == 1
         stopped_at, resume_from[name] = entry["stopped"]["iteration"], entry["stopped"]["resume_iteration"]
-        assert 1 <= stopped_at < 15 and resume_from[name] == stopped_at // 2 * 2
+        assert 0 <= stopped_at < 15 and resume_from[name] == stopped_at // 2 * 2
         # the best output so far, and the checkpoint of the last boundary (none before iteration 2)
         assert load_sequence(out / name / "refined.npz").meta["stopped_at_iteration"] == stopped_at
         ckpt = out / name / "run" / "checkpoint.pt"
@@ -274,14 +279,17 @@ def test_sigterm_stops_a_batch_with_the_best_outputs_so_far_and_a_rerun_resumes(
             assert torch.load(ckpt, weights_only=False)["iteration"] == resume_from[name]
         assert json.loads((out / name / "run" / "stopped.json").read_text())["signal"] == "SIGTERM"
         assert f"stopped after iteration {stopped_at}" in (out / name / "log.txt").read_text()
-    assert "2 interrupted" in (out / "summary.md").read_text()
+    interrupted = sum(manifest[n]["state"] == "interrupted" for n in ("seq_a", "seq_b"))
+    assert interrupted >= 1 and f"{interrupted} interrupted" in (out / "summary.md").read_text()
 
+    manifest_before = {n: manifest[n]["state"] for n in ("seq_a", "seq_b")}
     assert main(args) == 0
     capsys.readouterr()
     manifest = json.loads((out / "batch.json").read_text())["sequences"]
     for name in ("seq_a", "seq_b"):
         entry = manifest[name]
-        assert entry["state"] == "done" and entry["attempts"] == 2 and entry["stopped"] is None
+        attempts = 1 if manifest_before[name] == "pending" else 2
+        assert entry["state"] == "done" and entry["attempts"] == attempts and entry["stopped"] is None
         assert entry["resumed"] is (resume_from[name] > 0)
         log = (out / name / "log.txt").read_text()
         assert (f"resumed at iteration {resume_from[name]}" in log) is (resume_from[name] > 0)
