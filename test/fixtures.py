@@ -36,3 +36,14 @@ def standing_box_sequence(num_frames: int = 20, box_size_m: float = 0.3) -> HOIS
         human=HumanMotion(pose, np.zeros(10), trans, "neutral"),
         obj=ObjectMotion("boxmedium", mesh, rot, obj_t, 1.0),
     )
+
+
+def small_refine_configs(ablation: str = "full", **refine):
+    """(RefineConfig, EnvConfig) of the ``test`` preset with one ``ablation`` row and ``refine`` overrides,
+    on the body preset with one physics thread: the refiner tests' tiny budgets."""
+    from repho_ros.train.config import load_refine_config
+
+    cfg, env_cfg = load_refine_config("test", ablation=ablation, overrides={"refine": refine})
+    env_cfg.sim.preset = "body"
+    env_cfg.num_threads = 1
+    return cfg, env_cfg

@@ -9,14 +9,9 @@ import torch
 from repho_ros.errors import InputError
 from repho_ros.train.config import ABLATIONS, load_refine_config
 from repho_ros.train.refiner import Refiner
-from test.fixtures import standing_box_sequence
+from test.fixtures import small_refine_configs, standing_box_sequence
 
-
-def _cfgs(ablation="full", **refine):
-    cfg, env_cfg = load_refine_config("test", ablation=ablation, overrides={"refine": refine})
-    env_cfg.sim.preset = "body"
-    env_cfg.num_threads = 1
-    return cfg, env_cfg
+_cfgs = small_refine_configs
 
 
 @pytest.fixture(scope="module")

@@ -9,17 +9,11 @@ import numpy as np
 import pytest
 
 from repho_ros.buffer.records import RolloutRecord
-from repho_ros.train.config import load_refine_config
 from repho_ros.train.refiner import Refiner
 from repho_ros.train.schedule import collection_schedule
-from test.fixtures import standing_box_sequence
+from test.fixtures import small_refine_configs, standing_box_sequence
 
-
-def _cfgs(ablation="full", **refine):
-    cfg, env_cfg = load_refine_config("test", ablation=ablation, overrides={"refine": refine})
-    env_cfg.sim.preset = "body"
-    env_cfg.num_threads = 1
-    return cfg, env_cfg
+_cfgs = small_refine_configs
 
 
 @pytest.fixture(scope="module")
