@@ -10,7 +10,7 @@ from tensordict import TensorDict
 
 from repho_ros.errors import InputError
 from repho_ros.sim import EnvConfig, Reference, SimConfig, TrackingEnv, build_model_for
-from repho_ros.sim.observations import goal_size, physical_size
+from repho_ros.sim.observations import difference_columns, goal_size, physical_size
 from test.fixtures import standing_box_sequence
 
 N = 4
@@ -44,6 +44,31 @@ def test_vecenv_contract(setup):
     assert all(k.startswith("/") and isinstance(v, float) for k, v in extras["log"].items())
     assert torch.all((rew >= 0) & (rew <= 1)) and torch.isfinite(obs["policy"]).all()
     assert env.episode_length_buf.tolist() == [0 if d else 1 for d in dones.tolist()]
+
+
+def test_difference_columns_by_hand():
+    # J = 1, one goal: 36 physical columns, then a 41-column goal whose first 23 are differences
+    assert difference_columns(1, 1).tolist() == list(range(59))
+    # two goals and 2 critic extras: goal 2 starts at 36 + 41 = 77, the extras at 36 + 82 = 118
+    cols = difference_columns(1, 2, 2).tolist()
+    assert cols == list(range(59)) + list(range(77, 100)) + [118, 119]
+
+
+def test_observation_without_raw_goal_features_keeps_the_differences(setup):
+    _, hoi, ref = setup
+    full = TrackingEnv(hoi, ref, EnvConfig(), num_envs=N, seed=0)
+    compact = TrackingEnv(hoi, ref, EnvConfig(raw_goal_features=False), num_envs=N, seed=0)
+    # body preset, J = 32: 594 physical + 2 x 395 difference columns, of 594 + 2 x 692
+    assert compact.get_observations()["policy"].shape == (N, 1384)
+    assert compact.get_observations()["critic"].shape == (N, 1390)
+    actions = _actions(3, N, full.num_actions, 3)
+    for a in actions:
+        obs_full, rew_full, _, _ = full.step(a)
+        obs_compact, rew_compact, _, _ = compact.step(a)
+    cols = torch.from_numpy(difference_columns(32, 2))
+    assert torch.equal(obs_compact["policy"], obs_full["policy"][:, cols])
+    assert torch.equal(obs_compact["critic"][:, -6:], obs_full["critic"][:, -6:])
+    assert torch.equal(rew_compact, rew_full)
 
 
 def test_rsl_rl_ppo_collects_and_updates(setup):

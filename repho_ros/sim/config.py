@@ -214,6 +214,12 @@ class EnvConfig:
 
     sim: SimConfig = doc_field(SimConfig, "the MuJoCo model")
     goal_offsets: list = doc_field([1, 16], "reference frames t+k observed as goals [control steps]")
+    raw_goal_features: bool = doc_field(
+        True,
+        "observe each goal's raw reference pose and object pose (9 J + 9 per goal) besides its differences; "
+        "they are redundant with the differences plus the physical state, so False shrinks the networks' "
+        "first layers (observations.py)",
+    )
     residual_actions: bool = doc_field(
         True, "PD target = reference pose (x) exp(action_scale * a); False: exp(action_scale * a)"
     )

@@ -33,7 +33,7 @@ from repho_ros.errors import InputError
 from repho_ros.sim import termination
 from repho_ros.sim.backend import make_backend
 from repho_ros.sim.config import EnvConfig
-from repho_ros.sim.observations import NUM_CRITIC_EXTRA, critic_extras
+from repho_ros.sim.observations import NUM_CRITIC_EXTRA, critic_extras, difference_columns
 from repho_ros.sim.recorder import EpisodeRecorder
 from repho_ros.sim.reference import Reference
 from repho_ros.sim.sensing import Sensed
@@ -81,6 +81,11 @@ class TrackingEnv(VecEnv):
         self.rng = np.random.default_rng(seed)
         self.worlds = Worlds(hoi_model, self.num_envs, self.cfg.num_threads, self.cfg.max_abs_qvel)
         self._goal_offsets = np.array(self.cfg.goal_offsets, np.int64)
+        #: Kept policy / critic columns without the raw goal features (None: all are kept).
+        self._columns = None
+        if not self.cfg.raw_goal_features:
+            j, g = len(hoi_model.obs_joints), len(self._goal_offsets)
+            self._columns = (difference_columns(j, g), difference_columns(j, g, NUM_CRITIC_EXTRA))
         self._sampler = None
         self._eval_env: TrackingEnv | None = None
         self.last_eval_failure: list[str] = []
@@ -264,6 +269,8 @@ class TrackingEnv(VecEnv):
         extra = critic_extras(self.sensed, self.episode_length_buf.numpy(), self.max_episode_length, self.row, self.T)
         goal_rows = np.minimum(self.row[None, :] + self._goal_offsets[:, None], self.T - 1)  # (G, N)
         policy, crit = self.backend.observations(self.tables, self.sensed, goal_rows, extra)
+        if self._columns is not None:
+            policy, crit = policy[:, self._columns[0]], crit[:, self._columns[1]]
         return TensorDict(
             {"policy": torch.from_numpy(policy), "critic": torch.from_numpy(crit)}, batch_size=[self.num_envs]
         )

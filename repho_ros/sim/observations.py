@@ -14,6 +14,10 @@ goal per offset k (21 J + 20):
     difference (2); raw reference joint rotations (6 J), positions (3 J), object rotation (6) and
     position (3).
 
+With ``EnvConfig.raw_goal_features=False`` the raw reference part of every goal is left out
+(:func:`difference_columns`): it equals the physical state plus the differences, so it adds input
+width, not information.
+
 :func:`observation` is the plain-numpy version; :func:`observation_kernel` (compiled) computes the
 same numbers world by world, reading the goals straight from the reference tables (``tables.py``)
 and writing clipped float32; :func:`compiled_observations` is its one caller. The critic also sees
@@ -144,6 +148,24 @@ def physical_size(num_joints: int) -> int:
 
 def goal_size(num_joints: int) -> int:
     return 21 * num_joints + 20
+
+
+def goal_difference_size(num_joints: int) -> int:
+    """The leading part of a goal block that holds differences (12 J + 11); the raw reference follows."""
+    return 12 * num_joints + 11
+
+
+def difference_columns(num_joints: int, num_goals: int, num_extra: int = 0) -> np.ndarray:
+    """Column indices (D',) int64 of an observation (with ``num_extra`` trailing critic features) that
+    leave out every goal's raw reference block (``EnvConfig.raw_goal_features=False``).
+
+    E.g. J = 1, one goal: physical 36 columns, goal 41 of which 23 are differences, so the kept
+    columns are 0..58 (59 of 77), then the extras.
+    """
+    phys, goal, diff = physical_size(num_joints), goal_size(num_joints), goal_difference_size(num_joints)
+    blocks = [np.arange(phys)] + [phys + g * goal + np.arange(diff) for g in range(num_goals)]
+    end = phys + num_goals * goal
+    return np.concatenate(blocks + [end + np.arange(num_extra)]).astype(np.int64)
 
 
 def _put(out: np.ndarray, o: int, x: np.ndarray) -> int:
