@@ -3,7 +3,10 @@
 # Unset fields take the dataclass defaults (documented there).
 # cpu: what 20 minutes on 2 cores does best on the bundled lift_box clip (README, "Refinement on
 # lift_box"): the forward policy alone, uniform starts, no kinematic updates, with all samples going to
-# the policy the output uses; the paper's full method is `--ablation full` (and the ROS graph).
+# the policy the output uses; the paper's full method is `--ablation full` (graph: `method: full`).
+# Goals are observed as differences only (raw_goal_features: false, 1384 instead of 1978 inputs) and
+# PPO runs 3 epochs: per sample as good as the raw features with 5 epochs on two lift_box clips, at
+# about 1.4x the samples per second (docs/RESULTS.md, "Sample efficiency of the faster loop").
 # Evaluations are cheap (~0.12 s against ~1.8 s per iteration), so the best-policy snapshot
 # (final_policy: best) is picked from one every 2 iterations, of the live actor and of a moving
 # average of its weights (average_decay).
@@ -16,10 +19,13 @@ cpu:
     eval_interval_iterations: 2
     average_decay: 0.9
     checkpoint_interval_iterations: 50
+    ppo:
+      num_learning_epochs: 3
     buffer:
       adaptive_sampling: false
       kinematic_updates: "off"
   env:
+    raw_goal_features: false
     sim:
       preset: body
 test:

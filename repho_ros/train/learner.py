@@ -61,18 +61,20 @@ def build_ppo(env, ppo: PPOConfig, num_steps_per_env: int):
     return alg
 
 
-def collect_and_update(alg, env, obs, num_steps: int, update_threads: int = 2) -> tuple[object, dict]:
+def collect_and_update(
+    alg, env, obs, num_steps: int, update_threads: int = 2, collect_threads: int = 1
+) -> tuple[object, dict]:
     """One PPO iteration on ``env`` starting from observations ``obs``.
 
-    Collection runs torch on one thread (the physics threads need the cores); the update uses
-    ``update_threads``.
+    Collection runs torch on ``collect_threads`` (the policy forward runs between physics steps, not
+    during them); the update uses ``update_threads``.
 
     Returns the last observations and stats: ``mean_reward`` (per step), ``collect_s``, ``learn_s``,
     ``losses`` (rsl_rl's dict), ``action_std``.
     """
     t0 = time.perf_counter()
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)
+    torch.set_num_threads(max(1, collect_threads))
     alg.train_mode()
     rewards = []
     with torch.inference_mode():

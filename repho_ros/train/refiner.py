@@ -185,7 +185,12 @@ class Refiner:
         direction's figures to ``stats``; returns the finished episodes' lengths."""
         env = self.envs[d]
         self.obs[d], st = collect_and_update(
-            self.policies.for_direction(d), env, self.obs[d], self.cfg.num_steps_per_env, self.cfg.update_threads
+            self.policies.for_direction(d),
+            env,
+            self.obs[d],
+            self.cfg.num_steps_per_env,
+            self.cfg.update_threads,
+            self.cfg.torch_threads,
         )
         records = env.pop_finished_rollouts()
         if self.fidelity is not None:
