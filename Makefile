@@ -2,6 +2,7 @@
 #   make demo   set everything up, then run the main job on the bundled default
 #   make test   set everything up, then run the test suite
 # make lint: ruff check and ruff format --check (make test runs it first).
+# --no-compile: modules are byte-compiled when first imported, not all of torch at install time.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell cat requirements.txt constraints.txt setup.py | cksum | cut -d' ' -f1)
@@ -12,7 +13,7 @@ PYTEST_WORKERS ?= 2
 $(STAMP): requirements.txt constraints.txt setup.py
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --disable-pip-version-check --upgrade pip==26.3
-	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt -c constraints.txt
+	$(PY) -m pip install -q --disable-pip-version-check --no-compile -r requirements.txt -c constraints.txt
 	$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
 	rm -f $(VENV)/.installed-*
 	touch $@
