@@ -17,7 +17,7 @@
 /tracker_forward:
   ros__parameters:
     direction: "forward"
-    max_seconds: 570.0         # training budget (live results included): make demo stays within 12 min on 2 cores
+    max_seconds: 540.0         # training budget (live results included): make demo stays within 12 min on 2 cores
     publish_refined: true
     live_period_s: 120.0       # a new refined revision at most every 2 min while the result improves
     exit_when_done: false      # keeps serving ~/republish until the graph is stopped
@@ -25,7 +25,7 @@
 /tracker_backward:
   ros__parameters:
     direction: "backward"
-    max_seconds: 570.0
+    max_seconds: 540.0
     publish_refined: false     # the refined output comes from the forward policy
     seed: 0
 /recorder_node:

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 #: Training budget of the demo [min]: with start-up, final rollout, metrics and video it stays within 12 min.
-DEMO_MINUTES = 9.5
+DEMO_MINUTES = 9.0
 
 
 def add_parser(sub) -> None:
