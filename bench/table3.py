@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/table3.py [--samples 300000] [--rows naive,...,full] [--clips lift_box:0,...]
                                      [--seeds 0] [--preset cpu] [--parallel 2] [--out out/table3]
+                                     [--set refine.direction_split=failing ...]
 
 Clips: one per synthetic kind (noise seed 0, default noise) unless ``--clips KIND:SEED,...``. Rows:
 ``repho_ros.train.config.ABLATIONS``. Every cell (row x clip x training seed) gets ``--samples``
@@ -91,6 +92,10 @@ def run_cell(args) -> int:
         },
         "env": {"num_threads": 1},
     }
+    from train_throughput import parse_overrides
+
+    for section, values in parse_overrides(args.set).items():  # --set: preset overrides of every row
+        over.setdefault(section, {}).update(values)
     cfg, env_cfg = load_refine_config(args.preset, ablation=args.cell_row, overrides=over)
     refiner = Refiner(noisy, cfg, env_cfg, seed=args.cell_seed)
     ckpt = os.path.join(d, "checkpoint.pt")
@@ -176,6 +181,8 @@ def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
                 "--update-threads",
                 "1" if args.parallel > 1 else "2",
             ]
+            for item in args.set:
+                cmd += ["--set", item]
             log = open(os.path.join(d, "log.txt"), "a")
             running.append(
                 (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), c, time.perf_counter())
@@ -330,6 +337,13 @@ def main() -> int:
     ap.add_argument("--parallel", type=int, default=2, help="cells run side by side (one physics thread each)")
     ap.add_argument("--target", type=float, default=0.8, help="eval SR-F whose first reaching is counted")
     ap.add_argument("--out", default="out/table3", help="folder of the cells and the results")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="preset override for every row, e.g. refine.direction_split=failing (VALUE is YAML)",
+    )
     for name in ("--cell-row", "--cell-clip", "--cell-dir", "--input-row"):  # one cell (internal)
         ap.add_argument(name, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--cell-seed", type=int, default=0, help=argparse.SUPPRESS)
