@@ -184,13 +184,9 @@ class Refiner:
         """One collection and PPO update in direction ``d``; the finished episodes go to the buffer. Adds the
         direction's figures to ``stats``; returns the finished episodes' lengths."""
         env = self.envs[d]
+        alg, cfg, obs = self.policies.for_direction(d), self.cfg, self.obs[d]
         self.obs[d], st = collect_and_update(
-            self.policies.for_direction(d),
-            env,
-            self.obs[d],
-            self.cfg.num_steps_per_env,
-            self.cfg.update_threads,
-            self.cfg.torch_threads,
+            alg, env, obs, cfg.num_steps_per_env, cfg.update_threads, cfg.torch_threads
         )
         records = env.pop_finished_rollouts()
         if self.fidelity is not None:
