@@ -6,8 +6,8 @@
 # the policy the output uses; the paper's full method is `--ablation full` (graph: `method: full`).
 # Goals are observed as differences only (raw_goal_features: false, 1384 instead of 1978 inputs) and
 # PPO runs 3 epochs: about 1.4x the samples per second. Per sample it was as good as the raw features
-# with 5 epochs on two lift_box clips, and worse on sit_stool (SR-F 0.74 vs 1.00 at 300k samples, one
-# seed): docs/RESULTS.md, "Sample efficiency of the faster loop" and "Table 3 on sit_stool and turn_ball".
+# with 5 epochs on two lift_box clips, and on sit_stool with training seed 1 (seed 0: 0.74 vs 1.00 at
+# 300k samples): docs/RESULTS.md, "Sample efficiency of the faster loop", "Table 3 on sit_stool and turn_ball".
 # Evaluations are cheap (~0.12 s against ~1.8 s per iteration), so the best-policy snapshot
 # (final_policy: best) is picked from one every 2 iterations, of the live actor and of a moving
 # average of its weights (average_decay).
