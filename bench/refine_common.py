@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import yaml
 
 from repho_ros.metrics import evaluate
 from repho_ros.metrics.report import TABLE1_KEYS, markdown_table
@@ -14,6 +15,20 @@ from repho_ros.train.progress import format_progress
 from repho_ros.train.refiner import Refiner
 
 IMPROVE_KEYS = ("ContRate-h", "ContDist-h", "Pen", "ObjFloat", "ObjJerk")
+
+
+def parse_overrides(items: list[str], into: dict | None = None) -> dict:
+    """``["refine.ppo.init_std=0.1", ...]`` -> nested dict ``{"refine": {"ppo": {"init_std": 0.1}}}``
+    (VALUE is YAML), written into ``into`` (default a new dict) at any depth and returned."""
+    out: dict = {} if into is None else into
+    for item in items:
+        key, _, value = item.partition("=")
+        node = out
+        *parents, leaf = key.strip().split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = yaml.safe_load(value)
+    return out
 
 
 def bundled_clip(kind: str = "lift_box", seed: int = 0):

@@ -40,8 +40,7 @@ def parse_variant(text: str) -> tuple[str, list[str]]:
 def run_variant(job: dict) -> dict:
     """Train one variant to the sample budget; returns its curve rows and result (runs in a subprocess)."""
     import torch
-    from refine_common import bundled_clip, eval_values
-    from train_throughput import parse_overrides
+    from refine_common import bundled_clip, eval_values, parse_overrides
 
     from repho_ros.metrics import evaluate
     from repho_ros.train.config import load_refine_config

@@ -33,7 +33,7 @@ import warnings
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from refine_common import bundled_clip, eval_values, samples_to_reach  # noqa: E402
+from refine_common import bundled_clip, eval_values, parse_overrides, samples_to_reach  # noqa: E402
 
 from repho_ros.train.config import ABLATIONS  # noqa: E402
 
@@ -92,10 +92,7 @@ def run_cell(args) -> int:
         },
         "env": {"num_threads": 1},
     }
-    from train_throughput import parse_overrides
-
-    for section, values in parse_overrides(args.set).items():  # --set: preset overrides of every row
-        over.setdefault(section, {}).update(values)
+    parse_overrides(args.set, over)  # --set: preset overrides of every row
     cfg, env_cfg = load_refine_config(args.preset, ablation=args.cell_row, overrides=over)
     refiner = Refiner(noisy, cfg, env_cfg, seed=args.cell_seed)
     ckpt = os.path.join(d, "checkpoint.pt")

@@ -29,24 +29,11 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-import yaml  # noqa: E402
+from refine_common import parse_overrides  # noqa: E402
 
 from repho_ros.synth import apply_noise, generate  # noqa: E402
 from repho_ros.train.config import load_refine_config  # noqa: E402
 from repho_ros.train.refiner import Refiner  # noqa: E402
-
-
-def parse_overrides(items: list[str]) -> dict:
-    """``["refine.ppo.init_std=0.1", ...]`` -> nested dict ``{"refine": {"ppo": {"init_std": 0.1}}}``."""
-    out: dict = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        node = out
-        *parents, leaf = key.strip().split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[leaf] = yaml.safe_load(value)
-    return out
 
 
 class Timers:

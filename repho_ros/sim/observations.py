@@ -146,13 +146,14 @@ def physical_size(num_joints: int) -> int:
     return 18 * num_joints + 18
 
 
-def goal_size(num_joints: int) -> int:
-    return 21 * num_joints + 20
-
-
 def goal_difference_size(num_joints: int) -> int:
     """The leading part of a goal block that holds differences (12 J + 11); the raw reference follows."""
     return 12 * num_joints + 11
+
+
+def goal_size(num_joints: int) -> int:
+    """A goal block (21 J + 20): the differences, then the raw reference (9 J + 9)."""
+    return goal_difference_size(num_joints) + 9 * num_joints + 9
 
 
 def difference_columns(num_joints: int, num_goals: int, num_extra: int = 0) -> np.ndarray:
