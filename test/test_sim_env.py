@@ -10,7 +10,7 @@ from tensordict import TensorDict
 
 from repho_ros.errors import InputError
 from repho_ros.sim import EnvConfig, Reference, SimConfig, TrackingEnv, build_model_for
-from repho_ros.sim.observations import difference_columns, goal_size, physical_size
+from repho_ros.sim.observations import difference_columns, goal_size, observed_columns, physical_size
 from test.fixtures import standing_box_sequence
 
 N = 4
@@ -69,6 +69,43 @@ def test_observation_without_raw_goal_features_keeps_the_differences(setup):
     assert torch.equal(obs_compact["policy"], obs_full["policy"][:, cols])
     assert torch.equal(obs_compact["critic"][:, -6:], obs_full["critic"][:, -6:])
     assert torch.equal(rew_compact, rew_full)
+
+
+def test_observed_columns_by_hand():
+    # J = 2, one goal, joint 1's kinematics left out. State: height 0, positions 1-6, rotations 7-18,
+    # velocities 19-24 and 25-30, object 31-45, d_t 46-51, contacts 52-53; goal from 54: rotation
+    # differences 54-65, position differences 66-71, object 72-80, d_t 81-86, contacts 87-88, raw
+    # rotations 89-100, raw positions 101-106, raw object 107-115; 2 extras 116-117.
+    r = lambda a, b: list(range(a, b + 1))  # noqa: E731
+    state = [0] + r(1, 3) + r(7, 12) + r(19, 21) + r(25, 27) + r(31, 53)
+    goal = r(54, 59) + r(66, 68) + r(72, 88)
+    raw = r(89, 94) + r(101, 103) + r(107, 115)
+    assert observed_columns(2, 1, 2, kinematic_joints=[0]).tolist() == state + goal + raw + [116, 117]
+    assert observed_columns(2, 1, 0, False, [0]).tolist() == state + goal
+    # d_t of joint 1 too: its state columns 49-51 and goal columns 84-86 go
+    no_d1 = [c for c in state + goal if c not in r(49, 51) + r(84, 86)]
+    assert observed_columns(2, 1, 0, False, [0], [0]).tolist() == no_d1
+    assert observed_columns(2, 1, 1).tolist() == r(0, 116)
+
+
+@pytest.mark.parametrize("mode, width", [("distances", 1054), ("none", 964)])
+def test_observation_without_the_welded_fingertips(setup, mode, width):
+    _, hoi, ref = setup
+    full = TrackingEnv(hoi, ref, EnvConfig(), num_envs=N, seed=0)
+    cfg = EnvConfig(raw_goal_features=False, rigid_fingertip_features=mode)
+    small = TrackingEnv(hoi, ref, cfg, num_envs=N, seed=0)
+    # 22 body joints + 10 fingertips; each fingertip's kinematics: 15 state + 2 x 9 goal columns (330
+    # of 1384), its d_t: 3 + 2 x 3 (another 90)
+    assert small.get_observations()["policy"].shape == (N, width)
+    assert small.get_observations()["critic"].shape == (N, width + 6)
+    for a in _actions(3, N, full.num_actions, 2):
+        obs_full, _, _, _ = full.step(a)
+        obs_small, _, _, _ = small.step(a)
+    keep_d = None if mode == "distances" else np.arange(22)
+    cols = torch.from_numpy(observed_columns(32, 2, 0, False, np.arange(22), keep_d))
+    assert torch.equal(obs_small["policy"], obs_full["policy"][:, cols])
+    with pytest.raises(ValueError, match="rigid_fingertip_features"):
+        TrackingEnv(hoi, ref, EnvConfig(rigid_fingertip_features="some"), num_envs=N, seed=0)
 
 
 def test_rsl_rl_ppo_collects_and_updates(setup):

@@ -220,6 +220,12 @@ class EnvConfig:
         "they are redundant with the differences plus the physical state, so False shrinks the networks' "
         "first layers (observations.py)",
     )
+    rigid_fingertip_features: str = doc_field(
+        "all",
+        "what the observation keeps of the fingertips that the body preset welds to the hands: all | distances "
+        "(their d_t only; positions, rotations and velocities follow from the wrist's) | none (the full preset "
+        "actuates the fingers and always observes them)",
+    )
     residual_actions: bool = doc_field(
         True, "PD target = reference pose (x) exp(action_scale * a); False: exp(action_scale * a)"
     )

@@ -33,7 +33,8 @@ from repho_ros.errors import InputError
 from repho_ros.sim import termination
 from repho_ros.sim.backend import make_backend
 from repho_ros.sim.config import EnvConfig
-from repho_ros.sim.observations import NUM_CRITIC_EXTRA, critic_extras, difference_columns
+from repho_ros.sim.model import FINGERTIPS
+from repho_ros.sim.observations import NUM_CRITIC_EXTRA, critic_extras, observed_columns
 from repho_ros.sim.recorder import EpisodeRecorder
 from repho_ros.sim.reference import Reference
 from repho_ros.sim.sensing import Sensed
@@ -81,11 +82,8 @@ class TrackingEnv(VecEnv):
         self.rng = np.random.default_rng(seed)
         self.worlds = Worlds(hoi_model, self.num_envs, self.cfg.num_threads, self.cfg.max_abs_qvel)
         self._goal_offsets = np.array(self.cfg.goal_offsets, np.int64)
-        #: Kept policy / critic columns without the raw goal features (None: all are kept).
-        self._columns = None
-        if not self.cfg.raw_goal_features:
-            j, g = len(hoi_model.obs_joints), len(self._goal_offsets)
-            self._columns = (difference_columns(j, g), difference_columns(j, g, NUM_CRITIC_EXTRA))
+        #: Kept policy / critic columns (None: all are kept; ``observation_columns``).
+        self._columns = observation_columns(hoi_model, self.cfg)
         self._sampler = None
         self._eval_env: TrackingEnv | None = None
         self.last_eval_failure: list[str] = []
@@ -322,3 +320,22 @@ class TrackingEnv(VecEnv):
             else []
         )
         return rec.qpos, rec.frames, rec.terminated
+
+
+def observation_columns(hoi_model, cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    """The policy and critic columns the environment keeps of the full observation (None: all of them):
+    without the raw goal features (``cfg.raw_goal_features``) and, in the ``body`` preset, without the
+    welded fingertips' kinematics or all their features (``cfg.rigid_fingertip_features``)."""
+    mode = cfg.rigid_fingertip_features
+    if mode not in ("all", "distances", "none"):
+        raise ValueError(f"rigid_fingertip_features must be all, distances or none, not {mode!r}")
+    joints = np.asarray(hoi_model.obs_joints)
+    rigid = np.isin(joints, FINGERTIPS) if hoi_model.cfg.preset == "body" else np.zeros(joints.size, bool)
+    if cfg.raw_goal_features and (mode == "all" or not rigid.any()):
+        return None
+    kinematic = np.flatnonzero(~rigid) if mode != "all" else None
+    distance = np.flatnonzero(~rigid) if mode == "none" else None
+    j, g = joints.size, len(cfg.goal_offsets)
+    return tuple(
+        observed_columns(j, g, extra, cfg.raw_goal_features, kinematic, distance) for extra in (0, NUM_CRITIC_EXTRA)
+    )
