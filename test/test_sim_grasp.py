@@ -7,7 +7,14 @@ import numpy as np
 import pytest
 
 from repho_ros.sim import Reference, SimConfig, build_model_for
-from repho_ros.sim.grasp import closest_hand_point, dilate_backward, grip_offsets, smooth_rows, snap_hands_to_object
+from repho_ros.sim.grasp import (
+    close_gaps,
+    closest_hand_point,
+    dilate_backward,
+    grip_offsets,
+    smooth_rows,
+    snap_hands_to_object,
+)
 from repho_ros.sim.retarget import seq_to_qpos
 from repho_ros.sim.scenes import holding_box_sequence
 
@@ -16,6 +23,13 @@ def test_dilate_backward_extends_each_spell_earlier():
     mask = np.array([[0, 0, 0, 1, 1, 0, 0, 1]], bool).T
     np.testing.assert_array_equal(dilate_backward(mask, 2)[:, 0], [0, 1, 1, 1, 1, 1, 1, 1])
     np.testing.assert_array_equal(dilate_backward(mask, 0), mask)
+
+
+def test_close_gaps_fills_short_breaks_between_spells():
+    mask = np.array([1, 0, 0, 1, 0, 0, 0, 1, 0], bool)
+    np.testing.assert_array_equal(close_gaps(mask, 2), [1, 1, 1, 1, 0, 0, 0, 1, 0])
+    np.testing.assert_array_equal(close_gaps(mask, 3), [1, 1, 1, 1, 1, 1, 1, 1, 0])
+    np.testing.assert_array_equal(close_gaps(mask, 0), mask)
 
 
 def test_smooth_rows_is_a_centred_moving_average():
@@ -82,3 +96,23 @@ def test_reference_carries_the_grip_and_switches_turn_it_off(open_hands):
     assert on.hand_dist.max() < off.hand_dist.min()  # snapped hands are closer to the box
     rev = on.reversed()
     np.testing.assert_array_equal(rev.grip, on.grip[::-1])  # a position offset: reversed, not negated
+
+
+@pytest.mark.parametrize("centre, lateral_m", [(False, 0.066), (True, 0.0)])
+def test_centred_snap_slides_the_palms_to_opposite_faces(centre, lateral_m):
+    # the box moved 6 cm sideways (across the grip axis, +x here): the nearest-point snap keeps the
+    # palms 6-7 cm off the box's centre line, the centred one puts them on it
+    seq = holding_box_sequence(8, squeeze_m=-0.02, lift_deg=10.0)
+    cfg = SimConfig(preset="body", grasp_lead_s=0.0, grasp_smooth_frames=1, grasp_centre_two_hands=centre)
+    hoi = build_model_for(seq, cfg)
+    qpos = seq_to_qpos(seq, hoi)
+    qpos[:, hoi.obj_qpos.start + 1] -= 0.06  # -y: across the grip axis (x), cross(x, z) = -y
+    holding = np.zeros((8, 2), bool)
+    holding[3:] = True
+    snapped = snap_hands_to_object(hoi, qpos, holding, seq.fps)
+    data = mujoco.MjData(hoi.model)
+    data.qpos[:] = snapped[3]
+    mujoco.mj_kinematics(hoi.model, data)
+    palms = np.array([data.geom_xpos[hoi.hand_geom_ids[s][0]] for s in (0, 1)]) - data.xpos[hoi.obj_body_id]
+    np.testing.assert_allclose(palms[:, 1], lateral_m, atol=0.006)
+    np.testing.assert_allclose(_gap_m(hoi, snapped[3]), -cfg.grasp_touch_depth_m, atol=0.003)

@@ -145,6 +145,12 @@ class SimConfig:
         "PD targets of the arms of a two-handed hold move each wrist this far toward "
         "the other one (the grip) [m] (0 = off)",
     )
+    grasp_centre_two_hands: bool = doc_field(
+        False,
+        "in a two-handed hold the snap also slides each palm along the object's surface to where the line "
+        "between the wrists, moved through the object's centre at the wrists' height, leaves the object, so "
+        "the palms squeeze opposite faces instead of an edge or the top (sim/grasp.py)",
+    )
     grasp_lead_s: float = doc_field(0.2, "a hand also holds this long before a holding spell starts [s]")
     grasp_smooth_frames: int = doc_field(5, "moving-average width of the grasp arm offsets over time [frames]")
     grasp_max_reach_m: float = doc_field(0.2, "a holding hand farther than this from the object is not moved [m]")

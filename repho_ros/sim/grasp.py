@@ -43,6 +43,19 @@ def dilate_backward(mask: np.ndarray, frames: int) -> np.ndarray:
     return out
 
 
+def close_gaps(mask: np.ndarray, frames: int) -> np.ndarray:
+    """(T,) bool ``mask`` with every run of False of at most ``frames`` rows between two True rows set True.
+
+    E.g. ``[1, 0, 0, 1, 0, 0, 0]`` with frames 2 gives ``[1, 1, 1, 1, 0, 0, 0]``.
+    """
+    out = np.array(mask, bool)
+    on = np.flatnonzero(out)
+    for a, b in zip(on[:-1], on[1:]):
+        if 1 < b - a <= frames + 1:
+            out[a:b] = True
+    return out
+
+
 def smooth_rows(values: np.ndarray, width: int) -> np.ndarray:
     """Centred moving average (T, D) over ``width`` rows (edges padded by repetition); width <= 1: a copy."""
     values = np.asarray(values, np.float64)
@@ -81,6 +94,59 @@ def closest_hand_point(model: mujoco.MjModel, data: mujoco.MjData, hand_geoms, o
     return dist, towards / max(size, 1e-12), ft[:3].copy(), g
 
 
+def ray_to_object(model: mujoco.MjModel, data: mujoco.MjData, obj_geoms, start: np.ndarray, direction: np.ndarray):
+    """First hit of the ray ``start + s * direction`` (unit direction, s >= 0) on the object's mesh geoms of
+    the posed ``data``: ``(point (3,), unit surface normal (3,) facing the ray's start)``, or None."""
+    best, normal = None, np.zeros(3)
+    for g in obj_geoms:
+        if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH:
+            continue
+        s = mujoco.mj_rayMesh(model, data, int(g), start, direction, normal)
+        if s >= 0 and (best is None or s < best[0]):
+            n = normal / max(np.linalg.norm(normal), 1e-12)
+            best = (s, -n if n @ direction > 0 else n)
+    if best is None:
+        return None
+    return start + best[0] * direction, best[1].copy()
+
+
+def centred_grip_points(hoi, data: mujoco.MjData, obj_geoms, min_facing: float = 0.7) -> list | None:
+    """Where a two-handed grip of the posed ``data`` meets the object: per hand (left, right) the surface
+    point (3,) and outward normal (3,) hit by the line through the wrists, moved parallel through the
+    object's centre at the wrists' mean height (kept in the middle 60 % of the object's height). A hit
+    whose normal is less than ``min_facing`` (cosine) along that line (the top of a tilted box) is
+    taken again with the line through the centre itself. None when the object is not a mesh or a ray
+    misses."""
+    m = hoi.model
+    wl, wr = (data.xpos[int(hoi.body_ids[h[0]])] for h in HANDS)
+    axis = wl - wr
+    length = np.linalg.norm(axis)
+    if length < 1e-6:
+        return None
+    axis = axis / length
+    body = hoi.obj_body_id
+    centre = data.xpos[body].copy()
+    points_z = (data.xmat[body].reshape(3, 3) @ hoi.obj.points_m.T)[2] + centre[2]
+    lo, hi = float(points_z.min()), float(points_z.max())
+    at_wrists = centre.copy()
+    at_wrists[2] = np.clip(0.5 * (wl[2] + wr[2]), lo + 0.2 * (hi - lo), hi - 0.2 * (hi - lo))
+    far = 2.0 * model_extent(m, obj_geoms) + length
+    hits = []
+    for sign in (1.0, -1.0):
+        hit = ray_to_object(m, data, obj_geoms, at_wrists + sign * far * axis, -sign * axis)
+        if hit is None or abs(hit[1] @ axis) < min_facing:
+            hit = ray_to_object(m, data, obj_geoms, centre + sign * far * axis, -sign * axis)
+        if hit is None:
+            return None
+        hits.append(hit)
+    return hits
+
+
+def model_extent(model: mujoco.MjModel, geoms) -> float:
+    """The largest bounding-sphere radius of ``geoms`` [m]."""
+    return float(np.max(model.geom_rbound[np.asarray(geoms, np.int64)]))
+
+
 def arm_offsets(
     hoi,
     data: mujoco.MjData,
@@ -90,11 +156,14 @@ def arm_offsets(
     reach_m: float,
     iterations: int = 4,
     damping_m: float = 0.05,
+    centre: bool = False,
 ) -> np.ndarray:
     """Hinge offsets (nv,) of one state that bring each holding hand to touch the object ``depth_m`` deep.
 
     The hand's closest (or deepest) geom point is moved along the hand-to-object direction by the arm
-    hinges (damped least squares) until its signed distance is ``-depth_m``.
+    hinges (damped least squares) until its signed distance is ``-depth_m``. With ``centre`` and both
+    hands holding, each palm (the hand's first geom) also slides along the surface, in the plane of the
+    surface normal, to the grip point of :func:`centred_grip_points` (taken in the unmoved pose).
 
     Args:
         data: scratch MjData of ``hoi.model`` (overwritten). qpos: (nq,) state.
@@ -104,9 +173,14 @@ def arm_offsets(
     jacp = np.zeros((3, m.nv))
     q = np.array(qpos, np.float64)
     obj_geoms = np.flatnonzero(m.geom_bodyid == hoi.obj_body_id)
+    grip = None
+    if centre and np.all(holding):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(m, data)
+        grip = centred_grip_points(hoi, data, obj_geoms)
     for side in np.flatnonzero(holding):
         dofs, adrs = _chain_hinges(hoi, ARM_CHAINS[side])
-        for _ in range(iterations):
+        for _ in range(iterations if grip is None else 2 * iterations):
             data.qpos[:] = q
             mujoco.mj_kinematics(m, data)
             mujoco.mj_comPos(m, data)
@@ -115,6 +189,10 @@ def arm_offsets(
                 break
             dist, towards, point, g = found
             move = (dist + depth_m) * towards
+            if grip is not None:
+                target, normal = grip[side]
+                slide = target - data.geom_xpos[hoi.hand_geom_ids[side][0]]
+                move = move + slide - (slide @ normal) * normal
             if np.linalg.norm(move) < 1e-3:
                 break
             mujoco.mj_jac(m, data, jacp, None, point, int(m.geom_bodyid[g]))
@@ -138,10 +216,20 @@ def snap_hands_to_object(hoi, qpos: np.ndarray, holding: np.ndarray, fps: float)
     if not cfg.grasp_snap or not np.any(holding):
         return qpos
     hold = dilate_backward(np.asarray(holding, bool), int(round(cfg.grasp_lead_s * fps)))
+    if cfg.grasp_centre_two_hands:
+        hold[close_gaps(hold.all(1), int(round(cfg.grasp_lead_s * fps)))] = True
     data = mujoco.MjData(hoi.model)
     offsets = np.zeros((len(qpos), hoi.model.nv))
     for t in np.flatnonzero(hold.any(1)):
-        offsets[t] = arm_offsets(hoi, data, qpos[t], hold[t], cfg.grasp_touch_depth_m, cfg.grasp_max_reach_m)
+        offsets[t] = arm_offsets(
+            hoi,
+            data,
+            qpos[t],
+            hold[t],
+            cfg.grasp_touch_depth_m,
+            cfg.grasp_max_reach_m,
+            centre=cfg.grasp_centre_two_hands,
+        )
     offsets = smooth_rows(offsets, cfg.grasp_smooth_frames)
     qpos[:, hoi.hinge_qpos] += offsets[:, hoi.hinge_qvel]
     return qpos
