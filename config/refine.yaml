@@ -17,16 +17,19 @@ cpu:
     num_steps_per_env: 32
     dual: "off"
     max_seconds: 1200.0
-    eval_interval_iterations: 2
+    eval_interval_iterations: 4
     average_decay: 0.9
     checkpoint_interval_iterations: 50
     ppo:
       num_learning_epochs: 3
+      actor_hidden_dims: [256, 256, 128]
+      critic_hidden_dims: [256, 256, 128]
     buffer:
       adaptive_sampling: false
       kinematic_updates: "off"
   env:
     raw_goal_features: false
+    rigid_fingertip_features: none
     sim:
       preset: body
 test:
