@@ -4,12 +4,13 @@
 # cpu: what 20 minutes on 2 cores does best on the bundled lift_box clip (README, "Refinement on
 # lift_box"): the forward policy alone, uniform starts, no kinematic updates, with all samples going to
 # the policy the output uses; the paper's full method is `--ablation full` (graph: `method: full`).
-# Goals are observed as differences only (raw_goal_features: false, 1384 instead of 1978 inputs) and
-# PPO runs 3 epochs: about 1.4x the samples per second. Per sample it was as good as the raw features
-# with 5 epochs on two lift_box clips, and on sit_stool with training seed 1 (seed 0: 0.74 vs 1.00 at
-# 300k samples): docs/RESULTS.md, "Sample efficiency of the faster loop", "Table 3 on sit_stool and turn_ball".
-# Evaluations are cheap (~0.12 s against ~1.8 s per iteration), so the best-policy snapshot
-# (final_policy: best) is picked from one every 2 iterations, of the live actor and of a moving
+# Goals are observed as differences only (raw_goal_features: false) and without the fingertips that the
+# body preset welds to the hands (rigid_fingertip_features: none): 964 inputs instead of 1978. PPO runs 3
+# epochs on [256, 256, 128] networks. Per sample this was level with or better than the wider
+# observation and networks on lift_box clips 0 and 7 and sit_stool, at ~1.6x the samples per second:
+# docs/RESULTS.md, "Sample efficiency without the welded fingertips", "Sample efficiency of the faster loop".
+# The best-policy snapshot (final_policy: best) is picked from an evaluation every 4 iterations (~0.25 s
+# each against ~1.7 s per iteration), of the live actor and of a moving
 # average of its weights (average_decay).
 cpu:
   refine:
