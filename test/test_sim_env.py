@@ -10,7 +10,8 @@ from tensordict import TensorDict
 
 from repho_ros.errors import InputError
 from repho_ros.sim import EnvConfig, Reference, SimConfig, TrackingEnv, build_model_for
-from repho_ros.sim.observations import difference_columns, goal_size, observed_columns, physical_size
+from repho_ros.sim.obs_columns import difference_columns, observed_columns
+from repho_ros.sim.observations import goal_size, physical_size
 from test.fixtures import standing_box_sequence
 
 N = 4

@@ -34,7 +34,8 @@ from repho_ros.sim import termination
 from repho_ros.sim.backend import make_backend
 from repho_ros.sim.config import EnvConfig
 from repho_ros.sim.model import FINGERTIPS
-from repho_ros.sim.observations import NUM_CRITIC_EXTRA, critic_extras, observed_columns
+from repho_ros.sim.obs_columns import observed_columns
+from repho_ros.sim.observations import NUM_CRITIC_EXTRA, critic_extras
 from repho_ros.sim.recorder import EpisodeRecorder
 from repho_ros.sim.reference import Reference
 from repho_ros.sim.sensing import Sensed

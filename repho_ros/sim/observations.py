@@ -15,10 +15,9 @@ goal per offset k (21 J + 20):
     position (3).
 
 With ``EnvConfig.raw_goal_features=False`` the raw reference part of every goal is left out
-(:func:`observed_columns`): it equals the physical state plus the differences, so it adds input
-width, not information. ``EnvConfig.rigid_fingertip_features`` leaves out the kinematic features
-(or all features) of fingertips that the ``body`` preset welds to the hand: their state follows from
-the wrist's.
+(``obs_columns.py``): it equals the physical state plus the differences, so it adds input width, not
+information. ``EnvConfig.rigid_fingertip_features`` leaves out the kinematic features (or all
+features) of fingertips that the ``body`` preset welds to the hand: their state follows from the wrist's.
 
 :func:`observation` is the plain-numpy version; :func:`observation_kernel` (compiled) computes the
 same numbers world by world, reading the goals straight from the reference tables (``tables.py``)
@@ -156,66 +155,6 @@ def goal_difference_size(num_joints: int) -> int:
 def goal_size(num_joints: int) -> int:
     """A goal block (21 J + 20): the differences, then the raw reference (9 J + 9)."""
     return goal_difference_size(num_joints) + 9 * num_joints + 9
-
-
-#: Column layout of the physical state and of one goal block: (width per joint, or None for a block of
-#: its own width, the block's kind). ``kin``: a joint's kinematics; ``dist``: its encoded d_t.
-_STATE_LAYOUT = ((None, 1), (3, "kin"), (6, "kin"), (3, "kin"), (3, "kin"), (None, 15), (3, "dist"), (None, 2))
-_GOAL_DIFFERENCE_LAYOUT = ((6, "kin"), (3, "kin"), (None, 9), (3, "dist"), (None, 2))
-_GOAL_RAW_LAYOUT = ((6, "kin"), (3, "kin"), (None, 9))
-
-
-def _layout_columns(layout, start: int, num_joints: int, kept: dict) -> tuple[list, int]:
-    """The kept columns of blocks ``layout`` laid out from column ``start``; returns them and the end column."""
-    out, o = [], start
-    for width, kind in layout:
-        if width is None:
-            out.append(o + np.arange(kind))
-            o += kind
-            continue
-        joints = kept[kind]
-        out.append(o + (np.asarray(joints, np.int64)[:, None] * width + np.arange(width)).ravel())
-        o += width * num_joints
-    return out, o
-
-
-def observed_columns(
-    num_joints: int,
-    num_goals: int,
-    num_extra: int = 0,
-    raw_goal_features: bool = True,
-    kinematic_joints=None,
-    distance_joints=None,
-) -> np.ndarray:
-    """Column indices (D',) int64 of the kept part of an observation with ``num_extra`` trailing critic features.
-
-    ``raw_goal_features=False`` leaves out every goal's raw reference block. ``kinematic_joints`` /
-    ``distance_joints``: positions in ``hoi.obs_joints`` whose kinematic features (positions,
-    rotations, velocities, their goal differences and raw goals) / encoded d_t and its goal difference
-    are kept (None: all J). E.g. J = 2, one goal, joint 1's kinematics left out: the physical state
-    keeps 54 - 15 = 39 of 54 columns and the goal 62 - 9 - 9 = 44 of 62.
-    """
-    everyone = np.arange(num_joints)
-    kept = {
-        "kin": everyone if kinematic_joints is None else kinematic_joints,
-        "dist": everyone if distance_joints is None else distance_joints,
-    }
-    blocks, o = _layout_columns(_STATE_LAYOUT, 0, num_joints, kept)
-    for _ in range(num_goals):
-        diff, o = _layout_columns(_GOAL_DIFFERENCE_LAYOUT, o, num_joints, kept)
-        raw, o = _layout_columns(_GOAL_RAW_LAYOUT, o, num_joints, kept)
-        blocks += diff + (raw if raw_goal_features else [])
-    return np.concatenate(blocks + [o + np.arange(num_extra)]).astype(np.int64)
-
-
-def difference_columns(num_joints: int, num_goals: int, num_extra: int = 0) -> np.ndarray:
-    """Column indices (D',) int64 of an observation (with ``num_extra`` trailing critic features) that
-    leave out every goal's raw reference block (``EnvConfig.raw_goal_features=False``).
-
-    E.g. J = 1, one goal: physical 36 columns, goal 41 of which 23 are differences, so the kept
-    columns are 0..58 (59 of 77), then the extras.
-    """
-    return observed_columns(num_joints, num_goals, num_extra, raw_goal_features=False)
 
 
 def _put(out: np.ndarray, o: int, x: np.ndarray) -> int:
