@@ -5,10 +5,11 @@
 # lift_box"): the forward policy alone, uniform starts, no kinematic updates, with all samples going to
 # the policy the output uses; the paper's full method is `--ablation full` (graph: `method: full`).
 # Goals are observed as differences only (raw_goal_features: false) and without the fingertips that the
-# body preset welds to the hands (rigid_fingertip_features: none): 964 inputs instead of 1978. PPO runs 3
+# body preset welds to the hands (rigid_fingertip_features: none): 964 inputs instead of 1978. PPO runs 2
 # epochs on [256, 256, 128] networks. Per sample this was level with or better than the wider
-# observation and networks on lift_box clips 0 and 7 and sit_stool, at ~1.6x the samples per second:
-# docs/RESULTS.md, "Sample efficiency without the welded fingertips", "Sample efficiency of the faster loop".
+# observation and networks on lift_box clips 0 and 7 and sit_stool, and 2 epochs against 3 gave lift_box 0
+# 1.00 against 0.57 and sit_stool 0.72 against 0.75 at 300k samples: docs/RESULTS.md, "Sample efficiency
+# without the welded fingertips", "Sample efficiency of the faster loop".
 # The best-policy snapshot (final_policy: best) is picked from an evaluation every 4 iterations (~0.25 s
 # each against ~1.7 s per iteration), of the live actor and of a moving
 # average of its weights (average_decay).
@@ -22,7 +23,7 @@ cpu:
     average_decay: 0.9
     checkpoint_interval_iterations: 50
     ppo:
-      num_learning_epochs: 3
+      num_learning_epochs: 2
       actor_hidden_dims: [256, 256, 128]
       critic_hidden_dims: [256, 256, 128]
     buffer:
