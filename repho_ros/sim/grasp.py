@@ -130,7 +130,7 @@ def centred_grip_points(hoi, data: mujoco.MjData, obj_geoms, min_facing: float =
     lo, hi = float(points_z.min()), float(points_z.max())
     at_wrists = centre.copy()
     at_wrists[2] = np.clip(0.5 * (wl[2] + wr[2]), lo + 0.2 * (hi - lo), hi - 0.2 * (hi - lo))
-    far = 2.0 * model_extent(m, obj_geoms) + length
+    far = 2.0 * float(np.max(m.geom_rbound[obj_geoms])) + length  # from outside the object
     hits = []
     for sign in (1.0, -1.0):
         hit = ray_to_object(m, data, obj_geoms, at_wrists + sign * far * axis, -sign * axis)
@@ -140,11 +140,6 @@ def centred_grip_points(hoi, data: mujoco.MjData, obj_geoms, min_facing: float =
             return None
         hits.append(hit)
     return hits
-
-
-def model_extent(model: mujoco.MjModel, geoms) -> float:
-    """The largest bounding-sphere radius of ``geoms`` [m]."""
-    return float(np.max(model.geom_rbound[np.asarray(geoms, np.int64)]))
 
 
 def arm_offsets(
@@ -215,9 +210,10 @@ def snap_hands_to_object(hoi, qpos: np.ndarray, holding: np.ndarray, fps: float)
     qpos = np.array(qpos, np.float64)
     if not cfg.grasp_snap or not np.any(holding):
         return qpos
-    hold = dilate_backward(np.asarray(holding, bool), int(round(cfg.grasp_lead_s * fps)))
+    lead = int(round(cfg.grasp_lead_s * fps))
+    hold = dilate_backward(np.asarray(holding, bool), lead)
     if cfg.grasp_centre_two_hands:
-        hold[close_gaps(hold.all(1), int(round(cfg.grasp_lead_s * fps)))] = True
+        hold[close_gaps(hold.all(1), lead)] = True
     data = mujoco.MjData(hoi.model)
     offsets = np.zeros((len(qpos), hoi.model.nv))
     for t in np.flatnonzero(hold.any(1)):
