@@ -116,9 +116,22 @@ def test_failing_split_gives_the_failing_direction_more_samples():
     ]
 
 
+def test_forward_share_split_gives_the_forward_direction_its_fixed_share():
+    cfg, _ = _cfgs("full", direction_split="forward_share", forward_share=0.75)
+    done = {"forward": 0, "backward": 0}
+    order = []
+    for _ in range(4):  # 8 collections: 6 forward, 2 backward, whatever the failure says
+        order += collection_schedule(cfg, ("forward", "backward"), {"forward": 0.0, "backward": 1.0}, done)
+        done = {d: order.count(d) * cfg.num_envs * cfg.num_steps_per_env for d in done}
+    assert order.count("forward") == 6 and order.count("backward") == 2
+    assert order[:4] == ["forward", "forward", "backward", "forward"]  # ties go to the first direction
+
+
 def test_failing_split_runs_and_counts_samples_per_direction(seq):
     r = Refiner(seq, *_cfgs("full", direction_split="failing", max_samples=128), seed=0)
     r.run()
     assert sum(r.samples_by_direction.values()) == r.samples == 128
     with pytest.raises(ValueError, match="direction_split"):
         Refiner(seq, *_cfgs("full", direction_split="most"), seed=0)
+    with pytest.raises(ValueError, match="forward_share"):
+        Refiner(seq, *_cfgs("full", direction_split="forward_share", forward_share=1.0), seed=0)

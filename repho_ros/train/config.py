@@ -45,9 +45,13 @@ class RefineConfig:
     direction_split: str = doc_field(
         "halves",
         "how the two directions share the samples (train/schedule.py): halves "
-        "(each iteration collects once per direction) | failing (each iteration's "
+        "(each iteration collects once per direction) | forward_share (the forward "
+        "direction gets the fixed share forward_share of all samples) | failing (each iteration's "
         "collections go to the directions in proportion to how much they still fail, "
         "1 - mean normalised rollout length from their start frames)",
+    )
+    forward_share: float = doc_field(
+        0.5, "with direction_split forward_share: the forward direction's share of all samples, in (0, 1)"
     )
     min_direction_share: float = doc_field(
         0.25, "with direction_split failing: the least share of the samples a direction gets"

@@ -2,7 +2,9 @@
 
 Each training iteration makes one collection (``num_envs * num_steps_per_env`` samples, then a PPO
 update) per trained direction. ``halves`` gives every direction one of them, so each direction gets
-half of the budget. ``failing`` gives each collection to the direction furthest below its target
+half of the budget. ``forward_share`` gives the forward direction the fixed share
+``forward_share`` of all samples (the policy that makes the output), the backward one the rest.
+``failing`` gives each collection to the direction furthest below its target
 share of all samples so far; the target share is proportional to how much the direction still
 fails, ``1 - mean normalised rollout length from its start frames`` (the buffer's per-frame EMA),
 and at least ``min_direction_share``. A direction that has learnt its clip thus yields samples to
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-DIRECTION_SPLITS = ("halves", "failing")
+DIRECTION_SPLITS = ("halves", "forward_share", "failing")
 
 
 def check_direction_split(direction_split: str) -> None:
@@ -34,15 +36,19 @@ def collection_schedule(
     """The directions of this iteration's ``len(directions)`` collections, in order.
 
     Args:
-        cfg: ``RefineConfig`` (``direction_split``, ``min_direction_share``, ``num_envs``, ``num_steps_per_env``).
+        cfg: ``RefineConfig`` (``direction_split``, ``forward_share``, ``min_direction_share``, ``num_envs``,
+            ``num_steps_per_env``).
         failure: :func:`direction_failure`. samples_by_direction: samples each direction collected so far.
     """
     check_direction_split(cfg.direction_split)
     if cfg.direction_split == "halves" or len(directions) < 2:
         return list(directions)
-    total = sum(failure[d] for d in directions)
-    share = {d: (failure[d] / total if total > 0 else 1.0 / len(directions)) for d in directions}
-    share = {d: max(cfg.min_direction_share, s) for d, s in share.items()}
+    if cfg.direction_split == "forward_share":
+        share = {d: (cfg.forward_share if d == "forward" else 1.0 - cfg.forward_share) for d in directions}
+    else:
+        total = sum(failure[d] for d in directions)
+        share = {d: (failure[d] / total if total > 0 else 1.0 / len(directions)) for d in directions}
+        share = {d: max(cfg.min_direction_share, s) for d, s in share.items()}
     norm = sum(share.values())
     per = cfg.num_envs * cfg.num_steps_per_env
     done = {d: int(samples_by_direction.get(d, 0)) for d in directions}
