@@ -194,3 +194,22 @@ def sample_body_surface(skel: Skeleton, num_points: int = 3000, seed: int = 0) -
 def total_volume(skel: Skeleton) -> float:
     """Sum of shape volumes [m^3] (overlaps counted twice), for setting a density."""
     return float(sum(shape_volume(s) for s in build_shapes(skel)))
+
+
+def mass_points(skel: Skeleton) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The body's mass as one point per shape, at uniform density (as ``repho_ros.sim`` builds it).
+
+    Returns ``(joint (S,), local_centre_m (S, 3), mass_share (S,))``: each shape's joint, its centroid in
+    that joint's frame, and its share of the total volume (sums to 1).
+    """
+    shapes = build_shapes(skel)
+    vol = np.array([shape_volume(s) for s in shapes])
+    centre = np.array([np.asarray(s.p0) if s.kind != "capsule" else 0.5 * np.add(s.p0, s.p1) for s in shapes])
+    return np.array([s.body for s in shapes]), centre, vol / vol.sum()
+
+
+def centre_of_mass(skel: Skeleton, joint_pos_m: np.ndarray, joint_rot: np.ndarray) -> np.ndarray:
+    """Whole-body centre of mass (..., 3) [m] of posed joints: joint_pos_m (..., 52, 3), joint_rot (..., 52, 3, 3)."""
+    joint, centre, share = mass_points(skel)
+    pts = np.einsum("...sij,sj->...si", joint_rot[..., joint, :, :], centre) + joint_pos_m[..., joint, :]
+    return np.einsum("...si,s->...i", pts, share)

@@ -34,6 +34,9 @@ SQUAT_EXTRA_M = (0.0, 0.05, 0.10)
 SQUAT_KNEE_OUT = (0.7, 1.1)
 #: Lowest pelvis height of the later variants [m] (the first keep within 6 cm of the drawn depth).
 SQUAT_LOWEST_M = 0.40
+#: How far inside the heel-to-toe support the squat keeps the body's centre of mass [m]: the pelvis sits
+#: behind the heels and the trunk leans forward, so the body balances without leaning on the box.
+SQUAT_BALANCE_MARGIN_M = 0.03
 
 
 #: Phases of squat_pickup: name and duration range [s] (``timing.phase_schedule``).
@@ -85,7 +88,17 @@ def squat_pickup(setup: ClipSetup) -> Script:
     wrists_floor = grasp_wrists(rot_obj, floor_a, grasps)
     z_range = (z_top - 0.06 if variant < 3 else SQUAT_LOWEST_M, z_top)
     squat, _ = choose_posture(
-        skel, frame, shape, rot_obj, floor_a, wrists_floor, half_width, HELD_POLE, knee_out=knee_out, z_range=z_range
+        skel,
+        frame,
+        shape,
+        rot_obj,
+        floor_a,
+        wrists_floor,
+        half_width,
+        HELD_POLE,
+        knee_out=knee_out,
+        z_range=z_range,
+        balance_margin_m=SQUAT_BALANCE_MARGIN_M,
     )
     stand = np.array([0.0, STAND_PELVIS_Z, 0.0])
     carry_pose = np.array([0.0, STAND_PELVIS_Z - 0.01, bend_c])

@@ -62,7 +62,7 @@ def choose_one_hand_posture(
     held = (np.broadcast_to(wrist[0], (n, 3)), np.broadcast_to(wrist[1], (n, 3, 3)))
     hands = (held, free) if side == 0 else (free, held)
     feet = np.broadcast_to(ankle_f, (n, 2))
-    depth, err = penetration_of(
+    depth, err, _ = penetration_of(
         skel, frame, shape, obj_rot, obj_trans, c[:, :2], c[:, 2], feet, half_width, hands, ONE_HAND_POLE, clearance_m
     )
     k, feasible = best_posture(c, depth, err, np.mean(ankle_f) + ANKLE_BACK_M, max_pen_m, 2.0)

@@ -4,13 +4,16 @@ For wrists fixed on an object, candidate postures put the shoulder midpoint at a
 elevations from the wrists and try every trunk bend; the pelvis follows from the bend. All candidates
 are solved in one batched IK call and scored against the object's signed distance; the most upright,
 least crouched candidate, with the pelvis nearest above the feet, that reaches and does not sink into
-the object wins.
+the object wins. A caller that asks for balance (``balance_margin_m``) also needs the body's centre of
+mass over the feet: in a deep squat with the heels down, the pelvis must then sit behind the heels
+while the trunk leans forward, as a person's does, or the simulated body would fall forwards.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from repho_ros.body.geometry import centre_of_mass
 from repho_ros.body.skeleton import Skeleton
 from repho_ros.synth.contacts import default_surface
 from repho_ros.synth.grasp import shoulder_table
@@ -26,6 +29,10 @@ ARM_REACH_M = 0.44
 ARM_JOINTS = (16, 17, 18, 19, 20, 21)
 #: Body surface points used to score candidates (fewer than the metrics use, for speed).
 SEARCH_POINTS = 1500
+#: Joints whose surface points on the floor make the feet's support (ankles with the heel-to-toe box, toes).
+FOOT_JOINTS = (7, 8, 10, 11)
+#: A foot point lower than this counts as on the floor for the support [m].
+SUPPORT_Z_M = 0.02
 
 
 def penetration_of(
@@ -42,9 +49,10 @@ def penetration_of(
     pole_held,
     clearance_m: float = 0.0,
     knee_out: float = 0.25,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Per candidate (N,): deepest body point inside the object or the floor [m] and the largest IK
-    reach error [m].
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per candidate (N,): deepest body point inside the object or the floor [m], the largest IK
+    reach error [m], and how far the centre of mass lies outside the feet's support along the person's
+    forward axis [m] (negative: inside, by that much from the nearer of heel and toe edge).
 
     With ``clearance_m`` > 0 the object counts as that much bigger for every point off the arms and
     hands (so the legs, trunk and head keep a margin).
@@ -69,7 +77,20 @@ def penetration_of(
     below_floor = -pts[..., 2].min(axis=1)
     depth = np.maximum(0.0, np.maximum(-sdf.min(axis=1), below_floor))
     err = np.maximum(info["wrist_err_m"].max(axis=1), info["ankle_err_m"].max(axis=1))
-    return depth, err
+    return depth, err, com_outside_support(frame, pts, surf.joint, centre_of_mass(skel, pos, rot))
+
+
+def com_outside_support(frame: PersonFrame, body_pts_m: np.ndarray, joint: np.ndarray, com_m: np.ndarray) -> np.ndarray:
+    """Distance (N,) [m] of the centre of mass com_m (N, 3) outside the feet's heel-to-toe support along the
+    person's forward axis (negative inside), from body surface points body_pts_m (N, P, 3) of joints joint (P,);
+    the support spans the foot points lower than ``SUPPORT_Z_M``."""
+    feet = body_pts_m[:, np.isin(joint, FOOT_JOINTS)]
+    fwd = frame.local(feet)[..., 0]
+    on_floor = feet[..., 2] < SUPPORT_Z_M
+    lo = np.where(on_floor, fwd, np.inf).min(axis=1)
+    hi = np.where(on_floor, fwd, -np.inf).max(axis=1)
+    c = frame.local(com_m)[..., 0]
+    return np.maximum(lo - c, c - hi)
 
 
 def posture_candidates(
@@ -92,14 +113,24 @@ def posture_candidates(
 
 
 def best_posture(
-    cands: np.ndarray, depth: np.ndarray, err: np.ndarray, over_feet_m: float, max_pen_m: float, feet_weight: float
+    cands: np.ndarray,
+    depth: np.ndarray,
+    err: np.ndarray,
+    over_feet_m: float,
+    max_pen_m: float,
+    feet_weight: float,
+    com_outside_m: np.ndarray | None = None,
+    balance_margin_m: float = 0.0,
 ) -> tuple[int, bool]:
     """Index of the winning candidate posture (N, 3) and whether it is feasible (sinks at most ``max_pen_m``
-    [m] by ``depth`` (N,) [m] and reaches: ``err`` (N,) [m] about 0): the most upright, least crouched one, with
-    the pelvis nearest ``over_feet_m`` (weighted by ``feet_weight``); an infeasible one only when none is."""
+    [m] by ``depth`` (N,) [m] and reaches: ``err`` (N,) [m] about 0; with ``com_outside_m`` (N,) [m] its
+    centre of mass also lies ``balance_margin_m`` inside the support): the most upright, least crouched one,
+    with the pelvis nearest ``over_feet_m`` (weighted by ``feet_weight``); an infeasible one only when none is."""
     effort = cands[:, 2] + 1.5 * (STAND_PELVIS_Z - cands[:, 1]) + feet_weight * np.abs(cands[:, 0] - over_feet_m)
     feasible = (depth <= max_pen_m) & (err < 1e-6)
-    k = int(np.argmin(np.where(feasible, effort, 1e3 + 100 * depth + 100 * err + effort)))
+    unbalance = np.zeros(len(cands)) if com_outside_m is None else np.maximum(com_outside_m + balance_margin_m, 0.0)
+    feasible &= unbalance <= 0.0
+    k = int(np.argmin(np.where(feasible, effort, 1e3 + 100 * (depth + err + unbalance) + effort)))
     return k, bool(feasible[k])
 
 
@@ -119,14 +150,17 @@ def choose_posture(
     clearance_m: float = 0.03,
     knee_out: float = 0.25,
     feet_follow: bool = False,
+    balance_margin_m: float | None = None,
 ) -> tuple[np.ndarray, dict]:
     """Best ``(pelvis f, pelvis z, bend)`` for wrists held at ``wrists`` ((pos (3,), rot (3, 3)) x 2), the feet
     standing ``ANKLE_BACK_M`` behind the person's origin.
 
     Body points off the arms must keep ``clearance_m`` from the object; arms and hands may sink
     ``max_pen_m``. With ``feet_follow`` the feet keep their place relative to the pelvis (for a caller
-    that then moves the object so the pelvis lands where it wants).
-    Returns the posture (3,) and ``{"penetration_m", "reach_error_m", "feasible"}`` of the winner.
+    that then moves the object so the pelvis lands where it wants). With ``balance_margin_m`` the centre of
+    mass must also lie that far inside the feet's heel-to-toe support (None: not checked).
+    Returns the posture (3,) and ``{"penetration_m", "reach_error_m", "com_outside_support_m", "feasible"}``
+    of the winner.
     """
     w_loc = [frame.local(wrists[s][0]) for s in (0, 1)]
     mid = 0.5 * (w_loc[0] + w_loc[1])
@@ -137,7 +171,7 @@ def choose_posture(
     ankle_f = np.full(2, -ANKLE_BACK_M)
     over_feet = np.mean(ankle_f) + ANKLE_BACK_M  # where the pelvis sits when standing
     feet = np.broadcast_to(ankle_f, (n, 2)) + (c[:, :1] - over_feet if feet_follow else 0.0)
-    depth, err = penetration_of(
+    depth, err, outside = penetration_of(
         skel,
         frame,
         shape,
@@ -152,5 +186,13 @@ def choose_posture(
         clearance_m,
         knee_out,
     )
-    k, feasible = best_posture(c, depth, err, over_feet, max_pen_m, 0.0 if feet_follow else 2.0)
-    return c[k], {"penetration_m": float(depth[k]), "reach_error_m": float(err[k]), "feasible": feasible}
+    balance = None if balance_margin_m is None else outside
+    k, feasible = best_posture(
+        c, depth, err, over_feet, max_pen_m, 0.0 if feet_follow else 2.0, balance, balance_margin_m or 0.0
+    )
+    info = {
+        "penetration_m": float(depth[k]),
+        "reach_error_m": float(err[k]),
+        "com_outside_support_m": float(outside[k]),
+    }
+    return c[k], {**info, "feasible": feasible}
