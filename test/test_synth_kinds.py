@@ -113,7 +113,7 @@ def test_squat_pickup_stands_in_place_squats_deeply_heels_down_and_ends_holding(
 def test_squat_pickup_keeps_the_centre_of_mass_over_the_feet_in_the_squat():
     """A body whose centre of mass passes the toes can only squat by leaning on the box (in simulation too)."""
     skel, surf = Skeleton.mean_shape(), default_surface()
-    for seed in seeds_of("squat_pickup"):
+    for seed in (*seeds_of("squat_pickup"), 3):  # seed 3 balances only in variant 3
         seq = seq_of("squat_pickup", seed)
         pos, rot = skel.forward_kinematics(seq.human.pose_aa, seq.human.trans_m)
         com = centre_of_mass(skel, pos, rot)[:, :2]

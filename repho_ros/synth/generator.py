@@ -184,7 +184,9 @@ def generate(kind: str, seed: int, cfg: SynthConfig | None = None) -> HOISequenc
     for variant in range(NUM_VARIANTS[kind]):
         seq = _attempt(kind, seed, cfg, variant)
         report = measure(seq, stride=2)
-        reach = seq.meta["max_reach_error_m"]
+        # A kind that asks its posture for balance reports how far the centre of mass missed it [m]; it
+        # counts like a reach error, so the next variant (a box farther away, ...) is tried.
+        reach = seq.meta["max_reach_error_m"] + seq.meta.get("balance_error_m", 0.0)
         if passes(report, reach_error_m=reach):
             best = seq
             break
