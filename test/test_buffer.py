@@ -60,6 +60,19 @@ def test_adaptive_probabilities_move_toward_long_rollout_frames():
     assert p[2] == p.max() and p[:10].min() >= 0.1 / 10 - 1e-12
 
 
+def test_a_reliability_horizon_measures_survival_over_that_many_steps_not_to_the_clip_end():
+    """Frame 0 fails after 4 of 99 possible steps, frame 96 survives its 3 steps to the end: without a
+    horizon the easy tail frame looks 25 times as reliable; with a 4-step horizon both are reliable."""
+    reports = [_record("forward", 0, 4), _record("forward", 96, 3, terminated=False), _record("forward", 50, 2)]
+    ratios = {}
+    for horizon in (0, 4):
+        buf = AdaptiveBuffer(100, BufferConfig(reliability_horizon_steps=horizon), directions=("forward",))
+        buf.report(reports)
+        ratios[horizon] = buf.rho["forward"][[0, 96, 50]]
+    assert ratios[0] == pytest.approx([4 / 99, 1.0, 2 / 49])
+    assert ratios[4] == pytest.approx([1.0, 1.0, 0.5])
+
+
 def test_uniform_sampling_when_adaptive_is_off():
     buf = AdaptiveBuffer(11, BufferConfig(traverse_passes=0, adaptive_sampling=False), ("forward",))
     buf.report([_record("forward", 2, 8, terminated=False)] * 5)

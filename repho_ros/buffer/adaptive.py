@@ -8,7 +8,8 @@ Sampling, per direction ``d`` with valid start frames ``S_d`` (frames with at le
 * **Traverse RSI** (first ``traverse_passes`` passes): frames are drawn without replacement from
   shuffled permutations of ``S_d``, so after ``k`` passes every frame was a start exactly ``k`` times.
 * **Adaptive**: with ``rho_t`` the EMA of the normalised rollout length from frame ``t``
-  (``length / min(max_episode_steps, frames left)``, in [0, 1]),
+  (``length / min(max_episode_steps, frames left, reliability_horizon_steps)``, in [0, 1]; the horizon
+  0 = none),
   ``p_t = (1 - w) / |S_d| + w * rho_t^sharpness / sum(rho^sharpness)``, where the mixing weight ``w``
   ramps linearly from 0 to ``1 - floor`` over ``ramp_rollouts`` rollouts after the traverse phase.
   Every frame keeps at least ``floor / |S_d|``, so no frame starves.
@@ -53,6 +54,12 @@ class BufferConfig:
     traverse_passes: int = doc_field(2, "Traverse RSI passes: each frame is a start this many times first")
     floor: float = doc_field(0.1, "share of the start distribution kept uniform, so no frame starves")
     sharpness: float = doc_field(2.0, "exponent on the normalised rollout length in the adaptive weights")
+    reliability_horizon_steps: int = doc_field(
+        0,
+        "rollout steps a start frame's rollouts must survive to count as reliable (its rho = 1); "
+        "0 = to the clip's end (capped by the time-out), which on a clip shorter than the "
+        "time-out makes every frame of an easy tail look most reliable",
+    )
     ramp_rollouts: int = doc_field(2000, "rollouts over which the adaptive weight ramps in after traversal")
     length_ema: float = doc_field(0.3, "EMA rate of the per-frame normalised rollout length")
     kinematic_updates: str = doc_field(
@@ -228,7 +235,10 @@ class AdaptiveBuffer:
             if d not in self.directions:
                 raise ValueError(f"record direction {d!r} not served by this buffer {self.directions}")
             start = int(rec.start_frame)
-            possible = max(int(self.frames_left(d, [start])[0]), 1)
+            possible = int(self.frames_left(d, [start])[0])
+            if self.cfg.reliability_horizon_steps > 0:
+                possible = min(possible, self.cfg.reliability_horizon_steps)
+            possible = max(possible, 1)
             ratio = 1.0 if not rec.terminated else min(1.0, rec.length / possible)
             self.report_counts[d][start] += 1
             a = 1.0 if self.report_counts[d][start] == 1 else self.cfg.length_ema
