@@ -72,9 +72,7 @@ class Refiner:
                 self.cfg, buffer=dataclasses.replace(self.cfg.buffer, max_episode_steps=self.env_cfg.max_episode_steps)
             )
         self.directions = tuple(directions or self.cfg.directions())
-        schedule.check_direction_split(self.cfg.direction_split)
-        if not 0.0 < self.cfg.forward_share < 1.0:
-            raise ValueError(f"forward_share must lie in (0, 1), got {self.cfg.forward_share}")
+        schedule.check_split(self.cfg)
         if self.cfg.final_policy not in FINAL_POLICIES:
             raise ValueError(f"final_policy must be one of {FINAL_POLICIES}, got {self.cfg.final_policy!r}")
         torch.set_num_threads(max(1, self.cfg.torch_threads))

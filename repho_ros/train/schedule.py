@@ -25,6 +25,13 @@ def check_direction_split(direction_split: str) -> None:
         raise ValueError(f"direction_split must be one of {DIRECTION_SPLITS}, got {direction_split!r}")
 
 
+def check_split(cfg) -> None:
+    """Raise ValueError unless ``RefineConfig`` ``cfg``'s ``direction_split`` and ``forward_share`` are valid."""
+    check_direction_split(cfg.direction_split)
+    if not 0.0 < cfg.forward_share < 1.0:
+        raise ValueError(f"forward_share must lie in (0, 1), got {cfg.forward_share}")
+
+
 def direction_failure(buffer, directions: tuple[str, ...]) -> dict[str, float]:
     """``{direction: 1 - mean(clip(rho, 0, 1)) over its start frames}`` in [0, 1] (1 before any report)."""
     return {d: 1.0 - float(np.mean(np.clip(buffer.rho[d][buffer.start_frames(d)], 0.0, 1.0))) for d in directions}
