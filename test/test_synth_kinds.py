@@ -110,24 +110,28 @@ def test_squat_pickup_stands_in_place_squats_deeply_heels_down_and_ends_holding(
         assert 0.15 < abs(np.angle(np.exp(1j * heading))) < 0.55  # the hips twist by 0.2-0.5 rad
 
 
-def test_squat_pickup_keeps_the_centre_of_mass_over_the_feet_in_the_squat():
-    """A body whose centre of mass passes the toes can only squat by leaning on the box (in simulation too)."""
+@pytest.mark.parametrize(
+    "kind, seed",
+    [("squat_pickup", 0), ("squat_pickup", 1), ("squat_pickup", 2), ("squat_pickup", 3), ("lift_box", 7)],
+)
+def test_crouches_keep_the_centre_of_mass_over_the_feet(kind, seed):
+    """A body whose centre of mass passes the toes can only crouch by leaning on the box (in simulation too).
+    squat_pickup seed 3 balances only in variant 3; lift_box seed 7's crouch put it 2.4 cm past the toes."""
     skel, surf = Skeleton.mean_shape(), default_surface()
-    for seed in (*seeds_of("squat_pickup"), 3):  # seed 3 balances only in variant 3
-        seq = seq_of("squat_pickup", seed)
-        pos, rot = skel.forward_kinematics(seq.human.pose_aa, seq.human.trans_m)
-        com = centre_of_mass(skel, pos, rot)[:, :2]
-        pts, _ = posed("squat_pickup", seed)
-        feet = pts[:, np.isin(surf.joint, FEET[0] + FEET[1])]
-        ankles = pos[0, 7:9, :2].mean(axis=0)  # the feet stay put (test above)
-        forward = (pos[0, 10:12, :2] - pos[0, 7:9, :2]).mean(axis=0)  # ankle -> toe
-        forward /= np.linalg.norm(forward)
-        soles = feet[0][feet[0][:, 2] < 0.02]  # the support: foot points on the floor
-        along = (soles[:, :2] - ankles) @ forward
-        com_along = (com - ankles) @ forward
-        squatting = pos[:, 0, 2] < 0.75
-        assert squatting.sum() > 20
-        assert along.min() + 0.02 < com_along[squatting].min() and com_along[squatting].max() < along.max() - 0.02
+    seq = seq_of(kind, seed)
+    pos, rot = skel.forward_kinematics(seq.human.pose_aa, seq.human.trans_m)
+    com = centre_of_mass(skel, pos, rot)[:, :2]
+    pts, _ = posed(kind, seed)
+    feet = pts[:, np.isin(surf.joint, FEET[0] + FEET[1])]
+    ankles = pos[0, 7:9, :2].mean(axis=0)  # neither kind steps
+    forward = (pos[0, 10:12, :2] - pos[0, 7:9, :2]).mean(axis=0)  # ankle -> toe
+    forward /= np.linalg.norm(forward)
+    soles = feet[0][feet[0][:, 2] < 0.02]  # the support: foot points on the floor
+    along = (soles[:, :2] - ankles) @ forward
+    com_along = (com - ankles) @ forward
+    squatting = pos[:, 0, 2] < 0.75
+    assert squatting.sum() > 20
+    assert along.min() + 0.02 < com_along[squatting].min() and com_along[squatting].max() < along.max() - 0.02
 
 
 def test_turn_hold_turns_body_and_box_by_the_same_angle():

@@ -27,7 +27,7 @@ from repho_ros.synth.handling import (
     posture_shoulders,
     shoulder_points,
 )
-from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
+from repho_ros.synth.posture import ARM_REACH_M, BALANCE_MARGIN_M, SHOULDER_HALF_WIDTH_M, choose_posture
 from repho_ros.synth.scene import ClipSetup, Script, per_frame
 from repho_ros.synth.targets import ANKLE_BACK_M, STAND_PELVIS_Z, body_targets, planted_feet
 from repho_ros.synth.timing import track, walk
@@ -126,8 +126,17 @@ def lift_or_carry(setup: ClipSetup, carry: bool) -> Script:
     g_local = [rot_obj @ grasps[s][0][0] for s in (0, 1)]  # wrist offsets from the object centre, world axes
     floor_a = frame.world(near + hy, lat, shape.bottom_m)
     wrists_floor = grasp_wrists(rot_obj, floor_a, grasps)
-    squat, _ = choose_posture(
-        skel, frame, shape, rot_obj, floor_a, wrists_floor, half_width, HELD_POLE, knee_out=knee_out
+    squat, squat_info = choose_posture(
+        skel,
+        frame,
+        shape,
+        rot_obj,
+        floor_a,
+        wrists_floor,
+        half_width,
+        HELD_POLE,
+        knee_out=knee_out,
+        balance_margin_m=BALANCE_MARGIN_M,
     )
     carry_pose = np.array([0.0, STAND_PELVIS_Z - (0.03 if carry else 0.0), bend_c])
     s_c = carry_pose[:2] + shoulder_offset(bend_c)
@@ -177,7 +186,11 @@ def lift_or_carry(setup: ClipSetup, carry: bool) -> Script:
     targets = body_targets(skel, frame, t_s, pelvis_fz, bend, ankle_f, lift, half_width, hands, poles, knee_out)
     holding = (t_s >= ph["settle"][1]) & (t_s <= ph["release"][0])
     supported = ~in_hands
-    extra = {"walk_distance_m": float(distance), "object_yaw_rad": float(yaw)}
+    extra = {
+        "walk_distance_m": float(distance),
+        "object_yaw_rad": float(yaw),
+        "balance_error_m": max(0.0, squat_info["com_outside_support_m"] + BALANCE_MARGIN_M),
+    }
     return Script(t_s, shape, obj_rot, obj_trans, targets, holding, supported, extra)
 
 

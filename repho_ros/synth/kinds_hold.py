@@ -23,7 +23,7 @@ from repho_ros.synth.handling import (
     shoulder_points,
 )
 from repho_ros.synth.kinds_box import LIFT_BACK_M, LIFT_RAISE_M, LIFT_RISE_M, lift_keys
-from repho_ros.synth.posture import ARM_REACH_M, SHOULDER_HALF_WIDTH_M, choose_posture
+from repho_ros.synth.posture import ARM_REACH_M, BALANCE_MARGIN_M, SHOULDER_HALF_WIDTH_M, choose_posture
 from repho_ros.synth.scene import ClipSetup, ObjectShape, PersonFrame, Script, attached, per_frame
 from repho_ros.synth.targets import STAND_PELVIS_Z, body_targets, elbow_poles, planted_feet
 from repho_ros.synth.timing import phase_ranges, track
@@ -34,9 +34,6 @@ SQUAT_EXTRA_M = (0.0, 0.05, 0.10)
 SQUAT_KNEE_OUT = (0.7, 1.1)
 #: Lowest pelvis height of the later variants [m] (the first keep within 6 cm of the drawn depth).
 SQUAT_LOWEST_M = 0.40
-#: How far inside the heel-to-toe support the squat keeps the body's centre of mass [m]: the pelvis sits
-#: behind the heels and the trunk leans forward, so the body balances without leaning on the box.
-SQUAT_BALANCE_MARGIN_M = 0.03
 
 
 #: Phases of squat_pickup: name and duration range [s] (``timing.phase_schedule``).
@@ -98,7 +95,7 @@ def squat_pickup(setup: ClipSetup) -> Script:
         HELD_POLE,
         knee_out=knee_out,
         z_range=z_range,
-        balance_margin_m=SQUAT_BALANCE_MARGIN_M,
+        balance_margin_m=BALANCE_MARGIN_M,
     )
     stand = np.array([0.0, STAND_PELVIS_Z, 0.0])
     carry_pose = np.array([0.0, STAND_PELVIS_Z - 0.01, bend_c])
@@ -123,7 +120,7 @@ def squat_pickup(setup: ClipSetup) -> Script:
     turn = track([(ph["twist"][0], 0.0), (ph["twist"][1], twist)], t_s)
     tg, obj_rot, obj_trans = turn_about(tg, obj_rot, obj_trans, turn, frame.world(0.0, 0.0, 0.0))
     holding = t_s >= ph["settle"][1]
-    balance_error_m = max(0.0, squat_info["com_outside_support_m"] + SQUAT_BALANCE_MARGIN_M)
+    balance_error_m = max(0.0, squat_info["com_outside_support_m"] + BALANCE_MARGIN_M)
     extra = {
         "squat_pelvis_z_m": float(squat[1]),
         "twist_rad": float(twist),

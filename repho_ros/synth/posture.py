@@ -33,6 +33,8 @@ SEARCH_POINTS = 1500
 FOOT_JOINTS = (7, 8, 10, 11)
 #: A foot point lower than this counts as on the floor for the support [m].
 SUPPORT_Z_M = 0.02
+#: How far inside the heel-to-toe support a balanced crouch keeps the body's centre of mass [m].
+BALANCE_MARGIN_M = 0.03
 
 
 def penetration_of(
