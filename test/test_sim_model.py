@@ -172,3 +172,23 @@ def test_surface_points_are_deterministic(seq):
     np.testing.assert_array_equal(a.points_m, b.points_m)
     # every point lies on the 30 cm box's surface: one coordinate at +-0.15
     assert np.allclose(np.abs(a.points_m).max(1), 0.15)
+
+
+def test_the_synthesis_centre_of_mass_is_the_simulated_one():
+    """``body.geometry.centre_of_mass`` (used to balance generated crouches) matches MuJoCo's ``subtree_com``
+    of the humanoid's root to within 1 mm, on a pose with bent knees and a bent trunk."""
+    import mujoco
+
+    from repho_ros.body.geometry import centre_of_mass
+    from repho_ros.sim import Reference
+    from repho_ros.synth.generator import generate
+
+    seq = generate("squat_pickup", 0).slice(60, 62)  # the bottom of the squat
+    hoi = build_model_for(seq, SimConfig(preset="body"))
+    data = mujoco.MjData(hoi.model)
+    data.qpos[:] = Reference.from_sequence(seq, hoi).qpos[0]
+    mujoco.mj_forward(hoi.model, data)
+    skel = Skeleton.mean_shape()
+    pos, rot = skel.forward_kinematics(seq.human.pose_aa, seq.human.trans_m)
+    assert np.linalg.norm(centre_of_mass(skel, pos, rot)[0] - data.subtree_com[1]) < 1e-3
+    assert data.xpos[1][2] < 0.6  # the pelvis is low: the pose is not the rest pose
