@@ -189,7 +189,7 @@ def lift_or_carry(setup: ClipSetup, carry: bool) -> Script:
     extra = {
         "walk_distance_m": float(distance),
         "object_yaw_rad": float(yaw),
-        "balance_error_m": max(0.0, squat_info["com_outside_support_m"] + BALANCE_MARGIN_M),
+        "balance_error_m": squat_info["balance_error_m"],
     }
     return Script(t_s, shape, obj_rot, obj_trans, targets, holding, supported, extra)
 

@@ -120,12 +120,11 @@ def squat_pickup(setup: ClipSetup) -> Script:
     turn = track([(ph["twist"][0], 0.0), (ph["twist"][1], twist)], t_s)
     tg, obj_rot, obj_trans = turn_about(tg, obj_rot, obj_trans, turn, frame.world(0.0, 0.0, 0.0))
     holding = t_s >= ph["settle"][1]
-    balance_error_m = max(0.0, squat_info["com_outside_support_m"] + BALANCE_MARGIN_M)
     extra = {
         "squat_pelvis_z_m": float(squat[1]),
         "twist_rad": float(twist),
         "object_yaw_rad": float(yaw),
-        "balance_error_m": balance_error_m,
+        "balance_error_m": squat_info["balance_error_m"],
     }
     return Script(t_s, shape, obj_rot, obj_trans, tg, holding, ~in_hands, extra)
 

@@ -121,17 +121,15 @@ def best_posture(
     over_feet_m: float,
     max_pen_m: float,
     feet_weight: float,
-    com_outside_m: np.ndarray | None = None,
-    balance_margin_m: float = 0.0,
+    unbalance_m: np.ndarray | None = None,
 ) -> tuple[int, bool]:
     """Index of the winning candidate posture (N, 3) and whether it is feasible (sinks at most ``max_pen_m``
-    [m] by ``depth`` (N,) [m] and reaches: ``err`` (N,) [m] about 0; with ``com_outside_m`` (N,) [m] its
-    centre of mass also lies ``balance_margin_m`` inside the support): the most upright, least crouched one,
-    with the pelvis nearest ``over_feet_m`` (weighted by ``feet_weight``); an infeasible one only when none is."""
+    [m] by ``depth`` (N,) [m], reaches: ``err`` (N,) [m] about 0, and, with ``unbalance_m`` (N,) [m], misses
+    the wanted centre-of-mass margin by 0): the most upright, least crouched one, with the pelvis nearest
+    ``over_feet_m`` (weighted by ``feet_weight``); an infeasible one only when none is."""
     effort = cands[:, 2] + 1.5 * (STAND_PELVIS_Z - cands[:, 1]) + feet_weight * np.abs(cands[:, 0] - over_feet_m)
-    feasible = (depth <= max_pen_m) & (err < 1e-6)
-    unbalance = np.zeros(len(cands)) if com_outside_m is None else np.maximum(com_outside_m + balance_margin_m, 0.0)
-    feasible &= unbalance <= 0.0
+    unbalance = np.zeros(len(cands)) if unbalance_m is None else unbalance_m
+    feasible = (depth <= max_pen_m) & (err < 1e-6) & (unbalance <= 0.0)
     k = int(np.argmin(np.where(feasible, effort, 1e3 + 100 * (depth + err + unbalance) + effort)))
     return k, bool(feasible[k])
 
@@ -161,8 +159,9 @@ def choose_posture(
     ``max_pen_m``. With ``feet_follow`` the feet keep their place relative to the pelvis (for a caller
     that then moves the object so the pelvis lands where it wants). With ``balance_margin_m`` the centre of
     mass must also lie that far inside the feet's heel-to-toe support (None: not checked).
-    Returns the posture (3,) and ``{"penetration_m", "reach_error_m", "com_outside_support_m", "feasible"}``
-    of the winner.
+    Returns the posture (3,) and ``{"penetration_m", "reach_error_m", "com_outside_support_m",
+    "balance_error_m", "feasible"}`` of the winner; ``balance_error_m`` [m] is how far its centre of mass
+    misses the wanted margin (0 when balanced or not asked for).
     """
     w_loc = [frame.local(wrists[s][0]) for s in (0, 1)]
     mid = 0.5 * (w_loc[0] + w_loc[1])
@@ -188,13 +187,12 @@ def choose_posture(
         clearance_m,
         knee_out,
     )
-    balance = None if balance_margin_m is None else outside
-    k, feasible = best_posture(
-        c, depth, err, over_feet, max_pen_m, 0.0 if feet_follow else 2.0, balance, balance_margin_m or 0.0
-    )
+    unbalance = np.zeros(n) if balance_margin_m is None else np.maximum(outside + balance_margin_m, 0.0)
+    k, feasible = best_posture(c, depth, err, over_feet, max_pen_m, 0.0 if feet_follow else 2.0, unbalance)
     info = {
         "penetration_m": float(depth[k]),
         "reach_error_m": float(err[k]),
         "com_outside_support_m": float(outside[k]),
+        "balance_error_m": float(unbalance[k]),
     }
     return c[k], {**info, "feasible": feasible}
