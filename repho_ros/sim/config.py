@@ -74,6 +74,15 @@ class SimConfig:
     )
     object_mass_kg: float = doc_field(0.0, "object mass [kg] whatever its name (0 = object_masses_kg or the density)")
     object_friction: float = doc_field(0.6, "object friction (used for human-object contacts)")
+    object_condim: int = doc_field(
+        3,
+        "MuJoCo contact dimensionality of human-object contacts: 3 = sliding friction only; 4 adds "
+        "torsional friction, which resists the object pivoting about the axis through two opposing "
+        "point contacts (two hands squeezing a box), so a held object does not swing in the grip",
+    )
+    object_torsional_friction_m: float = doc_field(
+        0.005, "torsional friction of human-object contacts (with object_condim >= 4): a contact patch radius [m]"
+    )
     ground_friction: float = doc_field(0.9, "floor friction (used for everything touching the floor)")
     max_convex_hulls: int = doc_field(64, "most convex parts of a concave object's decomposition")
     decomposition_threshold: float = doc_field(0.05, "CoACD concavity threshold")

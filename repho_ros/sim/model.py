@@ -214,7 +214,8 @@ def _object_xml(geom: ObjectGeometry, cfg: SimConfig, mass_kg: float) -> tuple[s
         )
         geoms.append(
             f'<geom name="obj_part{i}" type="mesh" mesh="obj_part{i}" {mass} '
-            f'friction="{cfg.object_friction:.9g} 0.005 0.0001" priority="1" '
+            f'friction="{cfg.object_friction:.9g} {cfg.object_torsional_friction_m:.9g} 0.0001" '
+            f'condim="{cfg.object_condim}" priority="1" '
             f'contype="{_OBJECT}" conaffinity="{_HUMAN | _FLOOR}"/>'
         )
     body = (
@@ -256,6 +257,12 @@ def build_model(
     if cfg.object_mass_kg < 0 or cfg.impratio <= 0 or cfg.noslip_iterations < 0:
         raise InputError(
             "SimConfig", "object_mass_kg and noslip_iterations must be >= 0 and impratio > 0", "object_mass_kg"
+        )
+    if cfg.object_condim not in (1, 3, 4, 6) or cfg.object_torsional_friction_m < 0:
+        raise InputError(
+            "SimConfig",
+            f"object_condim must be 1, 3, 4 or 6 (got {cfg.object_condim}) and object_torsional_friction_m >= 0",
+            "object_condim",
         )
     missing = sorted((set(_GROUP.values()) | {"finger"}) - set(cfg.pd_gains))
     if missing:
