@@ -73,6 +73,22 @@ def test_a_reliability_horizon_measures_survival_over_that_many_steps_not_to_the
     assert ratios[4] == pytest.approx([1.0, 1.0, 0.5])
 
 
+def test_favouring_failing_frames_weights_one_minus_rho():
+    """Horizon 4, sharpness 1, floor 0.1, the ramp complete: frame 0 survives its 4 steps (rho 1),
+    frame 1 fails after 1 (rho 1/4), frame 2 after 2 (1/2); the unreported frames 3..9 keep rho 0."""
+    cfg = BufferConfig(
+        traverse_passes=0, ramp_rollouts=1, floor=0.1, sharpness=1.0, favour="failing", reliability_horizon_steps=4
+    )
+    buf = AdaptiveBuffer(11, cfg, directions=("forward",))
+    buf.report([_record("forward", 0, 6, terminated=False), _record("forward", 1, 1), _record("forward", 2, 2)])
+    p = buf.probabilities("forward")
+    weight = np.array([0.0, 0.75, 0.5] + [1.0] * 7)  # 1 - rho; sum 8.25
+    assert p[:10] == pytest.approx(0.1 / 10 + 0.9 * weight / 8.25)
+    assert p[0] == pytest.approx(0.01) and p[1] == pytest.approx(0.01 + 0.9 * 0.75 / 8.25)
+    with pytest.raises(ValueError, match="favour"):
+        AdaptiveBuffer(11, BufferConfig(favour="easy"))
+
+
 def test_uniform_sampling_when_adaptive_is_off():
     buf = AdaptiveBuffer(11, BufferConfig(traverse_passes=0, adaptive_sampling=False), ("forward",))
     buf.report([_record("forward", 2, 8, terminated=False)] * 5)

@@ -63,6 +63,19 @@ def test_object_mass_override_and_contact_options(seq):
         build_model_for(seq, SimConfig(object_mass_kg=-1.0))
 
 
+def test_object_contact_dimension_and_torsional_friction(seq, body):
+    obj_geoms = [g for g in range(body.model.ngeom) if body.model.geom_bodyid[g] == body.obj_body_id]
+    assert obj_geoms and (body.model.geom_condim[obj_geoms] == 3).all()  # sliding friction only
+    assert body.model.geom_friction[obj_geoms[0]][1] == pytest.approx(0.005)
+    m = build_model_for(seq, SimConfig(preset="body", object_condim=4, object_torsional_friction_m=0.02)).model
+    assert (m.geom_condim[obj_geoms] == 4).all()
+    assert m.geom_friction[obj_geoms[0]] == pytest.approx([0.6, 0.02, 0.0001])
+    floor = 0  # the floor keeps its own: condim 3 for everything touching it
+    assert m.geom_condim[floor] == 3
+    with pytest.raises(InputError, match="object_condim"):
+        build_model_for(seq, SimConfig(object_condim=5))
+
+
 def test_actuators_follow_qpos_order_with_group_gains(full):
     m = full.model
     for i in range(m.nu):

@@ -8,12 +8,18 @@ case (solver settings, physics rate, grip depth) it prints ObjJerk (m/s^3, the p
 difference of the object's surface points x fps^3, mean over points and frames) over the held frames,
 next to the ground truth's own jerk over the same frames, and the object's mean position error.
 
-    .venv/bin/python bench/experiments/hold_jerk.py [--first 85 --last 160]
+    .venv/bin/python bench/experiments/hold_jerk.py [--first 85 --last 160] [--input CLIP.npz]
+                                                    [--cases '{"label": {"object_friction": 1.0}, ...}']
+
+``--input`` holds another clip (a project ``.npz``, ground truth or noisy) instead of the bundled ground
+truth; ``--cases`` replaces the cases with a JSON object of label -> ``SimConfig`` overrides. Besides the
+mean object position error it prints the mean surface-point error and the largest orientation error.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from dataclasses import replace
@@ -50,13 +56,14 @@ def object_points(points_m: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> np
     return np.einsum("tij,pj->tpi", rot.reshape(-1, 3, 3), points_m) + pos[:, None]
 
 
-def hold(sim_overrides: dict, first: int, last: int) -> dict:
-    """Simulate the welded-pelvis hold; returns ObjJerk of the simulation and of the reference, and the mean
-    object position error [cm], over frames ``first+3 .. last``."""
+def hold(sim_overrides: dict, first: int, last: int, gt=None) -> dict:
+    """Simulate the welded-pelvis hold of sequence ``gt`` (default: the bundled lift_box ground truth);
+    returns ObjJerk of the simulation and of the reference, the mean object position error [cm], the mean
+    surface-point error [cm] and the largest orientation error [deg], over frames ``first .. last``."""
     from repho_ros.sim import Reference, SimConfig, build_model_for
     from repho_ros.synth import generate
 
-    gt = generate("lift_box", 0)
+    gt = generate("lift_box", 0) if gt is None else gt
     cfg = replace(SimConfig(preset="body"), **sim_overrides)
     hoi = build_model_for(gt, cfg)
     ref = Reference.from_sequence(gt, hoi)
@@ -86,6 +93,10 @@ def hold(sim_overrides: dict, first: int, last: int) -> dict:
         "sim": jerk_m_s3(sim_pts, gt.fps),
         "ref": jerk_m_s3(ref_pts, gt.fps),
         "err_cm": 100 * float(np.linalg.norm(sim[:, :3] - refp[:, :3], axis=1).mean()),
+        "point_err_cm": 100 * float(np.linalg.norm(sim_pts - ref_pts, axis=-1).mean()),
+        "max_rot_err_deg": float(
+            np.degrees(2 * np.arccos(np.clip(np.abs((sim[:, 3:] * refp[:, 3:]).sum(1)), 0, 1))).max()
+        ),
         "substeps": sub,
     }
 
@@ -94,12 +105,25 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--first", type=int, default=85, help="first frame (the object already in the hands)")
     ap.add_argument("--last", type=int, default=160, help="last frame")
+    ap.add_argument("--input", default=None, help="a project .npz clip instead of the bundled lift_box GT")
+    ap.add_argument("--cases", default=None, help="JSON object: label -> SimConfig overrides")
     args = ap.parse_args(argv)
-    print(f"lift_box GT frames {args.first}-{args.last}, pelvis welded to the reference, zero-residual PD + grip\n")
-    print("| case | ObjJerk sim m/s^3 | ObjJerk reference | object error cm |\n|---|---|---|---|")
-    for label, over in CASES.items():
-        r = hold(over, args.first, args.last)
-        print(f"| {label} | {r['sim']:.1f} | {r['ref']:.1f} | {r['err_cm']:.1f} |", flush=True)
+    seq, name = None, "lift_box GT"
+    if args.input:
+        from repho_ros.data.io_repho import load_sequence
+
+        seq, name = load_sequence(args.input), args.input
+    cases = json.loads(args.cases) if args.cases else CASES
+    print(f"{name} frames {args.first}-{args.last}, pelvis welded to the reference, zero-residual PD + grip\n")
+    print("| case | ObjJerk sim m/s^3 | ObjJerk reference | object error cm | point error cm | max rot error deg |")
+    print("|---|---|---|---|---|---|")
+    for label, over in cases.items():
+        r = hold(over, args.first, args.last, seq)
+        print(
+            f"| {label} | {r['sim']:.1f} | {r['ref']:.1f} | {r['err_cm']:.1f} | {r['point_err_cm']:.1f} "
+            f"| {r['max_rot_err_deg']:.0f} |",
+            flush=True,
+        )
     return 0
 
 

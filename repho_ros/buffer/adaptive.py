@@ -10,7 +10,8 @@ Sampling, per direction ``d`` with valid start frames ``S_d`` (frames with at le
 * **Adaptive**: with ``rho_t`` the EMA of the normalised rollout length from frame ``t``
   (``length / min(max_episode_steps, frames left, reliability_horizon_steps)``, in [0, 1]; the horizon
   0 = none),
-  ``p_t = (1 - w) / |S_d| + w * rho_t^sharpness / sum(rho^sharpness)``, where the mixing weight ``w``
+  ``p_t = (1 - w) / |S_d| + w * rho_t^sharpness / sum(rho^sharpness)`` (``favour: failing``: ``1 - rho_t``
+  in place of ``rho_t``, a hard-frame curriculum), where the mixing weight ``w``
   ramps linearly from 0 to ``1 - floor`` over ``ramp_rollouts`` rollouts after the traverse phase.
   Every frame keeps at least ``floor / |S_d|``, so no frame starves.
   With ``adaptive_sampling=False`` sampling stays uniform (i.i.d.) after the traverse phase.
@@ -44,6 +45,7 @@ from repho_ros.buffer.targets import TrackingTargets
 from repho_ros.config import doc_field
 
 UPDATE_MODES = ("off", "init", "init_target")
+FAVOURED = ("reliable", "failing")
 
 
 @dataclass
@@ -54,6 +56,12 @@ class BufferConfig:
     traverse_passes: int = doc_field(2, "Traverse RSI passes: each frame is a start this many times first")
     floor: float = doc_field(0.1, "share of the start distribution kept uniform, so no frame starves")
     sharpness: float = doc_field(2.0, "exponent on the normalised rollout length in the adaptive weights")
+    favour: str = doc_field(
+        "reliable",
+        "frames adaptive sampling favours: reliable (the paper: weights rho^sharpness, frames whose rollouts "
+        "run long) | failing (weights (1 - rho)^sharpness, frames whose rollouts end early: a hard-frame "
+        "curriculum, best with a reliability_horizon_steps so that rho measures the next seconds only)",
+    )
     reliability_horizon_steps: int = doc_field(
         0,
         "rollout steps a start frame's rollouts must survive to count as reliable (its rho = 1); "
@@ -131,6 +139,8 @@ class AdaptiveBuffer:
         self.cfg = cfg or BufferConfig()
         if self.cfg.kinematic_updates not in UPDATE_MODES:
             raise ValueError(f"kinematic_updates must be one of {UPDATE_MODES}, got {self.cfg.kinematic_updates!r}")
+        if self.cfg.favour not in FAVOURED:
+            raise ValueError(f"favour must be one of {FAVOURED}, got {self.cfg.favour!r}")
         self.num_frames = int(num_frames)
         self.directions = tuple(directions)
         t = self.num_frames
@@ -179,8 +189,9 @@ class AdaptiveBuffer:
             p[frames] = uniform
             return p
         w = self._adaptive_weight(direction)
-        rho = np.clip(self.rho[direction][frames], 0.0, 1.0) ** self.cfg.sharpness
-        adaptive = rho / rho.sum() if rho.sum() > 0 else uniform
+        rho = np.clip(self.rho[direction][frames], 0.0, 1.0)
+        weight = (rho if self.cfg.favour == "reliable" else 1.0 - rho) ** self.cfg.sharpness
+        adaptive = weight / weight.sum() if weight.sum() > 0 else uniform
         p[frames] = (1.0 - w) * uniform + w * adaptive
         return p
 
