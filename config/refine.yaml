@@ -10,6 +10,10 @@
 # observation and networks on lift_box clips 0 and 7 and sit_stool, and 2 epochs against 3 gave lift_box 0
 # 1.00 against 0.57 and sit_stool 0.72 against 0.75 at 300k samples: docs/RESULTS.md, "Sample efficiency
 # without the welded fingertips", "Sample efficiency of the faster loop".
+# Grip: human-object friction 1.0 (skin on a box or a case; SimConfig's 0.6 lets a held suitcase slide
+# down in the rigid flat hands) and a 10 cm squeeze of the arms' PD targets instead of 5. At 300k samples
+# this took the bundled lift_box clip to SR-F 1.00 for training seeds 0 and 1 (0.52 for seed 1 before) and
+# the 5-clip suite from 0.496 to 0.548: docs/RESULTS.md, "Grip friction and squeeze".
 # The best-policy snapshot (final_policy: best) is picked from an evaluation every 4 iterations (~0.25 s
 # each against ~1.7 s per iteration), of the live actor and of a moving
 # average of its weights (average_decay).
@@ -34,6 +38,8 @@ cpu:
     rigid_fingertip_features: none
     sim:
       preset: body
+      object_friction: 1.0
+      grasp_squeeze_m: 0.1
 test:
   refine:
     num_envs: 4
