@@ -40,13 +40,13 @@ def test_clean_sequence_is_unchanged(seq, hoi):
 def test_sunken_object_is_lifted_onto_the_floor(seq, hoi):
     q = seq_to_qpos(seq, hoi)
     o = hoi.obj_qpos.start
-    q[:, o + 2] = [0.10, 0.15, 0.17, 0.30]  # 5 cm sunken, resting, floating 2 cm, held 15 cm up
+    q[:, o + 2] = [0.10, 0.15, 0.17, 0.32]  # 5 cm sunken, resting, floating 2 cm, 17 cm up (above 15 cm)
     off = SimConfig(preset="body", settle_resting_object=False)
     out = clean_object_poses(build_model_for(seq, off), q, seq.obj.mesh, 1.0)
-    np.testing.assert_allclose(out[:, o + 2], [0.15, 0.15, 0.17, 0.30], atol=1e-9)
+    np.testing.assert_allclose(out[:, o + 2], [0.15, 0.15, 0.17, 0.32], atol=1e-9)
     out = clean_object_poses(hoi, q, seq.obj.mesh, 1.0)  # settling also drops the 2 cm float
     # ... and its -2 cm fades out after the spell: 10 fade frames at 30 Hz, frame 3 keeps 10/11 of it
-    np.testing.assert_allclose(out[:, o + 2], [0.15, 0.15, 0.15, 0.30 - 0.02 * 10 / 11], atol=1e-9)
+    np.testing.assert_allclose(out[:, o + 2], [0.15, 0.15, 0.15, 0.32 - 0.02 * 10 / 11], atol=1e-9)
 
 
 def test_tilted_resting_box_is_turned_onto_a_face_keeping_its_heading(seq, hoi):
@@ -141,3 +141,21 @@ def test_untouched_resting_object_holds_one_pose_clear_of_the_body():
     out = clean_object_poses(hoi, close, seq.obj.mesh, 1.0)
     assert _min_body_gap_m(hoi, out[0]) == pytest.approx(hoi.cfg.untouched_clearance_m, abs=0.005)
     assert out[0, o + 2] == pytest.approx(close[0, o + 2])
+
+
+def test_an_object_no_hand_is_near_rests_on_the_floor_up_to_the_unsupported_limit():
+    """The cube's centre at 15 cm rests; lifted 8 cm with both hands far from it, nothing holds it up, so
+    it settles onto the floor (unsupported_object_max_m 0.15); lifted 25 cm it is left alone, and its
+    -8 cm correction fades out over the 10 frames after the spell. Counting every hand as near
+    (hold_untouched_object_m 5 m) leaves the 8 cm frames as they were."""
+    seq = standing_box_sequence(6)
+    hoi = build_model_for(seq, SimConfig(preset="body", unsupported_object_max_m=0.15))
+    q = seq_to_qpos(seq, hoi)
+    o = hoi.obj_qpos.start
+    q[:, o + 2] = [0.15, 0.15, 0.23, 0.23, 0.40, 0.40]
+    out = clean_object_poses(hoi, q, seq.obj.mesh, 1.0)
+    np.testing.assert_allclose(out[:, o + 2], [0.15] * 4 + [0.40 - 0.08 * 10 / 11, 0.40 - 0.08 * 9 / 11], atol=1e-9)
+    near = build_model_for(seq, SimConfig(preset="body", unsupported_object_max_m=0.15, hold_untouched_object_m=5.0))
+    np.testing.assert_allclose(clean_object_poses(near, q, seq.obj.mesh, 1.0)[:, o + 2], q[:, o + 2], atol=1e-9)
+    off = build_model_for(seq, SimConfig(preset="body"))  # unsupported_object_max_m 0 = off
+    np.testing.assert_allclose(clean_object_poses(off, q, seq.obj.mesh, 1.0)[:, o + 2], q[:, o + 2], atol=1e-9)

@@ -7,9 +7,10 @@ reference's object poses physically possible while changing nothing for a clean 
 
 * ``object_above_floor``: a pose whose lowest surface point is below the floor (z = 0) is raised
   until that point is on the floor.
-* ``settle_resting_object``: a pose whose lowest point is below ``resting_clearance_m`` is turned, by
-  the smallest rotation, into the nearest of the mesh's stable resting poses (``trimesh``) and put on
-  the floor; its heading is kept.
+* ``settle_resting_object``: a pose whose lowest point is below ``resting_clearance_m`` (or below
+  ``unsupported_object_max_m`` while no hand is near it: nothing holds it up) is turned, by the smallest
+  rotation, into the nearest of the mesh's stable resting poses (``trimesh``) and put on the floor; its
+  heading is kept.
 """
 
 from __future__ import annotations
@@ -65,6 +66,8 @@ def clean_object_poses(hoi, qpos: np.ndarray, mesh: trimesh.Trimesh, scale: floa
         out[:, o + 2] += np.maximum(0.0, -low)
         low = np.maximum(low, 0.0)
     rest = low < cfg.resting_clearance_m
+    if cfg.settle_resting_object and cfg.unsupported_object_max_m > 0 and cfg.hold_untouched_object_m > 0:
+        rest |= (low < cfg.unsupported_object_max_m) & untouched_frames(hoi, out)
     if cfg.settle_resting_object and rest.any():
         before_pos, before_rot = out[:, o : o + 3].copy(), rot.copy()
         down = stable_down_directions(mesh, scale)

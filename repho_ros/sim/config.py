@@ -128,6 +128,12 @@ class SimConfig:
         "such a held resting object is slid horizontally to stay this far from the legs and torso (at most 10 cm) [m]",
     )
     resting_clearance_m: float = doc_field(0.05, "the reference object rests when its lowest point is below this [m]")
+    unsupported_object_max_m: float = doc_field(
+        0.0,
+        "a reference object that no hand is near (hold_untouched_object_m) rests too while its lowest point "
+        "is below this: nothing holds it up (a reconstruction lifts a resting object by centimetres); "
+        "higher objects are left alone (a worn backpack) [m] (0 = off)",
+    )
     ground_ends_tolerance_m: float = doc_field(
         0.01,
         "at the first and last valid frames (where the policies start) feet whose lowest point is "
