@@ -149,13 +149,13 @@ def test_an_object_no_hand_is_near_rests_on_the_floor_up_to_the_unsupported_limi
     -8 cm correction fades out over the 10 frames after the spell. Counting every hand as near
     (hold_untouched_object_m 5 m) leaves the 8 cm frames as they were."""
     seq = standing_box_sequence(6)
-    hoi = build_model_for(seq, SimConfig(preset="body", unsupported_object_max_m=0.15))
+    hoi = build_model_for(seq, SimConfig(preset="body"))  # unsupported_object_max_m 0.15
     q = seq_to_qpos(seq, hoi)
     o = hoi.obj_qpos.start
     q[:, o + 2] = [0.15, 0.15, 0.23, 0.23, 0.40, 0.40]
     out = clean_object_poses(hoi, q, seq.obj.mesh, 1.0)
     np.testing.assert_allclose(out[:, o + 2], [0.15] * 4 + [0.40 - 0.08 * 10 / 11, 0.40 - 0.08 * 9 / 11], atol=1e-9)
-    near = build_model_for(seq, SimConfig(preset="body", unsupported_object_max_m=0.15, hold_untouched_object_m=5.0))
+    near = build_model_for(seq, SimConfig(preset="body", hold_untouched_object_m=5.0))
     np.testing.assert_allclose(clean_object_poses(near, q, seq.obj.mesh, 1.0)[:, o + 2], q[:, o + 2], atol=1e-9)
-    off = build_model_for(seq, SimConfig(preset="body"))  # unsupported_object_max_m 0 = off
+    off = build_model_for(seq, SimConfig(preset="body", unsupported_object_max_m=0.0))
     np.testing.assert_allclose(clean_object_poses(off, q, seq.obj.mesh, 1.0)[:, o + 2], q[:, o + 2], atol=1e-9)

@@ -129,7 +129,7 @@ class SimConfig:
     )
     resting_clearance_m: float = doc_field(0.05, "the reference object rests when its lowest point is below this [m]")
     unsupported_object_max_m: float = doc_field(
-        0.0,
+        0.15,
         "a reference object that no hand is near (hold_untouched_object_m) rests too while its lowest point "
         "is below this: nothing holds it up (a reconstruction lifts a resting object by centimetres); "
         "higher objects are left alone (a worn backpack) [m] (0 = off)",
