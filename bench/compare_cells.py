@@ -23,6 +23,9 @@ import sys
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from refine_common import held_curve  # noqa: E402
+
 
 def load_cells(folders: list[str], row: str) -> dict[str, dict]:
     """``{"<clip>/seed<S>": result.json contents}`` of the finished cells of ``row`` in ``folders``."""
@@ -33,14 +36,6 @@ def load_cells(folders: list[str], row: str) -> dict[str, dict]:
             with open(path) as fh:
                 cells[f"{clip_dir}/{seed_dir}"] = json.load(fh)
     return cells
-
-
-def eval_on_grid(result: dict, grid: np.ndarray) -> np.ndarray:
-    """The cell's evaluation SR-F (best of live and averaged actor as recorded) at each grid sample count;
-    0 before the first evaluation."""
-    curve = np.array(result.get("eval_curve") or [[0, 0.0]], float)
-    idx = np.searchsorted(curve[:, 0], grid, side="right") - 1
-    return np.where(idx >= 0, curve[np.clip(idx, 0, None), 1], 0.0)
 
 
 def main(argv=None) -> int:
@@ -87,7 +82,7 @@ def main(argv=None) -> int:
         grid = np.linspace(0, top, 200)
         fig, ax = plt.subplots(figsize=(7, 4))
         for label, cells in runs.items():
-            mean = np.mean([eval_on_grid(cells[n], grid) for n in names], axis=0)
+            mean = np.mean([held_curve(cells[n].get("eval_curve") or [], grid, before=0.0) for n in names], axis=0)
             ax.plot(grid / 1000, mean, label=label)
         ax.set(xlabel="samples [k]", ylabel=f"mean evaluation SR-F ({len(names)} cells)", ylim=(0, 1.02))
         ax.grid(alpha=0.3)

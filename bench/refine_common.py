@@ -69,6 +69,15 @@ def eval_values(row: dict) -> list[float]:
     return [v for v in (row.get("eval_sr_f", np.nan), row.get("eval_avg_sr_f", np.nan)) if not np.isnan(v)]
 
 
+def held_curve(curve, grid: np.ndarray, before: float = np.nan) -> np.ndarray:
+    """A cell's ``eval_curve`` ([[samples, SR-F], ...], ascending samples) at each ``grid`` sample count,
+    each evaluation held until the next; ``before`` where the grid lies before the first evaluation."""
+    cv = np.array(curve, float).reshape(-1, 2)
+    if len(cv) == 0:
+        return np.full(len(grid), before)
+    return np.where(grid < cv[0, 0], before, cv[np.maximum(np.searchsorted(cv[:, 0], grid, "right") - 1, 0), 1])
+
+
 def best_eval_sr_f(curves_rows: list[dict]) -> float:
     """Highest SR-F of the periodic evaluations, live or averaged actor (0 if none)."""
     vals = [v for r in curves_rows for v in eval_values(r)]

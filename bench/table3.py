@@ -33,7 +33,7 @@ import warnings
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from refine_common import bundled_clip, eval_values, parse_overrides, samples_to_reach  # noqa: E402
+from refine_common import bundled_clip, eval_values, held_curve, parse_overrides, samples_to_reach  # noqa: E402
 
 from repho_ros.train.config import ABLATIONS  # noqa: E402
 
@@ -305,10 +305,7 @@ def plot_curves(path: str, results: list[dict], rows: list[str], args) -> None:
         curves = [np.array(c["eval_curve"], float) for c in results if c["row"] == r and c["eval_curve"]]
         if not curves:
             continue
-        held = [
-            np.where(grid < cv[0, 0], np.nan, cv[np.maximum(np.searchsorted(cv[:, 0], grid, "right") - 1, 0), 1])
-            for cv in curves
-        ]
+        held = [held_curve(cv, grid) for cv in curves]
         with warnings.catch_warnings():  # grid points before a row's first evaluation stay empty (NaN)
             warnings.simplefilter("ignore", RuntimeWarning)
             mean = np.nanmean(np.vstack(held), 0)
