@@ -2,7 +2,7 @@
 
 Monocular reconstructions put the object a few centimetres into the floor and tilt a resting object
 by tens of degrees. Started from such a frame, the simulation ejects a sunken object and topples a
-tilted box before the policy can act. Two corrections, both switchable in ``SimConfig``, make the
+tilted box before the policy can act. The corrections, each switchable in ``SimConfig``, make the
 reference's object poses physically possible while changing nothing for a clean sequence:
 
 * ``object_above_floor``: a pose whose lowest surface point is below the floor (z = 0) is raised
@@ -11,6 +11,8 @@ reference's object poses physically possible while changing nothing for a clean 
   ``unsupported_object_max_m`` while no hand is near it: nothing holds it up) is turned, by the smallest
   rotation, into the nearest of the mesh's stable resting poses (``trimesh``) and put on the floor; its
   heading is kept.
+* ``carry_seat_min_height_m``: first, an object in the air is moved onto the two hands that hold it up,
+  and rests where they pick it up and put it down (:mod:`repho_ros.sim.rigid_hold`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from repho_ros.data.rotations import (
     rotation_between_vectors,
 )
 from repho_ros.sim.kinematics import lowest_point_z
+from repho_ros.sim.rigid_hold import seat_in_hands
 
 
 def stable_down_directions(mesh: trimesh.Trimesh, scale: float) -> np.ndarray:
@@ -57,6 +60,8 @@ def clean_object_poses(hoi, qpos: np.ndarray, mesh: trimesh.Trimesh, scale: floa
         qpos: (T, nq) states. mesh, scale: the object's template mesh and scale (stable poses).
     """
     cfg, out = hoi.cfg, np.array(qpos, dtype=np.float64)
+    if cfg.carry_seat_min_height_m > 0:
+        out, _ = seat_in_hands(hoi, out)
     o = hoi.obj_qpos.start
     quat = out[:, o + 3 : o + 7] / np.linalg.norm(out[:, o + 3 : o + 7], axis=1, keepdims=True)
     rot = quat_to_matrix(quat)

@@ -127,6 +127,31 @@ class SimConfig:
         0.06,
         "such a held resting object is slid horizontally to stay this far from the legs and torso (at most 10 cm) [m]",
     )
+    carry_seat_min_height_m: float = doc_field(
+        0.0,
+        "a reference object whose lowest point is above this with both hands within carry_seat_reach_m "
+        "is carried, and is moved onto the hands; it rests where it is picked up and put down "
+        "(sim/rigid_hold.py: a reconstruction's object leaves the hands by its own depth error) [m] (0 = off)",
+    )
+    carry_hold_rotation: bool = doc_field(
+        True,
+        "a carried object keeps one rotation in the hands' frame, the one it lay in before they picked it "
+        "up (a reconstruction turns a held box by tens of degrees)",
+    )
+    carry_hold_height: bool = doc_field(
+        True,
+        "a carried object keeps its height below the hands, from where it rested on the floor before the "
+        "pick-up to where it rests after the put-down (linear in between)",
+    )
+    carry_min_lift_s: float = doc_field(
+        1.0, "a carry lifts the object above carry_seat_min_height_m for at least this long [s]"
+    )
+    carry_fade_s: float = doc_field(
+        1.0, "the horizontal move of a carried object fades out over this long before and after the carry [s]"
+    )
+    carry_seat_reach_m: float = doc_field(0.35, "both hands this close to the object surface can carry it [m]")
+    carry_seat_max_shift_m: float = doc_field(0.4, "largest move of a carried object onto the hands [m]")
+    carry_seat_smooth_s: float = doc_field(0.1, "std of the Gaussian smoothing of those moves over time [s]")
     resting_clearance_m: float = doc_field(0.05, "the reference object rests when its lowest point is below this [m]")
     unsupported_object_max_m: float = doc_field(
         0.15,

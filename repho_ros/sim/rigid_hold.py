@@ -1,0 +1,216 @@
+"""A lifted object lies in the hands that hold it up, and rests where it is picked up and put down.
+
+Monocular reconstructions estimate the object's depth apart from the hands'. While a person lifts a
+box in both hands, the reconstructed box can sit 20-35 cm in front of the hands for a second (a depth
+error of the object alone), although nothing but the hands holds it up; the box then rests on the floor
+away from where the hands pick it up. A policy that tracks such a reference drops the box or loses the
+interaction graph.
+
+:func:`seat_in_hands` moves the object, by translation only, onto the hands:
+
+* A frame is *carried* when the object's lowest point is above ``SimConfig.carry_seat_min_height_m``
+  and both hands are within ``carry_seat_reach_m`` of its surface: only the hands can hold it there.
+* In a carried frame, the object is translated by the shift that brings each hand's nearest surface
+  point onto the hand, averaged over the two hands (a few Gauss-Newton passes; capped at
+  ``carry_seat_max_shift_m``). Between two hands wider apart than the object, the shifts across cancel and
+  the object is centred between them; along directions that no hand constrains it stays. The shifts are
+  smoothed over ``carry_seat_smooth_s``.
+* Every other frame is moved horizontally by the shift of the nearest carried frame, interpolated
+  linearly between the end of one carried spell and the start of the next: an object rests where it
+  was put down and is picked up from where it rested.
+
+A clean sequence, whose hands are on the object while it is in the air, is unchanged to within the hands'
+own contact gap.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial.transform import Rotation
+
+from repho_ros.data.rotations import matrix_to_quat
+from repho_ros.sim.kinematics import SurfaceQuery, hand_columns, lowest_point_z, state_from_qpos
+
+
+def _spells(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, end) index ranges of the runs of True in a (T,) mask."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+
+
+def hand_surface_vectors(query: SurfaceQuery, hand_pos: np.ndarray, obj_pos, obj_rot, columns) -> np.ndarray:
+    """(T, 2, 3) vectors [m] from each hand's joint nearest to the object to its nearest surface point.
+
+    Args:
+        hand_pos: (T, J, 3) observed joint positions; columns: the (left, right) index arrays into J.
+        obj_pos: (T, 3), obj_rot: (T, 3, 3) object poses.
+    """
+    vec = query.vectors(hand_pos, obj_pos, obj_rot)  # (T, J, 3)
+    dist = np.linalg.norm(vec, axis=-1)
+    out = []
+    for cols in columns:
+        best = cols[np.argmin(dist[:, cols], axis=1)]
+        out.append(vec[np.arange(len(vec)), best])
+    return np.stack(out, axis=1)
+
+
+def spread_edge_shifts(shift: np.ndarray, carried: np.ndarray, fade: int) -> np.ndarray:
+    """(T, 3) shifts [m]: carried frames keep theirs; every other frame gets the horizontal part of the
+    nearest carried spell's edge shift, linear between one spell's end and the next one's start when they
+    are at most ``2 * fade`` frames apart, else fading to zero over ``fade`` frames on each side
+    (``[0, 0, 0, s, s]`` carried at the last two, fade 2 -> ``[0, s/3, 2s/3, s, s]`` horizontally)."""
+    out = np.where(carried[:, None], shift, 0.0)
+    spells = _spells(carried)
+    flat = np.array(shift, np.float64)
+    flat[:, 2] = 0.0
+    bounds = [(None, spells[0][0])] + [(e, s) for (_, e), (s, _) in zip(spells[:-1], spells[1:])]
+    bounds += [(spells[-1][1], None)] if spells else []
+    for end, start in bounds if spells else []:
+        lo = 0 if end is None else end
+        hi = len(out) if start is None else start
+        if end is not None and start is not None and hi - lo <= 2 * fade:
+            for k in range(hi - lo):
+                w = (k + 1) / (hi - lo + 1)
+                out[lo + k] = (1.0 - w) * flat[end - 1] + w * flat[start]
+            continue
+        for k in range(fade):
+            w = 1.0 - (k + 1) / (fade + 1)
+            if end is not None and end + k < hi:
+                out[end + k] += w * flat[end - 1]
+            if start is not None and start - 1 - k >= lo:
+                out[start - 1 - k] += w * flat[start]
+    return out
+
+
+def carried_frames(low: np.ndarray, hand_dist: np.ndarray, cfg) -> np.ndarray:
+    """(T,) bool: the carried frames. A run of frames in which the object does not rest (lowest point
+    ``low`` (T,) [m] above ``resting_clearance_m``, and not below ``unsupported_object_max_m`` while both
+    hands are farther than ``hold_untouched_object_m``) and both hands (``hand_dist`` (T, 2) [m]) are within
+    ``carry_seat_reach_m``, with at least ``carry_min_lift_s`` of frames higher than
+    ``carry_seat_min_height_m``: a sustained lift that only the hands can hold."""
+    untouched = (hand_dist > cfg.hold_untouched_object_m).all(1)
+    rest = (low < cfg.resting_clearance_m) | ((low < cfg.unsupported_object_max_m) & untouched)
+    candidate = ~rest & (hand_dist < cfg.carry_seat_reach_m).all(1)
+    need = max(1, int(round(cfg.carry_min_lift_s * cfg.control_hz)))
+    carried = np.zeros(len(low), bool)
+    for a, b in _spells(candidate):
+        if (low[a:b] > cfg.carry_seat_min_height_m).sum() >= need:
+            carried[a:b] = True
+    return carried
+
+
+def hand_frames(left_m: np.ndarray, right_m: np.ndarray) -> np.ndarray:
+    """Rotations (T, 3, 3) whose columns are the hands' frame: x from the left hand (T, 3) [m] to the
+    right one, z the world's up made orthogonal to x, y = z cross x."""
+    x = right_m - left_m
+    x = x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-9)
+    z = np.array([0.0, 0.0, 1.0]) - x[:, 2:3] * x
+    z = z / np.maximum(np.linalg.norm(z, axis=1, keepdims=True), 1e-9)
+    return np.stack([x, np.cross(z, x), z], axis=2)
+
+
+def held_rotations(rot: np.ndarray, frame: np.ndarray, carried: np.ndarray, lookback: int) -> np.ndarray:
+    """Object rotations (T, 3, 3) that keep, over each carried spell, one rotation in the hands' frame.
+
+    Spell by spell in time: that rotation is the mean (chordal, ``scipy``) of the world rotations over up
+    to ``lookback`` frames before the spell, expressed in the hands' frame at its first frame (the object
+    turns with the hands from where it lay); for a spell at the clip's start, the mean of its own
+    rotations in the hands' frame. The frames after a spell, up to the next one, are turned by the
+    correction of its last frame (the object lies as it was put down). Frames before the first spell keep
+    their rotations.
+
+    Args:
+        rot: (T, 3, 3) object rotations; frame: (T, 3, 3) hands' frames (:func:`hand_frames`);
+        carried: (T,) bool.
+    """
+    out = np.array(rot, np.float64)
+    spells = _spells(carried)
+    for i, (a, b) in enumerate(spells):
+        if a > 0:
+            rel = frame[a].T @ Rotation.from_matrix(out[max(0, a - lookback) : a]).mean().as_matrix()
+        else:
+            rel = Rotation.from_matrix(np.swapaxes(frame[a:b], 1, 2) @ out[a:b]).mean().as_matrix()
+        held = frame[a:b] @ rel
+        end_turn = held[-1] @ out[b - 1].T
+        out[a:b] = held
+        stop = spells[i + 1][0] if i + 1 < len(spells) else len(out)
+        out[b:stop] = end_turn @ out[b:stop]
+    return out
+
+
+def held_heights(
+    z: np.ndarray, floor_z: np.ndarray, hands_z: np.ndarray, carried: np.ndarray, resting: np.ndarray
+) -> np.ndarray:
+    """(T,) object centre heights [m]: over each carried spell, the hands' height ``hands_z`` plus an
+    offset that goes linearly from its value at the frame before the spell to its value at the frame
+    after it, both taken with the object resting on the floor there (``floor_z``: the centre height at
+    which its lowest point touches the floor) when it rests there (``resting``), else the spell's own
+    mean offset on that side. Other frames keep ``z``.
+
+    Args:
+        z, floor_z, hands_z: (T,) heights [m]; carried, resting: (T,) bool.
+    """
+    out = np.array(z, np.float64)
+    for a, b in _spells(carried):
+        own = float(np.mean(z[a:b] - hands_z[a:b]))
+        start = floor_z[a - 1] - hands_z[a - 1] if a > 0 and resting[a - 1] else own
+        end = floor_z[b] - hands_z[b] if b < len(z) and resting[b] else own
+        w = (np.arange(a, b) - a + 1) / (b - a + 1)
+        out[a:b] = hands_z[a:b] + (1.0 - w) * start + w * end
+    return out
+
+
+def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """States (T, nq) with the object moved onto the hands as the module describes, and the (T,) bool
+    mask of the carried frames.
+
+    Args:
+        hoi: the HOIModel (``cfg`` holds the thresholds, ``obj.points_m`` the surface sample).
+        qpos: (T, nq) states.
+        passes: Gauss-Newton passes per carried frame.
+    """
+    cfg, out = hoi.cfg, np.array(qpos, dtype=np.float64)
+    o = hoi.obj_qpos.start
+    st = state_from_qpos(hoi, out, np.zeros((len(out), hoi.nv)))
+    hand_pos = st.body_pos[:, list(hoi.obs_joints)]
+    columns = hand_columns(hoi.obs_joints)
+    query = SurfaceQuery(hoi.obj.points_m)
+    vec = hand_surface_vectors(query, hand_pos, st.obj_pos, st.obj_rot, columns)
+    low = lowest_point_z(hoi.obj.points_m, st.obj_pos, st.obj_rot)
+    carried = carried_frames(low, np.linalg.norm(vec, axis=-1), cfg)
+    if not carried.any():
+        return out, carried
+    if cfg.carry_hold_rotation:
+        left, right = (hand_pos[:, c].mean(1) for c in columns)
+        sigma = cfg.carry_seat_smooth_s * cfg.control_hz
+        if sigma > 0:
+            left, right = (gaussian_filter1d(h, sigma, axis=0, mode="nearest") for h in (left, right))
+        lookback = int(round(2.0 * cfg.control_hz))
+        obj_rot = held_rotations(st.obj_rot, hand_frames(left, right), carried, lookback)
+        out[:, o + 3 : o + 7] = matrix_to_quat(obj_rot)
+    else:
+        obj_rot = st.obj_rot
+    base = st.obj_pos.copy()
+    if cfg.carry_hold_height:
+        mid_z = 0.5 * sum(hand_pos[:, c, 2].mean(1) for c in columns)
+        floor_z = base[:, 2] - lowest_point_z(hoi.obj.points_m, base, obj_rot)  # centre height resting on the floor
+        resting = lowest_point_z(hoi.obj.points_m, base, obj_rot) < cfg.unsupported_object_max_m
+        base[:, 2] = held_heights(base[:, 2], floor_z, mid_z, carried, resting & ~carried)
+    idx = np.flatnonzero(carried)
+    shift = np.zeros((len(out), 3))
+    pos, rot = base[idx].copy(), obj_rot[idx]
+    free = np.array([1.0, 1.0, 0.0 if cfg.carry_hold_height else 1.0])
+    for _ in range(passes):
+        v = hand_surface_vectors(query, hand_pos[idx], pos, rot, columns)
+        pos = pos - v.mean(axis=1) * free
+        moved = pos - base[idx]
+        size = np.linalg.norm(moved, axis=1, keepdims=True)
+        pos = base[idx] + moved * np.minimum(1.0, cfg.carry_seat_max_shift_m / np.maximum(size, 1e-12))
+    shift[idx] = pos - base[idx]
+    sigma = cfg.carry_seat_smooth_s * cfg.control_hz
+    if sigma > 0:
+        for a, b in _spells(carried):
+            shift[a:b] = gaussian_filter1d(shift[a:b], sigma, axis=0, mode="nearest")
+    out[:, o : o + 3] = base + spread_edge_shifts(shift, carried, int(round(cfg.carry_fade_s * cfg.control_hz)))
+    return out, carried

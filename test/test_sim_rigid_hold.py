@@ -1,0 +1,66 @@
+"""A lifted object lies in the hands that carry it (sim/rigid_hold.py): the parts with hand-made numbers."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from repho_ros.data.rotations import rot_z
+from repho_ros.sim import SimConfig
+from repho_ros.sim.rigid_hold import (
+    carried_frames,
+    held_heights,
+    held_rotations,
+    spread_edge_shifts,
+)
+
+
+def test_edge_shifts_fade_out_horizontally_and_join_between_close_spells():
+    carried = np.array([0, 0, 0, 1, 1], bool)
+    shift = np.zeros((5, 3))
+    shift[3:] = [0.3, 0.6, 0.9]
+    out = spread_edge_shifts(shift, carried, fade=2)
+    np.testing.assert_allclose(out[:, 0], [0.0, 0.1, 0.2, 0.3, 0.3])  # 1/3 and 2/3 of it before the spell
+    np.testing.assert_allclose(out[:3, 2], 0.0)  # heights are not spread
+    np.testing.assert_allclose(out[3:, 2], 0.9)
+    carried = np.array([1, 0, 0, 1], bool)  # two frames apart: linear from one edge's shift to the other's
+    shift = np.array([[0.3, 0, 0], [9, 9, 9], [9, 9, 9], [0.6, 0, 0]])
+    np.testing.assert_allclose(spread_edge_shifts(shift, carried, fade=1)[:, 0], [0.3, 0.4, 0.5, 0.6])
+
+
+def test_a_carry_is_a_sustained_lift_within_reach_of_both_hands():
+    cfg = SimConfig(carry_seat_min_height_m=0.1, carry_min_lift_s=3 / 30.0)  # 3 frames at 30 Hz
+    low = np.array([0.0, 0.08, 0.2, 0.3, 0.3, 0.2, 0.0, 0.2, 0.2, 0.0])
+    near = np.full((10, 2), 0.05)
+    np.testing.assert_array_equal(carried_frames(low, near, cfg), [0, 1, 1, 1, 1, 1, 0, 0, 0, 0])  # 2 frames: no
+    far = near.copy()
+    far[3] = [0.05, 0.5]  # one hand out of reach splits the lift into runs too short to count
+    np.testing.assert_array_equal(carried_frames(low, far, cfg), np.zeros(10, bool))
+    untouched = np.full((10, 2), 0.2)  # both hands beyond 10 cm: up to 15 cm the object rests
+    low2 = np.array([0.0, 0.12, 0.12, 0.2, 0.2, 0.2, 0.12, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(carried_frames(low2, untouched, cfg), [0, 0, 0, 1, 1, 1, 0, 0, 0, 0])
+
+
+def test_held_height_follows_the_hands_from_the_pick_up_to_the_put_down():
+    carried = np.array([0, 1, 1, 1, 0], bool)
+    resting = ~carried
+    hands = np.array([0.5, 0.6, 0.7, 0.8, 0.5])
+    floor = np.full(5, 0.15)  # centre height resting on the floor
+    z = np.array([0.15, 0.9, 0.9, 0.9, 0.15])
+    # offset -0.35 at the pick-up (frame 0) and at the put-down (frame 4): the object hangs 35 cm below
+    np.testing.assert_allclose(held_heights(z, floor, hands, carried, resting), [0.15, 0.25, 0.35, 0.45, 0.15])
+    # the clip starts carried: the spell's own mean offset on that side
+    c2 = np.array([1, 1, 1, 0, 0], bool)
+    out = held_heights(np.array([0.8, 0.9, 1.0, 0.15, 0.15]), floor, hands, c2, ~c2)
+    # offsets 0.8 - 0.5 = 0.9 - 0.6 = 1.0 - 0.7 = 0.3 at the start, 0.15 - 0.8 = -0.65 at frame 3;
+    # weights 1/4, 2/4, 3/4: 0.5 + 0.225 - 0.1625, 0.6 + 0.15 - 0.325, 0.7 + 0.075 - 0.4875
+    np.testing.assert_allclose(out, [0.5625, 0.425, 0.2875, 0.15, 0.15])
+
+
+def test_a_carried_object_keeps_the_rotation_it_lay_in():
+    frame = np.tile(np.eye(3), (6, 1, 1))
+    rot = rot_z(np.array([0.2, 0.2, 0.9, -0.7, 0.9, 0.1]))  # lies at 0.2 rad; turned in the hands; 0.1 after
+    carried = np.array([0, 0, 1, 1, 1, 0], bool)
+    out = held_rotations(rot, frame, carried, lookback=2)
+    np.testing.assert_allclose(out[:5], rot_z(np.full(5, 0.2)), atol=1e-9)
+    # after the put-down, turned by the last carried frame's correction (0.2 - 0.9): 0.1 - 0.7 = -0.6 rad
+    np.testing.assert_allclose(out[5], rot_z(np.array([-0.6]))[0], atol=1e-9)
