@@ -1,17 +1,26 @@
-"""A lifted object lies in the hands that carry it (sim/rigid_hold.py): the parts with hand-made numbers."""
+"""A lifted object lies in the hands that carry it (sim/rigid_hold.py): the parts with hand-made numbers,
+and a T-posed humanoid holding a long box between its wrists."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+import pytest
+import trimesh
 
 from repho_ros.data.rotations import rot_z
-from repho_ros.sim import SimConfig
+from repho_ros.sim import SimConfig, build_model_for, seq_to_qpos
+from repho_ros.sim.kinematics import SurfaceQuery, hand_columns, state_from_qpos
 from repho_ros.sim.rigid_hold import (
     carried_frames,
+    hand_surface_vectors,
     held_heights,
     held_rotations,
+    seat_in_hands,
     spread_edge_shifts,
 )
+from test.fixtures import standing_box_sequence
 
 
 def test_edge_shifts_fade_out_horizontally_and_join_between_close_spells():
@@ -64,3 +73,52 @@ def test_a_carried_object_keeps_the_rotation_it_lay_in():
     np.testing.assert_allclose(out[:5], rot_z(np.full(5, 0.2)), atol=1e-9)
     # after the put-down, turned by the last carried frame's correction (0.2 - 0.9): 0.1 - 0.7 = -0.6 rad
     np.testing.assert_allclose(out[5], rot_z(np.array([-0.6]))[0], atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def held_box():
+    """40 frames of the T pose holding a 1.40 x 0.30 x 0.30 m box between the wrists (2 cm off each
+    side face, centre 1.46 m up)."""
+    seq = standing_box_sequence(40)
+    mesh = trimesh.creation.box(extents=(1.40, 0.30, 0.30))
+    cfg = SimConfig(preset="body", carry_seat_min_height_m=0.1, carry_seat_smooth_s=0.0)
+    hoi = build_model_for(seq, cfg)
+    q = seq_to_qpos(seq, hoi)
+    st = state_from_qpos(hoi, q, np.zeros((40, hoi.nv)))
+    wrists = st.body_pos[0, [20, 21]]
+    obj = dataclasses.replace(seq.obj, mesh=mesh, trans_m=np.tile(wrists.mean(0), (40, 1)))
+    seq = dataclasses.replace(seq, obj=obj)
+    return seq, build_model_for(seq, cfg)
+
+
+def _hand_gaps(hoi, q):
+    st = state_from_qpos(hoi, q, np.zeros((len(q), hoi.nv)))
+    v = hand_surface_vectors(
+        SurfaceQuery(hoi.obj.points_m),
+        st.body_pos[:, list(hoi.obs_joints)],
+        st.obj_pos,
+        st.obj_rot,
+        hand_columns(hoi.obs_joints),
+    )
+    return np.linalg.norm(v, axis=-1)
+
+
+def test_a_box_that_leaves_the_hands_is_moved_back_onto_them(held_box):
+    seq, hoi = held_box
+    q = seq_to_qpos(seq, hoi)
+    o = hoi.obj_qpos.start
+    y0 = q[0, o + 1]
+    q[10:20, o + 1] += 0.30  # 30 cm forward: the wrists are 15 cm behind its back face
+    assert _hand_gaps(hoi, q)[10:20].min() > 0.14
+    out, carried = seat_in_hands(hoi, q)
+    assert carried.all()
+    # moved back until the wrists (2 cm beside its side faces) are within 3 cm (ref_contact_m) of its back
+    # edge, at most sqrt(0.03^2 - 0.02^2) = 2.2 cm behind it: its centre is 15-17.2 cm forward of where it was
+    # (to within the 1 cm spacing of the surface sample)
+    assert np.all(out[10:20, o + 1] > y0 + 0.14) and np.all(out[10:20, o + 1] < y0 + 0.182)
+    np.testing.assert_allclose(out[:10, o : o + 3], q[:10, o : o + 3], atol=0.005)  # touching hands pull ~nothing
+    assert _hand_gaps(hoi, out)[10:20].max() < 0.045
+    off = build_model_for(seq, dataclasses.replace(hoi.cfg, carry_seat_min_height_m=0.0))
+    from repho_ros.sim.cleanup import clean_object_poses
+
+    np.testing.assert_allclose(clean_object_poses(off, q, seq.obj.mesh, 1.0)[:, o + 1], q[:, o + 1], atol=1e-9)

@@ -11,7 +11,7 @@ interaction graph.
 * A frame is *carried* when the object's lowest point is above ``SimConfig.carry_seat_min_height_m``
   and both hands are within ``carry_seat_reach_m`` of its surface: only the hands can hold it there.
 * In a carried frame, the object is translated by the shift that brings each hand's nearest surface
-  point onto the hand, averaged over the two hands (a few Gauss-Newton passes; capped at
+  point to within ``ref_contact_m`` of the hand, averaged over the two hands (a few Gauss-Newton passes; capped at
   ``carry_seat_max_shift_m``). Between two hands wider apart than the object, the shifts across cancel and
   the object is centred between them; along directions that no hand constrains it stays. The shifts are
   smoothed over ``carry_seat_smooth_s``.
@@ -203,6 +203,8 @@ def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, n
     free = np.array([1.0, 1.0, 0.0 if cfg.carry_hold_height else 1.0])
     for _ in range(passes):
         v = hand_surface_vectors(query, hand_pos[idx], pos, rot, columns)
+        gap = np.linalg.norm(v, axis=-1, keepdims=True)
+        v = v * np.maximum(0.0, gap - cfg.ref_contact_m) / np.maximum(gap, 1e-12)  # a touching hand pulls nothing
         pos = pos - v.mean(axis=1) * free
         moved = pos - base[idx]
         size = np.linalg.norm(moved, axis=1, keepdims=True)
