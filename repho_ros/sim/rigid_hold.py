@@ -6,21 +6,26 @@ error of the object alone), although nothing but the hands holds it up; the box 
 away from where the hands pick it up. A policy that tracks such a reference drops the box or loses the
 interaction graph.
 
-:func:`seat_in_hands` moves the object, by translation only, onto the hands:
+:func:`seat_in_hands` places the object in the hands that carry it:
 
-* A frame is *carried* when the object's lowest point is above ``SimConfig.carry_seat_min_height_m``
-  and both hands are within ``carry_seat_reach_m`` of its surface: only the hands can hold it there.
-* In a carried frame, the object is translated by the shift that brings each hand's nearest surface
-  point to within ``ref_contact_m`` of the hand, averaged over the two hands (a few Gauss-Newton passes; capped at
-  ``carry_seat_max_shift_m``). Between two hands wider apart than the object, the shifts across cancel and
-  the object is centred between them; along directions that no hand constrains it stays. The shifts are
-  smoothed over ``carry_seat_smooth_s``.
-* Every other frame is moved horizontally by the shift of the nearest carried frame, interpolated
-  linearly between the end of one carried spell and the start of the next: an object rests where it
-  was put down and is picked up from where it rested.
+* A frame is *carried* (:func:`carried_frames`) in a run of frames where the object does not rest and
+  both hands are within ``carry_seat_reach_m`` of its surface, when that run lifts its lowest point above
+  ``SimConfig.carry_seat_min_height_m`` for at least ``carry_min_lift_s``: only the hands can hold it there.
+* Rotation (``carry_hold_rotation``, :func:`held_rotations`): over a carry, the object keeps one rotation
+  in the hands' frame, the mean of where it lay up to 2 s before the pick-up; after the put-down it lies
+  as it was put down.
+* Height (``carry_hold_height``, :func:`held_heights`): the object follows the hands' height, with an
+  offset that goes linearly from its resting height at the pick-up to its resting height at the put-down.
+* Position: in a carried frame the object is translated (horizontally while its height is held) by the
+  shift that brings each hand's nearest surface point to within ``ref_contact_m`` of the hand, averaged
+  over the two hands (a few Gauss-Newton passes; capped at ``carry_seat_max_shift_m``; a hand already
+  touching pulls nothing).
+  Between two hands wider apart than the object the shifts across cancel and the object is centred
+  between them. The shifts are smoothed over ``carry_seat_smooth_s``; outside the carry they fade out
+  over ``carry_fade_s`` (:func:`spread_edge_shifts`).
 
-A clean sequence, whose hands are on the object while it is in the air, is unchanged to within the hands'
-own contact gap.
+A clean sequence, whose hands are on the object while it is in the air, moves by about the hands' own
+contact gap: 1.6 cm on average for the generator's ground-truth lift_box, 2.3 cm for carry_box.
 """
 
 from __future__ import annotations
