@@ -8,6 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from repho_ros.data.rotations import rot_z
 from repho_ros.sim import SimConfig, build_model_for, seq_to_qpos
@@ -17,6 +18,7 @@ from repho_ros.sim.rigid_hold import (
     hand_surface_vectors,
     held_heights,
     held_rotations,
+    rest_in_place,
     seat_in_hands,
     spread_edge_shifts,
 )
@@ -34,6 +36,27 @@ def test_edge_shifts_fade_out_horizontally_and_join_between_close_spells():
     carried = np.array([1, 0, 0, 1], bool)  # two frames apart: linear from one edge's shift to the other's
     shift = np.array([[0.3, 0, 0], [9, 9, 9], [9, 9, 9], [0.6, 0, 0]])
     np.testing.assert_allclose(spread_edge_shifts(shift, carried, fade=1)[:, 0], [0.3, 0.4, 0.5, 0.6])
+
+
+def test_a_resting_object_stays_where_it_is_picked_up_and_put_down():
+    """Frames 0-1 rest, 2-3 are carried, 4-5 rest, 6 is carried: a unit cube (corners at +-0.5 m)."""
+    carried = np.array([0, 0, 1, 1, 0, 0, 1], bool)
+    resting = ~carried
+    pos = np.array([[5, 5, 0.5], [4, 4, 0.5], [1, 0, 2], [2, 0, 2], [7, 7, 0.5], [8, 8, 0.5], [3, 3, 2.0]])
+    rot = np.stack([np.eye(3)] * 2 + [rot_z(0.0)] * 2 + [np.eye(3)] * 2 + [rot_z(np.pi / 2)])
+    points = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+    low = np.array([0.0, 0.1, 1.5, 1.5, 0.0, 0.0, 1.5])
+    out_pos, out_rot = rest_in_place(pos, rot, carried, resting, low, points)
+    np.testing.assert_allclose(out_pos[:2, :2], [[1, 0], [1, 0]])  # where the first carry picks it up
+    np.testing.assert_allclose(out_pos[:2, 2], [0.5, 0.6])  # the lowest points stay at 0 and 0.1 m
+    np.testing.assert_allclose(out_pos[4:6, :2], [[2 + 1 / 3, 1], [2 + 2 / 3, 2]])  # put down (2, 0) -> (3, 3)
+    turned = Rotation.from_matrix(out_rot[4:6]).as_euler("xyz")[:, 2]
+    np.testing.assert_allclose(turned, [np.pi / 6, np.pi / 3], atol=1e-9)  # slerp from 0 to 90 degrees
+    np.testing.assert_allclose(out_pos[2:4], pos[2:4])  # carried frames keep theirs
+    np.testing.assert_allclose(out_pos[6], pos[6])
+    lone = np.array([1, 1, 0, 0, 0], bool)  # a resting run not next to a carry is left alone
+    p, _ = rest_in_place(pos[:5], rot[:5], np.zeros(5, bool), lone, low[:5], points)
+    np.testing.assert_allclose(p, pos[:5])
 
 
 def test_a_carry_is_a_sustained_lift_within_reach_of_both_hands():

@@ -143,6 +143,11 @@ class SimConfig:
         "a carried object keeps its height below the hands, from where it rested on the floor before the "
         "pick-up to where it rests after the put-down (linear in between)",
     )
+    carry_rest_in_place: bool = doc_field(
+        True,
+        "a carried object rests, before the carry, in the pose the hands pick it up in and, after it, in the "
+        "pose they put it down in (a reconstruction slides a resting box by tens of centimetres)",
+    )
     carry_min_lift_s: float = doc_field(
         1.0, "a carry lifts the object above carry_seat_min_height_m for at least this long [s]"
     )

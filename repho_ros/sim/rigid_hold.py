@@ -23,6 +23,8 @@ interaction graph.
   Between two hands wider apart than the object the shifts across cancel and the object is centred
   between them. The shifts are smoothed over ``carry_seat_smooth_s``; outside the carry they fade out
   over ``carry_fade_s`` (:func:`spread_edge_shifts`).
+* Rest (``carry_rest_in_place``, :func:`rest_in_place`): the resting frames before a carry keep the pose
+  it picks the object up in, those after it the pose it puts the object down in.
 
 A clean sequence, whose hands are on the object while it is in the air, moves by about the hands' own
 contact gap: 1.6 cm on average for the generator's ground-truth lift_box, 2.3 cm for carry_box.
@@ -32,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, Slerp
 
 from repho_ros.data.rotations import matrix_to_quat
 from repho_ros.sim.kinematics import SurfaceQuery, hand_columns, lowest_point_z, state_from_qpos
@@ -88,15 +90,56 @@ def spread_edge_shifts(shift: np.ndarray, carried: np.ndarray, fade: int) -> np.
     return out
 
 
+def resting_frames(low: np.ndarray, hand_dist: np.ndarray, cfg) -> np.ndarray:
+    """(T,) bool: the object rests, its lowest point ``low`` (T,) [m] below ``resting_clearance_m``, or
+    below ``unsupported_object_max_m`` while both hands (``hand_dist`` (T, 2) [m]) are farther than
+    ``hold_untouched_object_m`` (the same rule as the clean-up's)."""
+    untouched = (hand_dist > cfg.hold_untouched_object_m).all(1)
+    return (low < cfg.resting_clearance_m) | ((low < cfg.unsupported_object_max_m) & untouched)
+
+
+def rest_in_place(
+    pos: np.ndarray, rot: np.ndarray, carried: np.ndarray, resting: np.ndarray, low: np.ndarray, points_m
+) -> tuple[np.ndarray, np.ndarray]:
+    """Object poses that rest where a carry picks the object up and puts it down.
+
+    Over each run of resting, uncarried frames that ends where a carry starts, the object takes the
+    horizontal position and the rotation of the carry's first frame; over a run that starts where a carry
+    ends, those of its last frame; over a run between two carries, a pose that goes linearly (slerp for
+    the rotation) from the put-down to the pick-up. Heights keep each frame's lowest point at ``low``.
+    Other frames are unchanged. A reconstruction moves a resting box by its depth error, tens of
+    centimetres while the person walks up to it; in the simulation nothing moves it.
+
+    Args:
+        pos: (T, 3) [m], rot: (T, 3, 3) object poses; carried, resting: (T,) bool; low: (T,) lowest-point
+        heights [m] to keep; points_m: (P, 3) object surface points in its own frame [m].
+    """
+    pos, rot = np.array(pos, np.float64), np.array(rot, np.float64)
+    t = len(pos)
+    for lo, hi in _spells(resting & ~carried):
+        after, before = lo > 0 and carried[lo - 1], hi < t and carried[hi]
+        if not (after or before):
+            continue
+        if after and before:
+            w = (np.arange(lo, hi) - lo + 1.0) / (hi - lo + 1.0)
+            ends = Rotation.from_matrix(np.stack([rot[lo - 1], rot[hi]]))
+            rot[lo:hi] = Slerp([0.0, 1.0], ends)(w).as_matrix()
+            pos[lo:hi, :2] = (1.0 - w[:, None]) * pos[lo - 1, :2] + w[:, None] * pos[hi, :2]
+        else:
+            k = hi if before else lo - 1
+            rot[lo:hi], pos[lo:hi, :2] = rot[k], pos[k, :2]
+        bottom = (np.einsum("tij,pj->tpi", rot[lo:hi], np.asarray(points_m))[..., 2]).min(axis=1)
+        pos[lo:hi, 2] = low[lo:hi] - bottom
+    return pos, rot
+
+
 def carried_frames(low: np.ndarray, hand_dist: np.ndarray, cfg) -> np.ndarray:
     """(T,) bool: the carried frames. A run of frames in which the object does not rest (lowest point
     ``low`` (T,) [m] above ``resting_clearance_m``, and not below ``unsupported_object_max_m`` while both
     hands are farther than ``hold_untouched_object_m``) and both hands (``hand_dist`` (T, 2) [m]) are within
     ``carry_seat_reach_m``, with at least ``carry_min_lift_s`` of frames higher than
     ``carry_seat_min_height_m``: a sustained lift that only the hands can hold."""
-    untouched = (hand_dist > cfg.hold_untouched_object_m).all(1)
-    rest = (low < cfg.resting_clearance_m) | ((low < cfg.unsupported_object_max_m) & untouched)
-    candidate = ~rest & (hand_dist < cfg.carry_seat_reach_m).all(1)
+    candidate = ~resting_frames(low, hand_dist, cfg) & (hand_dist < cfg.carry_seat_reach_m).all(1)
     need = max(1, int(round(cfg.carry_min_lift_s * cfg.control_hz)))
     carried = np.zeros(len(low), bool)
     for a, b in _spells(candidate):
@@ -220,4 +263,8 @@ def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, n
         for a, b in _spells(carried):
             shift[a:b] = gaussian_filter1d(shift[a:b], sigma, axis=0, mode="nearest")
     out[:, o : o + 3] = base + spread_edge_shifts(shift, carried, int(round(cfg.carry_fade_s * cfg.control_hz)))
+    if cfg.carry_rest_in_place:
+        rest = resting_frames(low, np.linalg.norm(vec, axis=-1), cfg)
+        pos, rot = rest_in_place(out[:, o : o + 3], obj_rot, carried, rest, low, hoi.obj.points_m)
+        out[:, o : o + 3], out[:, o + 3 : o + 7] = pos, matrix_to_quat(rot)
     return out, carried
