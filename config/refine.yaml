@@ -14,6 +14,12 @@
 # down in the rigid flat hands) and a 10 cm squeeze of the arms' PD targets instead of 5. At 300k samples
 # this took the bundled lift_box clip to SR-F 1.00 for training seeds 0 and 1 (0.52 for seed 1 before) and
 # the 5-clip suite from 0.496 to 0.548: docs/RESULTS.md, "Grip friction and squeeze".
+# Carried objects (carry_seat_min_height_m 0.1, sim/rigid_hold.py): an object lifted above 10 cm for 1 s
+# with both hands within 35 cm is placed in the hands (one rotation in their frame, their height, centred
+# between them), since a reconstruction's object leaves the hands by its own depth error. At 426k samples
+# this took lift_box clips 1 and 7 from a mean SR-F of 0.46 to 0.80 over training seeds 0-2 (3 of 6 runs
+# at 1.00, before 0), kept the bundled clip at 1.00, and raised carry_box 0.00 -> 0.23 and turn_ball
+# 0.39 -> 0.55 at 300k: docs/RESULTS.md, "Carried objects in the hands".
 # The best-policy snapshot (final_policy: best) is picked from an evaluation every 4 iterations (~0.25 s
 # each against ~1.7 s per iteration), of the live actor and of a moving
 # average of its weights (average_decay).
@@ -40,6 +46,7 @@ cpu:
       preset: body
       object_friction: 1.0
       grasp_squeeze_m: 0.1
+      carry_seat_min_height_m: 0.1
 test:
   refine:
     num_envs: 4

@@ -144,9 +144,10 @@ class SimConfig:
         "pick-up to where it rests after the put-down (linear in between)",
     )
     carry_rest_in_place: bool = doc_field(
-        True,
+        False,
         "a carried object rests, before the carry, in the pose the hands pick it up in and, after it, in the "
-        "pose they put it down in (a reconstruction slides a resting box by tens of centimetres)",
+        "pose they put it down in (a reconstruction slides a resting box by tens of centimetres; off: the "
+        "carry's move fades out over carry_fade_s; docs/RESULTS.md, 'Carried objects in the hands')",
     )
     carry_min_lift_s: float = doc_field(
         1.0, "a carry lifts the object above carry_seat_min_height_m for at least this long [s]"
