@@ -29,7 +29,7 @@ from repho_ros.data.rotations import (
     rotation_between_vectors,
 )
 from repho_ros.sim.kinematics import lowest_point_z
-from repho_ros.sim.rigid_hold import seat_in_hands
+from repho_ros.sim.rigid_hold import seat_in_hands, true_spells
 
 
 def stable_down_directions(mesh: trimesh.Trimesh, scale: float) -> np.ndarray:
@@ -76,7 +76,7 @@ def clean_object_poses(hoi, qpos: np.ndarray, mesh: trimesh.Trimesh, scale: floa
     if cfg.settle_resting_object and rest.any():
         before_pos, before_rot = out[:, o : o + 3].copy(), rot.copy()
         down = stable_down_directions(mesh, scale)
-        for a, b in _spells(rest):
+        for a, b in true_spells(rest):
             rot[a:b] = settle_rotations(rot[a:b], down)
             out[a:b, o + 3 : o + 7] = matrix_to_quat(rot[a:b])
         out[rest, o + 2] -= lowest_point_z(hoi.obj.points_m, out[rest, o : o + 3], rot[rest])  # onto the floor
@@ -158,7 +158,7 @@ def hold_untouched(hoi, qpos: np.ndarray, rot: np.ndarray, rest: np.ndarray, fra
     o = hoi.obj_qpos.start
     out, rot = np.array(qpos, np.float64), np.array(rot, np.float64)
     still = rest & untouched_frames(hoi, out)
-    for a, b in _spells(rest):  # a spell the object does not travel through rests still as a whole
+    for a, b in true_spells(rest):  # a spell the object does not travel through rests still as a whole
         k = max(1, min(10, (b - a) // 2))
         travel = np.linalg.norm(
             np.median(out[a : a + k, o : o + 2], axis=0) - np.median(out[b - k : b, o : o + 2], axis=0)
@@ -167,7 +167,7 @@ def hold_untouched(hoi, qpos: np.ndarray, rot: np.ndarray, rest: np.ndarray, fra
             still[a:b] = True
     settled_pos, settled_rot = out[:, o : o + 3].copy(), rot.copy()
     const_pos, const_rot = settled_pos.copy(), rot.copy()
-    for a, b in _spells(still):
+    for a, b in true_spells(still):
         const_rot[a:b] = rot[(a + b) // 2]
         const_pos[a:b] = np.median(settled_pos[a:b], axis=0)
         const_pos[a:b, 2] -= lowest_point_z(hoi.obj.points_m, const_pos[a : a + 1], const_rot[a : a + 1])[0]
@@ -199,7 +199,7 @@ def fade_corrections(
     out_pos, out_rot = np.array(new_pos, np.float64), np.array(new_rot, np.float64)
     t_total = len(rest)
     weight = np.zeros(t_total)
-    for a, b in _spells(rest):
+    for a, b in true_spells(rest):
         for edge, step in ((b - 1, 1), (a, -1)):
             d_rot = matrix_to_axis_angle(new_rot[edge] @ rot[edge].T)
             d_pos = new_pos[edge] - pos[edge]
@@ -214,12 +214,6 @@ def fade_corrections(
                 out_rot[t] = axis_angle_to_matrix(w * d_rot) @ rot[t]
                 out_pos[t] = pos[t] + w * d_pos
     return out_pos, out_rot
-
-
-def _spells(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, end) index ranges of the runs of True in a (T,) mask."""
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
 
 
 def push_out_of_body(

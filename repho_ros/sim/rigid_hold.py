@@ -40,7 +40,7 @@ from repho_ros.data.rotations import matrix_to_quat
 from repho_ros.sim.kinematics import SurfaceQuery, hand_columns, lowest_point_z, state_from_qpos
 
 
-def _spells(mask: np.ndarray) -> list[tuple[int, int]]:
+def true_spells(mask: np.ndarray) -> list[tuple[int, int]]:
     """[start, end) index ranges of the runs of True in a (T,) mask."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
     return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
@@ -68,7 +68,7 @@ def spread_edge_shifts(shift: np.ndarray, carried: np.ndarray, fade: int) -> np.
     are at most ``2 * fade`` frames apart, else fading to zero over ``fade`` frames on each side
     (``[0, 0, 0, s, s]`` carried at the last two, fade 2 -> ``[0, s/3, 2s/3, s, s]`` horizontally)."""
     out = np.where(carried[:, None], shift, 0.0)
-    spells = _spells(carried)
+    spells = true_spells(carried)
     flat = np.array(shift, np.float64)
     flat[:, 2] = 0.0
     bounds = [(None, spells[0][0])] + [(e, s) for (_, e), (s, _) in zip(spells[:-1], spells[1:])]
@@ -116,7 +116,7 @@ def rest_in_place(
     """
     pos, rot = np.array(pos, np.float64), np.array(rot, np.float64)
     t = len(pos)
-    for lo, hi in _spells(resting & ~carried):
+    for lo, hi in true_spells(resting & ~carried):
         after, before = lo > 0 and carried[lo - 1], hi < t and carried[hi]
         if not (after or before):
             continue
@@ -142,7 +142,7 @@ def carried_frames(low: np.ndarray, hand_dist: np.ndarray, cfg) -> np.ndarray:
     candidate = ~resting_frames(low, hand_dist, cfg) & (hand_dist < cfg.carry_seat_reach_m).all(1)
     need = max(1, int(round(cfg.carry_min_lift_s * cfg.control_hz)))
     carried = np.zeros(len(low), bool)
-    for a, b in _spells(candidate):
+    for a, b in true_spells(candidate):
         if (low[a:b] > cfg.carry_seat_min_height_m).sum() >= need:
             carried[a:b] = True
     return carried
@@ -173,7 +173,7 @@ def held_rotations(rot: np.ndarray, frame: np.ndarray, carried: np.ndarray, look
         carried: (T,) bool.
     """
     out = np.array(rot, np.float64)
-    spells = _spells(carried)
+    spells = true_spells(carried)
     for i, (a, b) in enumerate(spells):
         if a > 0:
             rel = frame[a].T @ Rotation.from_matrix(out[max(0, a - lookback) : a]).mean().as_matrix()
@@ -200,7 +200,7 @@ def held_heights(
         z, floor_z, hands_z: (T,) heights [m]; carried, resting: (T,) bool.
     """
     out = np.array(z, np.float64)
-    for a, b in _spells(carried):
+    for a, b in true_spells(carried):
         own = float(np.mean(z[a:b] - hands_z[a:b]))
         start = floor_z[a - 1] - hands_z[a - 1] if a > 0 and resting[a - 1] else own
         end = floor_z[b] - hands_z[b] if b < len(z) and resting[b] else own
@@ -260,7 +260,7 @@ def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, n
     shift[idx] = pos - base[idx]
     sigma = cfg.carry_seat_smooth_s * cfg.control_hz
     if sigma > 0:
-        for a, b in _spells(carried):
+        for a, b in true_spells(carried):
             shift[a:b] = gaussian_filter1d(shift[a:b], sigma, axis=0, mode="nearest")
     out[:, o : o + 3] = base + spread_edge_shifts(shift, carried, int(round(cfg.carry_fade_s * cfg.control_hz)))
     if cfg.carry_rest_in_place:
