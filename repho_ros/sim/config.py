@@ -157,7 +157,11 @@ class SimConfig:
     )
     carry_seat_reach_m: float = doc_field(0.35, "both hands this close to the object surface can carry it [m]")
     carry_seat_max_shift_m: float = doc_field(0.4, "largest move of a carried object onto the hands [m]")
-    carry_seat_smooth_s: float = doc_field(0.1, "std of the Gaussian smoothing of those moves over time [s]")
+    carry_seat_smooth_s: float = doc_field(
+        0.2,
+        "std of the Gaussian smoothing over time of a carried object's position and of the hands' height it "
+        "follows [s] (the reconstruction's per-frame jitter otherwise shakes the held reference object)",
+    )
     resting_clearance_m: float = doc_field(0.05, "the reference object rests when its lowest point is below this [m]")
     unsupported_object_max_m: float = doc_field(
         0.15,

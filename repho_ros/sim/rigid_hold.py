@@ -21,8 +21,9 @@ interaction graph.
   over the two hands (a few Gauss-Newton passes; capped at ``carry_seat_max_shift_m``; a hand already
   touching pulls nothing).
   Between two hands wider apart than the object the shifts across cancel and the object is centred
-  between them. The shifts are smoothed over ``carry_seat_smooth_s``; outside the carry they fade out
-  over ``carry_fade_s`` (:func:`spread_edge_shifts`).
+  between them. The held position and the hands' height it follows are smoothed over
+  ``carry_seat_smooth_s`` (a reconstruction's per-frame jitter would shake the object); outside the
+  carry the shift fades out over ``carry_fade_s`` (:func:`spread_edge_shifts`).
 * Rest (``carry_rest_in_place``, :func:`rest_in_place`): the resting frames before a carry keep the pose
   it picks the object up in, those after it the pose it puts the object down in.
 
@@ -242,6 +243,9 @@ def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, n
     base = st.obj_pos.copy()
     if cfg.carry_hold_height:
         mid_z = 0.5 * sum(hand_pos[:, c, 2].mean(1) for c in columns)
+        sigma = cfg.carry_seat_smooth_s * cfg.control_hz
+        if sigma > 0:  # the hands' per-frame height jitter would shake the object
+            mid_z = gaussian_filter1d(mid_z, sigma, mode="nearest")
         floor_z = base[:, 2] - lowest_point_z(hoi.obj.points_m, base, obj_rot)  # centre height resting on the floor
         resting = lowest_point_z(hoi.obj.points_m, base, obj_rot) < cfg.unsupported_object_max_m
         base[:, 2] = held_heights(base[:, 2], floor_z, mid_z, carried, resting & ~carried)
@@ -261,7 +265,8 @@ def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, n
     sigma = cfg.carry_seat_smooth_s * cfg.control_hz
     if sigma > 0:
         for a, b in true_spells(carried):
-            shift[a:b] = gaussian_filter1d(shift[a:b], sigma, axis=0, mode="nearest")
+            held = gaussian_filter1d(base[a:b] + shift[a:b], sigma, axis=0, mode="nearest")
+            shift[a:b] = held - base[a:b]
     out[:, o : o + 3] = base + spread_edge_shifts(shift, carried, int(round(cfg.carry_fade_s * cfg.control_hz)))
     if cfg.carry_rest_in_place:
         rest = resting_frames(low, np.linalg.norm(vec, axis=-1), cfg)
