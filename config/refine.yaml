@@ -16,10 +16,11 @@
 # the 5-clip suite from 0.496 to 0.548: docs/RESULTS.md, "Grip friction and squeeze".
 # Carried objects (carry_seat_min_height_m 0.1, sim/rigid_hold.py): an object lifted above 10 cm for 1 s
 # with both hands within 35 cm is placed in the hands (one rotation in their frame, their height, centred
-# between them), since a reconstruction's object leaves the hands by its own depth error. At 426k samples
-# this took lift_box clips 1 and 7 from a mean SR-F of 0.46 to 0.80 over training seeds 0-2 (3 of 6 runs
-# at 1.00, before 0), kept the bundled clip at 1.00, and raised carry_box 0.00 -> 0.23 and turn_ball
-# 0.39 -> 0.55 at 300k: docs/RESULTS.md, "Carried objects in the hands".
+# between them, its position smoothed over 0.2 s), since a reconstruction's object leaves the hands by its
+# own depth error. At 426k samples this took lift_box clips 1 and 7 from a mean SR-F of 0.46 to 0.92 over
+# training seeds 0-2 (5 of 6 runs at 1.00, before 0), kept the bundled clip at 1.00 for all three seeds,
+# and raised carry_box 0.00 -> 0.29 and turn_ball 0.39 -> 0.56 at 300k: docs/RESULTS.md, "Carried
+# objects in the hands".
 # The best-policy snapshot (final_policy: best) is picked from an evaluation every 4 iterations (~0.25 s
 # each against ~1.7 s per iteration), of the live actor and of a moving
 # average of its weights (average_decay).

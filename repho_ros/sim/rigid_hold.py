@@ -27,8 +27,9 @@ interaction graph.
 * Rest (``carry_rest_in_place``, :func:`rest_in_place`): the resting frames before a carry keep the pose
   it picks the object up in, those after it the pose it puts the object down in.
 
-A clean sequence, whose hands are on the object while it is in the air, moves by about the hands' own
-contact gap: 1.6 cm on average for the generator's ground-truth lift_box, 2.3 cm for carry_box.
+A clean sequence, whose hands are on the object while it is in the air, moves by the hands' own contact
+gap and where the smoothing rounds off the lift: 4.8 cm on average for the generator's ground-truth
+lift_box, 6.7 cm for carry_box (0.2 s smoothing).
 """
 
 from __future__ import annotations
