@@ -130,8 +130,7 @@ def rest_in_place(
         else:
             k = hi if before else lo - 1
             rot[lo:hi], pos[lo:hi, :2] = rot[k], pos[k, :2]
-        bottom = (np.einsum("tij,pj->tpi", rot[lo:hi], np.asarray(points_m))[..., 2]).min(axis=1)
-        pos[lo:hi, 2] = low[lo:hi] - bottom
+        pos[lo:hi, 2] = low[lo:hi] - lowest_point_z(points_m, np.zeros((hi - lo, 3)), rot[lo:hi])
     return pos, rot
 
 
@@ -228,12 +227,13 @@ def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, n
     query = SurfaceQuery(hoi.obj.points_m)
     vec = hand_surface_vectors(query, hand_pos, st.obj_pos, st.obj_rot, columns)
     low = lowest_point_z(hoi.obj.points_m, st.obj_pos, st.obj_rot)
-    carried = carried_frames(low, np.linalg.norm(vec, axis=-1), cfg)
+    hand_dist = np.linalg.norm(vec, axis=-1)
+    carried = carried_frames(low, hand_dist, cfg)
     if not carried.any():
         return out, carried
+    sigma = cfg.carry_seat_smooth_s * cfg.control_hz  # frames
     if cfg.carry_hold_rotation:
         left, right = (hand_pos[:, c].mean(1) for c in columns)
-        sigma = cfg.carry_seat_smooth_s * cfg.control_hz
         if sigma > 0:
             left, right = (gaussian_filter1d(h, sigma, axis=0, mode="nearest") for h in (left, right))
         lookback = int(round(2.0 * cfg.control_hz))
@@ -244,11 +244,11 @@ def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, n
     base = st.obj_pos.copy()
     if cfg.carry_hold_height:
         mid_z = 0.5 * sum(hand_pos[:, c, 2].mean(1) for c in columns)
-        sigma = cfg.carry_seat_smooth_s * cfg.control_hz
         if sigma > 0:  # the hands' per-frame height jitter would shake the object
             mid_z = gaussian_filter1d(mid_z, sigma, mode="nearest")
-        floor_z = base[:, 2] - lowest_point_z(hoi.obj.points_m, base, obj_rot)  # centre height resting on the floor
-        resting = lowest_point_z(hoi.obj.points_m, base, obj_rot) < cfg.unsupported_object_max_m
+        base_low = lowest_point_z(hoi.obj.points_m, base, obj_rot)
+        floor_z = base[:, 2] - base_low  # centre height resting on the floor
+        resting = base_low < cfg.unsupported_object_max_m
         base[:, 2] = held_heights(base[:, 2], floor_z, mid_z, carried, resting & ~carried)
     idx = np.flatnonzero(carried)
     shift = np.zeros((len(out), 3))
@@ -263,14 +263,13 @@ def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, n
         size = np.linalg.norm(moved, axis=1, keepdims=True)
         pos = base[idx] + moved * np.minimum(1.0, cfg.carry_seat_max_shift_m / np.maximum(size, 1e-12))
     shift[idx] = pos - base[idx]
-    sigma = cfg.carry_seat_smooth_s * cfg.control_hz
     if sigma > 0:
         for a, b in true_spells(carried):
             held = gaussian_filter1d(base[a:b] + shift[a:b], sigma, axis=0, mode="nearest")
             shift[a:b] = held - base[a:b]
     out[:, o : o + 3] = base + spread_edge_shifts(shift, carried, int(round(cfg.carry_fade_s * cfg.control_hz)))
     if cfg.carry_rest_in_place:
-        rest = resting_frames(low, np.linalg.norm(vec, axis=-1), cfg)
+        rest = resting_frames(low, hand_dist, cfg)
         pos, rot = rest_in_place(out[:, o : o + 3], obj_rot, carried, rest, low, hoi.obj.points_m)
         out[:, o : o + 3], out[:, o + 3 : o + 7] = pos, matrix_to_quat(rot)
     return out, carried
