@@ -16,6 +16,7 @@ from repho_ros.sim.kinematics import SurfaceQuery, hand_columns, state_from_qpos
 from repho_ros.sim.rigid_hold import (
     carried_frames,
     hand_surface_vectors,
+    held_depths,
     held_heights,
     held_rotations,
     rest_in_place,
@@ -88,6 +89,23 @@ def test_held_height_follows_the_hands_from_the_pick_up_to_the_put_down():
     np.testing.assert_allclose(out, [0.5625, 0.425, 0.2875, 0.15, 0.15])
 
 
+def test_a_carried_object_keeps_its_distance_in_front_of_the_hands():
+    carried = np.array([0, 1, 1, 1, 0], bool)
+    mid = np.zeros((5, 3))
+    mid[:, 0] = [0.0, 1.0, 2.0, 3.0, 4.0]  # the hands walk along x, facing +y
+    forward = np.tile([0.0, 1.0, 0.0], (5, 1))
+    pos = np.array([[0.1, 0.3, 0.2], [1.1, 0.5, 0.6], [2.1, 0.1, 0.7], [3.1, 0.4, 0.6], [4.1, 0.2, 0.2]])
+    out = held_depths(pos, mid, forward, carried, ~carried)
+    # 0.3 in front at the pick-up, 0.2 at the put-down; weights 1/4, 2/4, 3/4: 0.275, 0.25, 0.225
+    np.testing.assert_allclose(out[:, 1], [0.3, 0.275, 0.25, 0.225, 0.2])
+    np.testing.assert_array_equal(out[:, [0, 2]], pos[:, [0, 2]])  # across and up: unchanged
+    # a clip that starts and ends carried holds the spell's mean depth, (0.5 + 0.1 + 0.4) / 3 along x + y
+    diag = np.tile([np.sqrt(0.5), np.sqrt(0.5), 0.0], (5, 1))
+    all_carried = np.ones(5, bool)
+    depth = np.einsum("ti,ti->t", held_depths(pos, mid, diag, all_carried, ~all_carried) - mid, diag)
+    np.testing.assert_allclose(depth, np.full(5, np.mean(np.einsum("ti,ti->t", pos - mid, diag))))
+
+
 def test_a_carried_object_keeps_the_rotation_it_lay_in():
     frame = np.tile(np.eye(3), (6, 1, 1))
     rot = rot_z(np.array([0.2, 0.2, 0.9, -0.7, 0.9, 0.1]))  # lies at 0.2 rad; turned in the hands; 0.1 after
@@ -104,7 +122,7 @@ def held_box():
     side face, centre 1.46 m up)."""
     seq = standing_box_sequence(40)
     mesh = trimesh.creation.box(extents=(1.40, 0.30, 0.30))
-    cfg = SimConfig(preset="body", carry_seat_min_height_m=0.1, carry_seat_smooth_s=0.0)
+    cfg = SimConfig(preset="body", carry_seat_min_height_m=0.1, carry_seat_smooth_s=0.0, carry_hold_depth=False)
     hoi = build_model_for(seq, cfg)
     q = seq_to_qpos(seq, hoi)
     st = state_from_qpos(hoi, q, np.zeros((40, hoi.nv)))
@@ -145,3 +163,18 @@ def test_a_box_that_leaves_the_hands_is_moved_back_onto_them(held_box):
     from repho_ros.sim.cleanup import clean_object_poses
 
     np.testing.assert_allclose(clean_object_poses(off, q, seq.obj.mesh, 1.0)[:, o + 1], q[:, o + 1], atol=1e-9)
+
+
+def test_a_box_that_slides_along_the_palms_keeps_one_depth(held_box):
+    seq, hoi = held_box
+    hoi = build_model_for(seq, dataclasses.replace(hoi.cfg, carry_hold_depth=True))
+    q = seq_to_qpos(seq, hoi)
+    o = hoi.obj_qpos.start
+    y0 = q[0, o + 1]
+    q[10:20, o + 1] += 0.30  # 30 cm forward in 10 of the 40 frames, all carried
+    out, carried = seat_in_hands(hoi, q)
+    assert carried.all()
+    # the spell's mean depth, 0.30 * 10 / 40 = 7.5 cm forward, in every frame; the 30 cm deep box still has the
+    # wrists 2 cm beside its side faces there, so no hand pulls it further
+    np.testing.assert_allclose(out[:, o + 1], y0 + 0.075, atol=0.005)
+    assert _hand_gaps(hoi, out).max() < 0.045

@@ -143,6 +143,12 @@ class SimConfig:
         "a carried object keeps its height below the hands, from where it rested on the floor before the "
         "pick-up to where it rests after the put-down (linear in between)",
     )
+    carry_hold_depth: bool = doc_field(
+        True,
+        "a carried object keeps its distance in front of the hands (along their horizontal forward axis), "
+        "from where it rested before the pick-up to where it rests after the put-down (linear in between; a "
+        "reconstruction slides a held box 10-20 cm along the palms)",
+    )
     carry_rest_in_place: bool = doc_field(
         False,
         "a carried object rests, before the carry, in the pose the hands pick it up in and, after it, in the "

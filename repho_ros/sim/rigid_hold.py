@@ -16,6 +16,8 @@ interaction graph.
   as it was put down.
 * Height (``carry_hold_height``, :func:`held_heights`): the object follows the hands' height, with an
   offset that goes linearly from its resting height at the pick-up to its resting height at the put-down.
+* Depth (``carry_hold_depth``, :func:`held_depths`): the object keeps its distance in front of the
+  hands along their horizontal forward axis, from the pick-up to the put-down in the same way.
 * Position: in a carried frame the object is translated (horizontally while its height is held) by the
   shift that brings each hand's nearest surface point to within ``ref_contact_m`` of the hand, averaged
   over the two hands (a few Gauss-Newton passes; capped at ``carry_seat_max_shift_m``; a hand already
@@ -188,6 +190,24 @@ def held_rotations(rot: np.ndarray, frame: np.ndarray, carried: np.ndarray, look
     return out
 
 
+def held_offsets(inside: np.ndarray, edge: np.ndarray, carried: np.ndarray, resting: np.ndarray) -> np.ndarray:
+    """(T,) offsets held over each carried spell: linear from ``edge`` at the frame before the spell to
+    ``edge`` at the frame after it where those frames rest (``resting``), else from or to the mean of
+    ``inside`` over the spell. Other frames keep ``inside``.
+
+    Args:
+        inside, edge: (T,) offsets [m] (``edge``: the offset a resting frame pins); carried, resting: (T,) bool.
+    """
+    out = np.array(inside, np.float64)
+    for a, b in true_spells(carried):
+        own = float(np.mean(inside[a:b]))
+        start = edge[a - 1] if a > 0 and resting[a - 1] else own
+        end = edge[b] if b < len(out) and resting[b] else own
+        w = (np.arange(a, b) - a + 1) / (b - a + 1)
+        out[a:b] = (1.0 - w) * start + w * end
+    return out
+
+
 def held_heights(
     z: np.ndarray, floor_z: np.ndarray, hands_z: np.ndarray, carried: np.ndarray, resting: np.ndarray
 ) -> np.ndarray:
@@ -195,19 +215,29 @@ def held_heights(
     offset that goes linearly from its value at the frame before the spell to its value at the frame
     after it, both taken with the object resting on the floor there (``floor_z``: the centre height at
     which its lowest point touches the floor) when it rests there (``resting``), else the spell's own
-    mean offset on that side. Other frames keep ``z``.
+    mean offset on that side (:func:`held_offsets`). Other frames keep ``z``.
 
     Args:
         z, floor_z, hands_z: (T,) heights [m]; carried, resting: (T,) bool.
     """
-    out = np.array(z, np.float64)
-    for a, b in true_spells(carried):
-        own = float(np.mean(z[a:b] - hands_z[a:b]))
-        start = floor_z[a - 1] - hands_z[a - 1] if a > 0 and resting[a - 1] else own
-        end = floor_z[b] - hands_z[b] if b < len(z) and resting[b] else own
-        w = (np.arange(a, b) - a + 1) / (b - a + 1)
-        out[a:b] = hands_z[a:b] + (1.0 - w) * start + w * end
-    return out
+    return hands_z + held_offsets(z - hands_z, floor_z - hands_z, carried, resting)
+
+
+def held_depths(pos: np.ndarray, mid: np.ndarray, forward: np.ndarray, carried, resting) -> np.ndarray:
+    """(T, 3) object positions [m] whose distance in front of the hands, along their horizontal forward
+    axis, is held over each carried spell (:func:`held_offsets`: linear from the pick-up to the put-down
+    where the object rests there, else the spell's mean). The hands do not let a held object slide along
+    their palms; a reconstruction moves it there by 10-20 cm. Other frames and the other two directions
+    are kept.
+
+    Args:
+        pos: (T, 3) object positions [m]; mid: (T, 3) midpoint of the hands [m]; forward: (T, 3)
+            horizontal unit forward axis of the hands' frame (:func:`hand_frames`, column 1);
+        carried, resting: (T,) bool.
+    """
+    depth = np.einsum("ti,ti->t", pos - mid, forward)
+    held = held_offsets(depth, depth, carried, resting)
+    return pos + (held - depth)[:, None] * forward
 
 
 def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, np.ndarray]:
@@ -232,36 +262,37 @@ def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, n
     if not carried.any():
         return out, carried
     sigma = cfg.carry_seat_smooth_s * cfg.control_hz  # frames
+    left, right = (hand_pos[:, c].mean(1) for c in columns)
+    if sigma > 0:
+        left, right = (gaussian_filter1d(h, sigma, axis=0, mode="nearest") for h in (left, right))
+    frame = hand_frames(left, right)
     if cfg.carry_hold_rotation:
-        left, right = (hand_pos[:, c].mean(1) for c in columns)
-        if sigma > 0:
-            left, right = (gaussian_filter1d(h, sigma, axis=0, mode="nearest") for h in (left, right))
         lookback = int(round(2.0 * cfg.control_hz))
-        obj_rot = held_rotations(st.obj_rot, hand_frames(left, right), carried, lookback)
+        obj_rot = held_rotations(st.obj_rot, frame, carried, lookback)
         out[:, o + 3 : o + 7] = matrix_to_quat(obj_rot)
     else:
         obj_rot = st.obj_rot
     base = st.obj_pos.copy()
+    base_low = lowest_point_z(hoi.obj.points_m, base, obj_rot)
+    at_rest = (base_low < cfg.unsupported_object_max_m) & ~carried
+    mid = 0.5 * (left + right)  # smoothed: the hands' per-frame jitter would shake the object
     if cfg.carry_hold_height:
-        mid_z = 0.5 * sum(hand_pos[:, c, 2].mean(1) for c in columns)
-        if sigma > 0:  # the hands' per-frame height jitter would shake the object
-            mid_z = gaussian_filter1d(mid_z, sigma, mode="nearest")
-        base_low = lowest_point_z(hoi.obj.points_m, base, obj_rot)
         floor_z = base[:, 2] - base_low  # centre height resting on the floor
-        resting = base_low < cfg.unsupported_object_max_m
-        base[:, 2] = held_heights(base[:, 2], floor_z, mid_z, carried, resting & ~carried)
+        base[:, 2] = held_heights(base[:, 2], floor_z, mid[:, 2], carried, at_rest)
+    kept = held_depths(base, mid, frame[:, :, 1], carried, at_rest) if cfg.carry_hold_depth else base
     idx = np.flatnonzero(carried)
     shift = np.zeros((len(out), 3))
-    pos, rot = base[idx].copy(), obj_rot[idx]
+    start, rot = kept[idx], obj_rot[idx]  # the depth's move is part of the shift that fades out
+    pos = start.copy()
     free = np.array([1.0, 1.0, 0.0 if cfg.carry_hold_height else 1.0])
     for _ in range(passes):
         v = hand_surface_vectors(query, hand_pos[idx], pos, rot, columns)
         gap = np.linalg.norm(v, axis=-1, keepdims=True)
         v = v * np.maximum(0.0, gap - cfg.ref_contact_m) / np.maximum(gap, 1e-12)  # a touching hand pulls nothing
         pos = pos - v.mean(axis=1) * free
-        moved = pos - base[idx]
+        moved = pos - start
         size = np.linalg.norm(moved, axis=1, keepdims=True)
-        pos = base[idx] + moved * np.minimum(1.0, cfg.carry_seat_max_shift_m / np.maximum(size, 1e-12))
+        pos = start + moved * np.minimum(1.0, cfg.carry_seat_max_shift_m / np.maximum(size, 1e-12))
     shift[idx] = pos - base[idx]
     if sigma > 0:
         for a, b in true_spells(carried):
