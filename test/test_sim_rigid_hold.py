@@ -71,6 +71,19 @@ def test_a_carry_is_a_sustained_lift_within_reach_of_both_hands():
     untouched = np.full((10, 2), 0.2)  # both hands beyond 10 cm: up to 15 cm the object rests
     low2 = np.array([0.0, 0.12, 0.12, 0.2, 0.2, 0.2, 0.12, 0.0, 0.0, 0.0])
     np.testing.assert_array_equal(carried_frames(low2, untouched, cfg), [0, 0, 0, 1, 1, 1, 0, 0, 0, 0])
+    # two carries 2 frames apart, a hand out of reach in between while the object stays at 0.3 m: one carry
+    # with a gap of up to 2 frames (carry_gap_s 2/30 s), two with 1 frame; a resting frame never joins them
+    low3 = np.array([0.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.0])
+    gap = near.copy()
+    gap[4:6] = [0.05, 0.5]
+    join = dataclasses.replace(cfg, carry_gap_s=2 / 30.0)
+    np.testing.assert_array_equal(carried_frames(low3, gap, join), [0, 1, 1, 1, 1, 1, 1, 1, 1, 0])
+    np.testing.assert_array_equal(
+        carried_frames(low3, gap, dataclasses.replace(cfg, carry_gap_s=1 / 30.0)), [0, 1, 1, 1, 0, 0, 1, 1, 1, 0]
+    )
+    low4 = low3.copy()
+    low4[5] = 0.0
+    np.testing.assert_array_equal(carried_frames(low4, gap, join), [0, 1, 1, 1, 0, 0, 1, 1, 1, 0])
 
 
 def test_held_height_follows_the_hands_from_the_pick_up_to_the_put_down():

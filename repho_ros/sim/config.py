@@ -158,6 +158,11 @@ class SimConfig:
     carry_min_lift_s: float = doc_field(
         1.0, "a carry lifts the object above carry_seat_min_height_m for at least this long [s]"
     )
+    carry_gap_s: float = doc_field(
+        1.0,
+        "a gap of at most this long between two carries, in which the object does not rest, is carried too "
+        "(a reconstruction's object leaves the hands for a moment while it stays in the air) [s]",
+    )
     carry_fade_s: float = doc_field(
         1.0, "the horizontal move of a carried object fades out over this long before and after the carry [s]"
     )

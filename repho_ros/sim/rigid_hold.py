@@ -141,13 +141,21 @@ def carried_frames(low: np.ndarray, hand_dist: np.ndarray, cfg) -> np.ndarray:
     ``low`` (T,) [m] above ``resting_clearance_m``, and not below ``unsupported_object_max_m`` while both
     hands are farther than ``hold_untouched_object_m``) and both hands (``hand_dist`` (T, 2) [m]) are within
     ``carry_seat_reach_m``, with at least ``carry_min_lift_s`` of frames higher than
-    ``carry_seat_min_height_m``: a sustained lift that only the hands can hold."""
-    candidate = ~resting_frames(low, hand_dist, cfg) & (hand_dist < cfg.carry_seat_reach_m).all(1)
+    ``carry_seat_min_height_m``: a sustained lift that only the hands can hold. A gap of at most
+    ``carry_gap_s`` between two carries in which the object does not rest is carried too: there the
+    reconstruction's object left the hands for a moment."""
+    resting = resting_frames(low, hand_dist, cfg)
+    candidate = ~resting & (hand_dist < cfg.carry_seat_reach_m).all(1)
     need = max(1, int(round(cfg.carry_min_lift_s * cfg.control_hz)))
     carried = np.zeros(len(low), bool)
     for a, b in true_spells(candidate):
         if (low[a:b] > cfg.carry_seat_min_height_m).sum() >= need:
             carried[a:b] = True
+    gap = int(round(cfg.carry_gap_s * cfg.control_hz))
+    spells = true_spells(carried)
+    for (_, end), (start, _) in zip(spells[:-1], spells[1:]):
+        if start - end <= gap and not resting[end:start].any():
+            carried[end:start] = True
     return carried
 
 
