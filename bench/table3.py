@@ -35,7 +35,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from refine_common import bundled_clip, eval_values, held_curve, parse_overrides, samples_to_reach  # noqa: E402
 
-from repho_ros.train.config import ABLATIONS  # noqa: E402
+from repho_ros.train.config import ABLATIONS, load_refine_config  # noqa: E402
 
 ROWS = tuple(ABLATIONS)  # the paper's order: naive ... full
 DEFAULT_CLIPS = "lift_box:0,carry_box:0,push_box:0,sit_stool:0,turn_ball:0"
@@ -75,7 +75,6 @@ def run_cell(args) -> int:
     from repho_ros.data.io_repho import save_sequence
     from repho_ros.fileio import atomic_write
     from repho_ros.metrics import compute_frame_metrics, totals_from_frames
-    from repho_ros.train.config import load_refine_config
     from repho_ros.train.progress import format_progress
     from repho_ros.train.refiner import Refiner
 
@@ -132,6 +131,14 @@ def run_cell(args) -> int:
         "segments": refiner.buffer.target_version,
         "samples_to_target": samples_to_reach(refiner.curves.rows, args.target),
         "target": args.target,
+        "overrides": list(args.set),
+        "method": {  # what the row and the overrides resolved to
+            "dual": cfg.dual,
+            "direction_split": cfg.direction_split,
+            "forward_share": cfg.forward_share,
+            "adaptive_sampling": cfg.buffer.adaptive_sampling,
+            "kinematic_updates": cfg.buffer.kinematic_updates,
+        },
         "eval_curve": curve,
         "totals": {k: dataclasses.asdict(v) for k, v in totals.items()},
     }
@@ -356,6 +363,8 @@ def main() -> int:
         seeds = [int(s) for s in args.seeds.split(",") if s]
         if args.samples <= 0 or args.parallel < 1:
             raise InputError("--samples/--parallel", "must be positive")
+        for row in rows:  # a bad --set fails here once, not in every cell
+            load_refine_config(args.preset, ablation=row, overrides=parse_overrides(args.set))
     except (InputError, ValueError) as exc:
         print(f"table3: error: {exc}", file=sys.stderr)
         return 2

@@ -73,6 +73,11 @@ def test_ablation_rows_do_not_depend_on_the_preset(tmp_path):
     )
     with pytest.raises(InputError, match="unknown ablation"):
         load_refine_config("fwd", str(path), ablation="fastest")
+    # an override applies after the row; one outside refine. / env. is refused, not dropped
+    uniform, _ = load_refine_config("fwd", str(path), "full", {"refine": {"buffer": {"adaptive_sampling": False}}})
+    assert (uniform.dual, uniform.buffer.adaptive_sampling) == ("two", False)
+    with pytest.raises(InputError, match=r"refine\. or env\., got \['buffer'\]"):
+        load_refine_config("fwd", str(path), "full", {"buffer": {"adaptive_sampling": False}})
 
 
 def test_training_changes_the_policy_and_is_seeded(seq):

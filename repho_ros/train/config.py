@@ -144,6 +144,9 @@ def load_refine_config(
     refine_dict = _merge(block.get("refine", {}) or {}, ABLATIONS.get(ablation, {}))
     env_dict = dict(block.get("env", {}) or {})
     if overrides:
+        stray = sorted(set(overrides) - {"refine", "env"})
+        if stray:  # a key outside the two sections would otherwise change nothing, silently
+            raise InputError("overrides", f"keys must start with refine. or env., got {stray}")
         refine_dict = _merge(refine_dict, overrides.get("refine", {}))
         env_dict = _merge(env_dict, overrides.get("env", {}))
     if "max_episode_steps" in (refine_dict.get("buffer") or {}):
