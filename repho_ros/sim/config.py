@@ -144,10 +144,11 @@ class SimConfig:
         "pick-up to where it rests after the put-down (linear in between)",
     )
     carry_hold_depth: bool = doc_field(
-        True,
+        False,
         "a carried object keeps its distance in front of the hands (along their horizontal forward axis), "
         "from where it rested before the pick-up to where it rests after the put-down (linear in between; a "
-        "reconstruction slides a held box 10-20 cm along the palms)",
+        "reconstruction slides a held box 10-20 cm along the palms; off: on lift_box 7 it took training seed 0 "
+        "from SR-F 1.00 to 0.50, docs/RESULTS.md, 'Carried objects in the hands')",
     )
     carry_rest_in_place: bool = doc_field(
         False,

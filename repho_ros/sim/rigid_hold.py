@@ -16,8 +16,8 @@ interaction graph.
   as it was put down.
 * Height (``carry_hold_height``, :func:`held_heights`): the object follows the hands' height, with an
   offset that goes linearly from its resting height at the pick-up to its resting height at the put-down.
-* Depth (``carry_hold_depth``, :func:`held_depths`): the object keeps its distance in front of the
-  hands along their horizontal forward axis, from the pick-up to the put-down in the same way.
+* Depth (``carry_hold_depth``, off by default, :func:`held_depths`): the object keeps its distance in
+  front of the hands along their horizontal forward axis, from the pick-up to the put-down in the same way.
 * Position: in a carried frame the object is translated (horizontally while its height is held) by the
   shift that brings each hand's nearest surface point to within ``ref_contact_m`` of the hand, averaged
   over the two hands (a few Gauss-Newton passes; capped at ``carry_seat_max_shift_m``; a hand already
