@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from repho_ros.errors import InputError
+from repho_ros.train.snapshot import PolicySnapshot
 
 CHECKPOINT_FORMAT = "repho-refiner-1"
 
@@ -40,3 +43,66 @@ def resolve_policy_path(path: str) -> Path:
         if candidate.is_file():
             return candidate
     raise InputError(path, "pretrained policy not found (refine.init_policy; '' trains from scratch)")
+
+
+def refiner_state(refiner) -> dict:
+    """Everything an exact resume of ``refiner`` (a Refiner) needs: policies, buffer, reference, RNG
+    states, curves and snapshots, as one ``torch.save``-able dict tagged ``format: CHECKPOINT_FORMAT``. Like
+    torch's, it holds live tensors and arrays: copy it to keep it past further training."""
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "sequence": refiner.seq.name,
+        "num_frames": refiner.seq.num_frames,
+        "config": dataclasses.asdict(refiner.cfg),
+        "env_config": dataclasses.asdict(refiner.env_cfg),
+        "directions": refiner.directions,
+        "iteration": refiner.iteration,
+        "samples": refiner.samples,
+        "elapsed_s": refiner.elapsed_s,
+        "seed": refiner.seed,
+        "samples_by_direction": dict(refiner.samples_by_direction),
+        "policies": refiner.policies.state_dict(),
+        "buffer": refiner.buffer.state_dict(),
+        "torch_rng": refiner._torch_rng.state,
+        "env_rng": {d: env.rng.bit_generator.state for d, env in refiner.envs.items()},
+        "reference_qpos": refiner.reference.qpos,
+        "reference_qvel": refiner.reference.qvel,
+        "curves": refiner.curves.rows,
+        "last_eval": refiner.last_eval,
+        "last_eval_average": refiner.last_eval_average,
+        "average": None if refiner.average is None else refiner.average.state,
+        "best": None if refiner.best is None else refiner.best.to_dict(),
+    }
+
+
+def restore_refiner(refiner, state: dict, weights_only: bool = False) -> None:
+    """Restore :func:`refiner_state`'s output into ``refiner`` (``weights_only``: just the policies' networks)
+    and restart every world. Raises InputError (source ``checkpoint``) when it does not fit that refiner."""
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise InputError("checkpoint", f"not a {CHECKPOINT_FORMAT} checkpoint")
+    refiner.policies.load_state_dict(state["policies"], weights_only)
+    if weights_only:
+        return
+    if state["num_frames"] != refiner.seq.num_frames:
+        raise InputError(
+            "checkpoint", f"checkpoint has {state['num_frames']} frames, sequence has {refiner.seq.num_frames}"
+        )
+    refiner.iteration, refiner.samples, refiner.elapsed_s = state["iteration"], state["samples"], state["elapsed_s"]
+    try:
+        refiner.buffer.load_state_dict(state["buffer"])
+    except (ValueError, KeyError) as exc:
+        raise InputError("checkpoint", f"buffer state does not fit: {exc}") from None
+    refiner._target_version = refiner.buffer.target_version  # the checkpointed reference is the one built from it
+    refiner.samples_by_direction.update(state.get("samples_by_direction") or {})
+    refiner._torch_rng.state = state["torch_rng"].clone()
+    refiner.curves.rows = list(state["curves"])
+    refiner.last_eval = dict(state["last_eval"])
+    refiner.last_eval_average = dict(state.get("last_eval_average") or {})
+    if refiner.average is not None and state.get("average") is not None:
+        refiner.average.state = {k: v.clone() for k, v in state["average"].items()}
+    refiner.best = PolicySnapshot.from_dict(state.get("best"))
+    if not np.array_equal(state["reference_qpos"], refiner.reference.qpos):
+        refiner.track_states(state["reference_qpos"], state["reference_qvel"])
+    for d, env in refiner.envs.items():
+        env.rng.bit_generator.state = state["env_rng"][d]
+    refiner._reset_all_worlds()

@@ -29,7 +29,13 @@ from repho_ros.buffer.records import RolloutRecord
 from repho_ros.data.sequence import HOISequence
 from repho_ros.errors import InputError
 from repho_ros.train import schedule
-from repho_ros.train.checkpoint import CHECKPOINT_FORMAT, read_checkpoint, resolve_policy_path, write_checkpoint
+from repho_ros.train.checkpoint import (
+    read_checkpoint,
+    refiner_state,
+    resolve_policy_path,
+    restore_refiner,
+    write_checkpoint,
+)
 from repho_ros.train.config import FINAL_POLICIES, RefineConfig
 from repho_ros.train.curves import LearningCurves
 from repho_ros.train.fidelity import OriginalFidelity
@@ -339,65 +345,13 @@ class Refiner:
 
     # ------------------------------------------------------------------ persistence
     def state_dict(self) -> dict:
-        """Everything an exact resume needs (policies, buffer, reference, RNG states, curves, snapshots) as one
-        ``torch.save``-able dict tagged ``format: CHECKPOINT_FORMAT``. Like torch's, it holds live tensors and
-        arrays: copy it to keep it past further training."""
-        return {
-            "format": CHECKPOINT_FORMAT,
-            "sequence": self.seq.name,
-            "num_frames": self.seq.num_frames,
-            "config": dataclasses.asdict(self.cfg),
-            "env_config": dataclasses.asdict(self.env_cfg),
-            "directions": self.directions,
-            "iteration": self.iteration,
-            "samples": self.samples,
-            "elapsed_s": self.elapsed_s,
-            "seed": self.seed,
-            "samples_by_direction": dict(self.samples_by_direction),
-            "policies": self.policies.state_dict(),
-            "buffer": self.buffer.state_dict(),
-            "torch_rng": self._torch_rng.state,
-            "env_rng": {d: env.rng.bit_generator.state for d, env in self.envs.items()},
-            "reference_qpos": self.reference.qpos,
-            "reference_qvel": self.reference.qvel,
-            "curves": self.curves.rows,
-            "last_eval": self.last_eval,
-            "last_eval_average": self.last_eval_average,
-            "average": None if self.average is None else self.average.state,
-            "best": None if self.best is None else self.best.to_dict(),
-        }
+        """Everything an exact resume needs, as one ``torch.save``-able dict (``checkpoint.refiner_state``)."""
+        return refiner_state(self)
 
     def load_state_dict(self, state: dict, weights_only: bool = False) -> None:
         """Restore :meth:`state_dict`'s output (``weights_only``: just the policies' networks) and restart every
-        world. Raises InputError (source ``checkpoint``) when it does not fit this refiner."""
-        if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-            raise InputError("checkpoint", f"not a {CHECKPOINT_FORMAT} checkpoint")
-        self.policies.load_state_dict(state["policies"], weights_only)
-        if weights_only:
-            return
-        if state["num_frames"] != self.seq.num_frames:
-            raise InputError(
-                "checkpoint", f"checkpoint has {state['num_frames']} frames, sequence has {self.seq.num_frames}"
-            )
-        self.iteration, self.samples, self.elapsed_s = state["iteration"], state["samples"], state["elapsed_s"]
-        try:
-            self.buffer.load_state_dict(state["buffer"])
-        except (ValueError, KeyError) as exc:
-            raise InputError("checkpoint", f"buffer state does not fit: {exc}") from None
-        self._target_version = self.buffer.target_version  # the checkpointed reference is the one built from it
-        self.samples_by_direction.update(state.get("samples_by_direction") or {})
-        self._torch_rng.state = state["torch_rng"].clone()
-        self.curves.rows = list(state["curves"])
-        self.last_eval = dict(state["last_eval"])
-        self.last_eval_average = dict(state.get("last_eval_average") or {})
-        if self.average is not None and state.get("average") is not None:
-            self.average.state = {k: v.clone() for k, v in state["average"].items()}
-        self.best = PolicySnapshot.from_dict(state.get("best"))
-        if not np.array_equal(state["reference_qpos"], self.reference.qpos):
-            self.track_states(state["reference_qpos"], state["reference_qvel"])
-        for d, env in self.envs.items():
-            env.rng.bit_generator.state = state["env_rng"][d]
-        self._reset_all_worlds()
+        world (``checkpoint.restore_refiner``). Raises InputError (source ``checkpoint``) when it does not fit."""
+        restore_refiner(self, state, weights_only)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write :meth:`state_dict` to the checkpoint file ``path`` atomically; returns the path."""
