@@ -13,7 +13,10 @@
 # Grip: human-object friction 1.0 (skin on a box or a case; SimConfig's 0.6 lets a held suitcase slide
 # down in the rigid flat hands) and a 10 cm squeeze of the arms' PD targets instead of 5. At 300k samples
 # this took the bundled lift_box clip to SR-F 1.00 for training seeds 0 and 1 (0.52 for seed 1 before) and
-# the 5-clip suite from 0.496 to 0.548: docs/RESULTS.md, "Grip friction and squeeze".
+# the 5-clip suite from 0.496 to 0.548: docs/RESULTS.md, "Grip friction and squeeze". A 15 cm squeeze
+# keeps a held suitcase from sliding out of the grip while the person stands up with it: at 426k samples
+# (six minutes) it took all 9 runs of lift_box clips 0, 1 and 7 x training seeds 0-2 to SR-F 1.00 (8 of 9
+# with 10 cm): docs/RESULTS.md, "A firmer squeeze".
 # Carried objects (carry_seat_min_height_m 0.1, sim/rigid_hold.py): an object lifted above 10 cm for 1 s
 # with both hands within 35 cm is placed in the hands (one rotation in their frame, their height, centred
 # between them, its position smoothed over 0.2 s), since a reconstruction's object leaves the hands by its
@@ -46,7 +49,7 @@ cpu:
     sim:
       preset: body
       object_friction: 1.0
-      grasp_squeeze_m: 0.1
+      grasp_squeeze_m: 0.15
       carry_seat_min_height_m: 0.1
 test:
   refine:
