@@ -111,6 +111,7 @@ class RecorderNode(RephoNode):
         self._warned: set[tuple[str, str]] = set()
         self._stop_deadline: float | None = None
         self._stop_frames: tuple[str, int] | None = None
+        self._stop_seen = 0.0  # when the final end signal arrived (monotonic s)
         self._finished = False
         self._last_subscribe = time.monotonic()
         self.create_timer(self.cfg.discovery_period_s, self._discover)
@@ -211,7 +212,8 @@ class RecorderNode(RephoNode):
                 end, num_frames = {}, 0
             if end.get("final", True) is False:
                 return  # a live revision; the final one follows
-            self._stop_deadline = time.monotonic() + self.cfg.stop_grace_s
+            self._stop_seen = time.monotonic()
+            self._stop_deadline = self._stop_seen + self.cfg.stop_grace_s
             if split is not None:
                 self._stop_frames = (split[0], num_frames)
 
@@ -219,12 +221,16 @@ class RecorderNode(RephoNode):
         if self._stop_frames is None:
             return False
         ns, num_frames = self._stop_frames
+        now = time.monotonic()
+        # every topic advertised before the end signal is discovered, and the latched history of each new
+        # subscription has arrived: a topic found late would otherwise look like one that is not published
+        settled = now - self._last_subscribe > 0.3 and now - self._stop_seen > 2.0 * self.cfg.discovery_period_s
+        ours = [t for t in self.subs if (s := split_topic(t)) and s[0] == ns]
         collector = self.revisions.get(ns)
         if collector is not None and collector.revisioned():
-            return collector.final_revision() in collector.complete_revisions()
-        ours = [t for t in self.subs if (s := split_topic(t)) and s[0] == ns]
+            complete = collector.final_revision() in collector.complete_revisions()
+            return settled and complete and all(self.counts[t] > 0 for t in ours)
         frame_topics = [t for t in ours if SEQUENCE_TOPICS[split_topic(t)[1]][1] == FRAMES]
-        settled = time.monotonic() - self._last_subscribe > 0.3  # latched history of new subscriptions arrives
         return (
             bool(num_frames)
             and settled
