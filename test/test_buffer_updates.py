@@ -170,6 +170,31 @@ def test_survival_is_compared_per_direction():
     assert buf.target_version == 1 and (buf.targets.weight > 0).all()  # 0.9 > 1.0 x 0.3 + 0.05
 
 
+def test_the_forward_judge_keeps_frames_the_forward_policy_passes():
+    """The same two directions judged by the forward survival: the backward segment replaces nothing."""
+    buf = _buffer(target_survival_judge="forward")
+    buf.targets.observe(np.arange(T), np.full(T, 1.0), 1.0, "forward")
+    buf.targets.observe(np.arange(T), np.full(T, 0.3), 1.0, "backward")
+    buf.report([_rollout("backward", 39, 39, offset_m=0.02, fidelity=0.9)])
+    assert buf.target_version == 0  # 0.9 < 1.0 x 1.0 (forward survival) + 0.05
+    buf.targets.observe(np.arange(T), np.full(T, 0.3), 1.0, "forward")
+    buf.report([_rollout("backward", 39, 39, offset_m=0.02, fidelity=0.9)])
+    assert buf.target_version == 1  # 0.9 > 1.0 x 0.3 + 0.05
+
+
+def test_a_survival_horizon_charges_only_the_frames_before_a_failure():
+    """A forward rollout from frame 0 fails after 30 steps (frame 30). Over the clip's end every visited
+    frame t scores (30 - t) / (39 - t); over a 10-step horizon frames 0..20 survived it fully, and frame t
+    in 21..30 scores (30 - t) / 10."""
+    fail = _rollout("forward", 0, 30, terminated=True)
+    whole = _buffer(survival_ema=1.0)
+    whole.report([fail])
+    assert whole.targets.survival[0, [0, 20, 25]] == pytest.approx([30 / 39, 10 / 19, 5 / 14])
+    local = _buffer(survival_ema=1.0, target_survival_horizon_steps=10)
+    local.report([fail])
+    assert local.targets.survival[0, [0, 20, 25, 30]] == pytest.approx([1.0, 1.0, 0.5, 0.0])
+
+
 def test_an_easy_input_keeps_its_frames():
     """Where rollouts survive the original (survival 1), no simulated segment (fidelity < 1) replaces it."""
     buf = _buffer()

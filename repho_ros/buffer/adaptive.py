@@ -35,82 +35,14 @@ targets apart, and score everything against the ORIGINAL input:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from repho_ros.buffer.config import FAVOURED, JUDGES, UPDATE_MODES, BufferConfig
 from repho_ros.buffer.records import DIRECTIONS, RolloutRecord
 from repho_ros.buffer.slots import StartSlots
 from repho_ros.buffer.targets import TrackingTargets
-from repho_ros.config import doc_field
 
-UPDATE_MODES = ("off", "init", "init_target")
-FAVOURED = ("reliable", "failing")
-
-
-@dataclass
-class BufferConfig:
-    """Adaptive sampling and kinematic-update settings (Table 3 switches included)."""
-
-    adaptive_sampling: bool = doc_field(True, "after Traverse RSI, favour frames with long rollouts (False: uniform)")
-    traverse_passes: int = doc_field(2, "Traverse RSI passes: each frame is a start this many times first")
-    floor: float = doc_field(0.1, "share of the start distribution kept uniform, so no frame starves")
-    sharpness: float = doc_field(2.0, "exponent on the normalised rollout length in the adaptive weights")
-    favour: str = doc_field(
-        "reliable",
-        "frames adaptive sampling favours: reliable (the paper: weights rho^sharpness, frames whose rollouts "
-        "run long) | failing (weights (1 - rho)^sharpness, frames whose rollouts end early: a hard-frame "
-        "curriculum, best with a reliability_horizon_steps so that rho measures the next seconds only)",
-    )
-    reliability_horizon_steps: int = doc_field(
-        0,
-        "rollout steps a start frame's rollouts must survive to count as reliable (its rho = 1); "
-        "0 = to the clip's end (capped by the time-out), which on a clip shorter than the "
-        "time-out makes every frame of an easy tail look most reliable",
-    )
-    ramp_rollouts: int = doc_field(2000, "rollouts over which the adaptive weight ramps in after traversal")
-    length_ema: float = doc_field(0.3, "EMA rate of the per-frame normalised rollout length")
-    kinematic_updates: str = doc_field(
-        "init_target",
-        "off | init (start slots only) | init_target (start slots and segment updates of the tracking targets)",
-    )
-    start_slots: int = doc_field(3, "start-state slots per frame, slot 0 the original input frame (InterMimic: 3)")
-    min_update_score: float = doc_field(0.5, "a state must score (survival share x fidelity) above this to fill a slot")
-    max_update_root_offset_m: float = doc_field(
-        0.0,
-        "a state whose pelvis is farther than this from the input "
-        "frame's is not used (a correction of noise, not another motion) [m]; "
-        "0 = no check (the default, since a limit of 0.1-0.2 m also rejects corrections lift_box needs)",
-    )
-    max_update_object_offset_m: float = doc_field(0.0, "the same for the object position [m]; 0 = no check")
-    skip_first_steps: int = doc_field(5, "states this close to the episode start are not used (settling transient)")
-    skip_last_steps: int = doc_field(10, "states this close to a failure are not stored (the collapse)")
-    min_rollout_steps: int = doc_field(15, "episodes shorter than this update nothing")
-    score_decay: float = doc_field(0.002, "relative decay of the simulated slots' scores per reported batch")
-    target_margin: float = doc_field(
-        0.05, "per-frame score a segment must gain over the current target (scores vs the original input, in [0, 1])"
-    )
-    min_segment_frames: int = doc_field(
-        10, "shortest segment of one rollout that may replace tracking targets [frames]"
-    )
-    blend_frames: int = doc_field(
-        5, "frames over which each inner end of an accepted segment is blended into the neighbouring targets"
-    )
-    target_warmup_reports: int = doc_field(
-        60,
-        "reported batches (one per direction and iteration) before tracking "
-        "targets may change: survival measured with an untrained policy makes "
-        "any completed segment look better than the input",
-    )
-    survival_ema: float = doc_field(
-        0.2,
-        "EMA rate (per reported batch) of the per-frame survival share of the rollouts that tracked the current target",
-    )
-    max_episode_steps: int = doc_field(
-        300,
-        "episode time-out used to normalise lengths [control steps]; a copy of "
-        "EnvConfig.max_episode_steps (set there: load_refine_config and Refiner copy it)",
-    )
+__all__ = ["AdaptiveBuffer", "BufferConfig"]
 
 
 class AdaptiveBuffer:
@@ -141,6 +73,8 @@ class AdaptiveBuffer:
             raise ValueError(f"kinematic_updates must be one of {UPDATE_MODES}, got {self.cfg.kinematic_updates!r}")
         if self.cfg.favour not in FAVOURED:
             raise ValueError(f"favour must be one of {FAVOURED}, got {self.cfg.favour!r}")
+        if self.cfg.target_survival_judge not in JUDGES:
+            raise ValueError(f"target_survival_judge must be one of {JUDGES}, got {self.cfg.target_survival_judge!r}")
         self.num_frames = int(num_frames)
         self.directions = tuple(directions)
         t = self.num_frames
@@ -151,7 +85,7 @@ class AdaptiveBuffer:
         self._queue = {d: np.zeros(0, np.int64) for d in self.directions}
         self._passes_drawn = {d: 0 for d in self.directions}
         self.slots = StartSlots(t, self.cfg.start_slots)
-        self.targets = TrackingTargets(t)
+        self.targets = TrackingTargets(t, judge=None if self.cfg.target_survival_judge == "candidate" else "forward")
         self.num_reports = 0
         self.anchor_qpos = None if anchor_qpos is None else np.asarray(anchor_qpos, np.float64)
         self.anchor_limits = tuple(
@@ -259,13 +193,14 @@ class AdaptiveBuffer:
             if self.cfg.kinematic_updates == "off":
                 continue
             survival, usable_slot, usable_seg, informative = self._survival(rec)
+            served = self._survival(rec, self.cfg.target_survival_horizon_steps)[0]
             fidelity = self._fidelity(rec)
             scores = np.where(usable_slot, survival * fidelity, -1.0)
             changed += self.slots.offer(
                 np.asarray(rec.frames, np.int64), rec.qpos, rec.qvel, scores, self.cfg.min_update_score
             )
             surv_frames.append((d, np.asarray(rec.frames, np.int64)[informative]))
-            surv_values.append(survival[informative])
+            surv_values.append(served[informative])
             scored.append((rec, fidelity, usable_seg))
         if self.cfg.kinematic_updates == "init_target" and scored:
             # the batch's rollouts tracked the targets as they were: fold that in before any splice
@@ -294,14 +229,18 @@ class AdaptiveBuffer:
         end = self.num_frames - 1 if rec.direction == "forward" else 0
         return int(rec.frames[-1]) == end or rec.length >= self.cfg.max_episode_steps
 
-    def _survival(self, rec: RolloutRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _survival(
+        self, rec: RolloutRecord, horizon_steps: int = 0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(survival (L+1,), usable for a slot, usable in a segment, informative for the survival EMA)``
-        (the masks (L+1,) bool) of ``rec``'s states."""
+        (the masks (L+1,) bool) of ``rec``'s states; the survival share is taken over the next
+        ``horizon_steps`` steps (0: to the clip's end, capped by the time-out)."""
         cfg = self.cfg
         steps = rec.length
         k = np.arange(steps + 1)
         remaining = steps - k
-        left = np.maximum(self.frames_left(rec.direction, rec.frames), 1)
+        left = self.frames_left(rec.direction, rec.frames)
+        left = np.maximum(np.minimum(left, horizon_steps) if horizon_steps > 0 else left, 1)
         survival = np.minimum(1.0, remaining / left) if rec.terminated else np.ones(steps + 1)
         near = self._near_input(np.asarray(rec.qpos), np.asarray(rec.frames, np.int64))
         settled = k >= cfg.skip_first_steps

@@ -60,11 +60,14 @@ class TrackingTargets:
         fidelity: (T,) fidelity of the current target to the original input (1 = the original).
         survival: (2, T) per direction (``DIRECTIONS`` order), EMA of the share of the remaining horizon
             survived by rollouts through each frame.
+        judge: the direction whose survival scores the current target against every segment (None: the
+            segment's own direction).
         visits: (2, T) batches that observed each frame. version: accepted segments so far.
     """
 
-    def __init__(self, num_frames: int):
+    def __init__(self, num_frames: int, judge: str | None = None):
         t = int(num_frames)
+        self.judge = judge
         self.num_frames = t
         self.weight = np.zeros(t)
         self.qpos: np.ndarray | None = None
@@ -117,7 +120,8 @@ class TrackingTargets:
         if rec.terminated or not usable.any():
             return 0
         frames = np.asarray(rec.frames, np.int64)
-        gain = np.where(usable, fidelity - self.scores(rec.direction)[frames] - margin, -np.inf)
+        current = self.scores(self.judge or rec.direction)[frames]
+        gain = np.where(usable, fidelity - current - margin, -np.inf)
         gain = np.where(np.isfinite(gain), gain, -1e9)  # never inside a segment
         i, j, total = best_run(gain)
         if total <= 0 or j - i + 1 < max(min_frames, 1):
