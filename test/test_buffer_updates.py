@@ -195,6 +195,22 @@ def test_a_survival_horizon_charges_only_the_frames_before_a_failure():
     assert local.targets.survival[0, [0, 20, 25, 30]] == pytest.approx([1.0, 1.0, 0.5, 0.0])
 
 
+def test_with_a_horizon_the_states_a_failed_rollout_outlived_form_a_segment():
+    """A forward rollout from frame 0 fails at frame 35 on a hard clip. Without a horizon nothing of it is a
+    segment; with a 10-step horizon frames 0..25 are (they were followed by 10 steps), the collapse is not."""
+    rec = _rollout("forward", 0, 35, offset_m=0.02, fidelity=0.9, terminated=True)
+    whole = _buffer()
+    _hard_clip(whole)
+    whole.report([rec])
+    assert whole.target_version == 0
+    local = _buffer(target_survival_horizon_steps=10)
+    _hard_clip(local)
+    local.report([rec])
+    assert local.target_version == 1
+    assert np.nonzero(local.targets.weight)[0].tolist() == list(range(0, 26))
+    assert local.targets.weight[23:27] == pytest.approx([1.0, 2 / 3, 1 / 3, 0.0])  # ramped out inside it
+
+
 def test_an_easy_input_keeps_its_frames():
     """Where rollouts survive the original (survival 1), no simulated segment (fidelity < 1) replaces it."""
     buf = _buffer()

@@ -28,7 +28,8 @@ targets apart, and score everything against the ORIGINAL input:
   nothing. A score above ``min_update_score`` replaces the frame's lowest simulated slot if better;
   slot scores decay by ``score_decay`` per reported batch;
 * **tracking targets** (``init_target`` only, ``targets.py``): replaced only by a contiguous segment
-  of one non-terminated rollout that beats the current target over the same frames by
+  of one rollout (that completed or, with ``target_survival_horizon_steps`` H, of states it outlived by
+  at least H steps) that beats the current target over the same frames by
   ``target_margin`` per frame, at least ``min_segment_frames`` long, blended in over ``blend_frames``;
   not before ``target_warmup_reports`` reported batches.
 """
@@ -192,8 +193,8 @@ class AdaptiveBuffer:
                 self.rollouts_after_traverse[d] += 1
             if self.cfg.kinematic_updates == "off":
                 continue
-            survival, usable_slot, usable_seg, informative = self._survival(rec)
-            served = self._survival(rec, self.cfg.target_survival_horizon_steps)[0]
+            survival, usable_slot, _, informative = self._survival(rec)
+            served, _, usable_seg, _ = self._survival(rec, self.cfg.target_survival_horizon_steps)
             fidelity = self._fidelity(rec)
             scores = np.where(usable_slot, survival * fidelity, -1.0)
             changed += self.slots.offer(
@@ -234,7 +235,8 @@ class AdaptiveBuffer:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(survival (L+1,), usable for a slot, usable in a segment, informative for the survival EMA)``
         (the masks (L+1,) bool) of ``rec``'s states; the survival share is taken over the next
-        ``horizon_steps`` steps (0: to the clip's end, capped by the time-out)."""
+        ``horizon_steps`` steps (0: to the clip's end, capped by the time-out). A segment state belongs to a
+        completed episode or, with a horizon, is followed by at least ``horizon_steps`` steps of it."""
         cfg = self.cfg
         steps = rec.length
         k = np.arange(steps + 1)
@@ -248,7 +250,8 @@ class AdaptiveBuffer:
         completed = self.completed(rec)
         slot = usable if completed else usable & (remaining >= cfg.skip_last_steps)
         informative = settled if rec.terminated or completed else settled & (remaining >= cfg.skip_last_steps)
-        return survival, slot, usable & completed, informative
+        lived = completed | (remaining >= horizon_steps) if horizon_steps > 0 else completed
+        return survival, slot, usable & lived, informative
 
     def fidelity_needed(self, rec: RolloutRecord) -> np.ndarray:
         """(L+1,) states of ``rec`` whose fidelity can change a slot or a target (a pure function of the record
@@ -256,7 +259,8 @@ class AdaptiveBuffer:
         whose survival share alone exceeds ``min_update_score``; all False with updates off."""
         if self.cfg.kinematic_updates == "off":
             return np.zeros(rec.length + 1, bool)
-        survival, slot, segment, _ = self._survival(rec)
+        survival, slot, _, _ = self._survival(rec)
+        segment = self._survival(rec, self.cfg.target_survival_horizon_steps)[2]
         need = slot & (survival > self.cfg.min_update_score)
         return need | segment if self.cfg.kinematic_updates == "init_target" else need
 

@@ -3,20 +3,22 @@
 The tracked target of frame ``t`` is ``blend(original[t], overlay[t], weight[t])`` (``blend.py``):
 ``weight`` 0 is the original input frame, 1 a simulated state. Only :meth:`TrackingTargets.propose`
 changes it, and only with a contiguous segment of ONE rollout that ran to its end without a
-termination (a time-out or the clip end; ``AdaptiveBuffer.completed``), so every spliced frame is a state the
-simulator really
-produced next to its neighbours. Backward rollouts report forward-time frames and velocities, so a
+termination (a time-out or the clip end; ``AdaptiveBuffer.completed``) or, with a survival horizon of
+H steps (``BufferConfig.target_survival_horizon_steps``), of the states a rollout outlived by at least
+H steps, so every spliced frame is a state the simulator really produced next to its neighbours, and
+none is part of a collapse. Backward rollouts report forward-time frames and velocities, so a
 segment the backward policy recovered becomes a forward target like any other.
 
 Scores, all against the ORIGINAL input (never against the updated target, so the target cannot walk
 away from the input by small steps):
 
 * a rollout state ``s`` at frame ``t`` scores ``fidelity(s, original[t])`` (``RolloutRecord.fidelity``,
-  in [0, 1]); it survived to the rollout's end, so its survival term is 1;
+  in [0, 1]); it survived to the rollout's end (or H steps), so its survival term is 1;
 * the current target of frame ``t`` scores ``target_fidelity[t] * survival[d, t]`` for a candidate of
   direction ``d``: its own fidelity to the original (1 for the original) times how much of the
-  remaining horizon rollouts of direction ``d`` that tracked it through ``t`` survived (EMA per
-  reported batch, :meth:`observe`). Per direction, because the horizon of a forward rollout lies
+  remaining horizon (the clip's end, or the next H steps) rollouts of direction ``d`` that tracked
+  it through ``t`` survived (EMA per reported batch, :meth:`observe`); with ``judge`` ``forward``,
+  the forward direction's for segments of both directions. Per direction, because the horizon of a forward rollout lies
   after ``t`` and that of a backward one before it: a frame the forward policy tracks well keeps its
   target against forward segments even where backward rollouts still fail.
 
@@ -117,7 +119,7 @@ class TrackingTargets:
             min_frames: shortest segment accepted [frames].
             blend_frames: frames over which each inner end of the segment is blended in.
         """
-        if rec.terminated or not usable.any():
+        if not usable.any():
             return 0
         frames = np.asarray(rec.frames, np.int64)
         current = self.scores(self.judge or rec.direction)[frames]
