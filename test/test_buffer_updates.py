@@ -211,6 +211,16 @@ def test_with_a_horizon_the_states_a_failed_rollout_outlived_form_a_segment():
     assert local.targets.weight[23:27] == pytest.approx([1.0, 2 / 3, 1 / 3, 0.0])  # ramped out inside it
 
 
+def test_a_fidelity_floor_bounds_the_targets():
+    """On a clip whose rollouts survive 30 %, a segment of fidelity 0.45 beats the input (0.45 > 0.3 + 0.05)
+    unless the floor is 0.5."""
+    for floor, accepted in ((0.0, 1), (0.5, 0)):
+        buf = _buffer(min_target_fidelity=floor)
+        _hard_clip(buf)
+        buf.report([_rollout("forward", 10, 29, offset_m=0.1, fidelity=0.45)])
+        assert buf.target_version == accepted
+
+
 def test_an_easy_input_keeps_its_frames():
     """Where rollouts survive the original (survival 1), no simulated segment (fidelity < 1) replaces it."""
     buf = _buffer()

@@ -202,7 +202,7 @@ class AdaptiveBuffer:
             )
             surv_frames.append((d, np.asarray(rec.frames, np.int64)[informative]))
             surv_values.append(served[informative])
-            scored.append((rec, fidelity, usable_seg))
+            scored.append((rec, fidelity, usable_seg & (fidelity >= self.cfg.min_target_fidelity)))
         if self.cfg.kinematic_updates == "init_target" and scored:
             # the batch's rollouts tracked the targets as they were: fold that in before any splice
             for d in self.directions:

@@ -75,6 +75,11 @@ class BufferConfig:
         "as served (the survival share a segment is compared with, targets.py) [control steps]; 0 = to the "
         "clip's end (capped by the time-out), which also charges a frame with every failure further on",
     )
+    min_target_fidelity: float = doc_field(
+        0.0,
+        "least fidelity to the original input of a state spliced into the tracking targets; a bound on how far "
+        "the targets can move from the input while the survival they are compared with stays low (0 = none)",
+    )
     target_survival_judge: str = doc_field(
         "candidate",
         "whose survival the current target is scored with against a segment: candidate (the segment's own "
