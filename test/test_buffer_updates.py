@@ -212,12 +212,12 @@ def test_with_a_horizon_the_states_a_failed_rollout_outlived_form_a_segment():
 
 
 def test_a_fidelity_floor_bounds_the_targets():
-    """On a clip whose rollouts survive 30 %, a segment of fidelity 0.45 beats the input (0.45 > 0.3 + 0.05)
-    unless the floor is 0.5."""
-    for floor, accepted in ((0.0, 1), (0.5, 0)):
+    """On a clip whose rollouts survived 30 % (0.44 once this completed rollout is folded in with EMA 0.2), a
+    segment of fidelity 0.6 beats the input (0.6 > 0.44 + 0.05) unless the floor is 0.7."""
+    for floor, accepted in ((0.0, 1), (0.7, 0)):
         buf = _buffer(min_target_fidelity=floor)
         _hard_clip(buf)
-        buf.report([_rollout("forward", 10, 29, offset_m=0.1, fidelity=0.45)])
+        buf.report([_rollout("forward", 10, 29, offset_m=0.1, fidelity=0.6)])
         assert buf.target_version == accepted
 
 
