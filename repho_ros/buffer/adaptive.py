@@ -193,8 +193,7 @@ class AdaptiveBuffer:
                 self.rollouts_after_traverse[d] += 1
             if self.cfg.kinematic_updates == "off":
                 continue
-            survival, usable_slot, _, informative = self._survival(rec)
-            served, _, usable_seg, _ = self._survival(rec, self.cfg.target_survival_horizon_steps)
+            survival, served, usable_slot, usable_seg, informative = self._survival(rec)
             fidelity = self._fidelity(rec)
             scores = np.where(usable_slot, survival * fidelity, -1.0)
             changed += self.slots.offer(
@@ -230,28 +229,32 @@ class AdaptiveBuffer:
         end = self.num_frames - 1 if rec.direction == "forward" else 0
         return int(rec.frames[-1]) == end or rec.length >= self.cfg.max_episode_steps
 
-    def _survival(
-        self, rec: RolloutRecord, horizon_steps: int = 0
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(survival (L+1,), usable for a slot, usable in a segment, informative for the survival EMA)``
-        (the masks (L+1,) bool) of ``rec``'s states; the survival share is taken over the next
-        ``horizon_steps`` steps (0: to the clip's end, capped by the time-out). A segment state belongs to a
-        completed episode or, with a horizon, is followed by at least ``horizon_steps`` steps of it."""
+    def _survival(self, rec: RolloutRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(survival, served, usable for a slot, usable in a segment, informative for the survival EMA)``
+        (each (L+1,); the masks bool) of ``rec``'s states. ``survival`` is the share of the steps left to
+        the clip's end (capped by the time-out) that the episode survived, ``served`` the same over the next
+        H = ``target_survival_horizon_steps`` steps (``survival`` itself when H = 0). A segment state
+        belongs to a completed episode or, with H > 0, is followed by at least H steps of it."""
         cfg = self.cfg
+        horizon = cfg.target_survival_horizon_steps
         steps = rec.length
         k = np.arange(steps + 1)
         remaining = steps - k
         left = self.frames_left(rec.direction, rec.frames)
-        left = np.maximum(np.minimum(left, horizon_steps) if horizon_steps > 0 else left, 1)
-        survival = np.minimum(1.0, remaining / left) if rec.terminated else np.ones(steps + 1)
+
+        def share(steps_left: np.ndarray) -> np.ndarray:
+            return np.minimum(1.0, remaining / np.maximum(steps_left, 1)) if rec.terminated else np.ones(steps + 1)
+
+        survival = share(left)
+        served = share(np.minimum(left, horizon)) if horizon > 0 else survival
         near = self._near_input(np.asarray(rec.qpos), np.asarray(rec.frames, np.int64))
         settled = k >= cfg.skip_first_steps
         usable = near & settled & (steps >= cfg.min_rollout_steps)
         completed = self.completed(rec)
         slot = usable if completed else usable & (remaining >= cfg.skip_last_steps)
         informative = settled if rec.terminated or completed else settled & (remaining >= cfg.skip_last_steps)
-        lived = completed | (remaining >= horizon_steps) if horizon_steps > 0 else completed
-        return survival, slot, usable & lived, informative
+        lived = completed | (remaining >= horizon) if horizon > 0 else completed
+        return survival, served, slot, usable & lived, informative
 
     def fidelity_needed(self, rec: RolloutRecord) -> np.ndarray:
         """(L+1,) states of ``rec`` whose fidelity can change a slot or a target (a pure function of the record
@@ -259,15 +262,14 @@ class AdaptiveBuffer:
         whose survival share alone exceeds ``min_update_score``; all False with updates off."""
         if self.cfg.kinematic_updates == "off":
             return np.zeros(rec.length + 1, bool)
-        survival, slot, _, _ = self._survival(rec)
-        segment = self._survival(rec, self.cfg.target_survival_horizon_steps)[2]
+        survival, _, slot, segment, _ = self._survival(rec)
         need = slot & (survival > self.cfg.min_update_score)
         return need | segment if self.cfg.kinematic_updates == "init_target" else need
 
     def state_scores(self, rec: RolloutRecord) -> np.ndarray:
         """(L+1,) slot score (survival share x fidelity to the original) of each state of ``rec`` (-1 where
         it may not be used)."""
-        survival, usable, _, _ = self._survival(rec)
+        survival, _, usable, _, _ = self._survival(rec)
         return np.where(usable, survival * self._fidelity(rec), -1.0)
 
     @staticmethod

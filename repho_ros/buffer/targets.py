@@ -17,10 +17,11 @@ away from the input by small steps):
 * the current target of frame ``t`` scores ``target_fidelity[t] * survival[d, t]`` for a candidate of
   direction ``d``: its own fidelity to the original (1 for the original) times how much of the
   remaining horizon (the clip's end, or the next H steps) rollouts of direction ``d`` that tracked
-  it through ``t`` survived (EMA per reported batch, :meth:`observe`); with ``judge`` ``forward``,
-  the forward direction's for segments of both directions. Per direction, because the horizon of a forward rollout lies
-  after ``t`` and that of a backward one before it: a frame the forward policy tracks well keeps its
-  target against forward segments even where backward rollouts still fail.
+  it through ``t`` survived (EMA per reported batch, :meth:`observe`). Per direction, because the
+  horizon of a forward rollout lies after ``t`` and that of a backward one before it: a frame the
+  forward policy tracks well keeps its target against forward segments even where backward rollouts
+  still fail. With ``judge`` ``forward``, the forward direction's survival scores it against the
+  segments of both directions.
 
 A segment is the run of frames of one rollout (after its first ``skip_first_steps`` states) with the
 largest total of ``candidate - current - margin``; it is accepted when that total is positive and
