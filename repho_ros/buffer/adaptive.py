@@ -234,7 +234,8 @@ class AdaptiveBuffer:
         (each (L+1,); the masks bool) of ``rec``'s states. ``survival`` is the share of the steps left to
         the clip's end (capped by the time-out) that the episode survived, ``served`` the same over the next
         H = ``target_survival_horizon_steps`` steps (``survival`` itself when H = 0). A segment state
-        belongs to a completed episode or, with H > 0, is followed by at least H steps of it."""
+        belongs to a completed episode or, with H > 0, is followed by at least H steps of it, and lies in the
+        evaluation's window (``target_window_frames``)."""
         cfg = self.cfg
         horizon = cfg.target_survival_horizon_steps
         steps = rec.length
@@ -254,12 +255,18 @@ class AdaptiveBuffer:
         slot = usable if completed else usable & (remaining >= cfg.skip_last_steps)
         informative = settled if rec.terminated or completed else settled & (remaining >= cfg.skip_last_steps)
         lived = completed | (remaining >= horizon) if horizon > 0 else completed
-        return survival, served, slot, usable & lived, informative
+        window = self.targets.in_window(rec.frames, cfg.target_window_frames)
+        return survival, served, slot, usable & lived & window, informative
+
+    def set_focus_frame(self, frame: int | None) -> None:
+        """The frame where the latest evaluation failed (None: it reached the end); with a
+        ``target_window_frames`` only segments near it may change the targets."""
+        self.targets.focus_frame = -1 if frame is None else int(frame)
 
     def fidelity_needed(self, rec: RolloutRecord) -> np.ndarray:
-        """(L+1,) states of ``rec`` whose fidelity can change a slot or a target (a pure function of the record
-        and the settings, so the tracker may score only these): usable segment states, and usable slot states
-        whose survival share alone exceeds ``min_update_score``; all False with updates off."""
+        """(L+1,) states of ``rec`` whose fidelity can change a slot or a target (a function of the record, the
+        settings and the focus frame, so the tracker may score only these): usable segment states, and usable
+        slot states whose survival share alone exceeds ``min_update_score``; all False with updates off."""
         if self.cfg.kinematic_updates == "off":
             return np.zeros(rec.length + 1, bool)
         survival, _, slot, segment, _ = self._survival(rec)

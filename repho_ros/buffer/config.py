@@ -80,6 +80,13 @@ class BufferConfig:
         "least fidelity to the original input of a state spliced into the tracking targets; a bound on how far "
         "the targets can move from the input while the survival they are compared with stays low (0 = none)",
     )
+    target_window_frames: int = doc_field(
+        0,
+        "segments may change the tracking targets only within this many frames of the frame where the latest "
+        "periodic evaluation (the deterministic forward rollout from frame 0) failed, and not at all while it "
+        "reaches the end; 0 = anywhere. Exploring rollouts fail almost everywhere on a hard clip, the "
+        "evaluation's failure frame is where the output breaks [frames]",
+    )
     target_survival_judge: str = doc_field(
         "candidate",
         "whose survival the current target is scored with against a segment: candidate (the segment's own "

@@ -66,6 +66,7 @@ class TrackingTargets:
         judge: the direction whose survival scores the current target against every segment (None: the
             segment's own direction).
         visits: (2, T) batches that observed each frame. version: accepted segments so far.
+        focus_frame: the frame where the latest evaluation failed (-1: none known, or it reached the end).
     """
 
     def __init__(self, num_frames: int, judge: str | None = None):
@@ -79,6 +80,17 @@ class TrackingTargets:
         self.survival = np.ones((len(DIRECTIONS), t))
         self.visits = np.zeros((len(DIRECTIONS), t), np.int64)
         self.version = 0
+        self.focus_frame = -1
+
+    def in_window(self, frames: np.ndarray, window_frames: int) -> np.ndarray:
+        """(n,) whether each of ``frames`` (n,) is at most ``window_frames`` from :attr:`focus_frame` (all True
+        for a window of 0; all False while no failure frame is known)."""
+        frames = np.asarray(frames, np.int64)
+        if window_frames <= 0:
+            return np.ones(len(frames), bool)
+        if self.focus_frame < 0:
+            return np.zeros(len(frames), bool)
+        return np.abs(frames - self.focus_frame) <= window_frames
 
     def scores(self, direction: str | None = None) -> np.ndarray:
         """(T,) score of the current target of each frame against the original input, for candidates of
@@ -163,6 +175,7 @@ class TrackingTargets:
             "targets/survival": self.survival.copy(),
             "targets/visits": self.visits.copy(),
             "targets/version": np.array(self.version),
+            "targets/focus_frame": np.array(self.focus_frame),
         }
         if self.qpos is not None:
             out["targets/qpos"], out["targets/qvel"] = self.qpos.copy(), self.qvel.copy()
@@ -174,5 +187,6 @@ class TrackingTargets:
         self.survival = np.array(state["targets/survival"], float)
         self.visits = np.array(state["targets/visits"], np.int64)
         self.version = int(state["targets/version"])
+        self.focus_frame = int(state.get("targets/focus_frame", -1))
         self.qpos = np.array(state["targets/qpos"], float) if "targets/qpos" in state else None
         self.qvel = np.array(state["targets/qvel"], float) if "targets/qvel" in state else None

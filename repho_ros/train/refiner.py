@@ -160,6 +160,7 @@ class Refiner:
         evaluated = bool(self.cfg.eval_interval_iterations) and self.iteration % self.cfg.eval_interval_iterations == 0
         if evaluated:
             self.last_eval = self.evaluate()
+            self.buffer.set_focus_frame(self.last_eval["last_frame"] if self.last_eval["terminated"] else None)
             self._consider_snapshot(self.last_eval)
             if self.average is not None:
                 with self.average.loaded(self.policies.actor("forward")):
