@@ -221,6 +221,27 @@ def test_a_fidelity_floor_bounds_the_targets():
         assert buf.target_version == accepted
 
 
+def test_a_window_keeps_segments_near_the_evaluations_failure_frame():
+    """Window 5 around a failure at frame 25: of the completed rollout over frames 10-39 only frames 20-30 are
+    spliced. Before any evaluation, and once one reaches the end, no segment changes anything."""
+    buf = _buffer(target_window_frames=5)
+    _hard_clip(buf)
+    buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
+    assert buf.target_version == 0  # no failure frame known yet
+    buf.set_focus_frame(25)
+    buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
+    assert np.nonzero(buf.targets.weight)[0].tolist() == list(range(20, 31)) and buf.target_version == 1
+    state = buf.state_dict()
+    assert int(state["targets/focus_frame"]) == 25
+    again = _buffer(target_window_frames=5)
+    again.load_state_dict(state)
+    assert again.targets.focus_frame == 25
+    buf.set_focus_frame(None)  # the evaluation reached the clip's end
+    _hard_clip(buf)
+    buf.report([_rollout("forward", 0, 39, offset_m=0.06, fidelity=0.9)])
+    assert buf.target_version == 1
+
+
 def test_an_easy_input_keeps_its_frames():
     """Where rollouts survive the original (survival 1), no simulated segment (fidelity < 1) replaces it."""
     buf = _buffer()

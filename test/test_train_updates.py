@@ -135,3 +135,16 @@ def test_failing_split_runs_and_counts_samples_per_direction(seq):
         Refiner(seq, *_cfgs("full", direction_split="most"), seed=0)
     with pytest.raises(ValueError, match="forward_share"):
         Refiner(seq, *_cfgs("full", direction_split="forward_share", forward_share=1.0), seed=0)
+
+
+def test_every_evaluation_tells_the_buffer_where_it_failed(seq, monkeypatch):
+    """After each periodic evaluation the buffer's focus frame is the evaluation's last frame if it failed,
+    -1 once it reaches the clip's end (this policy passes all 40 frames of the standing fixture)."""
+    r = Refiner(seq, *_cfgs("full", max_samples=64, eval_interval_iterations=1), seed=0)
+    real = r.evaluate
+    monkeypatch.setattr(r, "evaluate", lambda: {**real(), "terminated": True, "last_frame": 12})
+    r.iterate()
+    assert r.buffer.targets.focus_frame == 12
+    monkeypatch.setattr(r, "evaluate", real)
+    r.iterate()
+    assert not r.last_eval["terminated"] and r.buffer.targets.focus_frame == -1

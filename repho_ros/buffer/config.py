@@ -85,7 +85,8 @@ class BufferConfig:
         "segments may change the tracking targets only within this many frames of the frame where the latest "
         "periodic evaluation (the deterministic forward rollout from frame 0) failed, and not at all while it "
         "reaches the end; 0 = anywhere. Exploring rollouts fail almost everywhere on a hard clip, the "
-        "evaluation's failure frame is where the output breaks [frames]",
+        "evaluation's failure frame is where the output breaks. The graph's buffer node runs no evaluation, "
+        "so there a window keeps the targets [frames]",
     )
     target_survival_judge: str = doc_field(
         "candidate",
