@@ -148,3 +148,35 @@ def test_every_evaluation_tells_the_buffer_where_it_failed(seq, monkeypatch):
     monkeypatch.setattr(r, "evaluate", real)
     r.iterate()
     assert not r.last_eval["terminated"] and r.buffer.targets.focus_frame == -1
+
+
+def test_a_change_the_evaluations_do_not_confirm_is_undone_and_survives_a_resume(seq, monkeypatch, tmp_path):
+    """Trial of 2 evaluations: 40 frames reached before a segment, 10 and 10 after it (< 40 - 10): the reference
+    returns to the input, frames 11-39 are locked, and a checkpoint keeps the trial's state."""
+    cfg, env_cfg = _cfgs("full", eval_interval_iterations=1, target_trial_evaluations=2, max_samples=10**6)
+    r = Refiner(seq, cfg, env_cfg, seed=0)
+    base = r.base_reference
+    reach = [40]
+    monkeypatch.setattr(
+        r, "evaluate", lambda: {"frames": reach[0], "terminated": reach[0] < 40, "last_frame": 0, "SR-F": 0, "SR-B": 0}
+    )
+    r.iterate()
+    r.buffer.targets.observe(np.arange(40), np.full(40, 0.3), 1.0, "forward")
+    frames = np.arange(10, 40)
+    qpos = base.qpos[frames].copy()
+    qpos[:, 0] += 0.03
+    rec = RolloutRecord("forward", 10, frames, qpos, base.qvel[frames].copy(), np.ones(30), False)
+    r.fidelity.annotate([rec])
+    r.buffer.report([rec])
+    assert r.refresh_reference() and r.trial.pending["before"] == 40
+    assert not np.array_equal(r.reference.qpos, base.qpos)
+    reach[0] = 10
+    r.iterate()
+    r.save(tmp_path / "c.pt")
+    again = Refiner(seq, cfg, env_cfg, seed=0)
+    again.load(tmp_path / "c.pt")
+    assert again.trial.state_dict()["pending"]["after"] == [10]
+    r.iterate()  # the second evaluation after the change: undone
+    assert r.trial.reverts == 1 and r.buffer.target_overlay() is None
+    assert np.array_equal(r.reference.qpos, base.qpos)
+    assert np.nonzero(r.buffer.targets.locked)[0].tolist() == list(range(11, 40))

@@ -263,6 +263,11 @@ class AdaptiveBuffer:
         ``target_window_frames`` only segments near it may change the targets."""
         self.targets.focus_frame = -1 if frame is None else int(frame)
 
+    def revert_targets(self, state: dict[str, np.ndarray]) -> int:
+        """Return the tracking targets to an earlier ``targets.state_dict()`` and lock the frames that changed
+        since (``TrackingTargets.revert``); returns how many were locked."""
+        return self.targets.revert(state)
+
     def fidelity_needed(self, rec: RolloutRecord) -> np.ndarray:
         """(L+1,) states of ``rec`` whose fidelity can change a slot or a target (a function of the record, the
         settings and the focus frame, so the tracker may score only these): usable segment states, and usable

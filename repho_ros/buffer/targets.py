@@ -67,6 +67,7 @@ class TrackingTargets:
             segment's own direction).
         visits: (2, T) batches that observed each frame. version: accepted segments so far.
         focus_frame: the frame where the latest evaluation failed (-1: none known, or it reached the end).
+        locked: (T,) frames no segment may change (a change of them was reverted, :meth:`revert`).
     """
 
     def __init__(self, num_frames: int, judge: str | None = None):
@@ -81,16 +82,18 @@ class TrackingTargets:
         self.visits = np.zeros((len(DIRECTIONS), t), np.int64)
         self.version = 0
         self.focus_frame = -1
+        self.locked = np.zeros(t, bool)
 
     def in_window(self, frames: np.ndarray, window_frames: int) -> np.ndarray:
-        """(n,) whether each of ``frames`` (n,) is at most ``window_frames`` from :attr:`focus_frame` (all True
-        for a window of 0; all False while no failure frame is known)."""
+        """(n,) whether each of ``frames`` (n,) is open to segments: not locked, and at most ``window_frames``
+        from :attr:`focus_frame` (any distance for a window of 0; none while no failure frame is known)."""
         frames = np.asarray(frames, np.int64)
+        open_ = ~self.locked[frames]
         if window_frames <= 0:
-            return np.ones(len(frames), bool)
+            return open_
         if self.focus_frame < 0:
             return np.zeros(len(frames), bool)
-        return np.abs(frames - self.focus_frame) <= window_frames
+        return open_ & (np.abs(frames - self.focus_frame) <= window_frames)
 
     def scores(self, direction: str | None = None) -> np.ndarray:
         """(T,) score of the current target of each frame against the original input, for candidates of
@@ -162,6 +165,15 @@ class TrackingTargets:
         self.version += 1
         return int(len(f))
 
+    def revert(self, state: dict[str, np.ndarray]) -> int:
+        """Return to an earlier :meth:`state_dict` ``state`` and lock every frame whose target differs from it;
+        the version still counts up (the reference must be rebuilt). Returns how many frames were locked."""
+        changed = (self.weight != state["targets/weight"]) | (self.fidelity != state["targets/fidelity"])
+        version, focus, locked = self.version, self.focus_frame, self.locked | changed
+        self.load_state_dict(state)
+        self.version, self.focus_frame, self.locked = version + 1, focus, locked
+        return int(changed.sum())
+
     def overlay(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """``(weight (T,), qpos (T, nq), qvel (T, nv))`` copies, None while nothing was spliced."""
         if self.qpos is None or not (self.weight > 0).any():
@@ -176,6 +188,7 @@ class TrackingTargets:
             "targets/visits": self.visits.copy(),
             "targets/version": np.array(self.version),
             "targets/focus_frame": np.array(self.focus_frame),
+            "targets/locked": self.locked.copy(),
         }
         if self.qpos is not None:
             out["targets/qpos"], out["targets/qvel"] = self.qpos.copy(), self.qvel.copy()
@@ -188,5 +201,6 @@ class TrackingTargets:
         self.visits = np.array(state["targets/visits"], np.int64)
         self.version = int(state["targets/version"])
         self.focus_frame = int(state.get("targets/focus_frame", -1))
+        self.locked = np.array(state.get("targets/locked", np.zeros(self.num_frames, bool)), bool)
         self.qpos = np.array(state["targets/qpos"], float) if "targets/qpos" in state else None
         self.qvel = np.array(state["targets/qvel"], float) if "targets/qvel" in state else None

@@ -72,6 +72,7 @@ def refiner_state(refiner) -> dict:
         "last_eval_average": refiner.last_eval_average,
         "average": None if refiner.average is None else refiner.average.state,
         "best": None if refiner.best is None else refiner.best.to_dict(),
+        "target_trial": None if refiner.trial is None else refiner.trial.state_dict(),
     }
 
 
@@ -101,6 +102,8 @@ def restore_refiner(refiner, state: dict, weights_only: bool = False) -> None:
     if refiner.average is not None and state.get("average") is not None:
         refiner.average.state = {k: v.clone() for k, v in state["average"].items()}
     refiner.best = PolicySnapshot.from_dict(state.get("best"))
+    if refiner.trial is not None and state.get("target_trial") is not None:
+        refiner.trial.load_state_dict(state["target_trial"])
     if not np.array_equal(state["reference_qpos"], refiner.reference.qpos):
         refiner.track_states(state["reference_qpos"], state["reference_qvel"])
     for d, env in refiner.envs.items():

@@ -60,6 +60,15 @@ class RefineConfig:
         10, "rebuild the tracked reference from updated frames every N iterations"
     )
     eval_interval_iterations: int = doc_field(10, "deterministic SR-F evaluation every N iterations")
+    target_trial_evaluations: int = doc_field(
+        0,
+        "K: after a change of the tracked targets, if none of the next K evaluations reaches as many frames as "
+        "the best of the K before it (less target_trial_tolerance_frames), the change is undone and no segment may "
+        "change its frames again (target_trial.py); 0 = no trial. Needs the refiner's evaluations: off in the graph",
+    )
+    target_trial_tolerance_frames: int = doc_field(
+        10, "frames fewer than before a change of the targets the evaluations after it may reach [frames]"
+    )
     checkpoint_interval_iterations: int = doc_field(50, "checkpoint (and truncate all episodes) every N iterations")
     max_seconds: float = doc_field(1200.0, "wall-clock training budget [s] (0 = unlimited)")
     max_samples: int = doc_field(0, "sample budget, all directions together (0 = unlimited)")

@@ -45,6 +45,7 @@ from repho_ros.train.output import assemble_refined, evaluation, restart_states,
 from repho_ros.train.policies import Policies
 from repho_ros.train.rng import TorchRNG
 from repho_ros.train.snapshot import ActorAverage, PolicySnapshot, choose_refined, take_snapshot, weights_loaded
+from repho_ros.train.target_trial import TargetTrial
 
 
 class Refiner:
@@ -109,6 +110,11 @@ class Refiner:
                 self.envs[d] = env
             self.policies = Policies(self.envs, self.cfg.ppo, self.cfg.num_steps_per_env, self.cfg.dual == "shared")
         self._target_version = 0  # the buffer's target version the tracked reference was built from
+        self.trial = (
+            TargetTrial(self.cfg.target_trial_evaluations, self.cfg.target_trial_tolerance_frames, self._targets())
+            if self.cfg.target_trial_evaluations > 0 and self.buffer.cfg.kinematic_updates == "init_target"
+            else None
+        )
         self.obs = {d: None for d in self.directions}
         self.iteration, self.samples, self.elapsed_s = 0, 0, 0.0
         self.samples_by_direction = {d: 0 for d in self.directions}
@@ -161,6 +167,10 @@ class Refiner:
         if evaluated:
             self.last_eval = self.evaluate()
             self.buffer.set_focus_frame(self.last_eval["last_frame"] if self.last_eval["terminated"] else None)
+            restore = None if self.trial is None else self.trial.judge(self.last_eval)
+            if restore is not None:
+                self.buffer.revert_targets(restore)
+                self.refresh_reference(trial=False)
             self._consider_snapshot(self.last_eval)
             if self.average is not None:
                 with self.average.loaded(self.policies.actor("forward")):
@@ -235,9 +245,13 @@ class Refiner:
         if checkpoint_path is not None and not at_boundary:
             self.save(checkpoint_path)
 
-    def refresh_reference(self) -> bool:
+    def _targets(self) -> dict:
+        return self.buffer.targets.state_dict()
+
+    def refresh_reference(self, trial: bool = True) -> bool:
         """Track the buffer's targets: if segments were accepted since the last rebuild, the reference becomes
-        the input blended with them (``from_buffer.blended_target_states``). Returns whether it was rebuilt."""
+        the input blended with them (``from_buffer.blended_target_states``), on trial when ``target_trial``
+        is on (``trial`` False: a rebuild after a reverted change). Returns whether it was rebuilt."""
         version = self.buffer.target_version
         if version == self._target_version:
             return False
@@ -248,6 +262,8 @@ class Refiner:
             self.set_reference(base)
         else:
             self.track_states(*blended_target_states(base.qpos, base.qvel, overlay, self.hoi_model, self.seq.fps))
+        if self.trial is not None:
+            (self.trial.rebuilt if trial else self.trial.reverted)(self._targets())
         return True
 
     def set_reference(self, reference) -> None:
