@@ -20,6 +20,9 @@ def test_a_change_after_which_the_evaluations_end_earlier_is_undone():
     assert trial.pending["before"] == 90  # the best of the last two: 90, 80
     assert trial.judge(_ev(70)) is None  # one of two
     assert trial.judge(_ev(75)) == {"v": "A"} and trial.reverts == 1 and trial.pending is None
+    trial.reverted({"v": "A"})
+    trial.rebuilt({"v": "C"})  # the next change must reach what the undone one was compared with
+    assert trial.pending == {"before": 90, "after": [], "targets": {"v": "A"}}
 
 
 def test_a_change_the_evaluations_pass_within_the_tolerance_is_kept():

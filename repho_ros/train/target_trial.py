@@ -46,8 +46,8 @@ class TargetTrial:
         self.tracked = copy.deepcopy(tracked)
 
     def reverted(self, tracked: dict) -> None:
-        """The reference was rebuilt from the restored targets ``tracked``; no trial of that."""
-        self.recent = []
+        """The reference was rebuilt from the restored targets ``tracked``; no trial of that. The next change is
+        compared with what the evaluations reached before the undone one."""
         self.tracked = copy.deepcopy(tracked)
 
     def judge(self, evaluation: dict) -> dict | None:
@@ -64,6 +64,7 @@ class TargetTrial:
         if max(trial["after"]) >= trial["before"] - self.tolerance_frames:
             return None
         self.reverts += 1
+        self.recent = [trial["before"]]
         return trial["targets"]
 
     def state_dict(self) -> dict:
