@@ -21,6 +21,19 @@ def seq():
     return standing_box_sequence(40)
 
 
+def _report_better_segment(r: Refiner) -> None:
+    """On a hard clip (30 % forward survival everywhere), report a completed forward rollout over frames
+    10-39 that tracks the input 3 cm to the side in pelvis x (its fidelity decides whether it is accepted)."""
+    base = r.base_reference
+    r.buffer.targets.observe(np.arange(40), np.full(40, 0.3), 1.0, "forward")
+    frames = np.arange(10, 40)
+    qpos = base.qpos[frames].copy()
+    qpos[:, 0] += 0.03
+    rec = RolloutRecord("forward", 10, frames, qpos, base.qvel[frames].copy(), np.ones(30), False)
+    r.fidelity.annotate([rec])
+    r.buffer.report([rec])
+
+
 def test_updates_off_gives_the_numbers_the_naive_row_always_gave(seq):
     """Naive row, test preset, seed 5, 96 samples: the mean rewards per iteration and the forward actor's
     weight sum are those the naive row gave before start slots, segment targets and the direction split
@@ -57,13 +70,7 @@ def test_an_accepted_segment_is_tracked_blended_in_both_directions(seq, tmp_path
     cfg, env_cfg = _cfgs("full")  # test preset: blend_frames 1, min_segment_frames 3, skip_first_steps 1
     r = Refiner(seq, cfg, env_cfg, seed=0)
     base = r.base_reference
-    r.buffer.targets.observe(np.arange(40), np.full(40, 0.3), 1.0, "forward")  # hard: 30 % survival everywhere
-    frames = np.arange(10, 40)
-    qpos = base.qpos[frames].copy()
-    qpos[:, 0] += 0.03
-    rec = RolloutRecord("forward", 10, frames, qpos, base.qvel[frames].copy(), np.ones(30), False)
-    r.fidelity.annotate([rec])
-    r.buffer.report([rec])
+    _report_better_segment(r)
     assert r.buffer.target_version == 1 and r.refresh_reference() and not r.refresh_reference()
     q, v = r.reference.qpos, r.reference.qvel
     # the segment: frames 11..39 (the start state is skipped); frame 11 half way in (ramp 1/2)
@@ -161,13 +168,7 @@ def test_a_change_the_evaluations_do_not_confirm_is_undone_and_survives_a_resume
         r, "evaluate", lambda: {"frames": reach[0], "terminated": reach[0] < 40, "last_frame": 0, "SR-F": 0, "SR-B": 0}
     )
     r.iterate()
-    r.buffer.targets.observe(np.arange(40), np.full(40, 0.3), 1.0, "forward")
-    frames = np.arange(10, 40)
-    qpos = base.qpos[frames].copy()
-    qpos[:, 0] += 0.03
-    rec = RolloutRecord("forward", 10, frames, qpos, base.qvel[frames].copy(), np.ones(30), False)
-    r.fidelity.annotate([rec])
-    r.buffer.report([rec])
+    _report_better_segment(r)
     assert r.refresh_reference() and r.trial.pending["before"] == 40
     assert not np.array_equal(r.reference.qpos, base.qpos)
     reach[0] = 10
