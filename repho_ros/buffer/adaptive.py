@@ -234,8 +234,8 @@ class AdaptiveBuffer:
         (each (L+1,); the masks bool) of ``rec``'s states. ``survival`` is the share of the steps left to
         the clip's end (capped by the time-out) that the episode survived, ``served`` the same over the next
         H = ``target_survival_horizon_steps`` steps (``survival`` itself when H = 0). A segment state
-        belongs to a completed episode or, with H > 0, is followed by at least H steps of it, and lies in the
-        evaluation's window (``target_window_frames``)."""
+        belongs to a completed episode or, with H > 0, is followed by at least H steps of it, and its frame is
+        open to segments (not locked, and in the evaluation's window ``target_window_frames``)."""
         cfg = self.cfg
         horizon = cfg.target_survival_horizon_steps
         steps = rec.length
@@ -255,8 +255,8 @@ class AdaptiveBuffer:
         slot = usable if completed else usable & (remaining >= cfg.skip_last_steps)
         informative = settled if rec.terminated or completed else settled & (remaining >= cfg.skip_last_steps)
         lived = completed | (remaining >= horizon) if horizon > 0 else completed
-        window = self.targets.in_window(rec.frames, cfg.target_window_frames)
-        return survival, served, slot, usable & lived & window, informative
+        open_ = self.targets.open_frames(rec.frames, cfg.target_window_frames)
+        return survival, served, slot, usable & lived & open_, informative
 
     def set_focus_frame(self, frame: int | None) -> None:
         """The frame where the latest evaluation failed (None: it reached the end); with a

@@ -84,7 +84,7 @@ class TrackingTargets:
         self.focus_frame = -1
         self.locked = np.zeros(t, bool)
 
-    def in_window(self, frames: np.ndarray, window_frames: int) -> np.ndarray:
+    def open_frames(self, frames: np.ndarray, window_frames: int) -> np.ndarray:
         """(n,) whether each of ``frames`` (n,) is open to segments: not locked, and at most ``window_frames``
         from :attr:`focus_frame` (any distance for a window of 0; none while no failure frame is known)."""
         frames = np.asarray(frames, np.int64)

@@ -14,11 +14,6 @@ from __future__ import annotations
 import copy
 
 
-def frames_reached(evaluation: dict) -> int:
-    """States an evaluation visited (``output.evaluation``'s ``frames``): the clip length if it reached the end."""
-    return int(evaluation["frames"])
-
-
 class TargetTrial:
     """The evaluations before and after each change of the tracked targets.
 
@@ -26,11 +21,14 @@ class TargetTrial:
         evaluations: K, evaluations after a change before it is judged (and before it, to compare with).
         tolerance_frames: how many frames less than before a change may reach and still be kept.
         tracked: the targets' state (``TrackingTargets.state_dict()``) the reference is built from now.
+
+    The states passed in are kept as they are (``state_dict()`` gives fresh copies); frames reached are an
+    evaluation's ``frames`` (``output.evaluation``: the clip length when it reached the end).
     """
 
     def __init__(self, evaluations: int, tolerance_frames: int, tracked: dict):
         self.evaluations, self.tolerance_frames = int(evaluations), int(tolerance_frames)
-        self.tracked = copy.deepcopy(tracked)
+        self.tracked = tracked
         self.recent: list[int] = []  # frames reached by the last K evaluations since the last rebuild
         self.pending: dict | None = None  # {"before": int, "after": [int], "targets": state before the trial}
         self.reverts = 0
@@ -43,17 +41,17 @@ class TargetTrial:
         elif self.pending is not None:
             self.pending["after"] = []
         self.recent = []
-        self.tracked = copy.deepcopy(tracked)
+        self.tracked = tracked
 
     def reverted(self, tracked: dict) -> None:
         """The reference was rebuilt from the restored targets ``tracked``; no trial of that. The next change is
         compared with what the evaluations reached before the undone one."""
-        self.tracked = copy.deepcopy(tracked)
+        self.tracked = tracked
 
     def judge(self, evaluation: dict) -> dict | None:
         """Fold in one periodic evaluation; returns the targets' state to restore when it ends a trial that
         failed, else None."""
-        reached = frames_reached(evaluation)
+        reached = int(evaluation["frames"])
         self.recent = (self.recent + [reached])[-self.evaluations :]
         if self.pending is None:
             return None
