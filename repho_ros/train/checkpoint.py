@@ -73,6 +73,7 @@ def refiner_state(refiner) -> dict:
         "average": None if refiner.average is None else refiner.average.state,
         "best": None if refiner.best is None else refiner.best.to_dict(),
         "target_trial": None if refiner.trial is None else refiner.trial.state_dict(),
+        "rest_trial": None if refiner.rest is None else refiner.rest.trial.state_dict(),
     }
 
 
@@ -104,6 +105,12 @@ def restore_refiner(refiner, state: dict, weights_only: bool = False) -> None:
     refiner.best = PolicySnapshot.from_dict(state.get("best"))
     if refiner.trial is not None and state.get("target_trial") is not None:
         refiner.trial.load_state_dict(state["target_trial"])
+    if refiner.rest is not None and state.get("rest_trial") is not None:
+        try:
+            refiner.rest.trial.load_state_dict(state["rest_trial"])
+        except ValueError as exc:
+            raise InputError("checkpoint", str(exc)) from None
+        refiner.use_base(refiner.rest.reference(refiner), track=False)  # the reference itself follows
     if not np.array_equal(state["reference_qpos"], refiner.reference.qpos):
         refiner.track_states(state["reference_qpos"], state["reference_qvel"])
     for d, env in refiner.envs.items():

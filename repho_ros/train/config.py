@@ -69,6 +69,19 @@ class RefineConfig:
     target_trial_tolerance_frames: int = doc_field(
         10, "frames fewer than before a change of the targets the evaluations after it may reach [frames]"
     )
+    rest_trial: bool = doc_field(
+        False,
+        "when the evaluations are stuck next to a resting run that the other reading of the input moves (the "
+        "object where the hands pick it up or put it down), track and start from that reading there, and keep it "
+        "if the evaluations then get further (rest_trial.py). Needs the refiner's evaluations: off in the graph",
+    )
+    rest_stuck_evaluations: int = doc_field(6, "evaluations in a row stuck near one run before it is tried")
+    rest_trial_evaluations: int = doc_field(4, "evaluations after a switch of reading before it is judged")
+    rest_window_frames: int = doc_field(15, "how far outside a run a failure frame still counts as near it [frames]")
+    rest_gain_frames: int = doc_field(
+        10, "frames further the trial must get; a smaller spread of frames reached counts as stuck [frames]"
+    )
+    rest_min_move_m: float = doc_field(0.05, "least move of the object for a run of the other reading [m]")
     checkpoint_interval_iterations: int = doc_field(50, "checkpoint (and truncate all episodes) every N iterations")
     max_seconds: float = doc_field(1200.0, "wall-clock training budget [s] (0 = unlimited)")
     max_samples: int = doc_field(0, "sample budget, all directions together (0 = unlimited)")

@@ -43,6 +43,7 @@ from repho_ros.train.from_buffer import blended_target_states, same_overlay, sta
 from repho_ros.train.learner import collect_and_update, deterministic_policy
 from repho_ros.train.output import assemble_refined, evaluation, restart_states, rollout_segments
 from repho_ros.train.policies import Policies
+from repho_ros.train.rest_trial import RestReadings
 from repho_ros.train.rng import TorchRNG
 from repho_ros.train.snapshot import ActorAverage, PolicySnapshot, choose_refined, take_snapshot, weights_loaded
 from repho_ros.train.target_trial import TargetTrial
@@ -87,7 +88,8 @@ class Refiner:
         self._torch_rng = TorchRNG(self.seed)
         with self._torch_rng.active():
             self.hoi_model = build_model_for(seq, self.env_cfg.sim)
-            self.base_reference = Reference.from_sequence(seq, self.hoi_model)
+            self.input_reference = Reference.from_sequence(seq, self.hoi_model)  # the input as cleaned up
+            self.base_reference = self.input_reference  # the input as tracked and started from
             self.reference = self.base_reference
             self.buffer = buffer or AdaptiveBuffer(
                 seq.num_frames,
@@ -115,6 +117,7 @@ class Refiner:
             if self.cfg.target_trial_evaluations > 0 and self.buffer.cfg.kinematic_updates == "init_target"
             else None
         )
+        self.rest = RestReadings.build(self) if self.cfg.rest_trial and "forward" in self.envs else None
         self.obs = {d: None for d in self.directions}
         self.iteration, self.samples, self.elapsed_s = 0, 0, 0.0
         self.samples_by_direction = {d: 0 for d in self.directions}
@@ -171,6 +174,8 @@ class Refiner:
             if restore is not None:
                 self.buffer.revert_targets(restore)
                 self.refresh_reference(trial=False)
+            if self.rest is not None and self.rest.trial.judge(self.last_eval):
+                self.use_base(self.rest.reference(self))
             self._consider_snapshot(self.last_eval)
             if self.average is not None:
                 with self.average.loaded(self.policies.actor("forward")):
@@ -266,6 +271,16 @@ class Refiner:
             (self.trial.rebuilt if trial else self.trial.reverted)(self._targets())
         return True
 
+    def use_base(self, base, track: bool = True) -> None:
+        """Start from ``base`` (the input, or its other reading over some runs, ``rest_trial.py``) and, with
+        ``track``, track it with the accepted segments blended in."""
+        self.base_reference = base
+        for d, env in self.envs.items():
+            env.set_start_sampler(start_sampler(self.buffer, base, d))
+        if track:
+            self._target_version = -1
+            self.refresh_reference(trial=False)
+
     def set_reference(self, reference) -> None:
         """Track ``reference`` (forward time) in every direction."""
         self.reference = reference
@@ -352,7 +367,7 @@ class Refiner:
         rollout = rollout_segments(
             self.envs["forward"],
             deterministic_policy(self.policies.for_direction("forward")),
-            self.base_reference.qpos,
+            self.input_reference.qpos,
             restart_qpos,
             restart_qvel,
             invalid_tail_steps=self.cfg.invalid_tail_steps,

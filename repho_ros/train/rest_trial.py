@@ -1,0 +1,176 @@
+"""Where a resting object lies before it is picked up: a second reading of the input, judged by the evaluations.
+
+A reconstruction moves a resting box by its depth error, tens of centimetres, while the person walks up
+to it (nothing touches it; in the simulation nothing moves it). The clean-up keeps the resting run's own
+poses, an estimate over many frames (``SimConfig.carry_rest_in_place`` off). The other reading puts the
+object where the hands pick it up (and, after a put-down, where they put it down): the clean-up with
+``carry_rest_in_place`` on. Which one the hands can work with is not known from the poses alone: on the
+generator's clips the larger move is closer to the ground truth on some clips and farther on others.
+
+The simulation decides. When the periodic evaluations (the deterministic forward rollout from frame 0)
+are stuck, ``stuck_evaluations`` of them in a row failing within ``window_frames`` of a run the other
+reading changes and none getting ``gain_frames`` further than another, the refiner tracks and starts
+from the other reading over that run. If none of the next ``trial_evaluations`` gets ``gain_frames``
+further than the stuck ones did, it returns to the first reading, and that run is not tried again.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+
+from repho_ros.sim.rigid_hold import true_spells
+
+
+def pick_up_reading(seq, hoi):
+    """The input's :class:`~repho_ros.sim.reference.Reference` with the resting object where it is picked up
+    and put down (the clean-up with ``carry_rest_in_place``), for the HOIModel ``hoi`` built for ``seq``."""
+    from repho_ros.sim import Reference
+
+    kept = hoi.cfg
+    hoi.cfg = dataclasses.replace(kept, carry_rest_in_place=True)
+    try:
+        return Reference.from_sequence(seq, hoi)
+    finally:
+        hoi.cfg = kept
+
+
+def differing_runs(
+    first_qpos: np.ndarray, other_qpos: np.ndarray, object_column: int, min_move_m: float
+) -> list[tuple[int, int]]:
+    """[start, end) frame runs where the object positions of two readings (T, nq) differ by more than 1 mm,
+    kept if they differ somewhere in the run by at least ``min_move_m`` [m]."""
+    o = object_column
+    move = np.linalg.norm(first_qpos[:, o : o + 3] - other_qpos[:, o : o + 3], axis=1)
+    return [(a, b) for a, b in true_spells(move > 1e-3) if move[a:b].max() >= min_move_m]
+
+
+def spliced_reading(hoi, first, other, runs: list[tuple[int, int]], fps: float):
+    """The Reference ``first`` with the states, velocities and grip of ``other`` over ``runs``."""
+    from repho_ros.sim import Reference
+
+    qpos, qvel, grip = first.qpos.copy(), first.qvel.copy(), first.grip.copy()
+    for a, b in runs:
+        qpos[a:b], qvel[a:b], grip[a:b] = other.qpos[a:b], other.qvel[a:b], other.grip[a:b]
+    return Reference.from_qpos(hoi, qpos, qvel, fps, grip)
+
+
+class RestTrial:
+    """Which runs use the other reading, from the periodic evaluations.
+
+    Args:
+        runs: [start, end) frame runs where the other reading differs (:func:`differing_runs`).
+        stuck_evaluations: evaluations in a row that must fail near one untried run without progress.
+        trial_evaluations: evaluations after a switch before it is judged.
+        window_frames: how far outside a run a failure frame may lie and still be near it [frames].
+        gain_frames: how much further than the stuck evaluations the trial must get, and the spread of
+            frames reached that still counts as stuck [frames].
+
+    Evaluations are ``output.evaluation`` dicts: ``frames`` reached, ``last_frame``, ``terminated``.
+    """
+
+    def __init__(
+        self,
+        runs: list[tuple[int, int]],
+        stuck_evaluations: int,
+        trial_evaluations: int,
+        window_frames: int,
+        gain_frames: int,
+    ):
+        self.runs = [(int(a), int(b)) for a, b in runs]
+        self.stuck_evaluations, self.trial_evaluations = int(stuck_evaluations), int(trial_evaluations)
+        self.window_frames, self.gain_frames = int(window_frames), int(gain_frames)
+        self.kept: list[int] = []  # runs that use the other reading for good
+        self.tried: list[int] = []  # runs whose trial failed
+        self.history: list[tuple[int, int, bool]] = []  # (frames, last_frame, terminated), the latest ones
+        self.pending: dict | None = None  # {"run": i, "stuck": frames reached before, "after": [frames]}
+
+    def active(self) -> list[tuple[int, int]]:
+        """The runs that use the other reading now (kept, and the one on trial)."""
+        on = self.kept + ([self.pending["run"]] if self.pending is not None else [])
+        return [self.runs[i] for i in sorted(on)]
+
+    def _near_run(self, last_frame: int) -> int | None:
+        for i, (a, b) in enumerate(self.runs):
+            if i in self.kept or i in self.tried:
+                continue
+            if a - self.window_frames <= last_frame <= b - 1 + self.window_frames:
+                return i
+        return None
+
+    def judge(self, evaluation: dict) -> bool:
+        """Fold in one evaluation; returns True when the runs that use the other reading changed."""
+        reached = int(evaluation["frames"])
+        if self.pending is not None:
+            self.pending["after"].append(reached)
+            if len(self.pending["after"]) < self.trial_evaluations:
+                return False
+            trial, self.pending = self.pending, None
+            if max(trial["after"]) >= trial["stuck"] + self.gain_frames:
+                self.kept.append(trial["run"])
+                return False
+            self.tried.append(trial["run"])
+            return True
+        self.history = (self.history + [(reached, int(evaluation["last_frame"]), bool(evaluation["terminated"]))])[
+            -self.stuck_evaluations :
+        ]
+        if len(self.history) < self.stuck_evaluations or not all(t for _, _, t in self.history):
+            return False
+        frames = [f for f, _, _ in self.history]
+        if max(frames) - min(frames) >= self.gain_frames:
+            return False
+        near = {self._near_run(last) for _, last, _ in self.history}
+        if len(near) != 1 or None in near:
+            return False
+        self.pending = {"run": near.pop(), "stuck": max(frames), "after": []}
+        self.history = []
+        return True
+
+    def state_dict(self) -> dict:
+        return copy.deepcopy(
+            {
+                "runs": self.runs,
+                "kept": self.kept,
+                "tried": self.tried,
+                "history": self.history,
+                "pending": self.pending,
+            }
+        )
+
+    def load_state_dict(self, state: dict) -> None:
+        state = copy.deepcopy(state)
+        if [tuple(r) for r in state["runs"]] != self.runs:
+            raise ValueError(f"rest trial runs {state['runs']} differ from this input's {self.runs}")
+        self.kept, self.tried, self.pending = list(state["kept"]), list(state["tried"]), state["pending"]
+        self.history = [tuple(h) for h in state["history"]]
+
+
+class RestReadings:
+    """The other reading of a refiner's input and the trial of its runs (``RefineConfig.rest_trial``).
+
+    Attributes:
+        other: the Reference of the other reading (:func:`pick_up_reading`).
+        trial: the :class:`RestTrial` over the runs where it differs from the input's by ``rest_min_move_m``.
+    """
+
+    def __init__(self, other, trial: RestTrial):
+        self.other, self.trial = other, trial
+
+    @classmethod
+    def build(cls, refiner) -> RestReadings:
+        cfg, hoi = refiner.cfg, refiner.hoi_model
+        other = pick_up_reading(refiner.seq, hoi)
+        runs = differing_runs(refiner.input_reference.qpos, other.qpos, hoi.obj_qpos.start, cfg.rest_min_move_m)
+        trial = RestTrial(
+            runs, cfg.rest_stuck_evaluations, cfg.rest_trial_evaluations, cfg.rest_window_frames, cfg.rest_gain_frames
+        )
+        return cls(other, trial)
+
+    def reference(self, refiner):
+        """The refiner's input with the other reading over the active runs (the input itself if none)."""
+        runs = self.trial.active()
+        if not runs:
+            return refiner.input_reference
+        return spliced_reading(refiner.hoi_model, refiner.input_reference, self.other, runs, refiner.seq.fps)
