@@ -28,7 +28,9 @@ def test_evaluations_stuck_next_to_a_run_switch_it_and_one_that_does_not_get_fur
     assert t.judge(_ev(55)) and t.active() == [(0, 60)]  # 52..57: a spread of 5 < 10, failing at 51..56
     assert t.pending["stuck"] == 57
     assert not t.judge(_ev(66))  # one of two after the switch
+    assert t.describe() == "f0-59 trial"
     assert t.judge(_ev(60)) and t.active() == [] and t.tried == [0]  # 66 < 57 + 10: back to the input
+    assert t.describe() == "f0-59 undone"
     for _ in range(4):
         assert not t.judge(_ev(57))  # a run is tried once
 

@@ -121,6 +121,7 @@ def test_checkpoint_layout_round_trips_and_names_the_file_on_a_misfit(seq, tmp_p
         "elapsed_s", "seed", "samples_by_direction", "policies", "buffer", "torch_rng", "env_rng",
         "reference_qpos", "reference_qvel", "curves", "last_eval", "last_eval_average", "average", "best",
         "target_trial",  # None when off; a checkpoint without it resumes with a fresh trial
+        "rest_trial",  # the same
     }  # fmt: skip
     assert state["format"] == "repho-refiner-1" and list(state["policies"]) == ["forward", "backward"]
     again = Refiner(seq, *_cfgs("full"), seed=0)

@@ -8,7 +8,8 @@ def format_progress(stats: dict, direction: str = "") -> str:
 
     Iteration, samples, rate, episode length, eval SR-F (and where the evaluation rollout ended, by which
     termination rules; ``avg``: the averaged actor's SR-F), coverage, ETA. ``direction`` (a tracker node's)
-    prefixes the line; ``exchange_s`` in ``stats`` (a tracker node's buffer exchange time [s]) adds a field.
+    prefixes the line; ``exchange_s`` in ``stats`` (a tracker node's buffer exchange time [s]) adds a field, and
+    so does ``rest`` (the runs of the other reading of a resting object, ``rest_trial.py``).
     """
     eta = stats.get("eta_s", float("nan"))
     failed = stats.get("eval_failed_by", "")
@@ -18,6 +19,7 @@ def format_progress(stats: dict, direction: str = "") -> str:
     avg = stats.get("eval_avg_sr_f", float("nan"))
     avg_txt = f" avg {avg:.2f}" if avg == avg and stats.get("evaluated") else ""
     exchange = f" | buffer {stats['exchange_s']:4.2f} s" if "exchange_s" in stats else ""
+    exchange += f" | rest {stats['rest']}" if stats.get("rest") else ""
     return (
         f"{direction + ' ' if direction else ''}it {stats['iteration']:5d} | {stats['samples'] / 1000:8.1f}k samples "
         f"| {stats['samples_per_s']:6.0f} samples/s"

@@ -197,6 +197,7 @@ class Refiner:
                 "evaluated": int(evaluated),
                 "eval_last_frame": self.last_eval.get("last_frame", -1),
                 "eval_failed_by": self.last_eval.get("failed_by", ""),
+                "rest": "" if self.rest is None else self.rest.trial.describe(),
             }
         )
         self.curves.add(stats)

@@ -92,6 +92,13 @@ class RestTrial:
         on = self.kept + ([self.pending["run"]] if self.pending is not None else [])
         return [self.runs[i] for i in sorted(on)]
 
+    def describe(self) -> str:
+        """The runs' states for the progress line, e.g. ``f0-59 kept, f232-281 trial`` ('' before any)."""
+        state = {i: "kept" for i in self.kept} | {i: "undone" for i in self.tried}
+        if self.pending is not None:
+            state[self.pending["run"]] = "trial"
+        return ", ".join(f"f{self.runs[i][0]}-{self.runs[i][1] - 1} {state[i]}" for i in sorted(state))
+
     def _near_run(self, last_frame: int) -> int | None:
         for i, (a, b) in enumerate(self.runs):
             if i in self.kept or i in self.tried:
