@@ -227,6 +227,8 @@ def test_a_tracker_node_progress_line_names_its_direction_and_buffer_time():
     assert line.startswith("backward it     2 |      1.5k samples |     30 samples/s | ep len    4.0 | SR-F   -  ")
     assert line.endswith("| updated  25% | buffer 0.50 s | ETA --:--")
     assert format_progress(stats).startswith("it     2 |") and "buffer" not in format_progress(stats)
+    line = format_progress(dict(stats, rest="f0-59 trial"))
+    assert line.endswith("| updated  25% | rest f0-59 trial | ETA --:--") and "rest" not in format_progress(stats)
 
 
 def test_init_policy_starts_training_from_a_pretrained_checkpoint(seq, tmp_path):
