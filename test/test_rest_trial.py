@@ -39,8 +39,20 @@ def test_a_switch_after_which_the_evaluations_get_further_is_kept():
     t = _trial()
     for frames in (57, 57, 57):
         t.judge(_ev(frames))
-    assert not t.judge(_ev(40)) and not t.judge(_ev(67))  # 67 >= 57 + 10
+    assert not t.judge(_ev(40)) and not t.judge(_ev(67))  # one of two is half of them: 67 >= 57 + 10
     assert t.kept == [0] and t.active() == [(0, 60)] and t.pending is None
+
+
+def test_one_lucky_evaluation_of_a_trial_of_four_does_not_keep_it():
+    t = RestTrial([(0, 60)], stuck_evaluations=3, trial_evaluations=4, window_frames=15, gain_frames=10)
+    for frames in (64, 64, 64):
+        t.judge(_ev(frames))
+    assert [t.judge(_ev(f)) for f in (64, 64, 64, 77)] == [False, False, False, True]  # 1 of 4 reach 74
+    assert t.tried == [0]
+    t = RestTrial([(0, 60)], stuck_evaluations=3, trial_evaluations=4, window_frames=15, gain_frames=10)
+    for frames in (64, 64, 64):
+        t.judge(_ev(frames))
+    assert not any(t.judge(_ev(f)) for f in (64, 74, 64, 77)) and t.kept == [0]  # 2 of 4
 
 
 def test_progress_a_failure_far_from_the_run_or_reaching_the_end_is_not_stuck():

@@ -73,7 +73,8 @@ class RefineConfig:
         False,
         "when the evaluations are stuck next to a resting run that the other reading of the input moves (the "
         "object where the hands pick it up or put it down), track and start from that reading there, and keep it "
-        "if the evaluations then get further (rest_trial.py). Needs the refiner's evaluations: off in the graph",
+        "if half of the next evaluations get further (rest_trial.py). In the graph only the forward tracker "
+        "evaluates, so only it switches",
     )
     rest_stuck_evaluations: int = doc_field(6, "evaluations in a row stuck near one run before it is tried")
     rest_trial_evaluations: int = doc_field(4, "evaluations after a switch of reading before it is judged")

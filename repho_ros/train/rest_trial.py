@@ -10,8 +10,9 @@ generator's clips the larger move is closer to the ground truth on some clips an
 The simulation decides. When the periodic evaluations (the deterministic forward rollout from frame 0)
 are stuck, ``stuck_evaluations`` of them in a row failing within ``window_frames`` of a run the other
 reading changes and none getting ``gain_frames`` further than another, the refiner tracks and starts
-from the other reading over that run. If none of the next ``trial_evaluations`` gets ``gain_frames``
-further than the stuck ones did, it returns to the first reading, and that run is not tried again.
+from the other reading over that run. Unless at least half of the next ``trial_evaluations`` get
+``gain_frames`` further than the stuck ones did, it returns to the first reading, and that run is not
+tried again.
 """
 
 from __future__ import annotations
@@ -115,7 +116,8 @@ class RestTrial:
             if len(self.pending["after"]) < self.trial_evaluations:
                 return False
             trial, self.pending = self.pending, None
-            if max(trial["after"]) >= trial["stuck"] + self.gain_frames:
+            need = (self.trial_evaluations + 1) // 2  # at least half of them, so one lucky rollout is not enough
+            if sorted(trial["after"], reverse=True)[need - 1] >= trial["stuck"] + self.gain_frames:
                 self.kept.append(trial["run"])
                 return False
             self.tried.append(trial["run"])
