@@ -24,6 +24,13 @@
 # training seeds 0-2 (5 of 6 runs at 1.00, before 0), kept the bundled clip at 1.00 for all three seeds,
 # and raised carry_box 0.00 -> 0.29 and turn_ball 0.39 -> 0.56 at 300k: docs/RESULTS.md, "Carried
 # objects in the hands".
+# Where a resting object lies (rest_trial, train/rest_trial.py): when 6 evaluations in a row are stuck next
+# to a resting run that the other reading of the input (the object where the hands pick it up or put it
+# down) moves, that reading is tracked and started from there, and kept if 2 of the next 4 evaluations get
+# 10 frames further. At 300k samples it took carry_box 0 from a mean SR-F of 0.16 to 0.36 over training
+# seeds 0-2 (kept in all three) and carry_box 10 from 0.23 to 0.28; where it was undone (lift_box 7 seeds
+# 1 and 2, carry_box 7 and 9) the outputs moved by -0.21 to +0.39: docs/RESULTS.md, "Where a resting
+# object lies".
 # The best-policy snapshot (final_policy: best) is picked from an evaluation every 4 iterations (~0.25 s
 # each against ~1.7 s per iteration), of the live actor and of a moving
 # average of its weights (average_decay).
@@ -36,6 +43,7 @@ cpu:
     eval_interval_iterations: 4
     average_decay: 0.9
     checkpoint_interval_iterations: 50
+    rest_trial: true
     ppo:
       num_learning_epochs: 2
       actor_hidden_dims: [256, 256, 128]
