@@ -26,10 +26,10 @@
 # objects in the hands".
 # Where a resting object lies (rest_trial, train/rest_trial.py): when 6 evaluations in a row are stuck next
 # to a resting run that the other reading of the input (the object where the hands pick it up or put it
-# down) moves, that reading is tracked and started from there, and kept if 2 of the next 4 evaluations get
-# 10 frames further. At 300k samples it took carry_box 0 from a mean SR-F of 0.16 to 0.36 over training
-# seeds 0-2 (kept in all three) and carry_box 10 from 0.23 to 0.28; where it was undone (lift_box 7 seeds
-# 1 and 2, carry_box 7 and 9) the outputs moved by -0.21 to +0.39: docs/RESULTS.md, "Where a resting
+# down) moves by 10 cm or more, that reading is tracked and started from there, and kept if 2 of the next 4
+# evaluations get 10 frames further. At 300k samples it took carry_box 0 from a mean SR-F of 0.16 to 0.36
+# over training seeds 0-2 (kept in all three) and carry_box 10 from 0.23 to 0.28; where it was undone
+# (carry_box 7, lift_box 12) the outputs moved by 0.00 and +0.12: docs/RESULTS.md, "Where a resting
 # object lies".
 # The best-policy snapshot (final_policy: best) is picked from an evaluation every 4 iterations (~0.25 s
 # each against ~1.7 s per iteration), of the live actor and of a moving

@@ -82,7 +82,11 @@ class RefineConfig:
     rest_gain_frames: int = doc_field(
         10, "frames further the trial must get; a smaller spread of frames reached counts as stuck [frames]"
     )
-    rest_min_move_m: float = doc_field(0.05, "least move of the object for a run of the other reading [m]")
+    rest_min_move_m: float = doc_field(
+        0.1,
+        "least move of the object for a run of the other reading [m]; below 10 cm the clean-up's reading was the "
+        "closer one to the ground truth more often (10 of 18 runs, against 6; docs/RESULTS.md)",
+    )
     checkpoint_interval_iterations: int = doc_field(50, "checkpoint (and truncate all episodes) every N iterations")
     max_seconds: float = doc_field(1200.0, "wall-clock training budget [s] (0 = unlimited)")
     max_samples: int = doc_field(0, "sample budget, all directions together (0 = unlimited)")

@@ -9,10 +9,10 @@ generator's clips the larger move is closer to the ground truth on some clips an
 
 The simulation decides. When the periodic evaluations (the deterministic forward rollout from frame 0)
 are stuck, ``stuck_evaluations`` of them in a row failing within ``window_frames`` of a run the other
-reading changes and none getting ``gain_frames`` further than another, the refiner tracks and starts
-from the other reading over that run. Unless at least half of the next ``trial_evaluations`` get
-``gain_frames`` further than the stuck ones did, it returns to the first reading, and that run is not
-tried again.
+reading changes (by at least ``RefineConfig.rest_min_move_m``) and none getting ``gain_frames`` further
+than another, the refiner tracks and starts from the other reading over that run. Unless at least half
+of the next ``trial_evaluations`` get ``gain_frames`` further than the stuck ones did, it returns to the
+first reading, and that run is not tried again.
 """
 
 from __future__ import annotations
