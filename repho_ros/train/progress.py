@@ -18,11 +18,11 @@ def format_progress(stats: dict, direction: str = "") -> str:
     srf = stats.get("eval_sr_f", float("nan"))
     avg = stats.get("eval_avg_sr_f", float("nan"))
     avg_txt = f" avg {avg:.2f}" if avg == avg and stats.get("evaluated") else ""
-    exchange = f" | buffer {stats['exchange_s']:4.2f} s" if "exchange_s" in stats else ""
-    exchange += f" | rest {stats['rest']}" if stats.get("rest") else ""
+    extra = f" | buffer {stats['exchange_s']:4.2f} s" if "exchange_s" in stats else ""
+    extra += f" | rest {stats['rest']}" if stats.get("rest") else ""
     return (
         f"{direction + ' ' if direction else ''}it {stats['iteration']:5d} | {stats['samples'] / 1000:8.1f}k samples "
         f"| {stats['samples_per_s']:6.0f} samples/s"
         f" | ep len {stats['mean_rollout_len']:6.1f} | SR-F {'  -  ' if srf != srf else f'{srf:.2f}'}{end}{avg_txt}"
-        f" | updated {100 * stats['coverage']:3.0f}%{exchange} | ETA {eta_txt}"
+        f" | updated {100 * stats['coverage']:3.0f}%{extra} | ETA {eta_txt}"
     )

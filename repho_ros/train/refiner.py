@@ -95,14 +95,14 @@ class Refiner:
                 seq.num_frames,
                 self.cfg.buffer,
                 directions=self.cfg.directions(),
-                anchor_qpos=self.base_reference.qpos,
+                anchor_qpos=self.input_reference.qpos,
                 root_column=0,
                 object_column=self.hoi_model.obj_qpos.start,
             )
             self.fidelity = (
                 None
                 if self.buffer.cfg.kinematic_updates == "off"
-                else OriginalFidelity(self.hoi_model, self.base_reference, self.env_cfg.reward)
+                else OriginalFidelity(self.hoi_model, self.input_reference, self.env_cfg.reward)
             )
             self.envs = {}
             for i, d in enumerate(self.directions):
