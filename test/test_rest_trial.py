@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+import torch
 
 from repho_ros.train.refiner import Refiner
 from repho_ros.train.rest_trial import RestReadings, RestTrial, differing_runs
@@ -119,3 +120,46 @@ def test_the_refiner_starts_from_and_tracks_the_other_reading_and_a_checkpoint_k
     r.iterate()  # 19 < 19 + 10: back to the input
     assert r.rest.trial.tried == [0] and r.base_reference is r.input_reference
     np.testing.assert_allclose(r.reference.qpos[:, o], x0)
+
+
+def _actor_weights(r) -> dict:
+    return {k: v.clone() for k, v in r.policies.actor("forward").state_dict().items()}
+
+
+@pytest.mark.parametrize("restores", [True, False])
+def test_an_undone_trial_puts_the_policies_back_to_the_start_of_the_trial_only_when_asked(seq, restores, tmp_path):
+    """Stuck twice -> trial of 2 -> stuck twice more -> undone. With rest_undo_restores_policies the actor
+    after the undo has the weights it had as the trial began (two PPO updates back); without, it keeps the
+    trained ones. A checkpoint written during the trial carries the saved weights."""
+    cfg, env_cfg = small_refine_configs(
+        "naive",
+        eval_interval_iterations=1,
+        rest_trial=True,
+        rest_stuck_evaluations=2,
+        rest_trial_evaluations=2,
+        rest_undo_restores_policies=restores,
+    )
+    r = Refiner(seq, cfg, env_cfg, seed=0)
+    o = r.hoi_model.obj_qpos.start
+    other_q = r.input_reference.qpos.copy()
+    other_q[:20, o] += 0.2
+    r.rest = RestReadings(dataclasses.replace(r.input_reference, qpos=other_q), RestTrial([(0, 20)], 2, 2, 15, 10))
+    r.evaluate = lambda: {**_ev(19, 18), "SR-F": 0.0, "SR-B": 0.0}
+    r.iterate()
+    r.iterate()  # the trial begins after this iteration's update
+    at_start = _actor_weights(r)
+    assert r.rest.trial.pending is not None and (r.rest.saved is not None) == restores
+    r.save(tmp_path / "c.pt")
+    r.iterate()
+    r.iterate()  # undone
+    assert r.rest.trial.tried == [0] and r.rest.saved is None
+    after = _actor_weights(r)
+    same = all(torch.equal(at_start[k], after[k]) for k in at_start)
+    assert same == restores
+    again = Refiner(seq, cfg, env_cfg, seed=0)
+    again.rest = RestReadings(r.rest.other, RestTrial([(0, 20)], 2, 2, 15, 10))
+    again.load(tmp_path / "c.pt")
+    assert (again.rest.saved is not None) == restores
+    if restores:
+        saved = again.rest.saved["policies"]["forward"]["actor_state_dict"]
+        assert all(torch.equal(saved[k], at_start[k]) for k in at_start)

@@ -122,6 +122,7 @@ def test_checkpoint_layout_round_trips_and_names_the_file_on_a_misfit(seq, tmp_p
         "reference_qpos", "reference_qvel", "curves", "last_eval", "last_eval_average", "average", "best",
         "target_trial",  # None when off; a checkpoint without it resumes with a fresh trial
         "rest_trial",  # the same
+        "rest_saved",  # the policies at the start of a rest trial (None when none is kept); absent = None
     }  # fmt: skip
     assert state["format"] == "repho-refiner-1" and list(state["policies"]) == ["forward", "backward"]
     again = Refiner(seq, *_cfgs("full"), seed=0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
 from pathlib import Path
@@ -74,6 +75,7 @@ def refiner_state(refiner) -> dict:
         "best": None if refiner.best is None else refiner.best.to_dict(),
         "target_trial": None if refiner.trial is None else refiner.trial.state_dict(),
         "rest_trial": None if refiner.rest is None else refiner.rest.trial.state_dict(),
+        "rest_saved": None if refiner.rest is None else refiner.rest.saved,
     }
 
 
@@ -110,6 +112,7 @@ def restore_refiner(refiner, state: dict, weights_only: bool = False) -> None:
             refiner.rest.trial.load_state_dict(state["rest_trial"])
         except ValueError as exc:
             raise InputError("checkpoint", str(exc)) from None
+        refiner.rest.saved = copy.deepcopy(state.get("rest_saved"))
         refiner.use_base(refiner.rest.reference(refiner), track=False)  # the reference itself follows
     if not np.array_equal(state["reference_qpos"], refiner.reference.qpos):
         refiner.track_states(state["reference_qpos"], state["reference_qvel"])

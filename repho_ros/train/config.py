@@ -87,6 +87,11 @@ class RefineConfig:
         "least move of the object for a run of the other reading [m]; below 10 cm the clean-up's reading was the "
         "closer one to the ground truth more often (10 of 18 runs, against 6; docs/RESULTS.md)",
     )
+    rest_undo_restores_policies: bool = doc_field(
+        False,
+        "when a trial of the other reading is undone, the policies and the averaged actor go back to their "
+        "weights and optimiser state from the start of the trial (rest_trial.py); the trial's samples stay spent",
+    )
     checkpoint_interval_iterations: int = doc_field(50, "checkpoint (and truncate all episodes) every N iterations")
     max_seconds: float = doc_field(1200.0, "wall-clock training budget [s] (0 = unlimited)")
     max_samples: int = doc_field(0, "sample budget, all directions together (0 = unlimited)")

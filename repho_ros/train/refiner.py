@@ -174,8 +174,8 @@ class Refiner:
             if restore is not None:
                 self.buffer.revert_targets(restore)
                 self.refresh_reference(trial=False)
-            if self.rest is not None and self.rest.trial.judge(self.last_eval):
-                self.use_base(self.rest.reference(self))
+            if self.rest is not None:
+                self.rest.judge(self, self.last_eval)
             self._consider_snapshot(self.last_eval)
             if self.average is not None:
                 with self.average.loaded(self.policies.actor("forward")):

@@ -12,7 +12,9 @@ are stuck, ``stuck_evaluations`` of them in a row failing within ``window_frames
 reading changes (by at least ``RefineConfig.rest_min_move_m``) and none getting ``gain_frames`` further
 than another, the refiner tracks and starts from the other reading over that run. Unless at least half
 of the next ``trial_evaluations`` get ``gain_frames`` further than the stuck ones did, it returns to the
-first reading, and that run is not tried again.
+first reading, and that run is not tried again. With ``RefineConfig.rest_undo_restores_policies`` the
+policies (and the averaged actor) go back to what they were when the trial began, so what was learnt on
+the reading that did not help is dropped with it; the samples the trial took stay spent.
 """
 
 from __future__ import annotations
@@ -166,6 +168,26 @@ class RestReadings:
 
     def __init__(self, other, trial: RestTrial):
         self.other, self.trial = other, trial
+        self.saved: dict | None = None  # {"policies", "average"} from the start of the trial on, if kept for an undo
+
+    def judge(self, refiner, evaluation: dict) -> None:
+        """Fold ``evaluation`` into the trial and, where the runs that use the other reading change, switch
+        ``refiner`` (a Refiner) to the new reading: saving its policies as a trial starts, restoring them as
+        it is undone (``RefineConfig.rest_undo_restores_policies``)."""
+        changed = self.trial.judge(evaluation)
+        saved = None
+        if self.trial.pending is None:  # kept, undone or none on trial: the saved policies are done with
+            saved, self.saved = self.saved, None
+        if not changed:
+            return
+        if self.trial.pending is not None and refiner.cfg.rest_undo_restores_policies:
+            average = refiner.average.state if refiner.average is not None else None
+            self.saved = copy.deepcopy({"policies": refiner.policies.state_dict(), "average": average})
+        elif saved is not None:
+            refiner.policies.load_state_dict(saved["policies"])
+            if saved["average"] is not None:
+                refiner.average.state = saved["average"]
+        refiner.use_base(self.reference(refiner))
 
     @classmethod
     def build(cls, refiner) -> RestReadings:
