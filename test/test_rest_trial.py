@@ -70,6 +70,20 @@ def test_progress_a_failure_far_from_the_run_or_reaching_the_end_is_not_stuck():
     assert t.pending is None
 
 
+def test_only_failures_by_the_stuck_rules_count_as_stuck():
+    """stuck_rules = contact_loss, interaction: three evaluations at frame 57 by body_error do not start a
+    trial; one that also names contact_loss counts; an evaluation without failed_by counts; a typo is refused."""
+    rules = ("contact_loss", "interaction")
+    t = RestTrial([(0, 60)], 3, 2, 15, 10, stuck_rules=rules)
+    for _ in range(3):
+        assert not t.judge({**_ev(57), "failed_by": "body_error"})
+    assert not t.judge({**_ev(57), "failed_by": "body_error,contact_loss"})  # 2 of the last 3 are body_error
+    assert not t.judge({**_ev(57), "failed_by": "interaction"})
+    assert t.judge(_ev(57)) and t.pending["stuck"] == 57
+    with pytest.raises(ValueError, match="unknown termination rules \\['contact'\\]"):
+        RestTrial([(0, 60)], 3, 2, 15, 10, stuck_rules=("contact",))
+
+
 def test_differing_runs_are_where_the_object_moves_by_more_than_a_millimetre():
     first = np.zeros((10, 5))
     other = first.copy()

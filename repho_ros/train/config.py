@@ -87,10 +87,19 @@ class RefineConfig:
         "least move of the object for a run of the other reading [m]; below 10 cm the clean-up's reading was the "
         "closer one to the ground truth more often (10 of 18 runs, against 6; docs/RESULTS.md)",
     )
+    rest_stuck_rules: list = doc_field(
+        ["contact_loss", "interaction", "object_error"],
+        "termination rules of which each stuck evaluation must have failed by one (sim.termination.RULES; [] = "
+        "any): a body that cannot follow its reference (body_error alone) is not the resting object's doing. "
+        "The kept trials were stuck by contact_loss or interaction, most undone ones by body_error "
+        "(docs/RESULTS.md)",
+    )
     rest_undo_restores_policies: bool = doc_field(
-        False,
+        True,
         "when a trial of the other reading is undone, the policies and the averaged actor go back to their "
-        "weights and optimiser state from the start of the trial (rest_trial.py); the trial's samples stay spent",
+        "weights and optimiser state from the start of the trial (rest_trial.py); the trial's samples stay spent. "
+        "Without it the training on the undone reading changed the rest of the run like another seed would "
+        "(lift_box 1 at 426k: 1.00 -> 0.83; with it 1.00; docs/RESULTS.md)",
     )
     checkpoint_interval_iterations: int = doc_field(50, "checkpoint (and truncate all episodes) every N iterations")
     max_seconds: float = doc_field(1200.0, "wall-clock training budget [s] (0 = unlimited)")

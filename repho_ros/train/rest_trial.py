@@ -9,10 +9,11 @@ generator's clips the larger move is closer to the ground truth on some clips an
 
 The simulation decides. When the periodic evaluations (the deterministic forward rollout from frame 0)
 are stuck, ``stuck_evaluations`` of them in a row failing within ``window_frames`` of a run the other
-reading changes (by at least ``RefineConfig.rest_min_move_m``) and none getting ``gain_frames`` further
-than another, the refiner tracks and starts from the other reading over that run. Unless at least half
-of the next ``trial_evaluations`` get ``gain_frames`` further than the stuck ones did, it returns to the
-first reading, and that run is not tried again. With ``RefineConfig.rest_undo_restores_policies`` the
+reading changes (by at least ``RefineConfig.rest_min_move_m``), each ended by a hand-object rule
+(``RefineConfig.rest_stuck_rules``), and none getting ``gain_frames`` further than another, the refiner
+tracks and starts from the other reading over that run. Unless at least half of the next
+``trial_evaluations`` get ``gain_frames`` further than the stuck ones did, it returns to the first
+reading, and that run is not tried again. With ``RefineConfig.rest_undo_restores_policies`` the
 policies (and the averaged actor) go back to what they were when the trial began, so what was learnt on
 the reading that did not help is dropped with it; the samples the trial took stay spent.
 """
@@ -25,6 +26,7 @@ import dataclasses
 import numpy as np
 
 from repho_ros.sim.rigid_hold import true_spells
+from repho_ros.sim.termination import RULES
 
 
 def pick_up_reading(seq, hoi):
@@ -70,8 +72,11 @@ class RestTrial:
         window_frames: how far outside a run a failure frame may lie and still be near it [frames].
         gain_frames: how much further than the stuck evaluations the trial must get, and the spread of
             frames reached that still counts as stuck [frames].
+        stuck_rules: termination rules (``sim.termination.RULES``) of which every stuck evaluation must
+            have failed by at least one; empty = any rule.
 
-    Evaluations are ``output.evaluation`` dicts: ``frames`` reached, ``last_frame``, ``terminated``.
+    Evaluations are ``output.evaluation`` dicts: ``frames`` reached, ``last_frame``, ``terminated`` and
+    ``failed_by`` (comma-separated rules; without it an evaluation counts as failing by ``stuck_rules``).
     """
 
     def __init__(
@@ -81,13 +86,18 @@ class RestTrial:
         trial_evaluations: int,
         window_frames: int,
         gain_frames: int,
+        stuck_rules: tuple[str, ...] = (),
     ):
         self.runs = [(int(a), int(b)) for a, b in runs]
         self.stuck_evaluations, self.trial_evaluations = int(stuck_evaluations), int(trial_evaluations)
         self.window_frames, self.gain_frames = int(window_frames), int(gain_frames)
+        self.stuck_rules = frozenset(stuck_rules)
+        unknown = sorted(self.stuck_rules - set(RULES))
+        if unknown:
+            raise ValueError(f"unknown termination rules {unknown} in rest_stuck_rules (known: {', '.join(RULES)})")
         self.kept: list[int] = []  # runs that use the other reading for good
         self.tried: list[int] = []  # runs whose trial failed
-        self.history: list[tuple[int, int, bool]] = []  # (frames, last_frame, terminated), the latest ones
+        self.history: list[tuple[int, int, bool]] = []  # (frames, last_frame, stuck-like failure), the latest ones
         self.pending: dict | None = None  # {"run": i, "stuck": frames reached before, "after": [frames]}
 
     def active(self) -> list[tuple[int, int]]:
@@ -110,6 +120,14 @@ class RestTrial:
                 return i
         return None
 
+    def _stuck_failure(self, evaluation: dict) -> bool:
+        """True when ``evaluation`` ended by a termination and, with ``stuck_rules``, by one of them."""
+        if not evaluation["terminated"]:
+            return False
+        if not self.stuck_rules or "failed_by" not in evaluation:
+            return True
+        return bool(self.stuck_rules & set(str(evaluation["failed_by"]).split(",")))
+
     def judge(self, evaluation: dict) -> bool:
         """Fold in one evaluation; returns True when the runs that use the other reading changed."""
         reached = int(evaluation["frames"])
@@ -124,7 +142,7 @@ class RestTrial:
                 return False
             self.tried.append(trial["run"])
             return True
-        self.history = (self.history + [(reached, int(evaluation["last_frame"]), bool(evaluation["terminated"]))])[
+        self.history = (self.history + [(reached, int(evaluation["last_frame"]), self._stuck_failure(evaluation))])[
             -self.stuck_evaluations :
         ]
         if len(self.history) < self.stuck_evaluations or not all(t for _, _, t in self.history):
@@ -195,7 +213,12 @@ class RestReadings:
         other = pick_up_reading(refiner.seq, hoi)
         runs = differing_runs(refiner.input_reference.qpos, other.qpos, hoi.obj_qpos.start, cfg.rest_min_move_m)
         trial = RestTrial(
-            runs, cfg.rest_stuck_evaluations, cfg.rest_trial_evaluations, cfg.rest_window_frames, cfg.rest_gain_frames
+            runs,
+            cfg.rest_stuck_evaluations,
+            cfg.rest_trial_evaluations,
+            cfg.rest_window_frames,
+            cfg.rest_gain_frames,
+            tuple(cfg.rest_stuck_rules),
         )
         return cls(other, trial)
 
