@@ -26,13 +26,12 @@
 # objects in the hands".
 # Where a resting object lies (rest_trial, train/rest_trial.py): when 6 evaluations in a row are stuck next
 # to a resting run that the other reading of the input (the object where the hands pick it up or put it
-# down) moves by 10 cm or more, that reading is tracked and started from there, and kept if 2 of the next 4
-# evaluations get 10 frames further. At 300k samples it took carry_box 0 from a mean SR-F of 0.16 to 0.36
-# over training seeds 0-2 (kept in all three) and carry_box 10 from 0.23 to 0.28. Where it is undone the
-# policies go back to the start of the trial (rest_undo_restores_policies): against the same cell without
-# the trial, carry_box 7 +0.01 and lift_box 12 +0.03 at 300k, lift_box 1 (seed 0) 1.00 at 426k, where
-# keeping the training on the undone reading gave 0.00, +0.12 and 1.00 -> 0.83: docs/RESULTS.md,
-# "Where a resting object lies".
+# down) moves by 10 cm or more, each ended by a hand-object rule (rest_stuck_rules), that reading is
+# tracked and started from there, and kept if 2 of the next 4 evaluations get 10 frames further. At 300k
+# samples it took carry_box 0 from a mean SR-F of 0.16 to 0.36 over training seeds 0-2 (kept in all three)
+# and carry_box 10 from 0.23 to 0.28. An undone trial puts the policies back (rest_undo_restores_policies).
+# lift_box 1 at 426k reaches 1.00 in seeds 0-2 (seed 0 undone; seeds 1 and 2 never stuck by those rules,
+# where the trial of before cost seed 0 1.00 -> 0.83): docs/RESULTS.md, "Where a resting object lies".
 # The best-policy snapshot (final_policy: best) is picked from an evaluation every 4 iterations (~0.25 s
 # each against ~1.7 s per iteration), of the live actor and of a moving
 # average of its weights (average_decay).
