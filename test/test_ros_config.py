@@ -105,6 +105,18 @@ def test_episode_time_out_is_set_in_one_place(tmp_path):
         load_refine_config("p", str(tmp_path / "missing.yaml"))
 
 
+def test_a_misspelt_stuck_rule_of_the_rest_trial_names_the_key(tmp_path):
+    from repho_ros.train.config import load_refine_config
+
+    path = tmp_path / "refine.yaml"
+    path.write_text("p:\n  refine:\n    rest_stuck_rules: [contact_loss, body]\n")
+    with pytest.raises(InputError, match=r"unknown termination rules \['body'\]") as info:
+        load_refine_config("p", str(path))
+    assert "p.refine.rest_stuck_rules" in str(info.value)
+    path.write_text("p:\n  refine:\n    rest_stuck_rules: []\n")
+    assert load_refine_config("p", str(path))[0].rest_stuck_rules == []
+
+
 def test_launch_file_starts_the_runner_graph():
     tree = ast.parse((ROOT / "launch" / "repho_graph.launch.py").read_text())
     nodes = {}

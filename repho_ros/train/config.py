@@ -199,6 +199,13 @@ def load_refine_config(
     refine_cfg = from_dict(RefineConfig, refine_dict, f"{cfg_path}:{preset}.refine")
     env_cfg = from_dict(EnvConfig, env_dict, f"{cfg_path}:{preset}.env")
     refine_cfg.buffer.max_episode_steps = env_cfg.max_episode_steps  # one source: the environment's time-out
+    from repho_ros.sim.termination import RULES
+
+    unknown = sorted(set(refine_cfg.rest_stuck_rules) - set(RULES))
+    if unknown:  # a misspelt rule would never match, and the trial would silently never start
+        raise InputError(
+            cfg_path, f"unknown termination rules {unknown}; known: {list(RULES)}", f"{preset}.refine.rest_stuck_rules"
+        )
     return refine_cfg, env_cfg
 
 
