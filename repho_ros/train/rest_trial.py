@@ -193,19 +193,18 @@ class RestReadings:
         ``refiner`` (a Refiner) to the new reading: saving its policies as a trial starts, restoring them as
         it is undone (``RefineConfig.rest_undo_restores_policies``)."""
         changed = self.trial.judge(evaluation)
-        saved = None
-        if self.trial.pending is None:  # kept, undone or none on trial: the saved policies are done with
-            saved, self.saved = self.saved, None
-        if not changed:
-            return
-        if self.trial.pending is not None and refiner.cfg.rest_undo_restores_policies:
+        starts = changed and self.trial.pending is not None
+        if starts and refiner.cfg.rest_undo_restores_policies:
             average = refiner.average.state if refiner.average is not None else None
             self.saved = copy.deepcopy({"policies": refiner.policies.state_dict(), "average": average})
-        elif saved is not None:
-            refiner.policies.load_state_dict(saved["policies"])
-            if saved["average"] is not None:
-                refiner.average.state = saved["average"]
-        refiner.use_base(self.reference(refiner))
+        elif changed and self.saved is not None:  # undone
+            refiner.policies.load_state_dict(self.saved["policies"])
+            if self.saved["average"] is not None:
+                refiner.average.state = self.saved["average"]
+        if self.trial.pending is None:  # kept, undone or none on trial: the saved policies are done with
+            self.saved = None
+        if changed:
+            refiner.use_base(self.reference(refiner))
 
     @classmethod
     def build(cls, refiner) -> RestReadings:
