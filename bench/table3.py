@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/table3.py [--samples 300000] [--rows naive,...,full] [--clips lift_box:0,...]
                                      [--seeds 0] [--preset cpu] [--parallel 2] [--out out/table3]
-                                     [--set refine.direction_split=failing ...]
+                                     [--set refine.direction_split=failing ...] [--refine-input gt]
 
 Clips: one per synthetic kind (noise seed 0, default noise) unless ``--clips KIND:SEED,...``. Rows:
 ``repho_ros.train.config.ABLATIONS``. Every cell (row x clip x training seed) gets ``--samples``
@@ -11,6 +11,9 @@ cells run side by side (2 = both cores). Resumable: a cell whose ``result.json``
 and an unfinished cell continues from its checkpoint. Each cell writes ``refined.npz``,
 ``checkpoint.pt``, ``curves.csv/png``, ``buffer.png``, ``log.txt`` and ``result.json`` to
 ``--out/<row>/<kind>_<seed>/seed<S>/``.
+
+``--refine-input gt`` refines each clip's ground truth instead of its noisy file: the ceiling of a row
+when the reconstruction has no error, so what is left below it is the physics and the policy.
 
 Printed and written (``--out/results.json``, ``results.csv``, ``sr_f_vs_samples.png``):
 Table 3 (SR-B and SR-F of the refined output per row, the mean over clips and seeds, and per clip),
@@ -82,6 +85,7 @@ def run_cell(args) -> int:
     d = args.cell_dir
     os.makedirs(d, exist_ok=True)
     gt, noisy = bundled_clip(kind, clip_seed)
+    source = gt if args.refine_input == "gt" else noisy  # gt: the ceiling, no reconstruction error
     over = {
         "refine": {
             "max_samples": args.samples,
@@ -93,7 +97,7 @@ def run_cell(args) -> int:
     }
     parse_overrides(args.set, over)  # --set: preset overrides of every row
     cfg, env_cfg = load_refine_config(args.preset, ablation=args.cell_row, overrides=over)
-    refiner = Refiner(noisy, cfg, env_cfg, seed=args.cell_seed)
+    refiner = Refiner(source, cfg, env_cfg, seed=args.cell_seed)
     ckpt = os.path.join(d, "checkpoint.pt")
     if os.path.exists(ckpt):
         refiner.load(ckpt)
@@ -115,7 +119,7 @@ def run_cell(args) -> int:
     refiner.buffer.plot(os.path.join(d, "buffer.png"))
     totals = {"output": totals_from_frames(compute_frame_metrics(gt, refined))}
     if args.cell_row == args.input_row:  # the noisy input's metrics once per clip
-        totals["input"] = totals_from_frames(compute_frame_metrics(gt, noisy))
+        totals["input"] = totals_from_frames(compute_frame_metrics(gt, source))
     curve = [(int(r["samples"]), max(eval_values(r))) for r in refiner.curves.rows if eval_values(r)]
     out = {
         "row": args.cell_row,
@@ -132,6 +136,7 @@ def run_cell(args) -> int:
         "samples_to_target": samples_to_reach(refiner.curves.rows, args.target),
         "target": args.target,
         "overrides": list(args.set),
+        "refine_input": args.refine_input,
         "method": {  # what the row and the overrides resolved to
             "dual": cfg.dual,
             "direction_split": cfg.direction_split,
@@ -184,6 +189,8 @@ def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
                 args.input_row,
                 "--update-threads",
                 "1" if args.parallel > 1 else "2",
+                "--refine-input",
+                args.refine_input,
             ]
             for item in args.set:
                 cmd += ["--set", item]
@@ -338,6 +345,12 @@ def main() -> int:
     ap.add_argument("--parallel", type=int, default=2, help="cells run side by side (one physics thread each)")
     ap.add_argument("--target", type=float, default=0.8, help="eval SR-F whose first reaching is counted")
     ap.add_argument("--out", default="out/table3", help="folder of the cells and the results")
+    ap.add_argument(
+        "--refine-input",
+        choices=("noisy", "gt"),
+        default="noisy",
+        help="what each cell refines: the noisy file, or its ground truth (the ceiling without reconstruction error)",
+    )
     ap.add_argument(
         "--set",
         action="append",
