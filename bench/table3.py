@@ -252,7 +252,8 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
             pooled[r] = sum(tots[1:], tots[0])
     inputs = [MetricTotals(**c["totals"]["input"]) for c in results if "input" in c["totals"]]
     if inputs:
-        pooled = {"noisy input": sum(inputs[1:], inputs[0]), **pooled}
+        label = "ground-truth input" if args.refine_input == "gt" else "noisy input"
+        pooled = {label: sum(inputs[1:], inputs[0]), **pooled}
     table1 = [(name, t.result()) for name, t in pooled.items()]
     reach = {}
     for r in rows:
