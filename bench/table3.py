@@ -10,7 +10,7 @@ samples and runs as its own process with one physics thread and one torch thread
 cells run side by side (2 = both cores). Resumable: a cell whose ``result.json`` exists is skipped,
 and an unfinished cell continues from its checkpoint. Each cell writes ``refined.npz``,
 ``checkpoint.pt``, ``curves.csv/png``, ``buffer.png``, ``log.txt`` and ``result.json`` to
-``--out/<row>/<kind>_<seed>/seed<S>/``.
+``--out/<row>/<kind>_<seed>/seed<S>/`` (``<kind>_<seed>_gt`` with ``--refine-input gt``).
 
 ``--refine-input gt`` refines each clip's ground truth instead of its noisy file: the ceiling of a row
 when the reconstruction has no error, so what is left below it is the physics and the policy.
@@ -66,8 +66,11 @@ def clip_name(kind: str, seed: int) -> str:
     return f"{kind}_{seed}"
 
 
-def cell_dir(out: str, row: str, kind: str, clip_seed: int, seed: int) -> str:
-    return os.path.join(out, row, clip_name(kind, clip_seed), f"seed{seed}")
+def cell_dir(out: str, row: str, kind: str, clip_seed: int, seed: int, refine_input: str = "noisy") -> str:
+    """A cell's folder; a ground-truth cell's clip folder ends in ``_gt`` so that it never resumes, or
+    is taken for, the noisy file's cell in the same ``--out``."""
+    clip = clip_name(kind, clip_seed) + ("_gt" if refine_input == "gt" else "")
+    return os.path.join(out, row, clip, f"seed{seed}")
 
 
 # --------------------------------------------------------------------------- one cell (child process)
@@ -155,7 +158,9 @@ def run_cell(args) -> int:
 # --------------------------------------------------------------------------- the suite (parent process)
 def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
     """Run the unfinished cells, ``--parallel`` at a time, printing progress with an ETA."""
-    todo = [c for c in cells if not os.path.exists(os.path.join(cell_dir(args.out, *c), "result.json"))]
+    todo = [
+        c for c in cells if not os.path.exists(os.path.join(cell_dir(args.out, *c, args.refine_input), "result.json"))
+    ]
     print(
         f"{len(cells)} cells, {len(cells) - len(todo)} already done, {len(todo)} to run, {args.parallel} at a time",
         flush=True,
@@ -166,7 +171,7 @@ def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
     while todo or running:
         while todo and len(running) < args.parallel:
             c = todo.pop(0)
-            d = cell_dir(args.out, *c)
+            d = cell_dir(args.out, *c, args.refine_input)
             os.makedirs(d, exist_ok=True)
             cmd = [
                 sys.executable,
@@ -221,7 +226,7 @@ def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
 def load_results(args, cells) -> list[dict]:
     out = []
     for c in cells:
-        path = os.path.join(cell_dir(args.out, *c), "result.json")
+        path = os.path.join(cell_dir(args.out, *c, args.refine_input), "result.json")
         if os.path.exists(path):
             with open(path) as fh:
                 out.append(json.load(fh))
