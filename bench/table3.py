@@ -12,8 +12,8 @@ and an unfinished cell continues from its checkpoint. Each cell writes ``refined
 ``checkpoint.pt``, ``curves.csv/png``, ``buffer.png``, ``log.txt`` and ``result.json`` to
 ``--out/<row>/<kind>_<seed>/seed<S>/`` (``<kind>_<seed>_gt`` with ``--refine-input gt``).
 
-``--refine-input gt`` refines each clip's ground truth instead of its noisy file: the ceiling of a row
-when the reconstruction has no error, so what is left below it is the physics and the policy.
+``--refine-input gt`` refines each clip's ground truth instead of its noisy file: what a row reaches
+when the reconstruction has no error, so what is left below 1.00 there is the physics' and the policy's.
 
 Printed and written (``--out/results.json``, ``results.csv``, ``sr_f_vs_samples.png``):
 Table 3 (SR-B and SR-F of the refined output per row, the mean over clips and seeds, and per clip),
@@ -88,7 +88,7 @@ def run_cell(args) -> int:
     d = args.cell_dir
     os.makedirs(d, exist_ok=True)
     gt, noisy = bundled_clip(kind, clip_seed)
-    source = gt if args.refine_input == "gt" else noisy  # gt: the ceiling, no reconstruction error
+    source = gt if args.refine_input == "gt" else noisy  # the sequence this cell refines
     over = {
         "refine": {
             "max_samples": args.samples,
@@ -121,7 +121,7 @@ def run_cell(args) -> int:
     refiner.curves.write_png(os.path.join(d, "curves.png"), title=f"{tag}, {args.preset} preset")
     refiner.buffer.plot(os.path.join(d, "buffer.png"))
     totals = {"output": totals_from_frames(compute_frame_metrics(gt, refined))}
-    if args.cell_row == args.input_row:  # the noisy input's metrics once per clip
+    if args.cell_row == args.input_row:  # the refined input's metrics once per clip
         totals["input"] = totals_from_frames(compute_frame_metrics(gt, source))
     curve = [(int(r["samples"]), max(eval_values(r))) for r in refiner.curves.rows if eval_values(r)]
     out = {
@@ -355,7 +355,7 @@ def main() -> int:
         "--refine-input",
         choices=("noisy", "gt"),
         default="noisy",
-        help="what each cell refines: the noisy file, or its ground truth (the ceiling without reconstruction error)",
+        help="what each cell refines: the noisy file, or its ground truth (no reconstruction error)",
     )
     ap.add_argument(
         "--set",
