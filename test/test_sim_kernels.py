@@ -187,7 +187,7 @@ def _outcome_numpy(sim, ref, pts, rows, lost, rc: RewardConfig, tc: TerminationC
         lost,
         rc.interaction_min_sq_m2,
     )
-    return np.stack(terms, 1), np.stack([flags[x] for x in termination.RULES], 1), lost
+    return np.stack(terms, 1), np.stack([flags[x] for x in termination.STEP_RULES], 1), lost
 
 
 def _sensed(sim, prefix=""):

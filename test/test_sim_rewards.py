@@ -178,6 +178,6 @@ def test_rules_can_be_switched_off():
     )
     far = np.full((1, 2, 3), 5.0)
     flags = termination.evaluate(off, np.zeros(1), far, -far, far, -far, far, -far, np.array([99]))
-    assert set(flags) == set(termination.RULES) and not any(f[0] for f in flags.values())
+    assert set(flags) == set(termination.STEP_RULES) and not any(f[0] for f in flags.values())
     on = termination.evaluate(TC, np.zeros(1), far, -far, far, -far, far, 0.01 * far, np.array([99]))
     assert all(f[0] for f in on.values())

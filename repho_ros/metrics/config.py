@@ -20,6 +20,15 @@ class MetricsConfig:
     pen_min_m: float = doc_field(
         1e-4, "a frame penetrates when its deepest human point is deeper than this [m] (numerical floor)"
     )
+    interaction_lift_m: float = doc_field(
+        0.1, "IntKeep: the GT object is held up when its lowest point is higher than this [m] (metrics/interaction.py)"
+    )
+    interaction_speed_mps: float = doc_field(
+        0.1, "IntKeep: the GT object moves (pushed, dragged) when its centre is faster than this [m/s]"
+    )
+    interaction_keep_m: float = doc_field(
+        0.2, "IntKeep: the reconstructed object's centre must be within this of the GT's [m]"
+    )
     window_frames: int = doc_field(10, "frames per similarity-alignment window of CD-H/CD-O (paper: 10)")
     sr_min_seconds: float = doc_field(2.0, "SR-F ignores successful runs shorter than this [s] (paper: 2 s)")
     body_points: int = doc_field(

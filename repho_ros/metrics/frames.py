@@ -19,6 +19,7 @@ from repho_ros.metrics.chamfer import chamfer_cm, posed_chamfer_cm, query_subset
 from repho_ros.metrics.config import MetricsConfig
 from repho_ros.metrics.contact import contact_frames
 from repho_ros.metrics.geometry import body_points, object_lowest_z, object_model, object_points_world
+from repho_ros.metrics.interaction import interaction_frames, kept_frames
 from repho_ros.metrics.success import object_jerk
 
 
@@ -36,6 +37,8 @@ class FrameMetrics:
         pen_cm: (T,) penetration depth of the reconstruction [cm].
         obj_air_gt: (T,) the GT object is off the ground.
         obj_unsupported: (T,) the reconstructed object touches neither ground nor human.
+        interaction_gt: (T,) the GT object is held up or moving (``metrics/interaction.py``).
+        interaction_kept: (T,) the reconstruction's object keeps the GT's support state and is near it.
         jerk: (T - 3,) mean object vertex jerk of frames t..t+3 [m/s^3].
     """
 
@@ -51,6 +54,8 @@ class FrameMetrics:
     pen_cm: np.ndarray
     obj_air_gt: np.ndarray
     obj_unsupported: np.ndarray
+    interaction_gt: np.ndarray
+    interaction_kept: np.ndarray
     jerk: np.ndarray
 
     @property
@@ -100,6 +105,8 @@ def compute_frame_metrics(
         pen_cm=np.zeros(t_total),
         obj_air_gt=np.zeros(t_total, bool),
         obj_unsupported=np.zeros(t_total, bool),
+        interaction_gt=np.zeros(t_total, bool),
+        interaction_kept=np.zeros(t_total, bool),
         jerk=object_jerk(pred.obj.rot, pred.obj.trans_m, pred.obj.scale, m_pred.jerk_vertices, pred.fps),
     )
     chunk = max(int(cfg.chunk_frames), 1)
@@ -116,8 +123,11 @@ def compute_frame_metrics(
             st = st + PointStats.of(object_points_world(m_pred, pred, fr), object_points_world(m_gt, gt, fr))
         stats.append(st)
     ground = float(cfg.ground_contact_m)
-    out.obj_air_gt[:] = object_lowest_z(m_gt, gt) > ground
-    out.obj_unsupported[:] = (object_lowest_z(m_pred, pred) > ground) & ~touch
+    low_gt, low_pred = object_lowest_z(m_gt, gt), object_lowest_z(m_pred, pred)
+    out.obj_air_gt[:] = low_gt > ground
+    out.obj_unsupported[:] = (low_pred > ground) & ~touch
+    out.interaction_gt[:] = interaction_frames(low_gt, gt.obj.trans_m, gt.fps, cfg)
+    out.interaction_kept[:] = kept_frames(low_gt, low_pred, gt.obj.trans_m, pred.obj.trans_m, cfg)
     start, stop = window_bounds(alignable, cfg.window_frames)
     scale, rot, trans = similarity_from_stats(PointStats.concat(stats).window_sums(start, stop))
     _chamfer_pass(gt, pred, body, m_gt, m_pred, (scale, rot, trans), alignable, out, cfg)

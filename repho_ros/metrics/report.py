@@ -11,10 +11,10 @@ from repho_ros.metrics.totals import METRIC_KEYS
 
 #: Table 1 (kinematic comparison) and Table 2 (physics comparison) column layouts.
 TABLE1_KEYS = ("CD-H", "CD-O", "ContRate-h", "ContDist-h", "ContDist-w", "Pen", "ObjFloat", "ObjJerk")
-TABLE2_KEYS = ("SR-B", "SR-F", "CD-H", "CD-O", "ContRate-h", "ContDist-h", "ContDist-w")
+TABLE2_KEYS = ("SR-B", "SR-F", "IntKeep", "CD-H", "CD-O", "ContRate-h", "ContDist-h", "ContDist-w")
 #: Better direction of each metric (for the header arrows).
-HIGHER_IS_BETTER = {"ContRate-h", "SR-B", "SR-F"}
-_DECIMALS = {"ObjJerk": 1, "ContRate-h": 2, "ObjFloat": 2, "SR-B": 3, "SR-F": 3}
+HIGHER_IS_BETTER = {"ContRate-h", "SR-B", "SR-F", "IntKeep"}
+_DECIMALS = {"ObjJerk": 1, "ContRate-h": 2, "ObjFloat": 2, "SR-B": 3, "SR-F": 3, "IntKeep": 2}
 
 
 def format_value(key: str, value: float | None) -> str:

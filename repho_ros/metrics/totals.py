@@ -15,6 +15,8 @@ ObjFloat     frames whose GT object is off the ground      fraction with an unsu
 ObjJerk      4-frame stencils wholly inside the evaluation mean vertex jerk [m/s^3]
 SR-B         sequences                                     fraction rolled out without failure
 SR-F         all frames of the sequences                   counted longest-run frames / frames
+IntKeep      frames where the GT object is held up or moves fraction where the reconstruction keeps
+                                                           the interaction (``metrics/interaction.py``)
 ============ ============================================= =========================================
 
 A value is ``None`` when it has no items (e.g. ContRate-h without GT hand contact). The evaluated
@@ -32,9 +34,21 @@ from repho_ros.metrics.config import MetricsConfig
 from repho_ros.metrics.frames import FrameMetrics
 from repho_ros.metrics.success import counted_run_frames
 
-#: The metric keys, in the paper's order (Table 1 then the success rates).
-METRIC_KEYS = ("CD-H", "CD-O", "ContRate-h", "ContDist-h", "ContDist-w", "Pen", "ObjFloat", "ObjJerk", "SR-B", "SR-F")
-_MEAN_KEYS = METRIC_KEYS[:8]
+#: The metric keys: the paper's, in its order (Table 1 then the success rates), then IntKeep.
+METRIC_KEYS = (
+    "CD-H",
+    "CD-O",
+    "ContRate-h",
+    "ContDist-h",
+    "ContDist-w",
+    "Pen",
+    "ObjFloat",
+    "ObjJerk",
+    "SR-B",
+    "SR-F",
+    "IntKeep",
+)
+_MEAN_KEYS = METRIC_KEYS[:8] + ("IntKeep",)
 
 
 @dataclass
@@ -69,7 +83,7 @@ class MetricTotals:
             out["Pen"] = 0.0
         out["SR-B"] = self.full_successes / self.sequences if self.sequences else None
         out["SR-F"] = self.counted_run_frames / self.total_frames if self.total_frames else None
-        return out
+        return {k: out[k] for k in METRIC_KEYS}
 
 
 def _check_mask(mask, num_frames: int) -> np.ndarray:
@@ -103,6 +117,7 @@ def totals_from_frames(
     add("ContDist-w", fm.contdist_w_cm, ev)
     add("Pen", fm.pen_cm, ev & (fm.pen_cm > 100.0 * cfg.pen_min_m))
     add("ObjFloat", fm.obj_unsupported.astype(float), ev & fm.obj_air_gt)
+    add("IntKeep", fm.interaction_kept.astype(float), ev & fm.interaction_gt)
     if len(fm.jerk):
         stencil = ev[:-3] & ev[1:-2] & ev[2:-1] & ev[3:]
         add("ObjJerk", fm.jerk, stencil)

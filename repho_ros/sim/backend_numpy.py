@@ -109,7 +109,7 @@ def numpy_outcome(
         p.reward.interaction_min_sq_m2,
         (ref.d_weights[rows], ref.d_ratio_den_m[rows]),
     )
-    rule_flags = np.stack([flags[k] for k in termination.RULES], axis=1)
+    rule_flags = np.stack([flags[k] for k in termination.STEP_RULES], axis=1)
     return Outcome(
         rew,
         np.stack([terms[k] for k in TERMS], axis=1),

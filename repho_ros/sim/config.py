@@ -274,6 +274,23 @@ class TerminationConfig:
     interaction_floor_m: float = doc_field(0.1, "lower bound of the ratio's denominator [m]")
     contact_loss: bool = doc_field(True, "terminate when a reference hand contact is missing too long")
     max_contact_loss_steps: int = doc_field(10, "consecutive steps a reference hand contact may be missing")
+    object_kept: bool = doc_field(
+        True,
+        "terminate when, while the input reference holds the object up, the simulated object touches the floor "
+        "or leaves the reference's by more than the follow tolerance (sim/termination.py); false = the paper's "
+        "(InterMimic's) five rules alone, for comparison with its tables",
+    )
+    lift_clearance_m: float = doc_field(
+        0.1, "the reference holds the object up while its lowest point is higher than this above the floor [m]"
+    )
+    lift_margin_s: float = doc_field(
+        0.2, "object_kept leaves out this much of each end of a held-up spell (the pick-up and put-down) [s]"
+    )
+    object_follow_m: float = doc_field(
+        0.25,
+        "a held-up object's centre may be this far from the reference's, plus 3 robust standard deviations of "
+        "the reference object's jitter [m]",
+    )
 
 
 @dataclass

@@ -33,6 +33,7 @@ from repho_ros.errors import InputError
 from repho_ros.sim import termination
 from repho_ros.sim.backend import make_backend
 from repho_ros.sim.config import EnvConfig
+from repho_ros.sim.kinematics import lowest_point_z
 from repho_ros.sim.model import FINGERTIPS
 from repho_ros.sim.obs_columns import observed_columns
 from repho_ros.sim.observations import NUM_CRITIC_EXTRA, critic_extras
@@ -97,6 +98,7 @@ class TrackingEnv(VecEnv):
         self._unstable_total = 0
         self._bad_actions_total = 0
         self._set_reference(reference)
+        self.hold_interaction_of(self._ref)
         self.recorder = EpisodeRecorder(
             n, self.max_episode_length + 1, hoi_model.nq, hoi_model.nv, direction, self.cfg.max_pending_states
         )
@@ -132,6 +134,20 @@ class TrackingEnv(VecEnv):
         self.T = reference.num_frames
         #: What the backend reads of the tracked reference (:class:`~repho_ros.sim.tables.ReferenceTables`).
         self.tables = ReferenceTables.build(reference, self.hoi, self.cfg)
+
+    def hold_interaction_of(self, reference: Reference, held_up: np.ndarray | None = None) -> None:
+        """Judge the ``object_kept`` rule by ``reference`` (the input's, not a later tracking target, so that
+        an update that drops the object cannot make dropping it a success): ``held_up`` (T,) bool forward-time
+        frames where it holds the object up (default: :func:`~repho_ros.sim.termination.held_up_frames` of it)
+        and :attr:`follow_tol_m`, the follow tolerance of its object (``termination.follow_tolerance_m``)."""
+        fwd, term = reference.forward(), self.cfg.termination
+        if held_up is None:
+            clearance = lowest_point_z(self.hoi.obj.points_m, fwd.obj_pos, fwd.obj_rot)
+            held_up = termination.held_up_frames(clearance, fwd.fps, term)
+        #: (T,) bool, forward-time: the input reference holds the object up (the ``object_kept`` rule).
+        self.held_up = np.asarray(held_up, bool)
+        #: The ``object_kept`` rule's follow tolerance [m].
+        self.follow_tol_m = termination.follow_tolerance_m(fwd.obj_pos, self.held_up, fwd.fps, term)
 
     def set_reference(self, reference: Reference) -> None:
         """Track ``reference`` (same frame count, either direction) from the next step on."""
@@ -221,8 +237,15 @@ class TrackingEnv(VecEnv):
         out = self.backend.outcome(
             self.tables, nxt, s, prev, self.worlds.qvel, self._prev_hinge_qvel, self.contact_lost_steps
         )
-        self.last_rule_flags = out.rule_flags
-        failed = out.failed | unstable
+        dropped = np.zeros(self.num_envs, bool)
+        if self.cfg.termination.object_kept:
+            held = self.held_up[self._ref.frames[nxt]]
+            if held.any():
+                dropped = termination.object_not_kept(
+                    held, s.obj_on_floor, s.obj_pos, self._ref.obj_pos[nxt], self.follow_tol_m
+                )
+        self.last_rule_flags = np.concatenate([out.rule_flags, dropped[:, None]], axis=1)
+        failed = out.failed | dropped | unstable
         ep_len = self.episode_length_buf.numpy()
         time_out = ~failed & ((ep_len >= self.max_episode_length) | (nxt >= self.T - 1))
         done = failed | time_out
@@ -251,6 +274,7 @@ class TrackingEnv(VecEnv):
             self._obs = self._compute_obs()
         log = {f"/reward/{k}": v for k, v in out.term_means.items()}
         log.update({f"/termination/{k}": v for k, v in out.rule_fractions.items()})
+        log["/termination/object_kept"] = float(dropped.mean())
         log.update(
             {
                 "/termination/time_out": float(time_out.mean()),
@@ -303,6 +327,7 @@ class TrackingEnv(VecEnv):
             cfg.record_rollouts = True
             self._eval_env = TrackingEnv(self.hoi, self._ref, cfg, 1, 0, self.direction, self.kernels)
         env = self._eval_env
+        env.held_up, env.follow_tol_m = self.held_up, self.follow_tol_m
         env.set_reference(self._ref)
         if start_frame is None:
             start_frame = 0 if self.direction == "forward" else self.T - 1

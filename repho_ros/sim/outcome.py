@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from repho_ros.sim.config import RewardConfig, TerminationConfig
-from repho_ros.sim.termination import RULES
+from repho_ros.sim.termination import STEP_RULES
 
 #: Columns of the kernel's reward-term output.
 TERMS = ("body", "object", "contact", "interaction", "energy", "total")
@@ -28,7 +28,7 @@ class OutcomeParams:
     reward_weights (15,): the RewardConfig coefficients lambda of exp(-lambda E), in the order body_pos,
     body_rot, body_vel, body_angvel, obj_pos, obj_rot, obj_vel, obj_angvel, interaction,
     interaction_min_sq_m2, contact, contact_dist, dof_energy, obj_energy, contact_energy (units as
-    documented on RewardConfig). rules_enabled (5,) bool: the rules of :data:`RULES` switched on.
+    documented on RewardConfig). rules_enabled (5,) bool: the rules of :data:`STEP_RULES` switched on.
     rule_limits (6,): min_root_height_m, max_body_error_m, max_object_error_m, max_interaction_ratio,
     interaction_floor_m, max_contact_loss_steps. num_key_bodies: the key bodies lead the observed
     joints. hinge_qvel_start: first hinge column of qvel. control_hz: control rate [1/s].
@@ -67,7 +67,7 @@ class OutcomeParams:
             ],
             np.float64,
         )
-        self.rules_enabled = np.array([bool(getattr(term, k)) for k in RULES])
+        self.rules_enabled = np.array([bool(getattr(term, k)) for k in STEP_RULES])
         self.rule_limits = np.array(
             [
                 term.min_root_height_m,
@@ -114,7 +114,7 @@ class OutcomeTables(NamedTuple):
 class Outcome(NamedTuple):
     """One step's outcome for N worlds: reward (N,), terms (N, len(TERMS)) (the reward's factors, then
     the reward), term_means {term: mean over worlds}, rule_fractions {rule: fraction of worlds that
-    broke it}, rule_flags (N, len(RULES)) bool, failed (N,) bool (some rule broken)."""
+    broke it}, rule_flags (N, len(STEP_RULES)) bool, failed (N,) bool (some rule broken)."""
 
     reward: np.ndarray
     terms: np.ndarray
@@ -138,7 +138,7 @@ def compiled_outcome(
     ``prev`` at reference rows (N,), with the worlds' qvel (N, nv) and the previous step's hinge
     velocities (N, H); ``lost`` (N,) int64, the contact-loss counters, is updated in place."""
     n = rows.size
-    terms, flags = np.empty((n, len(TERMS))), np.empty((n, len(RULES)), bool)
+    terms, flags = np.empty((n, len(TERMS))), np.empty((n, len(STEP_RULES)), bool)
     p, s = params, now
     outcome_kernel(
         rows,
@@ -187,7 +187,7 @@ def compiled_outcome(
         terms[:, -1],
         terms,
         dict(zip(TERMS, terms.mean(0).tolist())),
-        dict(zip(RULES, flags.mean(0).tolist())),
+        dict(zip(STEP_RULES, flags.mean(0).tolist())),
         flags,
         flags.any(1),
     )
@@ -252,7 +252,7 @@ def outcome_kernel(
     terms,
     flags,
 ):
-    """Reward terms ``terms`` (N, 6) (:data:`TERMS`) and termination flags ``flags`` (N, 5) bool (:data:`RULES`).
+    """Reward terms ``terms`` (N, 6) (:data:`TERMS`) and termination flags ``flags`` (N, 5) bool (:data:`STEP_RULES`).
 
     rows (N,): reference row of each world. Sim (N rows): body quantities (N, J, 3) / (N, J, 3, 3),
     the first ``nkey`` joints being the key bodies; object (N, 3) / (N, 3, 3); c, hand_dist (N, 2);
