@@ -132,6 +132,7 @@ def run_cell(args) -> int:
         "wall_s": time.perf_counter() - t0,
         "SR-B": result["SR-B"],
         "SR-F": result["SR-F"],
+        "IntKeep": totals["output"].result()["IntKeep"],
         "policy": result["policy"],
         "best_eval_sr_f": best_eval_sr_f(refiner.curves.rows),
         "coverage": refiner.buffer.coverage(),
@@ -245,7 +246,10 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
         return [r for r in results if r["row"] == row and (clip is None or r["clip"] == clip)]
 
     def sr(cells):
-        return {k: float(np.mean([c[k] for c in cells])) if cells else None for k in ("SR-B", "SR-F")}
+        out = {k: float(np.mean([c[k] for c in cells])) if cells else None for k in ("SR-B", "SR-F")}
+        kept = [c["IntKeep"] for c in cells if c.get("IntKeep") is not None]
+        out["IntKeep"] = float(np.mean(kept)) if kept else None
+        return out
 
     info = {r: {"sequences": len(cells_of(r))} for r in rows}
     table3 = [(r, sr(cells_of(r))) for r in rows]
@@ -275,11 +279,11 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
         f"\nTable 3: refined-output SR-B / SR-F, mean over {len(clips)} clips x {n_seeds} training seed(s), "
         f"{args.samples} samples per cell\n"
     )
-    print(markdown_table(table3, ("SR-B", "SR-F")))
+    print(markdown_table(table3, ("SR-B", "SR-F", "IntKeep")))
     print("\nper clip:\n")
-    print(markdown_table(per_clip, ("SR-B", "SR-F")))
+    print(markdown_table(per_clip, ("SR-B", "SR-F", "IntKeep")))
     print("\nTable 1 metrics, pooled over the suite on each output's own valid frames:\n")
-    print(markdown_table(table1, TABLE1_KEYS + ("SR-B", "SR-F")))
+    print(markdown_table(table1, TABLE1_KEYS + ("SR-B", "SR-F", "IntKeep")))
     print(f"\nsamples to reach eval SR-F {args.target} (first evaluation at or above it):\n")
     print("| row | cells reaching it | mean samples (those that did) |\n|---|---:|---:|")
     for r, v in reach.items():

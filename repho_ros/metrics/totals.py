@@ -78,7 +78,8 @@ class MetricTotals:
         """``{key: float | None}`` for every key of :data:`METRIC_KEYS`."""
         out: dict = {}
         for k in _MEAN_KEYS:
-            out[k] = self.sums[k] / self.counts[k] if self.counts[k] else None
+            count = self.counts.get(k, 0)  # totals written before a key existed have none of it
+            out[k] = self.sums[k] / count if count else None
         if out["Pen"] is None and self.evaluated_frames:
             out["Pen"] = 0.0
         out["SR-B"] = self.full_successes / self.sequences if self.sequences else None

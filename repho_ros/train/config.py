@@ -88,7 +88,7 @@ class RefineConfig:
         "closer one to the ground truth more often (10 of 18 runs, against 6; docs/RESULTS.md)",
     )
     rest_stuck_rules: list = doc_field(
-        ["contact_loss", "interaction", "object_error"],
+        ["contact_loss", "interaction", "object_error", "object_kept"],
         "termination rules of which each stuck evaluation must have failed by one (sim.termination.RULES; [] = "
         "any): a body that cannot follow its reference (body_error alone) is not the resting object's doing. "
         "The kept trials were stuck by contact_loss or interaction, most undone ones by body_error "
