@@ -20,7 +20,7 @@ for _var, _val in (("OPENBLAS_NUM_THREADS", "1"), ("MKL_NUM_THREADS", "1"), ("OM
 from repho_ros.errors import RephoError  # noqa: E402 - after the thread settings above, on purpose
 
 #: Subcommand modules, in the order ``repho --help`` lists them.
-SUBCOMMANDS = ("synth", "eval", "refine", "batch", "bag", "demo", "render")
+SUBCOMMANDS = ("synth", "eval", "refine", "batch", "pretrain", "bag", "demo", "render")
 
 
 def build_parser() -> argparse.ArgumentParser:
