@@ -35,11 +35,29 @@ def read_checkpoint(path: str | os.PathLike) -> dict:
     return state
 
 
+#: ``RefineConfig.init_policy`` value naming the prior shipped in the package (:func:`shipped_prior_path`).
+SHIPPED_PRIOR = "prior"
+
+
+def shipped_prior_path() -> Path:
+    """The pretrained tracking prior inside the package, ``repho_ros/models/prior.pt`` (``repho pretrain``; its
+    manifest is ``prior.json`` beside it)."""
+    return Path(__file__).resolve().parent.parent / "models" / "prior.pt"
+
+
 def resolve_policy_path(path: str) -> Path:
-    """``RefineConfig.init_policy`` as a file: absolute, relative to the working directory, or relative to the
-    package root (where ``models/`` lives). Raises InputError naming the path when it is none of these."""
+    """``RefineConfig.init_policy`` as a file: :data:`SHIPPED_PRIOR` (the package's prior), absolute, relative to
+    the working directory, or relative to the package root (where ``models/`` lives). Raises InputError naming
+    the path when it is none of these."""
     from repho_ros.config import CONFIG_DIR
 
+    if path == SHIPPED_PRIOR:
+        prior = shipped_prior_path()
+        if not prior.is_file():
+            raise InputError(
+                prior, "the shipped prior is missing (refine.init_policy 'prior'; 'none' trains from scratch)"
+            )
+        return prior
     for candidate in (Path(path), CONFIG_DIR.parent / path):
         if candidate.is_file():
             return candidate
@@ -76,6 +94,7 @@ def refiner_state(refiner) -> dict:
         "target_trial": None if refiner.trial is None else refiner.trial.state_dict(),
         "rest_trial": None if refiner.rest is None else refiner.rest.trial.state_dict(),
         "rest_saved": None if refiner.rest is None else refiner.rest.saved,
+        "tracked_streak": refiner.tracked_streak,
     }
 
 
@@ -105,6 +124,7 @@ def restore_refiner(refiner, state: dict, weights_only: bool = False) -> None:
     if refiner.average is not None and state.get("average") is not None:
         refiner.average.state = {k: v.clone() for k, v in state["average"].items()}
     refiner.best = PolicySnapshot.from_dict(state.get("best"))
+    refiner.tracked_streak = int(state.get("tracked_streak", 0))
     if refiner.trial is not None and state.get("target_trial") is not None:
         refiner.trial.load_state_dict(state["target_trial"])
     if refiner.rest is not None and state.get("rest_trial") is not None:

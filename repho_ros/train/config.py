@@ -101,6 +101,12 @@ class RefineConfig:
         "Without it the training on the undone reading changed the rest of the run like another seed would "
         "(lift_box 1 at 426k: 1.00 -> 0.83; with it 1.00; docs/RESULTS.md)",
     )
+    stop_when_tracked_evaluations: int = doc_field(
+        0,
+        "K: training ends before its budget once K evaluations in a row had SR-B 1 (the live or the averaged "
+        "actor tracked the whole sequence; the progress line says so); max_seconds and max_samples stay upper "
+        "bounds; 0 = off. Needs the refiner's evaluations (eval_interval_iterations)",
+    )
     checkpoint_interval_iterations: int = doc_field(50, "checkpoint (and truncate all episodes) every N iterations")
     max_seconds: float = doc_field(1200.0, "wall-clock training budget [s] (0 = unlimited)")
     max_samples: int = doc_field(0, "sample budget, all directions together (0 = unlimited)")
@@ -123,8 +129,9 @@ class RefineConfig:
     )
     init_policy: str = doc_field(
         "",
-        "checkpoint whose policies training starts from (a pretrained tracker; a path "
-        "relative to the package root or absolute; '' = from scratch)",
+        "checkpoint whose policies training starts from: 'prior' = the tracking prior shipped in the package "
+        "(repho_ros/models/prior.pt, trained by repho pretrain), a path relative to the package root or absolute; "
+        "'' = from scratch",
     )
     buffer: BufferConfig = doc_field(BufferConfig, "adaptive buffer and kinematic updates")
     ppo: PPOConfig = doc_field(PPOConfig, "PPO hyper-parameters")

@@ -128,6 +128,7 @@ class Refiner:
         )
         self.best: PolicySnapshot | None = None  # the best-evaluated forward policy (snapshot.py)
         self.best_revision = 0  # +1 whenever a strictly better ``best`` is taken (live results)
+        self.tracked_streak = 0  # evaluations in a row that tracked the whole sequence (SR-B 1; early stop)
         self.curves = LearningCurves()
         self._reports: list[RolloutRecord] = []
         if self.cfg.init_policy:
@@ -147,8 +148,16 @@ class Refiner:
     # ------------------------------------------------------------------ training
     @property
     def finished(self) -> bool:
-        """True once the sample or time budget is spent."""
-        return schedule.budget_spent(self.cfg, self.samples, self.elapsed_s)
+        """True once the sample or time budget is spent, or the evaluations tracked the whole sequence
+        ``stop_when_tracked_evaluations`` times in a row (:attr:`tracked_enough`)."""
+        return schedule.budget_spent(self.cfg, self.samples, self.elapsed_s) or self.tracked_enough
+
+    @property
+    def tracked_enough(self) -> bool:
+        """True once ``stop_when_tracked_evaluations`` (K > 0) evaluations in a row had SR-B 1 (the live or
+        the averaged actor tracked the whole sequence): training is done before its budget."""
+        k = self.cfg.stop_when_tracked_evaluations
+        return k > 0 and self.tracked_streak >= k
 
     def iterate(self) -> dict:
         """One PPO iteration per trained direction; returns the iteration's statistics."""
@@ -181,6 +190,8 @@ class Refiner:
                 with self.average.loaded(self.policies.actor("forward")):
                     self.last_eval_average = self.evaluate()
                     self._consider_snapshot(self.last_eval_average, averaged=True)
+            tracked = self.last_eval["SR-B"] >= 1 or (self.average is not None and self.last_eval_average["SR-B"] >= 1)
+            self.tracked_streak = self.tracked_streak + 1 if tracked else 0
         dt = time.perf_counter() - t0
         self.elapsed_s += dt
         stats.update(
@@ -198,6 +209,8 @@ class Refiner:
                 "eval_last_frame": self.last_eval.get("last_frame", -1),
                 "eval_failed_by": self.last_eval.get("failed_by", ""),
                 "rest": "" if self.rest is None else self.rest.trial.describe(),
+                "tracked_streak": self.tracked_streak,
+                "early_stop": int(self.tracked_enough),
             }
         )
         self.curves.add(stats)
