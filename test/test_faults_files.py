@@ -306,7 +306,7 @@ def test_restricted_unpickler_reads_what_vistracker_writes(tmp_path):
 # ---------------------------------------------------------------- 10: MCAP bags as inputs
 def test_eval_and_refine_read_an_mcap_bag(tmp_path, capsys):
     from msg_adapters.bagfile import write_sequence_bag
-    from repho_ros.cli.refine import load_input
+    from repho_ros.cli.inputs import load_input
 
     gt = standing_box_sequence(10)
     noisy = standing_box_sequence(10)

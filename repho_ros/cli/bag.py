@@ -6,9 +6,9 @@
   present, else the kinematic one) and write it in the project format.
 - ``recover FILE.part [--out BAG.mcap]``: a crashed recording -> a finished, indexed bag of everything
   up to the last complete chunk.
-- ``import SEQ --out BAG.mcap [--namespace NS] [--gt GT]``: write a sequence file (any supported
-  format) as a bag of reconstructions the publisher can replay, optionally with the ground truth
-  under ``/repho/ground_truth``.
+- ``import SEQ --out BAG.mcap [--namespace NS] [--gt GT]``: write a sequence (any supported input, with
+  the input options of ``repho refine``) as a bag of reconstructions the publisher can replay,
+  optionally with the ground truth under ``/repho/ground_truth``.
 - ``make-samples --out DIR``: the bundled sample bags: synthetic noisy reconstructions (+ ground
   truth) of a few interaction kinds, seeded, each < 2 MB.
 """
@@ -39,11 +39,13 @@ def add_parser(sub) -> None:
     exp.add_argument("--out", required=True)
     exp.add_argument("--namespace", default=None, help="sequence namespace (default: refined, else kinematic)")
     imp = cmds.add_parser("import", help="sequence file -> bag of reconstructions")
-    imp.add_argument("input", help="sequence file (project .npz, VisTracker .pkl, BEHAVE/InterCap dir)")
+    from repho_ros.cli.inputs import add_input_arguments
+
+    group = add_input_arguments(
+        imp, namespace_help="the namespace the sequence is written under (and read from an MCAP input)"
+    )
+    group.add_argument("--gt", default=None, help="ground-truth sequence to add under /repho/ground_truth")
     imp.add_argument("--out", required=True, help="output .mcap")
-    imp.add_argument("--namespace", default="/repho/kinematic")
-    imp.add_argument("--gt", default=None, help="ground-truth sequence to add under /repho/ground_truth")
-    imp.add_argument("--object-dir", default=None, help="object templates for real formats")
     imp.add_argument("--start-stamp-s", type=float, default=0.0, help="stamp of the first frame [s]")
     imp.add_argument("--markers", action="store_true", help="also store the MarkerArray per frame (larger)")
     rec = cmds.add_parser("recover", help="crashed recording (.part) -> finished bag up to the last complete chunk")
@@ -126,18 +128,9 @@ def cmd_info(args) -> int:
 
 def pick_namespace(available: list[str], wanted: str | None, source: str) -> str:
     """The namespace to export: ``wanted`` or the first of refined / kinematic that is present."""
-    if wanted is not None:
-        if wanted not in available:
-            raise InputError(source, f"no sequence under {wanted}; the bag has {available}", "--namespace")
-        return wanted
-    for ns in NS_PREFERENCE:
-        if ns in available:
-            return ns
-    if len(available) == 1:
-        return available[0]
-    if not available:
-        raise InputError(source, "the bag holds no sequence (no <namespace>/sequence_info topic)")
-    raise InputError(source, f"several sequences ({', '.join(available)}); choose one with --namespace", "--namespace")
+    from repho_ros.cli.inputs import choose_namespace
+
+    return choose_namespace(available, wanted, NS_PREFERENCE, source)
 
 
 def cmd_export(args) -> int:
@@ -153,21 +146,16 @@ def cmd_export(args) -> int:
     return 0
 
 
-def load_input(path: str, object_dir: str | None = None, namespace: str = "/repho/kinematic"):
-    """Read any supported sequence file, an MCAP bag included (its ``namespace``)."""
-    from repho_ros.cli.refine import load_input as load
-
-    return load(path, object_dir, namespace)
-
-
 def cmd_import(args) -> int:
     from msg_adapters.bagfile import write_sequence_bag
+    from repho_ros.cli.inputs import GROUND_TRUTH, InputOptions
     from repho_ros.fileio import check_writable
 
     check_writable(args.out, "--out")
-    seqs = {args.namespace: load_input(args.input, args.object_dir)}
+    inputs = InputOptions.from_args(args)
+    seqs = {args.namespace: inputs.load(args.input)}
     if args.gt:
-        seqs["/repho/ground_truth"] = load_input(args.gt, args.object_dir, "/repho/ground_truth")
+        seqs[GROUND_TRUTH] = inputs.load(args.gt, GROUND_TRUTH)
     out = write_sequence_bag(args.out, seqs, int(round(args.start_stamp_s * 1e9)), with_markers=args.markers)
     print(
         f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB): " + ", ".join(f"{ns} {s.name}" for ns, s in seqs.items())

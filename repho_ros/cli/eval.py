@@ -31,27 +31,33 @@ def add_parser(subparsers) -> None:
         help="evaluate reconstructions against ground truth (paper Tables 1-2)",
         description=__doc__.split("\n\n")[1],
     )
-    p.add_argument("--gt", required=True, help="ground-truth sequence file or directory of sequences")
-    p.add_argument(
-        "--pred", required=True, action="append", help="reconstruction file or directory (repeat for several methods)"
-    )
     p.add_argument("--json", help="write {name: {metric: value|null}} (Table 1 frames + SR) here")
     p.add_argument("--csv", help="write both tables as CSV here")
     p.add_argument("--config", help="YAML file with MetricsConfig fields (thresholds, sample counts)")
-    p.add_argument("--object-dir", help="object templates for formats that need them (passed to load_any)")
-    p.add_argument("--namespace", default="/repho/kinematic", help="sequence namespace of an MCAP --pred")
-    p.add_argument("--gt-namespace", default="/repho/ground_truth", help="sequence namespace of an MCAP --gt")
     p.add_argument("--quiet", action="store_true", help="no per-sequence progress on stderr")
-    from repho_ros.formats.world_override import add_world_frame_arguments
+    from repho_ros.cli.inputs import add_input_arguments
 
-    add_world_frame_arguments(p)  # applies to the camera-frame files of --gt and --pred alike
+    inputs = [
+        (("--gt",), {"required": True, "help": "ground-truth sequence file or directory of sequences"}),
+        (
+            ("--pred",),
+            {
+                "required": True,
+                "action": "append",
+                "help": "reconstruction file or directory (repeat for several methods)",
+            },
+        ),
+    ]
+    # the object templates and world-frame options apply to the files of --gt and --pred alike
+    group = add_input_arguments(p, inputs, namespace_help="the sequence namespace of an MCAP --pred")
+    group.add_argument("--gt-namespace", default="/repho/ground_truth", help="the sequence namespace of an MCAP --gt")
     p.set_defaults(func=run)
 
 
 def _load(path: Path, object_dir: str | None, namespace: str = "/repho/kinematic", world=None):
     """Read one sequence (any format, an MCAP bag's ``namespace`` included; ``world``: the world-frame override
     of camera-frame files)."""
-    from repho_ros.cli.refine import load_input
+    from repho_ros.cli.inputs import load_input
 
     return load_input(str(path), object_dir, namespace, world)
 

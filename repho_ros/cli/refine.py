@@ -20,7 +20,6 @@ def add_parser(sub) -> None:
         help="refine a noisy reconstruction by RL tracking in MuJoCo",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("input", help="sequence file (project .npz, VisTracker .pkl, BEHAVE/InterCap dir, MCAP bag)")
     p.add_argument("--out", required=True, help="refined sequence (.npz, project format)")
     p.add_argument("--preset", default="cpu", help="preset in config/refine.yaml (cpu, test)")
     p.add_argument("--config", default=None, help="another refine.yaml")
@@ -43,27 +42,11 @@ def add_parser(sub) -> None:
         help="checkpoint to start the policies from (fine-tuning); "
         "default: the preset's refine.init_policy; 'none' = from scratch",
     )
-    p.add_argument("--object-dir", default=None, help="object templates for real formats (BEHAVE layout)")
-    p.add_argument("--namespace", default="/repho/kinematic", help="sequence namespace of an MCAP input")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
-    from repho_ros.formats.world_override import add_world_frame_arguments
+    from repho_ros.cli.inputs import add_input_arguments
 
-    add_world_frame_arguments(p)
+    add_input_arguments(p)
     p.set_defaults(func=run)
-
-
-def load_input(path: str, object_dir: str | None = None, namespace: str = "/repho/kinematic", world=None):
-    """Read any supported sequence: project .npz, VisTracker .pkl, BEHAVE/InterCap folder, or the
-    ``namespace`` sequence of an MCAP bag (a crashed recording's ``.part`` up to its last complete chunk).
-    ``world`` (:class:`repho_ros.formats.world_override.WorldOverride`) replaces the estimated world frame of
-    camera-frame files."""
-    if str(path).endswith((".mcap", ".mcap.part")):
-        from msg_adapters.bagfile import read_bag_sequence
-
-        return read_bag_sequence(path, namespace)
-    from repho_ros.formats import load_any
-
-    return load_any(path, object_dir=object_dir, world_override=world)
 
 
 def one_line(exc: InputError) -> InputError:
@@ -181,10 +164,10 @@ def refine_run(
 
 
 def run(args) -> int:
+    from repho_ros.cli.inputs import InputOptions
     from repho_ros.cli.stopping import StopMarker, StopSignals
     from repho_ros.data.io_repho import save_sequence
     from repho_ros.fileio import check_writable, exclusive_lock
-    from repho_ros.formats.world_override import override_from_args
     from repho_ros.train.config import load_refine_config
 
     if args.config and not Path(args.config).is_file():
@@ -195,7 +178,7 @@ def run(args) -> int:
     run_dir = Path(args.run_dir) if args.run_dir else out.with_name(out.stem + ".run")
     check_writable(out, "--out")
     check_writable(run_dir, "--run-dir", directory=True)
-    seq = load_input(args.input, args.object_dir, args.namespace, override_from_args(args))
+    seq = InputOptions.from_args(args).load(args.input)
     overrides = budget_overrides(args.minutes, args.samples, args.policy, args.resume, args.init_policy)
     cfg, env_cfg = load_refine_config(args.preset, args.config, args.ablation, overrides)
     log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))

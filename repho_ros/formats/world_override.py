@@ -155,9 +155,10 @@ def override_from_values(
     return None if out.empty else out
 
 
-def add_world_frame_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--up``, ``--floor`` and ``--extrinsics`` (camera-frame inputs only) to ``parser``."""
-    g = parser.add_argument_group(
+def add_world_frame_arguments(parser: argparse.ArgumentParser, group=None) -> None:
+    """Add ``--up``, ``--floor`` and ``--extrinsics`` (camera-frame inputs only) to ``group`` of ``parser``
+    (default: a group of their own)."""
+    g = group or parser.add_argument_group(
         "world frame of camera-frame inputs (default: estimated from the feet, body, object and camera roll)"
     )
     g.add_argument(
