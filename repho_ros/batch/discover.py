@@ -18,7 +18,7 @@ run folders (``*.run``) and batch output folders (holding ``batch.json``) are no
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -92,8 +92,9 @@ def _bag_names(path: Path) -> dict[str, str]:
     return names
 
 
-def describe_file(path: Path, object_dir: str | None = None) -> SequenceInput:
-    """The unit a single file stands for (BEHAVE parameter files stand for their folder)."""
+def describe_file(path: Path, object_dir: str | None = None, namespace: str | None = None) -> SequenceInput:
+    """The unit a single file stands for (BEHAVE parameter files stand for their folder); a bag's sequence is
+    ``namespace``, else its input sequence."""
     from repho_ros.formats.behave import OBJECT_FILE, SMPL_FILE
     from repho_ros.formats.vistracker import sequence_name_of
 
@@ -107,12 +108,12 @@ def describe_file(path: Path, object_dir: str | None = None) -> SequenceInput:
         return SequenceInput(sequence_name_of(path)[0], str(path), "vistracker", object_dir)
     if suffix == ".mcap":
         names = _bag_names(path)
-        ns = _bag_namespace(sorted(names))
+        ns = namespace or _bag_namespace(sorted(names))
         return SequenceInput(names.get(ns, path.stem), str(path), "mcap", object_dir, ns)
     return SequenceInput(path.stem, str(path), "other", object_dir)
 
 
-def _walk(root: Path, object_dir: str | None, out: list[SequenceInput]) -> None:
+def _walk(root: Path, object_dir: str | None, out: list[SequenceInput], namespace: str | None = None) -> None:
     from repho_ros.formats.behave import is_behave_dir
 
     if is_behave_dir(root):
@@ -126,13 +127,16 @@ def _walk(root: Path, object_dir: str | None, out: list[SequenceInput]) -> None:
         if child.is_dir():
             if child.name == "objects" or child.name.endswith(".run") or (child / "batch.json").exists():
                 continue
-            _walk(child, object_dir, out)
+            _walk(child, object_dir, out, namespace)
         elif child.suffix.lower() in SEQUENCE_SUFFIXES:
-            out.append(describe_file(child, object_dir))
+            out.append(describe_file(child, object_dir, namespace))
 
 
-def discover(inputs: list[str | os.PathLike]) -> list[SequenceInput]:
-    """The units of work of ``inputs`` (files and folders, any mix), in input order.
+def discover(
+    inputs: list[str | os.PathLike], object_dir: str | None = None, namespace: str | None = None
+) -> list[SequenceInput]:
+    """The units of work of ``inputs`` (files and folders, any mix), in input order; ``object_dir`` (if
+    given) holds the templates of every unit, ``namespace`` (if given) is the sequence read from bags.
 
     Raises:
         InputError: an input that does not exist; two units with the same name (their output
@@ -145,7 +149,7 @@ def discover(inputs: list[str | os.PathLike]) -> list[SequenceInput]:
             raise InputError(p, "no such file or folder")
         if p.is_dir():
             before = len(found)
-            _walk(p, None, found)
+            _walk(p, None, found, namespace)
             if len(found) == before:
                 raise InputError(
                     p,
@@ -153,7 +157,9 @@ def discover(inputs: list[str | os.PathLike]) -> list[SequenceInput]:
                     "files and BEHAVE sequence folders)",
                 )
         else:
-            found.append(describe_file(p))
+            found.append(describe_file(p, None, namespace))
+    if object_dir:
+        found = [replace(u, object_dir=str(object_dir)) for u in found]
     seen: dict[str, SequenceInput] = {}
     for unit in found:
         if unit.name in seen and Path(seen[unit.name].path).resolve() != Path(unit.path).resolve():
@@ -171,26 +177,25 @@ def load_unit(unit: SequenceInput, world_override=None):
 
     ``world_override`` (:class:`repho_ros.formats.world_override.WorldOverride`) replaces the estimated world
     frame of camera-frame inputs."""
-    if unit.kind == "mcap":
+    from repho_ros.cli.inputs import load_input
+
+    if unit.kind == "mcap" and unit.namespace is None:
         from msg_adapters.bagfile import read_sequences
 
-        if unit.namespace is None:
-            names = _bag_names(Path(unit.path))
-            if not names:
-                read_sequences(unit.path)  # raises the reader's own error line
-            raise InputError(
-                unit.path,
-                f"no input sequence: namespaces {sorted(names)} (expected {BAG_INPUT_NAMESPACE} or exactly one other)",
-            )
-        return read_sequences(unit.path, [unit.namespace])[unit.namespace]
-    from repho_ros.formats import load_any
-
-    return load_any(unit.path, object_dir=unit.object_dir, world_override=world_override)
+        names = _bag_names(Path(unit.path))
+        if not names:
+            read_sequences(unit.path)  # raises the reader's own error line
+        raise InputError(
+            unit.path,
+            f"no input sequence: namespaces {sorted(names)} (expected {BAG_INPUT_NAMESPACE} or exactly one other)",
+        )
+    return load_input(unit.path, unit.object_dir, unit.namespace, world_override)
 
 
-def ground_truth_index(root: str | os.PathLike) -> dict[str, SequenceInput]:
+def ground_truth_index(root: str | os.PathLike, object_dir: str | None = None) -> dict[str, SequenceInput]:
     """Ground-truth sequences under ``root`` (a file or folder, found as :func:`discover` finds inputs)
-    by name; a bag contributes its ``/repho/ground_truth`` sequence."""
+    by name; a bag contributes its ``/repho/ground_truth`` sequence; ``object_dir`` (if given) holds the
+    templates of every one."""
     p = Path(root)
     if not p.exists():
         raise InputError(p, "no such file or folder", "--gt")
@@ -206,7 +211,7 @@ def ground_truth_index(root: str | os.PathLike) -> dict[str, SequenceInput]:
             if BAG_GT_NAMESPACE not in names:
                 continue
             u = SequenceInput(names[BAG_GT_NAMESPACE], u.path, "mcap", u.object_dir, BAG_GT_NAMESPACE)
-        index.setdefault(u.name, u)
+        index.setdefault(u.name, replace(u, object_dir=str(object_dir)) if object_dir else u)
     return index
 
 

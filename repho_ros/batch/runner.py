@@ -25,6 +25,7 @@ from repho_ros.batch.manifest import STATES, Manifest, OutputLock
 from repho_ros.batch.progress import Progress, _fmt_s, task_eta_s
 from repho_ros.batch.summary import build_summary, sequence_totals, write_summary
 from repho_ros.batch.task import PROGRESS_NAME, RefineSettings, StopFlag, refine_task
+from repho_ros.cli.inputs import InputOptions
 from repho_ros.errors import InputError, RephoError
 from repho_ros.fileio import atomic_write
 
@@ -50,8 +51,9 @@ class BatchOptions:
         cpus_per_sequence: CPUs each task reserves (Ray ``num_cpus``) and threads it uses.
         address: Ray cluster address (None: start Ray locally).
         retries: attempts after a worker dies (Ray ``max_retries``).
-        world_override: the world frame of camera-frame inputs and ground truths (``--up/--floor/--extrinsics``;
-            None: estimated per sequence).
+        inputs: the input options (``--object-dir`` for every input and ground truth instead of the nearest
+            ``objects/`` folder, ``--namespace`` of bags, the world frame of camera-frame inputs and ground
+            truths ``--up/--floor/--extrinsics``; None each: found or estimated per sequence).
     """
 
     out_dir: Path
@@ -61,7 +63,7 @@ class BatchOptions:
     cpus_per_sequence: int = 1
     address: str | None = None
     retries: int = 2
-    world_override: object = None
+    inputs: InputOptions = field(default_factory=lambda: InputOptions(namespace=None))
 
 
 def error_line(exc: BaseException) -> str:
@@ -222,8 +224,8 @@ def run_batch(inputs: list[str], opts: BatchOptions, echo=None) -> int:
     load_refine_config(st.preset, st.config, st.ablation)  # unknown preset / ablation: fail before any work
     if opts.address:
         check_reachable(opts.address)
-    units = discover(inputs)
-    gt_index = ground_truth_index(opts.gt_root) if opts.gt_root else {}
+    units = discover(inputs, opts.inputs.object_dir, opts.inputs.namespace)
+    gt_index = ground_truth_index(opts.gt_root, opts.inputs.object_dir) if opts.gt_root else {}
     t_start = time.monotonic()
     with OutputLock(out_dir):
         manifest = Manifest(out_dir, opts.settings.as_dict())
@@ -240,7 +242,7 @@ def run_batch(inputs: list[str], opts: BatchOptions, echo=None) -> int:
         for u in units:
             if manifest.sequences[u.name]["state"] == "done" and gt_index:
                 try:
-                    m = _metrics_of(out_dir, u, gt_index, echo, opts.world_override)
+                    m = _metrics_of(out_dir, u, gt_index, echo, opts.inputs.world)
                 except RephoError as exc:
                     echo(f"batch: {u.name}: not evaluated: {exc}")
                     m = None
@@ -349,12 +351,12 @@ def _schedule(todo, opts, c, manifest, out_dir, gt_index, echo, workers, preinit
             unit = queue.popleft()
             entry = manifest.sequences[unit.name]
             try:
-                seq = load_unit(unit, opts.world_override)
+                seq = load_unit(unit, opts.inputs.world)
             except RephoError as exc:
                 manifest.set(unit.name, state="failed", error=error_line(exc))
                 echo(f"batch: failed {unit.name}: {entry['error']}")
                 continue
-            gt_unit, gt = _load_gt(unit, seq, gt_index, echo, opts.world_override)
+            gt_unit, gt = _load_gt(unit, seq, gt_index, echo, opts.inputs.world)
             seq_dir = out_dir / unit.name
             for stale in (PROGRESS_NAME, METRICS_NAME):  # rewritten by this attempt
                 (seq_dir / stale).unlink(missing_ok=True)

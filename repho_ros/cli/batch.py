@@ -23,7 +23,6 @@ def add_parser(sub) -> None:
         description=__doc__.split("\n\n")[1],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("inputs", nargs="+", metavar="INPUT", help="sequence files or folders (searched recursively)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--preset", default="cpu", help="preset in config/refine.yaml (cpu, test)")
     p.add_argument("--config", default=None, help="another refine.yaml")
@@ -48,9 +47,17 @@ def add_parser(sub) -> None:
     p.add_argument("--cpus-per-sequence", type=int, default=1, help="CPUs each sequence reserves and uses")
     p.add_argument("--address", default=None, help="join this Ray cluster (host:port) instead of starting Ray here")
     p.add_argument("--retries", type=int, default=2, help="attempts after a worker process dies")
-    from repho_ros.formats.world_override import add_world_frame_arguments
+    from repho_ros.cli.inputs import add_input_arguments
 
-    add_world_frame_arguments(p)
+    inputs = [
+        (("inputs",), {"nargs": "+", "metavar": "INPUT", "help": "sequence files or folders (searched recursively)"})
+    ]
+    add_input_arguments(
+        p,
+        inputs,
+        namespace=None,
+        namespace_help="the sequence namespace of MCAP inputs (unset: /repho/kinematic, else a bag's only other one)",
+    )
     p.set_defaults(func=run)
 
 
@@ -69,7 +76,7 @@ def run(args) -> int:
     if args.minutes is not None and not args.minutes > 0:
         raise InputError("--minutes", f"must be > 0, got {args.minutes}")
     settings = RefineSettings(args.preset, args.config, args.ablation, args.minutes, args.samples, args.seed)
-    from repho_ros.formats.world_override import override_from_args
+    from repho_ros.cli.inputs import InputOptions
 
     opts = BatchOptions(
         Path(args.out),
@@ -79,7 +86,7 @@ def run(args) -> int:
         args.cpus_per_sequence,
         args.address,
         args.retries,
-        override_from_args(args),
+        inputs=InputOptions.from_args(args),
     )
     try:
         return run_batch(args.inputs, opts)
