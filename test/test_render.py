@@ -76,5 +76,5 @@ def test_render_without_a_gl_backend_is_one_error_line(tmp_path):
     missing = repho("render", str(tmp_path / "none.npz"), "--out", str(tmp_path / "x.gif"))
     assert (
         missing.returncode == 2
-        and missing.stderr.strip() == f"repho render: error: {tmp_path / 'none.npz'}: file not found"
+        and missing.stderr.strip() == f"repho render: error: {tmp_path / 'none.npz'}: no such file or folder"
     )

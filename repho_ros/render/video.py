@@ -6,8 +6,12 @@ backend must be chosen before ``mujoco`` is imported, and a process that importe
 command, the metrics) cannot switch. Writing uses imageio: mp4 through the ffmpeg binary that the
 ``imageio-ffmpeg`` wheel ships (H.264, yuv420p, plays everywhere), gif through Pillow.
 
-Inputs: sequence files of any supported format, or MCAP bags (the namespace given, else
-``/repho/refined`` for the refined side and ``/repho/kinematic`` for the input, else the bag's first).
+Inputs: whatever ``repho refine`` reads (:func:`repho_ros.cli.inputs.load_input`, with the same input
+options; a bag's namespace given, else ``/repho/kinematic`` for the input and ``/repho/refined`` for the
+refined side, else the other, else the bag's only one). :func:`load_panels` reads them here, before the
+worker starts: a camera-frame input (VisTracker, BEHAVE, InterCap) is put into the world frame the refined
+file records (its ``world_from_source``), so both panels share one world; the worker gets them as project
+files.
 
 Errors: no working GL backend -> one :class:`~repho_ros.errors.RephoError` line naming the backends
 tried and the system packages that provide them; bad input -> one line naming the file.
@@ -19,8 +23,11 @@ import argparse
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from repho_ros.errors import InputError, RephoError
 
@@ -31,32 +38,34 @@ FORMATS = (".mp4", ".gif")
 GL_PACKAGES = "Debian/Ubuntu: apt-get install libegl1 libgl1-mesa-dri (EGL) or libosmesa6 (OSMesa)"
 
 
-def load_for_render(path: str | os.PathLike, namespace: str | None, prefer: tuple[str, ...]):
-    """A sequence from a file (any supported format) or a bag (``namespace``, else the first of ``prefer``
-    in the bag, else its first sequence)."""
-    path = Path(path)
-    if path.suffix == ".mcap":
-        from msg_adapters.bagfile import bag_info, read_sequences
+def load_panels(input_path, refined=None, inputs=None, refined_namespace: str | None = None) -> list:
+    """``[("input", seq), ("refined", seq)]`` (the second only with ``refined``), read with the input options
+    ``inputs`` (:class:`repho_ros.cli.inputs.InputOptions`; default: none given).
 
-        found = bag_info(path)["sequences"]
-        if namespace:
-            if namespace not in found:
-                raise InputError(path, f"no sequence namespace {namespace!r} in the bag; it has {found}")
-            ns = namespace
-        else:
-            ns = next((p for p in prefer if p in found), found[0] if found else None)
-            if ns is None:
-                raise InputError(path, "no HOI sequence in this bag")
-        return read_sequences(path, [ns])[ns]
-    if not path.is_file():
-        raise InputError(path, "file not found")
-    try:
-        from repho_ros.formats import load_any
-    except ImportError:  # pragma: no cover - formats always ship
-        from repho_ros.data.io_repho import load_sequence
+    A camera-frame input is put into the world the refined sequence records (its ``world_from_source``, when
+    that is not the identity), so both are drawn in one frame; given ``--up/--floor/--extrinsics`` are then
+    ignored with a warning. Otherwise the input's world frame is estimated or overridden as ``repho refine``
+    does."""
+    from repho_ros.cli.inputs import KINEMATIC, REFINED, InputOptions, is_bag
+    from repho_ros.formats import detect_format
+    from repho_ros.formats.checks import warn
 
-        return load_sequence(path)
-    return load_any(path)
+    inputs = inputs or InputOptions(namespace=None)
+    camera_frame = not is_bag(input_path) and detect_format(input_path) != "repho"  # raises for a missing input
+    if not refined:
+        return [("input", inputs.load(input_path, prefer=(KINEMATIC, REFINED)))]
+    ref = inputs.load(refined, refined_namespace, prefer=(REFINED, KINEMATIC))
+    frame = None
+    if camera_frame and not np.allclose(ref.world_from_source, np.eye(4)):
+        frame = np.asarray(ref.world_from_source, float)
+        if inputs.world is not None and not inputs.world.empty:
+            warn(
+                input_path,
+                "world_frame",
+                f"drawn in the world frame {refined} records; {inputs.world.describe()} ignored",
+            )
+    seq = inputs.load(input_path, prefer=(KINEMATIC, REFINED), world_from_source=frame)
+    return [("input", seq), ("refined", ref)]
 
 
 def write_video(frames, path: str | os.PathLike, fps: float) -> int:
@@ -99,26 +108,20 @@ def write_video(frames, path: str | os.PathLike, fps: float) -> int:
 def _worker(argv: list[str]) -> int:
     """The drawing process (``python -m repho_ros.render.video ...``); exit 3 = no GL context."""
     p = argparse.ArgumentParser()
-    p.add_argument("input")
-    p.add_argument("--refined")
+    p.add_argument("input", help="project file")
+    p.add_argument("--refined", help="project file")
     p.add_argument("--out", required=True)
-    p.add_argument("--input-namespace")
-    p.add_argument("--refined-namespace")
     p.add_argument("--width", type=int, default=480)
     p.add_argument("--height", type=int, default=352)
     p.add_argument("--max-frames", type=int, default=0)
     args = p.parse_args(argv)
+    from repho_ros.data.io_repho import load_sequence
     from repho_ros.render.frames import GLUnavailable, side_by_side_frames
 
     try:
-        panels = [("input", load_for_render(args.input, args.input_namespace, ("/repho/kinematic", "/repho/refined")))]
+        panels = [("input", load_sequence(args.input))]
         if args.refined:
-            panels.append(
-                (
-                    "refined",
-                    load_for_render(args.refined, args.refined_namespace, ("/repho/refined", "/repho/kinematic")),
-                )
-            )
+            panels.append(("refined", load_sequence(args.refined)))
         start = time.monotonic()
 
         def progress(done: int, total: int) -> None:
@@ -149,10 +152,13 @@ def render_video(
     width: int = 480,
     height: int = 352,
     max_frames: int = 0,
-    input_namespace: str | None = None,
+    inputs=None,
     refined_namespace: str | None = None,
 ) -> Path:
     """Render ``input_path`` (and ``refined`` beside it) to ``out`` (.mp4 / .gif); returns ``out``.
+
+    ``inputs``: the input options (:class:`repho_ros.cli.inputs.InputOptions`) both are read with
+    (:func:`load_panels`); ``refined_namespace``: the namespace of a bag ``refined``.
 
     Raises:
         InputError: unknown output format, bad input.
@@ -161,11 +167,22 @@ def render_video(
     out_path = Path(out)
     if out_path.suffix.lower() not in FORMATS:
         raise InputError(out, f"output must end in {' or '.join(FORMATS)}")
+    from repho_ros.data.io_repho import save_sequence
+
+    panels = load_panels(input_path, refined, inputs, refined_namespace)
+    with tempfile.TemporaryDirectory(prefix="repho_render_") as tmp:
+        files = [str(save_sequence(seq, Path(tmp) / f"{title}.npz")) for title, seq in panels]
+        _run_worker(files, out_path, width, height, max_frames)
+    return out_path
+
+
+def _run_worker(files: list[str], out_path: Path, width: int, height: int, max_frames: int) -> None:
+    """Draw the project ``files`` (input, refined) in the worker, trying the GL backends in turn."""
     cmd = [
         sys.executable,
         "-m",
         "repho_ros.render.video",
-        str(input_path),
+        files[0],
         "--out",
         str(out_path),
         "--width",
@@ -175,12 +192,8 @@ def render_video(
         "--max-frames",
         str(max_frames),
     ]
-    if refined:
-        cmd += ["--refined", str(refined)]
-    if input_namespace:
-        cmd += ["--input-namespace", input_namespace]
-    if refined_namespace:
-        cmd += ["--refined-namespace", refined_namespace]
+    if len(files) > 1:
+        cmd += ["--refined", files[1]]
     backends = (os.environ["MUJOCO_GL"],) if os.environ.get("MUJOCO_GL") else BACKENDS
     tried = []
     for backend in backends:
@@ -188,9 +201,9 @@ def render_video(
         proc = subprocess.run(cmd, env=env, stderr=subprocess.PIPE, text=True)
         if proc.returncode == 0:
             sys.stderr.write(proc.stderr)
-            return out_path
+            return
         if proc.returncode == 2:  # bad input: the worker's one line (it names the file)
-            msg = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"{input_path}: bad input"
+            msg = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"{files[0]}: bad input"
             raise RephoError(msg.split("error: ", 1)[-1])
         last = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"exit code {proc.returncode}"
         tried.append(f"{backend}: {last[:160]}")
