@@ -93,11 +93,14 @@ def usable_rows(valid: np.ndarray, arrays: dict[str, np.ndarray], source) -> np.
 
 def resolve_template(name: str, object_dir, data_path: Path, source) -> tuple[trimesh.Trimesh, str]:
     """Template of ``name``: ``object_dir`` first, else an ``objects/`` folder next to the data (its
-    folder or the one above), else the procedural objects."""
+    folder or the one above; for a folder in BEHAVE's ``<root>/sequences/``, ``<root>/objects``), else the
+    procedural objects."""
     search = [object_dir] if object_dir is not None else []
     if object_dir is None:
         base = data_path if data_path.is_dir() else data_path.parent
         search += [base / "objects", base.parent / "objects"]
+        if base.parent.name == "sequences":
+            search.append(base.parent.parent / "objects")
     for d in search:
         if find_template(name, d) is not None:
             return load_template(name, d, source)
