@@ -19,6 +19,8 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=["repho_ros", "repho_ros.*", "msg_adapters", "msg_adapters.*"]),
+    # the shipped tracking prior (repho pretrain): refine.init_policy 'prior' finds it next to the code
+    package_data={PACKAGE: ["models/prior.pt", "models/prior.json", "models/prior_resume.pt", "models/corpus.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -15,8 +15,8 @@ from repho_ros.train.clip_sampler import FailureSampler
 from repho_ros.train.corpus import HELDOUT_SEEDS, SUITE_SEEDS, build_corpus, corpus_seeds
 
 
-def _actor(path):
-    return torch.load(path / "checkpoint.pt", weights_only=False)["policies"]["forward"]["actor_state_dict"]
+def _actor(path, name="checkpoint.pt"):
+    return torch.load(path / name, weights_only=False)["policies"]["forward"]["actor_state_dict"]
 
 
 def _same(a, b) -> bool:
@@ -52,11 +52,17 @@ def test_failure_weighted_draws():
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """Test preset (kick_ball 100, noisy and ground truth, 2 worlds each, 128 samples per round): two rounds
-    at once, and one round then a resume to two."""
+    at once, and one round then a resume to two under the shipped prior's file names (repho_ros/models/)."""
     root = tmp_path_factory.mktemp("pretrain")
     full, split = root / "full", root / "split"
     assert main(["pretrain", "--out", str(full), "--preset", "test", "--samples", "256", "--quiet"]) == 0
     assert main(["pretrain", "--out", str(split), "--preset", "test", "--samples", "128", "--quiet"]) == 0
+    for run_name, shipped in (
+        ("checkpoint.pt", "prior.pt"),
+        ("resume.pt", "prior_resume.pt"),
+        ("corpus.json", "prior_corpus.json"),
+    ):
+        (split / run_name).rename(split / shipped)
     assert main(["pretrain", "--out", str(split), "--preset", "test", "--samples", "256", "--resume", "--quiet"]) == 0
     return full, split
 
@@ -76,7 +82,7 @@ def test_pretrain_writes_the_prior_its_corpus_and_curves(runs):
 
 def test_resume_continues_exactly(runs):
     full, split = runs
-    assert _same(_actor(full), _actor(split))
+    assert _same(_actor(full), _actor(split, "prior.pt")) and not (split / "checkpoint.pt").exists()
     assert json.loads((split / "prior.json").read_text())["samples"] == 256
 
 

@@ -3,7 +3,9 @@
 ``DIR`` receives ``checkpoint.pt`` (the prior: ``repho refine --init-policy DIR/checkpoint.pt`` loads it),
 ``resume.pt`` (the rest of the run's state), ``corpus.json`` (the clips and the seed ranges kept out),
 ``prior.json`` (samples, wall time, the code's commit), ``curves.csv`` and ``curves.png``. They are
-written at a round boundary at least every ``checkpoint_minutes`` and at the end. SIGINT / SIGTERM abandon
+written at a round boundary at least every ``checkpoint_minutes`` and at the end. A folder holding the
+shipped prior's files (``repho_ros/models/``: ``prior.pt``, ``prior_resume.pt``, ``prior_corpus.json``, ...)
+keeps those names, so ``--out repho_ros/models --resume`` continues the shipped prior in place. SIGINT / SIGTERM abandon
 the current round and write the last boundary's state; ``--resume`` continues from it exactly.
 """
 
@@ -17,8 +19,6 @@ import time
 from pathlib import Path
 
 from repho_ros.errors import InputError
-
-PRIOR_JSON = "prior.json"
 
 
 def add_parser(sub) -> None:
@@ -89,14 +89,16 @@ def eta_of(trainer, session_start: float, rate: float) -> float:
     return float("nan")
 
 
-def write_prior_json(run_dir: Path, trainer, commit: str, corpus: dict, workers: int) -> None:
+def write_prior_json(files: dict, trainer, commit: str, corpus: dict, workers: int) -> None:
+    """The run's manifest (``files["manifest"]``): corpus summary, samples, wall time, commit; held-out scores
+    that ``bench/prior.py`` wrote there are kept."""
     from repho_ros.fileio import atomic_write
 
     rows = trainer.rows
     kinds = {k.split("/", 1)[1]: v for k, v in (rows[-1] if rows else {}).items() if k.startswith("success/")}
     data = {
         "format": "repho-prior-1",
-        "checkpoint": "checkpoint.pt",
+        "checkpoint": files["checkpoint"].name,
         "refine_preset": trainer.cfg.refine_preset,
         "samples": trainer.samples,
         "rounds": trainer.round,
@@ -106,7 +108,7 @@ def write_prior_json(run_dir: Path, trainer, commit: str, corpus: dict, workers:
         "commit": commit,
         "collectors": workers or "in-process",
         "corpus": {
-            "file": "corpus.json",
+            "file": files["corpus"].name,
             "num_clips": corpus["num_clips"],
             "kinds": sorted({c["kind"] for c in corpus["clips"]}),
             "seeds": sorted({c["seed"] for c in corpus["clips"] if c["seed"] >= 0}),
@@ -117,7 +119,7 @@ def write_prior_json(run_dir: Path, trainer, commit: str, corpus: dict, workers:
         "training_success_by_kind": {k: (None if v != v else round(v, 3)) for k, v in kinds.items()},
         "held_out": None,
     }
-    old = run_dir / PRIOR_JSON
+    old = files["manifest"]
     if old.is_file():  # keep the held-out scores bench/prior.py wrote
         try:
             data["held_out"] = json.loads(old.read_text()).get("held_out")
@@ -132,7 +134,7 @@ def run(args) -> int:
     from repho_ros.train.collector import Collector, LocalPool, RayPool
     from repho_ros.train.config import load_refine_config
     from repho_ros.train.corpus import build_corpus, clips_from_manifest, corpus_manifest
-    from repho_ros.train.pretrain import CHECKPOINT_NAME, CORPUS_NAME, Pretrainer
+    from repho_ros.train.pretrain import Pretrainer, run_files
     from repho_ros.train.pretrain_config import load_pretrain_config
 
     if args.config and not Path(args.config).is_file():
@@ -156,9 +158,10 @@ def run(args) -> int:
     check_writable(out, "--out", directory=True)
     log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
     with exclusive_lock(out, "--out", folder=True):
-        corpus_path = out / CORPUS_NAME
+        files = run_files(out)
+        corpus_path = files["corpus"]
         if args.resume:
-            if not (out / CHECKPOINT_NAME).is_file() or not corpus_path.is_file():
+            if not files["checkpoint"].is_file() or not corpus_path.is_file():
                 raise InputError(out, "no checkpoint and corpus to resume from", "--resume")
             clips = clips_from_manifest(json.loads(corpus_path.read_text()))
         else:
@@ -178,7 +181,7 @@ def run(args) -> int:
                 [Collector(clips, refine_cfg, env_cfg, cfg.worlds_per_clip, cfg.env_cache_size, cfg.physics_threads)]
             )
         try:
-            code = _train(args, cfg, clips, corpus, pool, refine_cfg, env_cfg, out, log, StopSignals, Pretrainer)
+            code = _train(args, cfg, clips, corpus, pool, refine_cfg, env_cfg, files, log, StopSignals, Pretrainer)
         finally:
             pool.close()
             if owned:
@@ -188,7 +191,8 @@ def run(args) -> int:
     return code
 
 
-def _train(args, cfg, clips, corpus, pool, refine_cfg, env_cfg, out, log, stop_signals, pretrainer_cls) -> int:
+def _train(args, cfg, clips, corpus, pool, refine_cfg, env_cfg, files, log, stop_signals, pretrainer_cls) -> int:
+    out = files["checkpoint"].parent
     trainer = pretrainer_cls(cfg, clips, pool, refine_cfg, env_cfg, seed=args.seed)
     if args.resume:
         trainer.load(out)
@@ -203,7 +207,7 @@ def _train(args, cfg, clips, corpus, pool, refine_cfg, env_cfg, out, log, stop_s
     def checkpoint() -> None:
         trainer.save(out)
         trainer.write_curves(out)
-        write_prior_json(out, trainer, commit, corpus, args.workers)
+        write_prior_json(files, trainer, commit, corpus, args.workers)
 
     session = time.monotonic()
     last_ckpt = time.monotonic()
@@ -223,7 +227,7 @@ def _train(args, cfg, clips, corpus, pool, refine_cfg, env_cfg, out, log, stop_s
                 break
         checkpoint()
         print(
-            f"{'stopped by ' + stop.signal_name + ': ' if stopped else ''}wrote {out / 'checkpoint.pt'} at round "
+            f"{'stopped by ' + stop.signal_name + ': ' if stopped else ''}wrote {files['checkpoint']} at round "
             f"{trainer.round} ({trainer.samples} samples, {trainer.elapsed_s / 3600:.2f} h); "
             f"--resume continues from there",
             file=sys.stderr if stopped else sys.stdout,

@@ -35,9 +35,34 @@ from repho_ros.train.pretrain_curves import kind_success, write_curves
 from repho_ros.train.rng import TorchRNG
 
 RESUME_FORMAT = "repho-pretrain-1"
-CHECKPOINT_NAME = "checkpoint.pt"
-RESUME_NAME = "resume.pt"
-CORPUS_NAME = "corpus.json"
+#: The files of a run folder: the prior (a refiner checkpoint), the rest of the resume state, the corpus, the
+#: manifest (``repho pretrain``'s ``prior.json``) and the curves.
+RUN_NAMES = {
+    "checkpoint": "checkpoint.pt",
+    "resume": "resume.pt",
+    "corpus": "corpus.json",
+    "manifest": "prior.json",
+    "curves_csv": "curves.csv",
+    "curves_png": "curves.png",
+}
+#: The same files as the package ships them (``repho_ros/models/``).
+SHIPPED_NAMES = {
+    "checkpoint": "prior.pt",
+    "resume": "prior_resume.pt",
+    "corpus": "prior_corpus.json",
+    "manifest": "prior.json",
+    "curves_csv": "prior_curves.csv",
+    "curves_png": "prior_curves.png",
+}
+
+
+def run_files(folder: str | os.PathLike) -> dict[str, Path]:
+    """The paths of :data:`RUN_NAMES` in ``folder``, or of :data:`SHIPPED_NAMES` where ``folder`` holds a
+    ``prior.pt`` and no ``checkpoint.pt`` (``repho pretrain --out repho_ros/models --resume`` continues the
+    shipped prior in place)."""
+    folder = Path(folder)
+    shipped = (folder / SHIPPED_NAMES["checkpoint"]).is_file() and not (folder / RUN_NAMES["checkpoint"]).is_file()
+    return {k: folder / v for k, v in (SHIPPED_NAMES if shipped else RUN_NAMES).items()}
 
 
 def pack_buffers(buffers: dict[int, dict]) -> bytes:
@@ -241,9 +266,9 @@ class Pretrainer:
     def save(self, run_dir: str | os.PathLike, state: dict | None = None) -> Path:
         """Write ``state`` (default :attr:`boundary_state`) as ``checkpoint.pt`` (a refiner checkpoint: what
         ``repho refine --init-policy`` loads) and ``resume.pt`` (the rest), both atomically and stamped with
-        the round; returns the checkpoint's path."""
+        the round (:func:`run_files`' names); returns the checkpoint's path."""
         state = state or self._boundary
-        run_dir = Path(run_dir)
+        files = run_files(run_dir)
         ckpt = {
             "format": CHECKPOINT_FORMAT,
             "sequence": "corpus",
@@ -261,15 +286,15 @@ class Pretrainer:
             pretrain_config=dataclasses.asdict(self.cfg),
             clip_ids=[c.clip_id for c in self.clips],
         )
-        write_checkpoint(run_dir / RESUME_NAME, resume)
-        return write_checkpoint(run_dir / CHECKPOINT_NAME, ckpt)
+        write_checkpoint(files["resume"], resume)
+        return write_checkpoint(files["checkpoint"], ckpt)
 
     def load(self, run_dir: str | os.PathLike) -> None:
         """Continue from ``run_dir``'s ``checkpoint.pt`` and ``resume.pt``. Raises InputError when they are
         missing, of another round than each other, or of another corpus or model."""
-        run_dir = Path(run_dir)
-        ckpt = read_checkpoint(run_dir / CHECKPOINT_NAME)
-        path = run_dir / RESUME_NAME
+        files = run_files(run_dir)
+        ckpt = read_checkpoint(files["checkpoint"])
+        path = files["resume"]
         try:
             resume = torch.load(path, weights_only=False, map_location="cpu")
         except Exception as exc:  # torch raises many types on a corrupt file
@@ -284,7 +309,7 @@ class Pretrainer:
             self.alg.load(ckpt["policies"]["forward"], None, strict=True)
         except RuntimeError as exc:
             first = str(exc).strip().splitlines()[0]
-            raise InputError(run_dir / CHECKPOINT_NAME, f"policy does not fit this model: {first}") from None
+            raise InputError(files["checkpoint"], f"policy does not fit this model: {first}") from None
         self.seed = int(resume["seed"])
         self.round, self.iteration = resume["round"], resume["iteration"]
         self.samples, self.elapsed_s = resume["samples"], resume["elapsed_s"]
@@ -297,4 +322,5 @@ class Pretrainer:
 
     def write_curves(self, run_dir: str | os.PathLike) -> None:
         """``curves.csv`` (one row per round) and ``curves.png`` (per-kind success against samples)."""
-        write_curves(Path(run_dir), self.rows, sorted(set(self.kinds)))
+        files = run_files(run_dir)
+        write_curves(files["curves_csv"], files["curves_png"], self.rows, sorted(set(self.kinds)))

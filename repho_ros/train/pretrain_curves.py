@@ -25,12 +25,12 @@ def _finite_mean(values: list[float]) -> float:
     return float(v[np.isfinite(v)].mean()) if np.isfinite(v).any() else math.nan
 
 
-def write_curves(run_dir: Path, rows: list[dict], kinds: list[str]) -> None:
-    """``run_dir/curves.csv`` (every number of every round) and ``run_dir/curves.png`` (``success/<kind>``
-    against samples, one line per kind, and the mean)."""
-    run_dir.mkdir(parents=True, exist_ok=True)
+def write_curves(csv_path: Path, png_path: Path, rows: list[dict], kinds: list[str]) -> None:
+    """``csv_path`` (every number of every round) and ``png_path`` (``success/<kind>`` against samples, one line
+    per kind, and the mean)."""
+    csv_path.parent.mkdir(parents=True, exist_ok=True)
     keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in ("round", "iteration", "samples"), k))
-    with open(run_dir / "curves.csv", "w", newline="") as fh:
+    with open(csv_path, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=keys)
         writer.writeheader()
         writer.writerows(rows)
@@ -54,5 +54,5 @@ def write_curves(run_dir: Path, rows: list[dict], kinds: list[str]) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2, loc="upper left")
     fig.tight_layout()
-    fig.savefig(run_dir / "curves.png", dpi=90)
+    fig.savefig(png_path, dpi=90)
     plt.close(fig)
