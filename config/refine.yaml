@@ -84,7 +84,6 @@ test:
       min_update_score: 0.05
       min_segment_frames: 3
       blend_frames: 1
-      target_warmup_reports: 0
   env:
     sim:
       preset: body

@@ -194,7 +194,7 @@ def test_state_dict_round_trip_continues_identically(tmp_path):
     assert np.array_equal(a.sample_starts("forward", 30, ra), b.sample_starts("forward", 30, rb))
     assert np.array_equal(a.probabilities("backward"), b.probabilities("backward"))
     assert np.array_equal(a.slots.qpos, b.slots.qpos) and np.array_equal(a.slots.score, b.slots.score)
-    assert np.array_equal(a.targets.survival, b.targets.survival) and a.target_version == b.target_version
+    assert np.array_equal(a.targets.fidelity, b.targets.fidelity) and a.target_version == b.target_version
     sa, sb = (
         a.start_states(np.arange(20), np.random.default_rng(2)),
         b.start_states(np.arange(20), np.random.default_rng(2)),

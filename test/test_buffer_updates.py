@@ -1,4 +1,5 @@
-"""Kinematic updates without drift: start slots keep the original, targets change only by better segments.
+"""Kinematic updates without drift: start slots keep the original, targets change only by segments closer to
+the input than the current target (so never the input itself).
 
 States use the HOI layout with two hinges: qpos (16,) = pelvis xyz, pelvis quat, 2 hinges, object xyz,
 object quat; qvel (14,). Fidelities are given by hand (the refiner computes them from the states).
@@ -54,9 +55,7 @@ def _buffer(**kw) -> AdaptiveBuffer:
         min_segment_frames=3,
         blend_frames=2,
         target_margin=0.05,
-        survival_ema=0.2,
         min_update_score=0.5,
-        target_warmup_reports=0,
     )
     cfg.update(kw)
     return AdaptiveBuffer(T, BufferConfig(**cfg))
@@ -71,10 +70,22 @@ def _target(buf) -> np.ndarray:
     return blend_qpos(_original(), q, w)
 
 
-def _hard_clip(buf, survival=0.3):
-    """Rollouts of both directions through every frame survived only 30 % of their horizon (a hard input)."""
-    for d in ("forward", "backward"):
-        buf.targets.observe(np.arange(T), np.full(T, survival), 1.0, d)
+def _failing_everywhere(buf):
+    """A hard clip: from every frame a forward and a backward rollout fail 3 steps later (a state at frame t + 1
+    of the forward one survived 2 / (38 - t) of its horizon)."""
+    for s in range(T - 3):
+        buf.report([_rollout("forward", s, 3, terminated=True), _rollout("backward", s + 3, 3, terminated=True)])
+
+
+def _bad_target(buf, first=10, last=T - 1, offset_m=0.15, fidelity=0.5, blend_frames=2):
+    """A target away from the input, as a buffer state may hold one: the original frames first..last shifted by
+    ``offset_m`` (pelvis x and object z), fidelity to the input ``fidelity`` (by hand), spliced directly
+    (``TrackingTargets.splice``, ramped in over ``blend_frames`` at each inner end)."""
+    frames = np.arange(first, last + 1)
+    q = _original()[frames]
+    q[:, 0] += offset_m
+    q[:, 11] += offset_m
+    buf.targets.splice(frames, q, np.zeros((len(frames), NV)), np.full(len(frames), fidelity), blend_frames)
 
 
 def test_slot_0_is_always_the_original_and_is_drawn_by_score():
@@ -91,25 +102,76 @@ def test_slot_0_is_always_the_original_and_is_drawn_by_score():
     assert buf.target_overlay() is None  # init: start states only, the targets never change
 
 
-def test_target_cannot_walk_away_from_the_input():
+def test_the_input_is_never_replaced_however_low_the_survival():
+    """On a clip where every rollout fails 3 steps after its start, completed rollouts at 1 cm from the input
+    (fidelity 0.99) change no target: the input's fidelity is 1 and 0.99 < 1 + 0.05. (Scored by fidelity x
+    survival, the survival there being 0.03-0.35, the first one replaced all 40 frames.) They still fill
+    start slots."""
     buf = _buffer()
-    _hard_clip(buf)
-    assert buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)]) > 0  # 0.9 > 0.3 + 0.05
+    _failing_everywhere(buf)
+    for start in (0, 10, 20):
+        buf.report([_rollout("forward", start, T - 1 - start, offset_m=0.01, fidelity=0.99)])
+        buf.report([_rollout("backward", T - 1 - start, T - 1 - start, offset_m=0.01, fidelity=0.99)])
+    assert buf.target_version == 0 and buf.target_overlay() is None and (buf.targets.fidelity == 1).all()
+    assert buf.slots.filled().all()
+
+
+def test_a_target_away_from_the_input_is_moved_back_by_a_closer_segment():
+    """The target of frames 10-39 lies 15 cm from the input (fidelity 0.5; ramped in at frames 10, 11 with
+    weights 1/3, 2/3, so 5 and 10 cm there). A completed rollout 6 cm from the input (fidelity 0.9) gains at
+    every frame (frame 10: 0.9 - (2/3 + 0.5/3) - 0.05 = 0.017) and is spliced with ramp 1/3, 2/3 at frame
+    10's side: the target becomes lerp(old, segment, ramp), 6 cm from the input from frame 12 on."""
+    buf = _buffer()
+    _bad_target(buf)
+    assert buf.target_version == 1
+    assert _target(buf)[10:13, 0] - _original()[10:13, 0] == pytest.approx([0.05, 0.10, 0.15])
+    buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
+    assert buf.target_version == 2 and (buf.targets.weight[12:] == 1).all()
+    assert buf.targets.weight[10:12] == pytest.approx([1 - (2 / 3) ** 2, 1 - (1 / 3) ** 2])  # 1 - (1 - u)(1 - w)
+    dx = _target(buf)[:, 0] - _original()[:, 0]
+    assert dx[:10] == pytest.approx(0.0) and dx[12:] == pytest.approx(0.06)
+    assert dx[10:12] == pytest.approx([0.05 + (0.06 - 0.05) / 3, 0.10 + 2 * (0.06 - 0.10) / 3])
+    assert _target(buf)[12:, 11] == pytest.approx(0.56)  # the object 6 cm above the input too
+    assert buf.targets.fidelity[12:] == pytest.approx(0.9)
+    assert buf.targets.fidelity[10] == pytest.approx((2 / 3) * (2 / 3 + 0.5 / 3) + 0.9 / 3)
+
+
+def test_target_cannot_walk_away_from_the_input():
+    """After the segment at fidelity 0.9 replaced the bad target, rollouts that drift a little further from the
+    input (0.89) and one better only by less than the margin (0.94 < 0.9 + 0.05) change nothing; 0.96 does."""
+    buf = _buffer()
+    _bad_target(buf)
+    buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
     version, target = buf.target_version, _target(buf)
-    # rollouts tracking the new target, each a little further from the input (fidelity 0.89 < 0.9): nothing
     for step in range(1, 30):
         buf.report([_rollout("forward", 10, 29, offset_m=0.06 + 0.01 * step, fidelity=0.89)])
     assert buf.target_version == version and np.array_equal(_target(buf), target)
-    # the same holds for a segment better only by less than the margin
     buf.report([_rollout("forward", 10, 29, offset_m=0.05, fidelity=0.94)])
     assert buf.target_version == version
+    buf.report([_rollout("forward", 10, 29, offset_m=0.05, fidelity=0.96)])
+    assert buf.target_version == version + 1
 
 
-def test_a_better_segment_is_accepted_and_blended_continuously():
+def test_input_frames_between_two_bad_stretches_stay_the_input():
+    """Bad targets (fidelity 0.5, no ramps) at frames 10-19 and 25-39, the input at 20-24. A completed rollout
+    over 10-39 at fidelity 0.9 gains 0.35 per bad frame and loses 0.15 per input frame: only frames that gain
+    form a segment, so it is the larger bad stretch, 25-39 (15 x 0.35 = 5.25 against 10 x 0.35 = 3.5), and
+    frames 20-24 stay the input exactly (the largest-sum run over all frames would have been 10-39)."""
     buf = _buffer()
-    _hard_clip(buf)
-    orig = _original()
+    _bad_target(buf, 10, 19, blend_frames=0)
+    _bad_target(buf, 25, 39, blend_frames=0)
     buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
+    assert buf.target_version == 3
+    dx = _target(buf)[:, 0] - _original()[:, 0]
+    assert np.array_equal(_target(buf)[20:25], _original()[20:25]) and (buf.targets.weight[20:25] == 0).all()
+    assert dx[10:20] == pytest.approx(0.15) and dx[27:] == pytest.approx(0.06)
+
+
+def test_a_splice_is_blended_in_continuously():
+    """A segment 6 cm from the input spliced over frames 10-39 with 2 ramp frames: weights 1/3, 2/3, then 1."""
+    buf = _buffer()
+    orig = _original()
+    _bad_target(buf, offset_m=0.06, fidelity=0.9)
     assert np.nonzero(buf.targets.weight)[0].tolist() == list(range(10, 40)) and buf.target_version == 1
     target = _target(buf)
     w = buf.targets.weight
@@ -120,36 +182,38 @@ def test_a_better_segment_is_accepted_and_blended_continuously():
     # continuity: no frame-to-frame jump of the pelvis or the object beyond the input's own step + 0.06 / 3
     assert np.abs(np.diff(target[:, 0])).max() == pytest.approx(0.03)
     assert np.abs(np.diff(target[:, 11])).max() == pytest.approx(0.02)
-    assert buf.targets.scores("forward")[20] == pytest.approx(0.9)  # fidelity 0.9, survived (1)
+    assert buf.targets.fidelity[10:13] == pytest.approx([1 - 0.1 / 3, 1 - 0.2 / 3, 0.9])  # blended like the weights
 
 
 def test_terminated_cut_short_or_short_segments_are_never_targets():
     buf = _buffer(min_segment_frames=5, max_episode_steps=3)
-    _hard_clip(buf)
+    _bad_target(buf)
+    target = _target(buf)
     buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.99, terminated=True)])
     buf.report([_rollout("forward", 10, 3, offset_m=0.06, fidelity=0.99)])  # a time-out, but 4 frames < 5
     buf.cfg.max_episode_steps = 300
     buf.report([_rollout("forward", 10, 20, offset_m=0.06, fidelity=0.99)])  # cut short at frame 30 (no time-out)
-    assert buf.target_version == 0 and buf.target_overlay() is None
+    assert buf.target_version == 1 and np.array_equal(_target(buf), target)
 
 
 def test_a_backward_segment_becomes_a_forward_target():
+    """The target of every frame 15 cm from the input (fidelity 0.5); a backward rollout 4 cm from it visits
+    frames 30, 29, ..., 0 and is spliced in forward time, ramped out at frame 30's side (ramp 2/3, 1/3)."""
     buf = _buffer()
-    _hard_clip(buf)
-    rec = _rollout("backward", 30, 30, offset_m=0.04, fidelity=0.9)  # visits frames 30, 29, ..., 0
+    _bad_target(buf, first=0)
+    rec = _rollout("backward", 30, 30, offset_m=0.04, fidelity=0.9)
     buf.report([rec])
-    assert np.nonzero(buf.targets.weight)[0].tolist() == list(range(0, 31))
-    target = _target(buf)
-    assert target[:29, 0] == pytest.approx(_original()[:29, 0] + 0.04)  # forward time, frame by frame
-    assert buf.targets.weight[29:32] == pytest.approx([2 / 3, 1 / 3, 0.0])  # blended in at frame 30's side
+    assert buf.target_version == 2
+    dx = _target(buf)[:, 0] - _original()[:, 0]
+    assert dx[:29] == pytest.approx(0.04)  # forward time, frame by frame
+    assert dx[29:32] == pytest.approx([0.15 - 2 * 0.11 / 3, 0.15 - 0.11 / 3, 0.15])
 
 
-def test_overlapping_segments_compose_exactly():
+def test_overlapping_splices_compose_exactly():
     """A second segment over a blended edge of the first: target = lerp(old target, segment, ramp)."""
-    buf = _buffer(max_episode_steps=6)  # a 6-step episode is a time-out: it completed
-    _hard_clip(buf)
-    buf.report([_rollout("forward", 10, 29, offset_m=1.0, fidelity=0.9)])  # +1 m from frame 10, ramp 1/3, 2/3
-    buf.report([_rollout("forward", 5, 6, offset_m=2.0, fidelity=0.95)])  # frames 5..11, ramps at both ends
+    buf = _buffer()
+    _bad_target(buf, 10, 39, offset_m=1.0)  # +1 m from frame 10, ramp 1/3, 2/3
+    _bad_target(buf, 5, 11, offset_m=2.0)  # frames 5..11, ramps at both ends
     dx = _target(buf)[:, 0] - _original()[:, 0]
     u = ramp_weights(5, 11, T, 2)
     assert u == pytest.approx([1 / 3, 2 / 3, 1, 1, 1, 2 / 3, 1 / 3])
@@ -158,107 +222,27 @@ def test_overlapping_segments_compose_exactly():
     assert dx[12] == pytest.approx(1.0) and dx[4] == pytest.approx(0.0)
 
 
-def test_survival_is_compared_per_direction():
-    """Backward rollouts fail everywhere, forward ones survive: a forward segment replaces nothing, a
-    completed backward one does."""
-    buf = _buffer()
-    buf.targets.observe(np.arange(T), np.full(T, 1.0), 1.0, "forward")
-    buf.targets.observe(np.arange(T), np.full(T, 0.3), 1.0, "backward")
-    buf.report([_rollout("forward", 10, 29, offset_m=0.02, fidelity=0.9)])
-    assert buf.target_version == 0  # 0.9 < 1.0 x 1.0 (forward survival)
-    buf.report([_rollout("backward", 39, 39, offset_m=0.02, fidelity=0.9)])
-    assert buf.target_version == 1 and (buf.targets.weight > 0).all()  # 0.9 > 1.0 x 0.3 + 0.05
-
-
-def test_the_forward_judge_keeps_frames_the_forward_policy_passes():
-    """The same two directions judged by the forward survival: the backward segment replaces nothing."""
-    buf = _buffer(target_survival_judge="forward")
-    buf.targets.observe(np.arange(T), np.full(T, 1.0), 1.0, "forward")
-    buf.targets.observe(np.arange(T), np.full(T, 0.3), 1.0, "backward")
-    buf.report([_rollout("backward", 39, 39, offset_m=0.02, fidelity=0.9)])
-    assert buf.target_version == 0  # 0.9 < 1.0 x 1.0 (forward survival) + 0.05
-    buf.targets.observe(np.arange(T), np.full(T, 0.3), 1.0, "forward")
-    buf.report([_rollout("backward", 39, 39, offset_m=0.02, fidelity=0.9)])
-    assert buf.target_version == 1  # 0.9 > 1.0 x 0.3 + 0.05
-
-
-def test_a_survival_horizon_charges_only_the_frames_before_a_failure():
-    """A forward rollout from frame 0 fails after 30 steps (frame 30). Over the clip's end every visited
-    frame t scores (30 - t) / (39 - t); over a 10-step horizon frames 0..20 survived it fully, and frame t
-    in 21..30 scores (30 - t) / 10."""
-    fail = _rollout("forward", 0, 30, terminated=True)
-    whole = _buffer(survival_ema=1.0)
-    whole.report([fail])
-    assert whole.targets.survival[0, [0, 20, 25]] == pytest.approx([30 / 39, 10 / 19, 5 / 14])
-    local = _buffer(survival_ema=1.0, target_survival_horizon_steps=10)
-    local.report([fail])
-    assert local.targets.survival[0, [0, 20, 25, 30]] == pytest.approx([1.0, 1.0, 0.5, 0.0])
-
-
-def test_with_a_horizon_the_states_a_failed_rollout_outlived_form_a_segment():
-    """A forward rollout from frame 0 fails at frame 35 on a hard clip. Without a horizon nothing of it is a
-    segment; with a 10-step horizon frames 0..25 are (they were followed by 10 steps), the collapse is not."""
-    rec = _rollout("forward", 0, 35, offset_m=0.02, fidelity=0.9, terminated=True)
-    whole = _buffer()
-    _hard_clip(whole)
-    whole.report([rec])
-    assert whole.target_version == 0
-    local = _buffer(target_survival_horizon_steps=10)
-    _hard_clip(local)
-    local.report([rec])
-    assert local.target_version == 1
-    assert np.nonzero(local.targets.weight)[0].tolist() == list(range(0, 26))
-    assert local.targets.weight[23:27] == pytest.approx([1.0, 2 / 3, 1 / 3, 0.0])  # ramped out inside it
-
-
-def test_a_fidelity_floor_bounds_the_targets():
-    """On a clip whose rollouts survived 30 % (0.44 once this completed rollout is folded in with EMA 0.2), a
-    segment of fidelity 0.6 beats the input (0.6 > 0.44 + 0.05) unless the floor is 0.7."""
-    for floor, accepted in ((0.0, 1), (0.7, 0)):
-        buf = _buffer(min_target_fidelity=floor)
-        _hard_clip(buf)
-        buf.report([_rollout("forward", 10, 29, offset_m=0.1, fidelity=0.6)])
-        assert buf.target_version == accepted
-
-
 def test_a_window_keeps_segments_near_the_evaluations_failure_frame():
-    """Window 5 around a failure at frame 25: of the completed rollout over frames 10-39 only frames 20-30 are
-    spliced. Before any evaluation, and once one reaches the end, no segment changes anything."""
+    """Every target 15 cm from the input; window 5 around a failure at frame 25: of the completed rollout over
+    frames 10-39 only frames 20-30 are spliced (ramped in over 20, 21 and 29, 30). Before any evaluation, and
+    once one reaches the end, no segment changes anything."""
     buf = _buffer(target_window_frames=5)
-    _hard_clip(buf)
+    _bad_target(buf, first=0, offset_m=0.15, fidelity=0.5)  # version 1
     buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
-    assert buf.target_version == 0  # no failure frame known yet
+    assert buf.target_version == 1  # no failure frame known yet
     buf.set_focus_frame(25)
     buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
-    assert np.nonzero(buf.targets.weight)[0].tolist() == list(range(20, 31)) and buf.target_version == 1
+    assert buf.target_version == 2
+    dx = _target(buf)[:, 0] - _original()[:, 0]
+    assert dx[22:29] == pytest.approx(0.06) and dx[:20] == pytest.approx(0.15) and dx[31:] == pytest.approx(0.15)
     state = buf.state_dict()
     assert int(state["targets/focus_frame"]) == 25
     again = _buffer(target_window_frames=5)
     again.load_state_dict(state)
     assert again.targets.focus_frame == 25
     buf.set_focus_frame(None)  # the evaluation reached the clip's end
-    _hard_clip(buf)
     buf.report([_rollout("forward", 0, 39, offset_m=0.06, fidelity=0.9)])
-    assert buf.target_version == 1
-
-
-def test_an_easy_input_keeps_its_frames():
-    """Where rollouts survive the original (survival 1), no simulated segment (fidelity < 1) replaces it."""
-    buf = _buffer()
-    for _ in range(5):
-        buf.report([_rollout("forward", 0, 39, offset_m=0.01, fidelity=0.97)])
-    assert buf.target_version == 0 and buf.coverage() == 0
-    assert buf.slots.filled().all()  # ... while the states still serve as start slots
-
-
-def test_no_target_changes_during_the_warm_up():
-    buf = _buffer(target_warmup_reports=3)
-    _hard_clip(buf)
-    for _ in range(3):
-        buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
-    assert buf.target_version == 0  # reports 0, 1, 2: still warming up
-    buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
-    assert buf.target_version == 1
+    assert buf.target_version == 2
 
 
 def test_best_run_is_the_largest_sum_run():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from repho_ros.train.target_trial import TargetTrial
-from test.test_buffer_updates import _buffer, _hard_clip, _rollout
+from test.test_buffer_updates import _bad_target, _buffer, _rollout
 
 
 def _ev(frames: int) -> dict:
@@ -46,18 +46,19 @@ def test_a_rebuild_during_a_trial_extends_it_and_without_evaluations_there_is_no
 
 
 def test_reverted_targets_return_and_their_frames_are_locked():
-    """The segment over frames 10-39 is undone: weights 0 again, those frames locked, the version counts on,
-    and the same segment offered again changes nothing."""
+    """Targets 15 cm from the input at frames 10-39 (fidelity 0.5); the segment 6 cm from it (fidelity 0.9)
+    that replaced them is undone: the bad targets again, those frames locked, the version counts on, and the
+    same segment offered again changes nothing."""
     buf = _buffer()
-    _hard_clip(buf)
+    _bad_target(buf)
     before = buf.targets.state_dict()
     buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
-    assert buf.target_version == 1
-    assert buf.revert_targets(before) == 30
-    assert buf.target_version == 2 and buf.target_overlay() is None and (buf.targets.weight == 0).all()
-    assert np.nonzero(buf.targets.locked)[0].tolist() == list(range(10, 40))
-    _hard_clip(buf)
-    buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
     assert buf.target_version == 2
+    assert buf.revert_targets(before) == 30
+    assert buf.target_version == 3 and np.array_equal(buf.targets.weight, before["targets/weight"])
+    assert np.array_equal(buf.targets.qpos, before["targets/qpos"])
+    assert np.nonzero(buf.targets.locked)[0].tolist() == list(range(10, 40))
+    buf.report([_rollout("forward", 10, 29, offset_m=0.06, fidelity=0.9)])
+    assert buf.target_version == 3
     state = buf.state_dict()
     assert state["targets/locked"].sum() == 30

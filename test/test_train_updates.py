@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from repho_ros.buffer.records import RolloutRecord
+from repho_ros.synth import generate
 from repho_ros.train.refiner import Refiner
 from repho_ros.train.schedule import collection_schedule
 from test.fixtures import small_refine_configs, standing_box_sequence
@@ -22,16 +23,61 @@ def seq():
 
 
 def _report_better_segment(r: Refiner) -> None:
-    """On a hard clip (30 % forward survival everywhere), report a completed forward rollout over frames
-    10-39 that tracks the input 3 cm to the side in pelvis x (its fidelity decides whether it is accepted)."""
+    """A target away from the input: the object 15 cm above the input's at frames 10-39 (spliced directly, as a
+    buffer state may hold one; ramped in at frame 10 with weight 1/2), fidelity exp(-5 * 0.15^2) = 0.894 (the
+    object position term). Then a completed forward rollout over frames 10-39 that tracks the input 3 cm to the
+    side in pelvis x is reported: fidelity exp(-30 * 0.03^2) = 0.973 > 0.894 + 0.05, accepted."""
     base = r.base_reference
-    r.buffer.targets.observe(np.arange(40), np.full(40, 0.3), 1.0, "forward")
     frames = np.arange(10, 40)
+    bad = base.qpos[frames].copy()
+    bad[:, r.hoi_model.obj_qpos.start + 2] += 0.15
+    fid = r.fidelity(frames, bad)
+    assert fid == pytest.approx(np.exp(-5 * 0.15**2), abs=1e-6)
+    r.buffer.targets.splice(frames, bad, base.qvel[frames].copy(), fid, r.buffer.cfg.blend_frames)
     qpos = base.qpos[frames].copy()
     qpos[:, 0] += 0.03
     rec = RolloutRecord("forward", 10, frames, qpos, base.qvel[frames].copy(), np.ones(30), False)
-    r.fidelity.annotate([rec])
+    r.fidelity.annotate([rec], r.buffer.fidelity_needed)
+    assert rec.fidelity[1:] == pytest.approx(np.exp(-30 * 0.03**2), abs=1e-6)  # the start state is skipped
     r.buffer.report([rec])
+
+
+def _hard_clip_reports(r: Refiner) -> list[RolloutRecord]:
+    """Reports of a clip the policy fails everywhere, on the input's own states: from every frame a forward
+    rollout that fails 3 steps later; then completed forward and backward rollouts over every frame, 1 cm
+    from the input in pelvis x (fidelity exp(-30 * 0.01^2) = 0.997)."""
+    q, v = r.input_reference.qpos, r.input_reference.qvel
+    t = len(q)
+    recs = []
+    for s in range(t - 3):
+        f = np.arange(s, s + 4)
+        recs.append(RolloutRecord("forward", s, f, q[f].copy(), v[f].copy(), np.ones(4), True))
+    for direction, f in (("forward", np.arange(t)), ("backward", np.arange(t)[::-1])):
+        shifted = q[f].copy()
+        shifted[:, 0] += 0.01
+        recs.append(RolloutRecord(direction, int(f[0]), f, shifted, v[f].copy(), np.ones(t), False))
+    return recs
+
+
+def test_on_ground_truth_input_the_target_after_training_is_the_input():
+    """turn_ball's ground truth (seed 0, the first 60 frames), full row, 128 samples, then the reports of a clip
+    the policy fails everywhere (``_hard_clip_reports``). Scored by fidelity x survival (the rule this one
+    replaced), the completed rollouts replaced the targets. Against the input's own
+    fidelity, 1, no state gains: the tracked reference after training is the input bit for bit (tolerance 0)
+    in both directions, every target weight is 0, and the start slots took the simulated states."""
+    gt = generate("turn_ball", 0).slice(0, 60)
+    r = Refiner(gt, *_cfgs("full"), seed=0)
+    r.run()
+    recs = _hard_clip_reports(r)
+    r.fidelity.annotate(recs, r.buffer.fidelity_needed)
+    r.buffer.report(recs)
+    r.iterate()  # trains on, refreshing the tracked reference (target_refresh_iterations 1)
+    base = r.input_reference
+    assert r.buffer.target_version == 0 and r.buffer.target_overlay() is None and r.buffer.coverage() == 0
+    assert (r.buffer.targets.weight == 0).all() and (r.buffer.targets.fidelity == 1).all()
+    assert np.array_equal(r.reference.qpos, base.qpos) and np.array_equal(r.reference.qvel, base.qvel)
+    assert np.array_equal(r.envs["backward"].reference.qpos, base.qpos[::-1])
+    assert r.buffer.slots.filled().any()
 
 
 def test_updates_off_gives_the_numbers_the_naive_row_always_gave(seq):
@@ -70,19 +116,23 @@ def test_an_accepted_segment_is_tracked_blended_in_both_directions(seq, tmp_path
     cfg, env_cfg = _cfgs("full")  # test preset: blend_frames 1, min_segment_frames 3, skip_first_steps 1
     r = Refiner(seq, cfg, env_cfg, seed=0)
     base = r.base_reference
+    oz = r.hoi_model.obj_qpos.start + 2
     _report_better_segment(r)
-    assert r.buffer.target_version == 1 and r.refresh_reference() and not r.refresh_reference()
+    assert r.buffer.target_version == 2 and r.refresh_reference() and not r.refresh_reference()
     q, v = r.reference.qpos, r.reference.qvel
-    # the segment: frames 11..39 (the start state is skipped); frame 11 half way in (ramp 1/2)
-    assert np.array_equal(q[:11], base.qpos[:11]) and q[12:, 0] == pytest.approx(base.qpos[12:, 0] + 0.03)
-    assert q[11, 0] == pytest.approx(base.qpos[11, 0] + 0.015)
-    # velocities of the blended frame and its neighbours: central differences of the blended poses,
-    # (0.015 - 0) / (2 / 30 s), (0.03 - 0) / (2 / 30 s), (0.03 - 0.015) / (2 / 30 s) [m/s]
-    assert v[10:13, 0] - base.qvel[10:13, 0] == pytest.approx([0.225, 0.45, 0.225], abs=1e-6)
-    assert np.array_equal(v[13:], base.qvel[13:]) and np.array_equal(v[:10], base.qvel[:10])  # the segment's own
+    # frame 10: the bad target at weight 1/2 (object +7.5 cm); the segment from frame 11 (the start state is
+    # skipped), half way in there: pelvis +1.5 cm, object lerp(15, 0, 1/2) = +7.5 cm; from frame 12 on the segment
+    assert np.array_equal(q[:10], base.qpos[:10])
+    assert q[10:13, 0] - base.qpos[10:13, 0] == pytest.approx([0.0, 0.015, 0.03], abs=1e-12)
+    assert q[10:13, oz] - base.qpos[10:13, oz] == pytest.approx([0.075, 0.075, 0.0], abs=1e-12)
+    assert q[12:, 0] == pytest.approx(base.qpos[12:, 0] + 0.03) and q[12:, oz] == pytest.approx(base.qpos[12:, oz])
+    # velocities of the blended frame (10) and its neighbours: central differences of the blended poses,
+    # pelvis x (0 - 0, 0.015 - 0, 0.03 - 0) / (2 / 30 s) [m/s]
+    assert v[9:12, 0] - base.qvel[9:12, 0] == pytest.approx([0.0, 0.225, 0.45], abs=1e-6)
+    assert np.array_equal(v[12:], base.qvel[12:]) and np.array_equal(v[:9], base.qvel[:9])  # the segment's own
     back = r.envs["backward"].reference
     assert np.array_equal(back.qpos[::-1], q) and np.allclose(-back.qvel[::-1], v)
-    assert (r.buffer.targets.weight > 0).sum() == 29 and r.buffer.coverage() == pytest.approx(29 / 40)
+    assert (r.buffer.targets.weight > 0).sum() == 30 and r.buffer.coverage() == pytest.approx(30 / 40)
     r.save(tmp_path / "c.pt")
     again = Refiner(seq, cfg, env_cfg, seed=0)
     again.load(tmp_path / "c.pt")
@@ -158,8 +208,9 @@ def test_every_evaluation_tells_the_buffer_where_it_failed(seq, monkeypatch):
 
 
 def test_a_change_the_evaluations_do_not_confirm_is_undone_and_survives_a_resume(seq, monkeypatch, tmp_path):
-    """Trial of 2 evaluations: 40 frames reached before a segment, 10 and 10 after it (< 40 - 10): the reference
-    returns to the input, frames 11-39 are locked, and a checkpoint keeps the trial's state."""
+    """Trial of 2 evaluations: 40 frames reached before the targets changed (the bad target and the segment that
+    replaced it), 10 and 10 after (< 40 - 10): the reference returns to the input, frames 10-39 are locked, and
+    a checkpoint keeps the trial's state."""
     cfg, env_cfg = _cfgs("full", eval_interval_iterations=1, target_trial_evaluations=2, max_samples=10**6)
     r = Refiner(seq, cfg, env_cfg, seed=0)
     base = r.base_reference
@@ -180,4 +231,4 @@ def test_a_change_the_evaluations_do_not_confirm_is_undone_and_survives_a_resume
     r.iterate()  # the second evaluation after the change: undone
     assert r.trial.reverts == 1 and r.buffer.target_overlay() is None
     assert np.array_equal(r.reference.qpos, base.qpos)
-    assert np.nonzero(r.buffer.targets.locked)[0].tolist() == list(range(11, 40))
+    assert np.nonzero(r.buffer.targets.locked)[0].tolist() == list(range(10, 40))

@@ -28,17 +28,16 @@ targets apart, and score everything against the ORIGINAL input:
   nothing. A score above ``min_update_score`` replaces the frame's lowest simulated slot if better;
   slot scores decay by ``score_decay`` per reported batch;
 * **tracking targets** (``init_target`` only, ``targets.py``): replaced only by a contiguous segment
-  of one rollout (that completed or, with ``target_survival_horizon_steps`` H, of states it outlived by
-  at least H steps) that beats the current target over the same frames by
-  ``target_margin`` per frame, at least ``min_segment_frames`` long, blended in over ``blend_frames``;
-  not before ``target_warmup_reports`` reported batches.
+  of one completed rollout whose states are closer to the original input than the current target, by
+  more than ``target_margin`` in fidelity at every frame of it, at least ``min_segment_frames`` long,
+  blended in over ``blend_frames``. The original input has fidelity 1, so no segment replaces it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from repho_ros.buffer.config import FAVOURED, JUDGES, UPDATE_MODES, BufferConfig
+from repho_ros.buffer.config import FAVOURED, UPDATE_MODES, BufferConfig
 from repho_ros.buffer.records import DIRECTIONS, RolloutRecord
 from repho_ros.buffer.slots import StartSlots
 from repho_ros.buffer.targets import TrackingTargets
@@ -74,8 +73,6 @@ class AdaptiveBuffer:
             raise ValueError(f"kinematic_updates must be one of {UPDATE_MODES}, got {self.cfg.kinematic_updates!r}")
         if self.cfg.favour not in FAVOURED:
             raise ValueError(f"favour must be one of {FAVOURED}, got {self.cfg.favour!r}")
-        if self.cfg.target_survival_judge not in JUDGES:
-            raise ValueError(f"target_survival_judge must be one of {JUDGES}, got {self.cfg.target_survival_judge!r}")
         self.num_frames = int(num_frames)
         self.directions = tuple(directions)
         t = self.num_frames
@@ -86,7 +83,7 @@ class AdaptiveBuffer:
         self._queue = {d: np.zeros(0, np.int64) for d in self.directions}
         self._passes_drawn = {d: 0 for d in self.directions}
         self.slots = StartSlots(t, self.cfg.start_slots)
-        self.targets = TrackingTargets(t, judge=None if self.cfg.target_survival_judge == "candidate" else "forward")
+        self.targets = TrackingTargets(t)
         self.num_reports = 0
         self.anchor_qpos = None if anchor_qpos is None else np.asarray(anchor_qpos, np.float64)
         self.anchor_limits = tuple(
@@ -175,7 +172,6 @@ class AdaptiveBuffer:
         """Fold finished episodes into the statistics; returns how many slots and target frames changed."""
         self.slots.decay(self.cfg.score_decay)
         changed = 0
-        surv_frames, surv_values, scored = [], [], []
         for rec in records:
             d = rec.direction
             if d not in self.directions:
@@ -193,29 +189,16 @@ class AdaptiveBuffer:
                 self.rollouts_after_traverse[d] += 1
             if self.cfg.kinematic_updates == "off":
                 continue
-            survival, served, usable_slot, usable_seg, informative = self._survival(rec)
+            survival, usable_slot, usable_seg = self._survival(rec)
             fidelity = self._fidelity(rec)
             scores = np.where(usable_slot, survival * fidelity, -1.0)
             changed += self.slots.offer(
                 np.asarray(rec.frames, np.int64), rec.qpos, rec.qvel, scores, self.cfg.min_update_score
             )
-            surv_frames.append((d, np.asarray(rec.frames, np.int64)[informative]))
-            surv_values.append(served[informative])
-            scored.append((rec, fidelity, usable_seg & (fidelity >= self.cfg.min_target_fidelity)))
-        if self.cfg.kinematic_updates == "init_target" and scored:
-            # the batch's rollouts tracked the targets as they were: fold that in before any splice
-            for d in self.directions:
-                mine = [i for i, (rd, _) in enumerate(surv_frames) if rd == d]
-                if mine:
-                    self.targets.observe(
-                        np.concatenate([surv_frames[i][1] for i in mine]),
-                        np.concatenate([surv_values[i] for i in mine]),
-                        self.cfg.survival_ema,
-                        d,
-                    )
-            for rec, fidelity, usable in scored if self.num_reports >= self.cfg.target_warmup_reports else []:
+            if self.cfg.kinematic_updates == "init_target":
+                cfg = self.cfg
                 changed += self.targets.propose(
-                    rec, fidelity, usable, self.cfg.target_margin, self.cfg.min_segment_frames, self.cfg.blend_frames
+                    rec, fidelity, usable_seg, cfg.target_margin, cfg.min_segment_frames, cfg.blend_frames
                 )
         self.num_reports += 1
         return changed
@@ -229,34 +212,27 @@ class AdaptiveBuffer:
         end = self.num_frames - 1 if rec.direction == "forward" else 0
         return int(rec.frames[-1]) == end or rec.length >= self.cfg.max_episode_steps
 
-    def _survival(self, rec: RolloutRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(survival, served, usable for a slot, usable in a segment, informative for the survival EMA)``
-        (each (L+1,); the masks bool) of ``rec``'s states. ``survival`` is the share of the steps left to
-        the clip's end (capped by the time-out) that the episode survived, ``served`` the same over the next
-        H = ``target_survival_horizon_steps`` steps (``survival`` itself when H = 0). A segment state
-        belongs to a completed episode or, with H > 0, is followed by at least H steps of it, and its frame is
-        open to segments (not locked, and in the evaluation's window ``target_window_frames``)."""
+    def _survival(self, rec: RolloutRecord) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(survival, usable for a slot, usable in a segment)`` (each (L+1,); the masks bool) of ``rec``'s
+        states. ``survival`` is the share of the steps left to the clip's end (capped by the time-out) that
+        the episode survived. A segment state belongs to a completed episode, and its frame is open to
+        segments (not locked, and in the evaluation's window ``target_window_frames``) with a current target
+        that a state can beat (fidelity to the input below ``1 - target_margin``)."""
         cfg = self.cfg
-        horizon = cfg.target_survival_horizon_steps
         steps = rec.length
         k = np.arange(steps + 1)
         remaining = steps - k
         left = self.frames_left(rec.direction, rec.frames)
-
-        def share(steps_left: np.ndarray) -> np.ndarray:
-            return np.minimum(1.0, remaining / np.maximum(steps_left, 1)) if rec.terminated else np.ones(steps + 1)
-
-        survival = share(left)
-        served = share(np.minimum(left, horizon)) if horizon > 0 else survival
+        survival = np.minimum(1.0, remaining / np.maximum(left, 1)) if rec.terminated else np.ones(steps + 1)
         near = self._near_input(np.asarray(rec.qpos), np.asarray(rec.frames, np.int64))
         settled = k >= cfg.skip_first_steps
         usable = near & settled & (steps >= cfg.min_rollout_steps)
         completed = self.completed(rec)
         slot = usable if completed else usable & (remaining >= cfg.skip_last_steps)
-        informative = settled if rec.terminated or completed else settled & (remaining >= cfg.skip_last_steps)
-        lived = completed | (remaining >= horizon) if horizon > 0 else completed
-        open_ = self.targets.open_frames(rec.frames, cfg.target_window_frames)
-        return survival, served, slot, usable & lived & open_, informative
+        frames = np.asarray(rec.frames, np.int64)
+        beatable = self.targets.fidelity[frames] < 1.0 - cfg.target_margin
+        segment = usable & completed & beatable & self.targets.open_frames(frames, cfg.target_window_frames)
+        return survival, slot, segment
 
     def set_focus_frame(self, frame: int | None) -> None:
         """The frame where the latest evaluation failed (None: it reached the end); with a
@@ -274,14 +250,14 @@ class AdaptiveBuffer:
         slot states whose survival share alone exceeds ``min_update_score``; all False with updates off."""
         if self.cfg.kinematic_updates == "off":
             return np.zeros(rec.length + 1, bool)
-        survival, _, slot, segment, _ = self._survival(rec)
+        survival, slot, segment = self._survival(rec)
         need = slot & (survival > self.cfg.min_update_score)
         return need | segment if self.cfg.kinematic_updates == "init_target" else need
 
     def state_scores(self, rec: RolloutRecord) -> np.ndarray:
         """(L+1,) slot score (survival share x fidelity to the original) of each state of ``rec`` (-1 where
         it may not be used)."""
-        survival, _, usable, _, _ = self._survival(rec)
+        survival, usable, _ = self._survival(rec)
         return np.where(usable, survival * self._fidelity(rec), -1.0)
 
     @staticmethod

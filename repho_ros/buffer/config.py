@@ -8,7 +8,6 @@ from repho_ros.config import doc_field
 
 UPDATE_MODES = ("off", "init", "init_target")
 FAVOURED = ("reliable", "failing")
-JUDGES = ("candidate", "forward")
 
 
 @dataclass
@@ -51,34 +50,15 @@ class BufferConfig:
     min_rollout_steps: int = doc_field(15, "episodes shorter than this update nothing")
     score_decay: float = doc_field(0.002, "relative decay of the simulated slots' scores per reported batch")
     target_margin: float = doc_field(
-        0.05, "per-frame score a segment must gain over the current target (scores vs the original input, in [0, 1])"
+        0.05,
+        "fidelity to the original input (in [0, 1]) by which every state of a segment must exceed the current "
+        "target's at its frame; the input itself has 1, so no segment replaces it [-]",
     )
     min_segment_frames: int = doc_field(
         10, "shortest segment of one rollout that may replace tracking targets [frames]"
     )
     blend_frames: int = doc_field(
         5, "frames over which each inner end of an accepted segment is blended into the neighbouring targets"
-    )
-    target_warmup_reports: int = doc_field(
-        60,
-        "reported batches (one per direction and iteration) before tracking "
-        "targets may change: survival measured with an untrained policy makes "
-        "any completed segment look better than the input",
-    )
-    survival_ema: float = doc_field(
-        0.2,
-        "EMA rate (per reported batch) of the per-frame survival share of the rollouts that tracked the current target",
-    )
-    target_survival_horizon_steps: int = doc_field(
-        0,
-        "steps after a frame that rollouts tracking its current target must survive for the target to count "
-        "as served (the survival share a segment is compared with, targets.py) [control steps]; 0 = to the "
-        "clip's end (capped by the time-out), which also charges a frame with every failure further on",
-    )
-    min_target_fidelity: float = doc_field(
-        0.0,
-        "least fidelity to the original input of a state spliced into the tracking targets; a bound on how far "
-        "the targets can move from the input while the survival they are compared with stays low (0 = none)",
     )
     target_window_frames: int = doc_field(
         0,
@@ -87,12 +67,6 @@ class BufferConfig:
         "reaches the end; 0 = anywhere. Exploring rollouts fail almost everywhere on a hard clip, the "
         "evaluation's failure frame is where the output breaks. The graph's buffer node runs no evaluation, "
         "so there a window keeps the targets [frames]",
-    )
-    target_survival_judge: str = doc_field(
-        "candidate",
-        "whose survival the current target is scored with against a segment: candidate (the segment's own "
-        "direction) | forward (the direction the output is made from, for segments of both directions, so a "
-        "frame the forward policy passes keeps its target against backward segments too)",
     )
     max_episode_steps: int = doc_field(
         300,

@@ -25,7 +25,7 @@ def plot_buffer(buffer, path: str | os.PathLike, fps: float = 30.0) -> str:
     axes[1].set_ylim(-0.02, 1.02)
     targets = buffer.targets
     axes[2].fill_between(t, 0, targets.weight, step="mid", alpha=0.4, label="target share of simulated segments")
-    axes[2].plot(t, targets.scores(), label="target score vs input")
+    axes[2].plot(t, targets.fidelity, label="target fidelity to the input")
     axes[2].plot(
         t, buffer.slots.score[:, 1:].max(1) if buffer.slots.num_slots > 1 else 0 * t, label="best start slot score"
     )

@@ -3,33 +3,29 @@
 The tracked target of frame ``t`` is ``blend(original[t], overlay[t], weight[t])`` (``blend.py``):
 ``weight`` 0 is the original input frame, 1 a simulated state. Only :meth:`TrackingTargets.propose`
 changes it, and only with a contiguous segment of ONE rollout that ran to its end without a
-termination (a time-out or the clip end; ``AdaptiveBuffer.completed``) or, with a survival horizon of
-H steps (``BufferConfig.target_survival_horizon_steps``), of the states a rollout outlived by at least
-H steps, so every spliced frame is a state the simulator really produced next to its neighbours, and
-none is part of a collapse. Backward rollouts report forward-time frames and velocities, so a
-segment the backward policy recovered becomes a forward target like any other.
+termination (a time-out or the clip end; ``AdaptiveBuffer.completed``), so every spliced frame is a
+state the simulator really produced next to its neighbours. Backward rollouts report forward-time
+frames and velocities, so a segment the backward policy recovered becomes a forward target like any
+other.
 
-Scores, all against the ORIGINAL input (never against the updated target, so the target cannot walk
-away from the input by small steps):
+The rule: a segment must track the ORIGINAL input better than the current target does. Both are scored
+by their fidelity to the original input frame (in [0, 1], ``train/fidelity.py``): a rollout state ``s``
+at frame ``t`` by ``fidelity(s, original[t])`` (``RolloutRecord.fidelity``), the current target by
+:attr:`TrackingTargets.fidelity` (1 for the original itself). A frame may be part of a segment only
+where its state beats the current target by more than ``margin``; the segment is the run of such
+frames with the largest total gain, accepted when it covers at least ``min_segment_frames`` frames.
+How long rollouts survive on the current target does not enter: survival is low wherever the policy
+has not learnt the motion yet, on a clean reference as on a bad one, so it cannot tell the two apart.
+The original input scores 1, which no simulated state exceeds, so no segment replaces it: nothing in
+these scores tells a clean input frame from a bad one, and a rule that cannot tell them apart leaves the
+input alone. Where the current target lies away from the input (fidelity below 1: spliced by
+:meth:`TrackingTargets.splice`, or loaded with a buffer state that has such targets), a segment closer
+to the input by the margin moves it back. Targets cannot walk away from the input, not even by small
+steps.
 
-* a rollout state ``s`` at frame ``t`` scores ``fidelity(s, original[t])`` (``RolloutRecord.fidelity``,
-  in [0, 1]); it survived to the rollout's end (or H steps), so its survival term is 1;
-* the current target of frame ``t`` scores ``target_fidelity[t] * survival[d, t]`` for a candidate of
-  direction ``d``: its own fidelity to the original (1 for the original) times how much of the
-  remaining horizon (the clip's end, or the next H steps) rollouts of direction ``d`` that tracked
-  it through ``t`` survived (EMA per reported batch, :meth:`observe`). Per direction, because the
-  horizon of a forward rollout lies after ``t`` and that of a backward one before it: a frame the
-  forward policy tracks well keeps its target against forward segments even where backward rollouts
-  still fail. With ``judge`` ``forward``, the forward direction's survival scores it against the
-  segments of both directions.
-
-A segment is the run of frames of one rollout (after its first ``skip_first_steps`` states) with the
-largest total of ``candidate - current - margin``; it is accepted when that total is positive and
-it covers at least ``min_segment_frames`` frames. So frames the original input already serves
-(survival near 1) keep it, and a segment that is only slightly worse than the target (or only
-slightly better, below the margin) changes nothing. The accepted segment is spliced with
-:func:`~repho_ros.buffer.blend.ramp_weights`: over ``blend_frames`` frames at each inner end the target
-moves to the segment in equal steps, so pose, velocity and object position stay continuous.
+An accepted segment is spliced with :func:`~repho_ros.buffer.blend.ramp_weights`: over ``blend_frames``
+frames at each inner end the target moves to the segment in equal steps, so pose, velocity and object
+position stay continuous.
 """
 
 from __future__ import annotations
@@ -37,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from repho_ros.buffer.blend import blend_qpos, blend_qvel, ramp_weights
-from repho_ros.buffer.records import DIRECTIONS, RolloutRecord
+from repho_ros.buffer.records import RolloutRecord
 
 
 def best_run(gain: np.ndarray) -> tuple[int, int, float]:
@@ -55,31 +51,24 @@ def best_run(gain: np.ndarray) -> tuple[int, int, float]:
 
 
 class TrackingTargets:
-    """The overlay of spliced segments on the original input, with its per-frame scores.
+    """The overlay of spliced segments on the original input, with each frame's fidelity to the input.
 
     Attributes:
         weight: (T,) share of the overlay in the tracked target (0 = the original input frame).
         qpos: (T, nq), qvel: (T, nv) overlay states (None until the first segment).
-        fidelity: (T,) fidelity of the current target to the original input (1 = the original).
-        survival: (2, T) per direction (``DIRECTIONS`` order), EMA of the share of the remaining horizon
-            survived by rollouts through each frame.
-        judge: the direction whose survival scores the current target against every segment (None: the
-            segment's own direction).
-        visits: (2, T) batches that observed each frame. version: accepted segments so far.
+        fidelity: (T,) fidelity of the current target to the original input, in [0, 1] (1 = the original).
+        version: accepted segments so far.
         focus_frame: the frame where the latest evaluation failed (-1: none known, or it reached the end).
         locked: (T,) frames no segment may change (a change of them was reverted, :meth:`revert`).
     """
 
-    def __init__(self, num_frames: int, judge: str | None = None):
+    def __init__(self, num_frames: int):
         t = int(num_frames)
-        self.judge = judge
         self.num_frames = t
         self.weight = np.zeros(t)
         self.qpos: np.ndarray | None = None
         self.qvel: np.ndarray | None = None
         self.fidelity = np.ones(t)
-        self.survival = np.ones((len(DIRECTIONS), t))
-        self.visits = np.zeros((len(DIRECTIONS), t), np.int64)
         self.version = 0
         self.focus_frame = -1
         self.locked = np.zeros(t, bool)
@@ -95,27 +84,6 @@ class TrackingTargets:
             return np.zeros(len(frames), bool)
         return open_ & (np.abs(frames - self.focus_frame) <= window_frames)
 
-    def scores(self, direction: str | None = None) -> np.ndarray:
-        """(T,) score of the current target of each frame against the original input, for candidates of
-        ``direction`` (None: with the mean survival of both directions)."""
-        surv = self.survival.mean(0) if direction is None else self.survival[DIRECTIONS.index(direction)]
-        return self.fidelity * surv
-
-    def observe(self, frames: np.ndarray, survival: np.ndarray, ema: float, direction: str) -> None:
-        """Fold one batch's survival shares (n,) of ``direction``'s rollouts at ``frames`` (n,) (repeats allowed)
-        into that direction's EMA (the first batch that sees a frame sets it)."""
-        frames = np.asarray(frames, np.int64)
-        if frames.size == 0:
-            return
-        i = DIRECTIONS.index(direction)
-        total = np.bincount(frames, weights=survival, minlength=self.num_frames)
-        count = np.bincount(frames, minlength=self.num_frames)
-        seen = count > 0
-        mean = total[seen] / count[seen]
-        a = np.where(self.visits[i, seen] == 0, 1.0, ema)
-        self.survival[i, seen] = (1.0 - a) * self.survival[i, seen] + a * mean
-        self.visits[i, seen] += 1
-
     def propose(
         self,
         rec: RolloutRecord,
@@ -125,43 +93,53 @@ class TrackingTargets:
         min_frames: int,
         blend_frames: int,
     ) -> int:
-        """Splice the best segment of ``rec`` if it beats the current target; returns the frames spliced.
+        """Splice the best segment of ``rec`` where it tracks the input better than the current target;
+        returns the frames spliced (0: rejected).
 
         Args:
             rec: a finished rollout (forward-time frames, qpos, qvel).
-            fidelity: (L+1,) each state's fidelity to the original input.
+            fidelity: (L+1,) each state's fidelity to the original input, in [0, 1].
             usable: (L+1,) states that may be part of a segment.
-            margin: per-frame score a segment must gain over the current target.
+            margin: fidelity by which a state must exceed the current target's at its frame [-].
             min_frames: shortest segment accepted [frames].
             blend_frames: frames over which each inner end of the segment is blended in.
         """
         if not usable.any():
             return 0
         frames = np.asarray(rec.frames, np.int64)
-        current = self.scores(self.judge or rec.direction)[frames]
-        gain = np.where(usable, fidelity - current - margin, -np.inf)
-        gain = np.where(np.isfinite(gain), gain, -1e9)  # never inside a segment
+        gain = np.asarray(fidelity, float) - self.fidelity[frames] - margin
+        gain = np.where(usable & (gain > 0), gain, -1e9)  # a frame that does not gain is never inside
         i, j, total = best_run(gain)
         if total <= 0 or j - i + 1 < max(min_frames, 1):
             return 0
         idx = np.arange(i, j + 1)
         idx = idx[np.argsort(frames[idx])]  # forward time (a backward rollout visits frames downwards)
-        f = frames[idx]
+        qpos, qvel = np.asarray(rec.qpos)[idx], np.asarray(rec.qvel)[idx]
+        return self.splice(frames[idx], qpos, qvel, np.asarray(fidelity)[idx], blend_frames)
+
+    def splice(
+        self, frames: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, fidelity: np.ndarray, blend_frames: int
+    ) -> int:
+        """Blend the states ``qpos`` (n, nq), ``qvel`` (n, nv) with fidelities (n,) at the consecutive
+        ascending ``frames`` (n,) into the targets, ramped in over ``blend_frames`` at each inner end; returns n.
+
+        Exact for overlapping segments: the new target is ``lerp(old target, segment, ramp)``.
+        """
+        f = np.asarray(frames, np.int64)
         first, last = int(f[0]), int(f[-1])
         u = ramp_weights(first, last, self.num_frames, blend_frames)
         if self.qpos is None:
-            self.qpos = np.zeros((self.num_frames, rec.qpos.shape[1]))
-            self.qvel = np.zeros((self.num_frames, rec.qvel.shape[1]))
+            self.qpos = np.zeros((self.num_frames, qpos.shape[1]))
+            self.qvel = np.zeros((self.num_frames, qvel.shape[1]))
         w_old = self.weight[f]
         w_new = 1.0 - (1.0 - u) * (1.0 - w_old)
         alpha = u / w_new  # overlay' = lerp(overlay, segment, alpha) keeps blend(original, overlay', w_new) exact
-        seg_q, seg_v = np.asarray(rec.qpos, float)[idx], np.asarray(rec.qvel, float)[idx]
+        seg_q, seg_v = np.asarray(qpos, float), np.asarray(qvel, float)
         had = w_old > 0
         new_q = np.where(had[:, None], blend_qpos(self.qpos[f], seg_q, alpha), seg_q)
         new_v = np.where(had[:, None], blend_qvel(self.qvel[f], seg_v, alpha), seg_v)
         self.qpos[f], self.qvel[f], self.weight[f] = new_q, new_v, w_new
-        self.fidelity[f] = (1.0 - u) * self.fidelity[f] + u * fidelity[idx]
-        self.survival[:, f] = (1.0 - u) * self.survival[:, f] + u * 1.0  # just survived; the EMA takes over
+        self.fidelity[f] = (1.0 - u) * self.fidelity[f] + u * np.asarray(fidelity, float)
         self.version += 1
         return int(len(f))
 
@@ -184,8 +162,6 @@ class TrackingTargets:
         out = {
             "targets/weight": self.weight.copy(),
             "targets/fidelity": self.fidelity.copy(),
-            "targets/survival": self.survival.copy(),
-            "targets/visits": self.visits.copy(),
             "targets/version": np.array(self.version),
             "targets/focus_frame": np.array(self.focus_frame),
             "targets/locked": self.locked.copy(),
@@ -195,10 +171,9 @@ class TrackingTargets:
         return out
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Restore :meth:`state_dict` (keys it does not write, such as an older layout's survival, are ignored)."""
         self.weight = np.array(state["targets/weight"], float)
         self.fidelity = np.array(state["targets/fidelity"], float)
-        self.survival = np.array(state["targets/survival"], float)
-        self.visits = np.array(state["targets/visits"], np.int64)
         self.version = int(state["targets/version"])
         self.focus_frame = int(state.get("targets/focus_frame", -1))
         self.locked = np.array(state.get("targets/locked", np.zeros(self.num_frames, bool)), bool)
