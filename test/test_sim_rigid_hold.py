@@ -102,6 +102,26 @@ def test_held_height_follows_the_hands_from_the_pick_up_to_the_put_down():
     np.testing.assert_allclose(out, [0.5625, 0.425, 0.2875, 0.15, 0.15])
 
 
+def test_a_pick_up_the_hands_have_left_does_not_pin_the_held_height():
+    carried = np.array([0, 1, 1, 1, 0], bool)
+    hands = np.array([0.5, 0.6, 0.7, 0.8, 0.5])
+    floor = np.full(5, 0.15)
+    z = np.array([0.15, 0.45, 0.55, 0.65, 0.15])  # the carry's own offset: -0.15 throughout
+    unheld = np.array([1, 0, 0, 0, 0], bool)  # at the pick-up (frame 0) the hands are away from the object
+    # its offset there, 0.15 - 0.5 = -0.35, is 0.2 m from -0.15 (under MAX_EDGE_CHANGE_M): it pins, as the
+    # put-down's -0.35 does
+    np.testing.assert_allclose(held_heights(z, floor, hands, carried, ~carried, unheld), [0.15, 0.25, 0.35, 0.45, 0.15])
+    # 10 cm higher hands there: offset -0.45, 0.3 m from the carry's own, so the carry starts from its own
+    # -0.15: offsets -0.15 + w (-0.35 + 0.15) for w = 1/4, 2/4, 3/4 -> -0.2, -0.25, -0.3
+    hands2 = hands.copy()
+    hands2[0] = 0.6
+    out = held_heights(z, floor, hands2, carried, ~carried, unheld)
+    np.testing.assert_allclose(out, [0.15, 0.4, 0.45, 0.5, 0.15])
+    # the same offsets with the hands at the object there: it pins, -0.45 -> -0.35 (-0.425, -0.4, -0.375)
+    pinned = held_heights(z, floor, hands2, carried, ~carried, np.zeros(5, bool))
+    np.testing.assert_allclose(pinned, [0.15, 0.175, 0.3, 0.425, 0.15])
+
+
 def test_a_carried_object_keeps_its_distance_in_front_of_the_hands():
     carried = np.array([0, 1, 1, 1, 0], bool)
     mid = np.zeros((5, 3))

@@ -15,7 +15,9 @@ interaction graph.
   in the hands' frame, the mean of where it lay up to 2 s before the pick-up; after the put-down it lies
   as it was put down.
 * Height (``carry_hold_height``, :func:`held_heights`): the object follows the hands' height, with an
-  offset that goes linearly from its resting height at the pick-up to its resting height at the put-down.
+  offset that goes linearly from its resting height at the pick-up to its resting height at the put-down
+  (not from a resting frame where a hand is farther than ``carry_contact_m`` and the offset is 25 cm from
+  the carry's own: there a reconstruction left the object behind, frozen low, as the hands lifted).
 * Depth (``carry_hold_depth``, off by default, :func:`held_depths`): the object keeps its distance in
   front of the hands along their horizontal forward axis, from the pick-up to the put-down in the same way.
 * Position: in a carried frame the object is translated (horizontally while its height is held) by the
@@ -198,37 +200,59 @@ def held_rotations(rot: np.ndarray, frame: np.ndarray, carried: np.ndarray, look
     return out
 
 
-def held_offsets(inside: np.ndarray, edge: np.ndarray, carried: np.ndarray, resting: np.ndarray) -> np.ndarray:
+#: A resting frame whose hands are away from the object (``unheld``) and whose offset differs from the
+#: carry's own mean offset by more than this [m] does not pin the carry: there the reconstruction left
+#: the object behind (frozen low while occluded) as the hands lifted, so the hands' height at that frame
+#: says nothing about where they hold it.
+MAX_EDGE_CHANGE_M = 0.25
+
+
+def held_offsets(
+    inside: np.ndarray, edge: np.ndarray, carried: np.ndarray, resting: np.ndarray, unheld: np.ndarray | None = None
+) -> np.ndarray:
     """(T,) offsets held over each carried spell: linear from ``edge`` at the frame before the spell to
     ``edge`` at the frame after it where those frames rest (``resting``), else from or to the mean of
-    ``inside`` over the spell. Other frames keep ``inside``.
+    ``inside`` over the spell. Other frames keep ``inside``. A resting frame marked ``unheld`` pins only
+    an ``edge`` within :data:`MAX_EDGE_CHANGE_M` of that mean.
 
     Args:
-        inside, edge: (T,) offsets [m] (``edge``: the offset a resting frame pins); carried, resting: (T,) bool.
+        inside, edge: (T,) offsets [m] (``edge``: the offset a resting frame pins); carried, resting,
+        unheld: (T,) bool (``unheld`` None: no frame).
     """
     out = np.array(inside, np.float64)
+
+    def pins(k: int, own: float) -> bool:
+        if not (0 <= k < len(out) and resting[k]):
+            return False
+        return unheld is None or not unheld[k] or abs(float(edge[k]) - own) <= MAX_EDGE_CHANGE_M
+
     for a, b in true_spells(carried):
         own = float(np.mean(inside[a:b]))
-        start = edge[a - 1] if a > 0 and resting[a - 1] else own
-        end = edge[b] if b < len(out) and resting[b] else own
+        start = edge[a - 1] if pins(a - 1, own) else own
+        end = edge[b] if pins(b, own) else own
         w = (np.arange(a, b) - a + 1) / (b - a + 1)
         out[a:b] = (1.0 - w) * start + w * end
     return out
 
 
 def held_heights(
-    z: np.ndarray, floor_z: np.ndarray, hands_z: np.ndarray, carried: np.ndarray, resting: np.ndarray
+    z: np.ndarray,
+    floor_z: np.ndarray,
+    hands_z: np.ndarray,
+    carried: np.ndarray,
+    resting: np.ndarray,
+    unheld: np.ndarray | None = None,
 ) -> np.ndarray:
     """(T,) object centre heights [m]: over each carried spell, the hands' height ``hands_z`` plus an
     offset that goes linearly from its value at the frame before the spell to its value at the frame
     after it, both taken with the object resting on the floor there (``floor_z``: the centre height at
     which its lowest point touches the floor) when it rests there (``resting``), else the spell's own
-    mean offset on that side (:func:`held_offsets`). Other frames keep ``z``.
+    mean offset on that side (:func:`held_offsets`, with its ``unheld`` frames). Other frames keep ``z``.
 
     Args:
-        z, floor_z, hands_z: (T,) heights [m]; carried, resting: (T,) bool.
+        z, floor_z, hands_z: (T,) heights [m]; carried, resting, unheld: (T,) bool.
     """
-    return hands_z + held_offsets(z - hands_z, floor_z - hands_z, carried, resting)
+    return hands_z + held_offsets(z - hands_z, floor_z - hands_z, carried, resting, unheld)
 
 
 def held_depths(pos: np.ndarray, mid: np.ndarray, forward: np.ndarray, carried, resting) -> np.ndarray:
@@ -286,7 +310,8 @@ def seat_in_hands(hoi, qpos: np.ndarray, passes: int = 8) -> tuple[np.ndarray, n
     mid = 0.5 * (left + right)  # smoothed: the hands' per-frame jitter would shake the object
     if cfg.carry_hold_height:
         floor_z = base[:, 2] - base_low  # centre height resting on the floor
-        base[:, 2] = held_heights(base[:, 2], floor_z, mid[:, 2], carried, at_rest)
+        unheld = (hand_dist > cfg.carry_contact_m).any(1)
+        base[:, 2] = held_heights(base[:, 2], floor_z, mid[:, 2], carried, at_rest, unheld)
     kept = held_depths(base, mid, frame[:, :, 1], carried, at_rest) if cfg.carry_hold_depth else base
     idx = np.flatnonzero(carried)
     shift = np.zeros((len(out), 3))
