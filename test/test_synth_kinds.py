@@ -18,6 +18,7 @@ from repho_ros.sim.config import DEFAULT_OBJECT_MASSES_KG
 from repho_ros.synth import KIND_DESCRIPTIONS, KIND_OBJECTS, KINDS, KNOWN_OBJECT_NAMES, generate
 from repho_ros.synth.contacts import body_points, default_surface, object_sdf
 from repho_ros.synth.invariants import LIMITS, mask_of, measure
+from repho_ros.synth.long_kinds import LONG_KINDS
 from repho_ros.synth.objects import template
 
 BASE_KINDS = ("lift_box", "carry_box", "push_box", "sit_stool", "turn_ball")
@@ -51,7 +52,7 @@ def _joints(seq):
 def test_list_names_at_least_12_kinds_each_with_a_description(capsys):
     assert main(["synth", "--list"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert len(lines) == len(KINDS) >= 12
+    assert len(lines) == len(KINDS) + len(LONG_KINDS) and len(KINDS) >= 12  # the long kinds follow
     for line, kind in zip(lines, KINDS):
         name, rest = line.split(": ", 1)
         assert name == kind and rest == f"{KIND_DESCRIPTIONS[kind]} ({', '.join(KIND_OBJECTS[kind])})"

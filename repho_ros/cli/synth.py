@@ -4,7 +4,8 @@
 writes ``DIR/gt.npz`` and ``DIR/noisy.npz`` (project format), or with ``--format vistracker`` /
 ``behave`` the real formats in the sequence's camera frame under ``DIR/gt/`` and ``DIR/noisy/``
 (pickle or npz files plus the object template), so loaders are exercised on real-format files.
-``repho synth --list`` names the kinds, one a line: ``kind: description (objects)``.
+``repho synth --list`` names the kinds, one a line: ``kind: description (objects)``, the short kinds first,
+then the long ones (``repho_ros.synth.long_kinds``).
 
 The noise YAML is a mapping of :class:`repho_ros.synth.NoiseConfig` fields (optionally under
 ``ros__parameters``, or ``/synth: {ros__parameters: {noise: {...}}}``); unknown keys are an error.
@@ -51,15 +52,18 @@ def load_noise_config(path: str | None):
 
 def run(args) -> int:
     from repho_ros.synth import KIND_DESCRIPTIONS, KIND_OBJECTS, KINDS, apply_noise, generate
+    from repho_ros.synth.long_kinds import LONG_DESCRIPTIONS, LONG_KINDS, LONG_OBJECTS
 
     if args.list:
         for kind in KINDS:
             print(f"{kind}: {KIND_DESCRIPTIONS[kind]} ({', '.join(KIND_OBJECTS[kind])})")
+        for kind in LONG_KINDS:
+            print(f"{kind}: {LONG_DESCRIPTIONS[kind]} ({', '.join(LONG_OBJECTS[kind])})")
         return 0
     if not args.kind:
         raise InputError("repho synth", "give --kind KIND (or --list)", "--kind")
-    if args.kind not in KINDS:
-        raise InputError("repho synth", f"unknown kind {args.kind!r}; known: {', '.join(KINDS)}", "--kind")
+    if args.kind not in KINDS + LONG_KINDS:
+        raise InputError("repho synth", f"unknown kind {args.kind!r}; known: {', '.join(KINDS + LONG_KINDS)}", "--kind")
     if not args.out:
         raise InputError("repho synth", "give --out DIR", "--out")
     out = Path(args.out)

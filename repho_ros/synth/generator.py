@@ -38,6 +38,7 @@ from repho_ros.synth.kinds_drag import drag_long
 from repho_ros.synth.kinds_hold import squat_pickup, turn_hold
 from repho_ros.synth.kinds_onehand import one_hand_carry
 from repho_ros.synth.kinds_seat import sit_chair
+from repho_ros.synth.long_kinds import LONG_KINDS, generate_long
 from repho_ros.synth.objects import make_object
 from repho_ros.synth.pose import solve_pose
 from repho_ros.synth.scene import ClipSetup, ObjectShape, PersonFrame, segments
@@ -168,14 +169,17 @@ def _attempt(kind: str, seed: int, cfg: SynthConfig, variant: int) -> HOISequenc
 
 
 def generate(kind: str, seed: int, cfg: SynthConfig | None = None) -> HOISequence:
-    """A ground-truth sequence of ``kind`` (one of :data:`KINDS`) for ``seed``.
+    """A ground-truth sequence of ``kind`` (one of :data:`KINDS`, or of the long kinds
+    ``long_kinds.LONG_KINDS``, which take only ``cfg.camera``) for ``seed``.
 
     Raises:
         InputError: unknown kind, or a configured object the kind cannot use.
     """
     cfg = cfg or SynthConfig()
+    if kind in LONG_KINDS:
+        return generate_long(kind, int(seed), camera=cfg.camera)
     if kind not in KIND_OBJECTS:
-        raise InputError("synth", f"unknown kind {kind!r}; known: {', '.join(KINDS)}", "kind")
+        raise InputError("synth", f"unknown kind {kind!r}; known: {', '.join(KINDS + LONG_KINDS)}", "kind")
     choices = KIND_OBJECTS[kind]
     if cfg.object and cfg.object not in choices:
         raise InputError("synth", f"kind {kind} uses objects {', '.join(choices)}, not {cfg.object!r}", "object")
