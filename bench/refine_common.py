@@ -93,7 +93,7 @@ def samples_to_reach(curves_rows: list[dict], target: float) -> int | None:
 
 
 def metric_table(gt, rows: dict) -> tuple[str, dict]:
-    """(Markdown of the Table 1 metrics and SR-B/SR-F, {name: metrics}) for {name: sequence}, each evaluated
+    """(Markdown of the Table 1 metrics, SR-B/SR-F and IntKeep, {name: metrics}) for {name: sequence}, each evaluated
     against ``gt`` on its own valid frames (the table layout of ``repho eval``: metrics/report.py)."""
     values = {name: evaluate(gt, seq) for name, seq in rows.items()}
-    return markdown_table(list(values.items()), TABLE1_KEYS + ("SR-B", "SR-F")), values
+    return markdown_table(list(values.items()), TABLE1_KEYS + ("SR-B", "SR-F", "IntKeep")), values
