@@ -20,6 +20,8 @@
     rate: 1.0
     # start over after the end-of-sequence signal
     loop: false
+    # publish the sequence info and mesh this long before the first frame, the sequence start [s]
+    lead_in_s: 0.0
     # stamp of the sequence start [ns]; 0 = the node clock at start
     start_stamp_ns: 0
     # also publish a visualization_msgs/MarkerArray per frame

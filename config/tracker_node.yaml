@@ -4,6 +4,20 @@
   ros__parameters:
     # forward | backward
     direction: "forward"
+    # offline = collect the whole sequence, then train | live = also simulate each input frame as it arrives and publish it under live_namespace (forward; revision 0), then train as offline
+    mode: "offline"
+    # namespace the live frames are published under (mode live)
+    live_namespace: "/repho/live"
+    # frames the output lags the input: frame t is simulated once frame t + L arrived; < 0 = max(goal_offsets) - 1 (15: every goal the policy observes is a real frame) [frames]
+    live.lookahead_frames: -1
+    # clean up each frame's object pose and grasp causally (sim/causal_reference.py); false = as given
+    live.causal_cleanup: true
+    # also mark this many frames before a termination invalid, holding every output back that long [frames]
+    live.invalid_tail_frames: 0
+    # checkpoint whose forward actor steps the live simulation (prior = the shipped prior); '' = the refine preset's init_policy, or randomly initialised networks where the preset has none
+    live.policy: ""
+    # a longer gap between consecutive input frames is reported (the tracking restarts after any gap) [s]
+    live.max_gap_s: 1.0
     # sequence file or bag to refine; empty = collect it from the input namespace
     source: ""
     # namespace the kinematic sequence arrives on

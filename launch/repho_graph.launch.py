@@ -2,7 +2,9 @@
 
 Arguments: ``source`` (sequence file or bag; empty = bundled sample), ``output`` (recorded bag),
 ``preset`` and ``method`` (refine preset and Table 3 row or ``preset``, passed to every node; empty =
-graph.yaml's ``/**`` block), ``params_file`` (default: the package's config/graph.yaml). The method's
+graph.yaml's ``/**`` block), ``mode`` (``live``: the forward tracker publishes each frame simulated as
+it arrives under ``/repho/live``; give the publisher ``rate:=1`` in the params file), ``params_file``
+(default: the package's config/graph.yaml). The method's
 dual mode decides the trackers, as in ``repho_graph``: ``two`` = forward + backward trackers, one core
 each; otherwise the forward tracker alone on every core. Pip installs without ros2 launch use the
 equivalent ``repho_graph`` runner.
@@ -62,7 +64,7 @@ def _nodes(context):
             name="tracker_forward",
             output="screen",
             additional_env=THREAD_ENV,
-            parameters=[params, dict(graph_wide, direction="forward", **alone)],
+            parameters=[params, dict(graph_wide, direction="forward", mode=LaunchConfiguration("mode"), **alone)],
         ),
     ]
     if "backward" in directions:
@@ -97,6 +99,9 @@ def generate_launch_description():
             "preset", default_value="", description="refine preset (config/refine.yaml); empty = graph.yaml's"
         ),
         DeclareLaunchArgument("method", default_value="", description="Table 3 row or preset; empty = graph.yaml's"),
+        DeclareLaunchArgument(
+            "mode", default_value="offline", description="live: the forward tracker also publishes /repho/live"
+        ),
         DeclareLaunchArgument("params_file", default_value=os.path.join(share, "config", "graph.yaml")),
     ]
     return LaunchDescription(args + [OpaqueFunction(function=_nodes)])

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from repho_ros.config import doc_field
+from repho_ros.train.live_config import LiveConfig
 
 
 @dataclass
@@ -29,6 +30,9 @@ class PublisherConfig:
     namespace: str = doc_field("/repho/kinematic", "namespace the sequence is published under")
     rate: float = doc_field(1.0, "real-time factor (2 = twice as fast); 0 = as fast as reliable delivery allows")
     loop: bool = doc_field(False, "start over after the end-of-sequence signal")
+    lead_in_s: float = doc_field(
+        0.0, "publish the sequence info and mesh this long before the first frame, the sequence start [s]"
+    )
     start_stamp_ns: int = doc_field(0, "stamp of the sequence start [ns]; 0 = the node clock at start")
     markers: bool = doc_field(True, "also publish a visualization_msgs/MarkerArray per frame")
     joint_states: bool = doc_field(True, "also publish a sensor_msgs/JointState per frame")
@@ -87,6 +91,13 @@ class TrackerNodeConfig:
     """``tracker_node``: trains one direction's tracking policy and publishes the refined sequence."""
 
     direction: str = doc_field("forward", "forward | backward")
+    mode: str = doc_field(
+        "offline",
+        "offline = collect the whole sequence, then train | live = also simulate each input frame as it "
+        "arrives and publish it under live_namespace (forward; revision 0), then train as offline",
+    )
+    live_namespace: str = doc_field("/repho/live", "namespace the live frames are published under (mode live)")
+    live: LiveConfig = doc_field(LiveConfig, "live mode")
     source: str = doc_field("", "sequence file or bag to refine; empty = collect it from the input namespace")
     input_namespace: str = doc_field("/repho/kinematic", "namespace the kinematic sequence arrives on")
     output_namespace: str = doc_field("/repho/refined", "namespace the refined sequence is published under")

@@ -149,7 +149,15 @@ def graph_specs(args) -> list[NodeSpec]:
     specs.append(NodeSpec("kinematics_publisher", "kinematics_publisher", pub))
     if args.policy:
         specs[2].params["policy"] = args.policy
+    if getattr(args, "live", False):  # the input in real time, each frame simulated at once on /repho/live
+        specs[2].params["mode"] = "live"
+        specs[0].params["topics"] = list(LIVE_RECORDED_TOPICS)
+        specs[-1].params.setdefault("rate", 1.0)
     return specs
+
+
+#: What the recorder records in a live graph: the live frames besides the usual topics.
+LIVE_RECORDED_TOPICS = ("/repho/refined", "/repho/live", "/repho/kinematic/sequence_info", "/diagnostics")
 
 
 #: Thread settings of the node processes (unless set by the user): the trackers share the cores,
@@ -313,6 +321,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--rate", type=float, default=None, help="publisher real-time factor (0 = as fast as possible)")
     p.add_argument("--policy", default=None, help="checkpoint: forward tracker refines by inference only")
+    p.add_argument(
+        "--live",
+        action="store_true",
+        help="live mode: the publisher replays in real time (rate 1 unless --rate), the forward tracker publishes "
+        "each frame simulated at once under /repho/live (revision 0, 0.5 s behind), then trains as usual",
+    )
     p.add_argument("--no-backward", action="store_true", help="forward tracker only, whatever the method's dual mode")
     p.add_argument("--no-metrics", action="store_true", help="skip the before/after metric table")
     p.add_argument("--timeout-s", type=float, default=0.0, help="stop the graph after this long (0 = no limit)")

@@ -5,7 +5,9 @@ reconstructions (the ``bag_namespace`` sequence in it); by default the bundled s
 latched sequence info and object mesh, then per frame the joints, joint states, object pose, frame
 status and markers (all with the frame's stamp), then the latched end-of-sequence signal. Timing:
 frame ``t`` goes out at ``frame_times_s[t] / rate`` after the start; ``rate = 0`` sends everything
-at once (reliable, transient-local publishers keep the whole sequence for late subscribers). With
+at once (reliable, transient-local publishers keep the whole sequence for late subscribers);
+``lead_in_s`` sends the latched messages that long before the first frame, whose stamp is then the
+sequence start (a live tracker builds its model from them meanwhile). With
 ``loop`` the sequence starts over after the end signal, with new stamps and a new info message.
 
 Bad input (missing/corrupt file or bag, bag without the sequence topics, wrong types in the bag):
@@ -126,17 +128,18 @@ class KinematicsPublisher(RephoNode):
 
     def _start_loop(self) -> None:
         cfg = self.cfg
+        lead_in_s = max(0.0, cfg.lead_in_s) if self.loop_index == 0 else 0.0
         if cfg.start_stamp_ns and self.loop_index == 0:
             start = cfg.start_stamp_ns
         else:
-            start = self.get_clock().now().nanoseconds
+            start = self.get_clock().now().nanoseconds + int(lead_in_s * 1e9)
         self._encoder = SequenceEncoder(
             self.seq, cfg.namespace, start, with_markers=cfg.markers, with_joint_states=cfg.joint_states
         )
         for msg in self._encoder.latched():
             self.pubs[msg.topic].publish(msg.data)
         self._next = 0
-        self._t0 = time.monotonic()
+        self._t0 = time.monotonic() + lead_in_s
 
     def _subscribers_ready(self) -> bool:
         want = self.cfg.wait_for_subscribers
@@ -164,6 +167,8 @@ class KinematicsPublisher(RephoNode):
             self._start_loop()
             self._set_period(self._fine_period_s)
         enc, seq = self._encoder, self.seq
+        if time.monotonic() < self._t0:  # the lead-in before the first frame
+            return
         sent = 0
         while self._next < seq.num_frames and sent < _FRAMES_PER_TICK:
             if self.cfg.rate > 0 and time.monotonic() - self._t0 < seq.frame_times_s[self._next] / self.cfg.rate:

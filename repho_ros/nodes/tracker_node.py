@@ -15,7 +15,9 @@ sequence is published under ``output_namespace`` as a new revision (``revision``
 ``frame_status`` and ``end_of_sequence``, ``final: false``; transient-local, so a late subscriber gets
 the latest). -> *refining* (forward only: the final refined sequence, ``final: true``) -> *done*
 (serves the ``~/republish`` ``std_srvs/Trigger`` service; exits if ``exit_when_done``). ``policy:=<checkpoint>``
-skips training. SIGINT / SIGTERM before *done*: the current iteration finishes, the node writes its
+skips training. ``mode:=live`` (forward): while the sequence arrives, every frame is simulated at once
+and published under ``live_namespace`` as revision 0 (``repho_ros/nodes/live_io.py``); at its end the
+node trains as above. SIGINT / SIGTERM before *done*: the current iteration finishes, the node writes its
 ``checkpoint`` (if set) and publishes the best refined sequence so far as the final one (``meta``
 ``stopped_at_iteration``), waits for its delivery like ``exit_when_done``, and exits 130 / 143.
 Progress goes to ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``, status
@@ -70,6 +72,8 @@ class TrackerNode(RephoNode):
         self.cfg = cfg = declare_config(self, TrackerNodeConfig)
         if cfg.direction not in DIRECTIONS:
             raise InputError("direction", f"must be one of {DIRECTIONS}, got {cfg.direction!r}")
+        if cfg.mode not in ("offline", "live"):
+            raise InputError("mode", f"must be offline or live, got {cfg.mode!r}")
         self.phase = "collecting"
         self.refiner = None
         self.seq = None
@@ -100,6 +104,10 @@ class TrackerNode(RephoNode):
             from repho_ros.nodes.kinematics_publisher import load_source
 
             self._on_sequence(load_source(cfg.source), None)
+        elif cfg.mode == "live" and cfg.direction == "forward":
+            from repho_ros.nodes.live_io import LiveRelay
+
+            self.input = LiveRelay(self, self._on_sequence)
         else:
             self.input = SequenceSubscriber(self, cfg.input_namespace, self._on_sequence, cfg.frame_timeout_s)
 

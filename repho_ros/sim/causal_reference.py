@@ -107,6 +107,8 @@ class CausalReference:
         """The cleaned state (nq,) of ``frame`` and its central-difference velocity (nv,) (one-sided at the
         segment's ends), the start state of a rollout there."""
         frames = [f for f in (frame - 1, frame, frame + 1) if f in self.qpos]
+        if len(frames) == 1:  # a segment of one frame: at rest
+            return self.qpos[frame].copy(), np.zeros(self.hoi.nv)
         q = np.stack([self.qpos[f] for f in frames])
         v = finite_difference_qvel(self.hoi, q, self.fps)
         return self.qpos[frame].copy(), v[frames.index(frame)]

@@ -39,27 +39,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from repho_ros.config import doc_field
 from repho_ros.errors import InputError
 from repho_ros.sim import termination
 from repho_ros.sim.causal_reference import CausalReference
+from repho_ros.train.live_config import LiveConfig
 
-
-@dataclass
-class LiveConfig:
-    """Live refinement (``tracker_node mode:=live``)."""
-
-    lookahead_frames: int = doc_field(
-        -1,
-        "frames the output lags the input: frame t is simulated once frame t + L arrived; < 0 = "
-        "max(goal_offsets) - 1 (15: every goal the policy observes is a real frame) [frames]",
-    )
-    causal_cleanup: bool = doc_field(
-        True, "clean up each frame's object pose and grasp causally (sim/causal_reference.py); false = as given"
-    )
-    invalid_tail_frames: int = doc_field(
-        0, "also mark this many frames before a termination invalid, holding every output back that long [frames]"
-    )
+__all__ = ["LiveConfig", "LiveFrame", "LiveTracker", "policy_from_checkpoint"]
 
 
 @dataclass
@@ -163,6 +148,19 @@ class LiveTracker:
         while self.next_frame + self.lookahead <= frame:
             out += self._emit(self._simulate(self.next_frame))
         return out
+
+    def push_pose(self, frame: int, pose_aa, trans_m, obj_rot, obj_trans_m) -> list[LiveFrame]:
+        """:meth:`push` of a frame given as SMPL-H ``pose_aa`` (52, 3), ``trans_m`` (3,) and the object's
+        ``obj_rot`` (3, 3), ``obj_trans_m`` (3,) [m] (world frame)."""
+        from types import SimpleNamespace as NS
+
+        from repho_ros.sim.retarget import seq_to_qpos
+
+        one = NS(
+            human=NS(pose_aa=np.asarray(pose_aa)[None], trans_m=np.asarray(trans_m)[None]),
+            obj=NS(rot=np.asarray(obj_rot)[None], trans_m=np.asarray(obj_trans_m)[None]),
+        )
+        return self.push(frame, seq_to_qpos(one, self.hoi)[0])
 
     def finish(self) -> list[LiveFrame]:
         """The end of the stream (or of a segment): simulate the frames still pending, their far goals
