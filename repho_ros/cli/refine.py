@@ -43,6 +43,9 @@ def add_parser(sub) -> None:
         "default: the preset's refine.init_policy; 'none' = from scratch",
     )
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
+    from repho_ros.cli.refine_windows import add_window_arguments
+
+    add_window_arguments(p)
     from repho_ros.cli.inputs import add_input_arguments
 
     add_input_arguments(p)
@@ -97,6 +100,7 @@ def refine_run(
     log=print,
     on_iteration=None,
     stop_event=None,
+    reference=None,
 ):
     """Train on ``seq`` (or load ``policy``) and return ``(refined HOISequence, result dict)``.
 
@@ -107,6 +111,7 @@ def refine_run(
     (a ``threading.Event``) is set, training ends after the current iteration and the result is the best
     output so far, with ``result["stopped"]`` True and ``result["resume_iteration"]`` the boundary that
     ``--resume`` continues from (a :class:`~repho_ros.cli.stopping.StopMarker` in ``run_dir`` records it).
+    ``reference`` (optional) is the cleaned-up input the refiner tracks (``Refiner``'s argument).
     """
     from repho_ros.cli.stopping import StopMarker
     from repho_ros.train.progress import format_progress
@@ -116,7 +121,7 @@ def refine_run(
     run_dir.mkdir(parents=True, exist_ok=True)
     ckpt = run_dir / "checkpoint.pt"
     marker = StopMarker(run_dir)
-    refiner = Refiner(seq, cfg, env_cfg, seed=seed)
+    refiner = Refiner(seq, cfg, env_cfg, seed=seed, reference=reference)
     every = cfg.checkpoint_interval_iterations
     stopped = False
     if policy:
@@ -182,6 +187,10 @@ def run(args) -> int:
     overrides = budget_overrides(args.minutes, args.samples, args.policy, args.resume, args.init_policy)
     cfg, env_cfg = load_refine_config(args.preset, args.config, args.ablation, overrides)
     log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
+    from repho_ros.cli.refine_windows import run_windowed, wants_windows
+
+    if wants_windows(args, seq, cfg):  # a long sequence: window by window on Ray
+        return run_windowed(args, seq, cfg, out, run_dir, log)
     with exclusive_lock(run_dir, "--run-dir", folder=True), exclusive_lock(out, "--out"), StopSignals() as stop:
         refined, result = refine_run(
             seq,

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from repho_ros.buffer.adaptive import BufferConfig
 from repho_ros.config import CONFIG_DIR, doc_field, from_dict, load_config
+from repho_ros.train.windows import WindowConfig
 
 DUAL_MODES = ("off", "shared", "two")
 FINAL_POLICIES = ("best", "last")
@@ -135,6 +136,7 @@ class RefineConfig:
     )
     buffer: BufferConfig = doc_field(BufferConfig, "adaptive buffer and kinematic updates")
     ppo: PPOConfig = doc_field(PPOConfig, "PPO hyper-parameters")
+    windows: WindowConfig = doc_field(WindowConfig, "windowed refinement of long sequences (train/windows.py)")
 
     def directions(self) -> tuple[str, ...]:
         """Directions trained under the dual mode."""

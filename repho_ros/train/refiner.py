@@ -60,6 +60,9 @@ class Refiner:
         directions: directions this instance trains; defaults to the dual mode's. A ROS tracker node
             trains one direction and shares the buffer through the buffer node.
         buffer: an existing buffer to share; a new one by default.
+        reference: the input as cleaned up (a forward ``sim.Reference`` of ``seq``'s frames); default
+            ``Reference.from_sequence(seq)``. A window of a long sequence passes its frames of the whole
+            sequence's reference (``batch/windowed.py``), whose clean-up saw the whole motion.
     """
 
     def __init__(
@@ -70,6 +73,7 @@ class Refiner:
         seed: int = 0,
         directions: tuple[str, ...] | None = None,
         buffer: AdaptiveBuffer | None = None,
+        reference=None,
     ):
         from repho_ros.sim import EnvConfig, Reference, TrackingEnv, build_model_for
 
@@ -88,7 +92,8 @@ class Refiner:
         self._torch_rng = TorchRNG(self.seed)
         with self._torch_rng.active():
             self.hoi_model = build_model_for(seq, self.env_cfg.sim)
-            self.input_reference = Reference.from_sequence(seq, self.hoi_model)  # the input as cleaned up
+            # the input as cleaned up
+            self.input_reference = reference if reference is not None else Reference.from_sequence(seq, self.hoi_model)
             self.base_reference = self.input_reference  # the input as tracked and started from
             self.reference = self.base_reference
             self.buffer = buffer or AdaptiveBuffer(
