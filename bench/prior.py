@@ -16,8 +16,8 @@ truth. Every cell (mode x clip x variant x training seed) refines the clip with 
 The figure is the refined output's SR-F (and SR-B). Cells run as their own processes, ``--parallel`` at once,
 with one physics and one torch thread; a cell whose ``result.json`` exists is skipped (resumable). Printed
 and written (``--out/results.json``, ``--out/prior.png``): per mode and variant the mean SR-F per kind and
-over the kinds, over the training seeds. ``--write-manifest`` puts these numbers and this commit into the
-``prior.json`` beside the prior (its ``held_out`` entry).
+over the kinds, over the training seeds. ``--write-manifest`` puts these rows, each with this commit and
+these settings, into the ``prior.json`` beside the prior (its ``held_out.table``; rows of other runs stay).
 """
 
 from __future__ import annotations
@@ -229,11 +229,14 @@ def main() -> int:
     if args.write_manifest:
         manifest = prior.with_name("prior.json") if prior.name == "prior.pt" else prior.parent / "prior.json"
         data = json.loads(manifest.read_text()) if manifest.is_file() else {}
-        data["held_out"] = {
-            "table": summary["table"],
-            "commit": summary["commit"],
-            "settings": summary["settings"],
-        }
+        held = data.get("held_out") or {}  # runs with other modes or kinds add their rows
+        held.setdefault("table", {}).update(
+            {
+                k: {**row, "commit": summary["commit"], "settings": summary["settings"]}
+                for k, row in summary["table"].items()
+            }
+        )
+        data["held_out"] = held
         atomic_write(manifest, json.dumps(data, indent=2) + "\n")
         print(f"wrote the held-out figures into {manifest}")
     return 0

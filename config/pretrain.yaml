@@ -24,5 +24,5 @@ test:
   worlds_per_clip: 2
   iterations_per_round: 1
   env_cache_size: 4
-  checkpoint_minutes: 0.0
+  checkpoint_minutes: 60.0
   max_samples: 128

@@ -35,8 +35,14 @@
 # The best-policy snapshot (final_policy: best) is picked from an evaluation every 4 iterations (~0.25 s
 # each against ~1.7 s per iteration), of the live actor and of a moving
 # average of its weights (average_decay).
+# Start and stop: training starts from the tracking prior shipped in the package (init_policy: prior =
+# repho_ros/models/prior.pt, trained by `repho pretrain` with this preset's model; docs/PRIOR.md;
+# `--init-policy none` trains from scratch) and ends once 5 evaluations in a row (20 iterations, 41k
+# samples) tracked the whole sequence, SR-B 1 (stop_when_tracked_evaluations); the budget stays the bound.
 cpu:
   refine:
+    init_policy: prior
+    stop_when_tracked_evaluations: 5
     num_envs: 64
     num_steps_per_env: 32
     dual: "off"

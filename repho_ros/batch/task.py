@@ -57,9 +57,13 @@ class RefineSettings:
     minutes: float | None = None
     samples: int | None = None
     seed: int = 0
+    init_policy: str | None = None  # None: the preset's refine.init_policy; 'none': from scratch
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        out = asdict(self)
+        if out["init_policy"] is None:  # the manifests of batches run before the option still match
+            del out["init_policy"]
+        return out
 
 
 def stop_requested(flag) -> str | None:
@@ -158,7 +162,9 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str, s
             f"{seq.name} with {settings.as_dict()}, {threads} threads"
         )
         try:
-            overrides = budget_overrides(settings.minutes, settings.samples, resume=resume)
+            overrides = budget_overrides(
+                settings.minutes, settings.samples, resume=resume, init_policy=settings.init_policy
+            )
             overrides["refine"]["update_threads"] = int(threads)
             overrides["env"] = {"num_threads": int(threads)}
             cfg, env_cfg = load_refine_config(settings.preset, settings.config, settings.ablation, overrides)

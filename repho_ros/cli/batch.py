@@ -32,6 +32,12 @@ def add_parser(sub) -> None:
     budget.add_argument("--samples", type=int, default=None, help="sample budget per sequence")
     p.add_argument("--seed", type=int, default=0, help="training seed of every sequence")
     p.add_argument(
+        "--init-policy",
+        default=None,
+        help="checkpoint every sequence's training starts from; default: the preset's refine.init_policy "
+        "(cpu: the shipped prior); 'none' = from scratch",
+    )
+    p.add_argument(
         "--gt",
         default=None,
         metavar="GT_ROOT",
@@ -75,7 +81,9 @@ def run(args) -> int:
             )
     if args.minutes is not None and not args.minutes > 0:
         raise InputError("--minutes", f"must be > 0, got {args.minutes}")
-    settings = RefineSettings(args.preset, args.config, args.ablation, args.minutes, args.samples, args.seed)
+    settings = RefineSettings(
+        args.preset, args.config, args.ablation, args.minutes, args.samples, args.seed, args.init_policy
+    )
     from repho_ros.cli.inputs import InputOptions
 
     opts = BatchOptions(
