@@ -91,6 +91,7 @@ def test_full_method_on_the_cpu_preset_shares_updated_frames_between_trackers(tm
             f"tracker_{d}",
             dict(
                 method,
+                init_policy="none",  # from scratch as before the shipped prior: the exchange, not the prior
                 direction=d,
                 source=str(src),
                 publish_refined=False,
