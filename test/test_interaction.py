@@ -149,3 +149,14 @@ def test_intkeep_fails_a_dropped_object_and_passes_a_noisy_held_one():
     assert res_drop["SR-F"] == 1.0  # a valid mask alone calls it a success
     # a box with no interaction frames has no IntKeep
     assert evaluate(standing_box_sequence(60), standing_box_sequence(60), METRICS)["IntKeep"] is None
+
+
+def test_intkeep_counts_an_output_object_knocked_away_while_the_gt_rests():
+    gt = standing_box_sequence(60)
+    moved = gt.obj.trans_m.copy()
+    moved[:, 0] += np.clip((np.arange(60) - 20) / 20.0, 0.0, 1.0) * 0.4  # slides 0.4 m over frames 20..40
+    pushed = dataclasses.replace(gt, obj=dataclasses.replace(gt.obj, trans_m=moved))
+    res = evaluate(gt, pushed, METRICS)
+    # 0.6 m/s on frames 20..40 (central differences: 20 and 40 at half speed, 0.3 m/s); within 20 cm of
+    # the GT up to frame 30: 11 of 21 frames kept
+    assert res["IntKeep"] == pytest.approx(11 / 21)

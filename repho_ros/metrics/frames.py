@@ -37,7 +37,7 @@ class FrameMetrics:
         pen_cm: (T,) penetration depth of the reconstruction [cm].
         obj_air_gt: (T,) the GT object is off the ground.
         obj_unsupported: (T,) the reconstructed object touches neither ground nor human.
-        interaction_gt: (T,) the GT object is held up or moving (``metrics/interaction.py``).
+        interacting: (T,) the GT object, or the reconstruction's, is held up or moving (``metrics/interaction.py``).
         interaction_kept: (T,) the reconstruction's object keeps the GT's support state and is near it.
         jerk: (T - 3,) mean object vertex jerk of frames t..t+3 [m/s^3].
     """
@@ -54,7 +54,7 @@ class FrameMetrics:
     pen_cm: np.ndarray
     obj_air_gt: np.ndarray
     obj_unsupported: np.ndarray
-    interaction_gt: np.ndarray
+    interacting: np.ndarray
     interaction_kept: np.ndarray
     jerk: np.ndarray
 
@@ -105,7 +105,7 @@ def compute_frame_metrics(
         pen_cm=np.zeros(t_total),
         obj_air_gt=np.zeros(t_total, bool),
         obj_unsupported=np.zeros(t_total, bool),
-        interaction_gt=np.zeros(t_total, bool),
+        interacting=np.zeros(t_total, bool),
         interaction_kept=np.zeros(t_total, bool),
         jerk=object_jerk(pred.obj.rot, pred.obj.trans_m, pred.obj.scale, m_pred.jerk_vertices, pred.fps),
     )
@@ -126,7 +126,9 @@ def compute_frame_metrics(
     low_gt, low_pred = object_lowest_z(m_gt, gt), object_lowest_z(m_pred, pred)
     out.obj_air_gt[:] = low_gt > ground
     out.obj_unsupported[:] = (low_pred > ground) & ~touch
-    out.interaction_gt[:] = interaction_frames(low_gt, gt.obj.trans_m, gt.fps, cfg)
+    out.interacting[:] = interaction_frames(low_gt, gt.obj.trans_m, gt.fps, cfg) | interaction_frames(
+        low_pred, pred.obj.trans_m, pred.fps, cfg
+    )
     out.interaction_kept[:] = kept_frames(low_gt, low_pred, gt.obj.trans_m, pred.obj.trans_m, cfg)
     start, stop = window_bounds(alignable, cfg.window_frames)
     scale, rot, trans = similarity_from_stats(PointStats.concat(stats).window_sums(start, stop))

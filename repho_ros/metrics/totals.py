@@ -15,8 +15,8 @@ ObjFloat     frames whose GT object is off the ground      fraction with an unsu
 ObjJerk      4-frame stencils wholly inside the evaluation mean vertex jerk [m/s^3]
 SR-B         sequences                                     fraction rolled out without failure
 SR-F         all frames of the sequences                   counted longest-run frames / frames
-IntKeep      frames where the GT object is held up or moves fraction where the reconstruction keeps
-                                                           the interaction (``metrics/interaction.py``)
+IntKeep      frames where the GT or the output object      fraction where the reconstruction keeps
+             is held up or moves                           the interaction (``metrics/interaction.py``)
 ============ ============================================= =========================================
 
 A value is ``None`` when it has no items (e.g. ContRate-h without GT hand contact). The evaluated
@@ -118,7 +118,7 @@ def totals_from_frames(
     add("ContDist-w", fm.contdist_w_cm, ev)
     add("Pen", fm.pen_cm, ev & (fm.pen_cm > 100.0 * cfg.pen_min_m))
     add("ObjFloat", fm.obj_unsupported.astype(float), ev & fm.obj_air_gt)
-    add("IntKeep", fm.interaction_kept.astype(float), ev & fm.interaction_gt)
+    add("IntKeep", fm.interaction_kept.astype(float), ev & fm.interacting)
     if len(fm.jerk):
         stencil = ev[:-3] & ev[1:-2] & ev[2:-1] & ev[3:]
         add("ObjJerk", fm.jerk, stencil)
