@@ -1,7 +1,7 @@
 """Calibration table of the noise model: noisy-vs-GT metrics over the synthetic suite vs VisTracker's row.
 
-    .venv/bin/python bench/calibrate_noise.py [--seeds 3] [--first-seed 0] [--kinds lift_box,...] [--noise-config YAML]
-                                              [--json OUT.json] [--check] [--fast]
+    .venv/bin/python bench/calibrate_noise.py [--seeds 3] [--first-seed 0] [--kinds lift_box,...] [--profile hard]
+                                              [--noise-config YAML] [--json OUT.json] [--check] [--fast]
 
 For every kind of :data:`repho_ros.synth.KINDS` and seeds ``FIRST .. FIRST+N-1``: the ground truth
 ``generate(kind, seed)``, its noisy copy ``apply_noise(gt, cfg, default_rng([seed, 20260]))`` (the same
@@ -196,7 +196,10 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated kinds (default: the five the "
         "calibration table was made on: lift_box, carry_box, push_box, sit_stool, turn_ball)",
     )
-    ap.add_argument("--noise-config", help="YAML with NoiseConfig fields (as `repho synth --noise-config`)")
+    ap.add_argument(
+        "--profile", default="default", help="noise profile (default | hard, as `repho synth --noise-profile`)"
+    )
+    ap.add_argument("--noise-config", help="YAML with NoiseConfig fields over the profile's (as `repho synth`)")
     ap.add_argument("--json", help="write the table and the configuration as JSON here")
     ap.add_argument("--check", action="store_true", help="exit 1 when a pooled value is out of range or the GT fails")
     ap.add_argument(
@@ -215,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.seeds < 1:
         ap.error("--seeds must be >= 1")
     try:
-        noise = load_noise_config(args.noise_config)
+        noise = load_noise_config(args.noise_config, args.profile)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -240,10 +243,10 @@ def main(argv: list[str] | None = None) -> int:
             **result,
         }
         atomic_write(args.json, json.dumps(payload, indent=2, default=float) + "\n")
+    noise_text = f"profile {args.profile}" + (f" + {args.noise_config}" if args.noise_config else "")
     print(
-        f"## Noise calibration: {len(kinds)} kinds x {len(seeds)} seeds, noise "
-        f"{args.noise_config or 'NoiseConfig() defaults'}, metrics {'--fast' if args.fast else 'paper defaults'} "
-        f"({elapsed:.0f} s)\n"
+        f"## Noise calibration: {len(kinds)} kinds x {len(seeds)} seeds, noise {noise_text}, "
+        f"metrics {'--fast' if args.fast else 'paper defaults'} ({elapsed:.0f} s)\n"
     )
     print(markdown(result, seeds))
     print(

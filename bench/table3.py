@@ -1,16 +1,23 @@
 """The paper's Table 3 on a suite of synthetic clips: every ablation row on every clip at one sample budget.
 
-    .venv/bin/python bench/table3.py [--samples 300000] [--rows naive,...,full] [--clips lift_box:0,...]
-                                     [--seeds 0] [--preset cpu] [--parallel 2] [--out out/table3]
-                                     [--set refine.direction_split=failing ...] [--refine-input gt]
+    .venv/bin/python bench/table3.py [--samples 300000] [--rows naive,...,full] [--suite default|hard]
+                                     [--clips lift_box:0,...] [--seeds 0] [--preset cpu] [--parallel 2]
+                                     [--out out/table3] [--set refine.direction_split=failing ...] [--refine-input gt]
 
-Clips: one per synthetic kind (noise seed 0, default noise) unless ``--clips KIND:SEED,...``. Rows:
+Suites (``--suite``): ``default`` is five kinds at generator seed 0 (lift_box, carry_box, push_box,
+sit_stool, turn_ball) with the default noise; ``hard`` is the 12 short kinds (``repho_ros.synth.KINDS``,
+the first 12 of ``repho synth --list``), kind i at the held-out generator seed 1100 + i
+(:data:`HARD_FIRST_SEED`; no pretraining corpus uses seeds 1000-1199), with the hard noise profile
+(``NoiseConfig.hard()``: the default noise plus reconstruction failure events, docs/SYNTH.md). A clip's
+noise seed is its generator seed. ``--clips KIND:SEED,...`` replaces the suite's clips and keeps its
+noise. Rows:
 ``repho_ros.train.config.ABLATIONS``. Every cell (row x clip x training seed) gets ``--samples``
 samples and runs as its own process with one physics thread and one torch thread; ``--parallel``
 cells run side by side (2 = both cores). Resumable: a cell whose ``result.json`` exists is skipped,
 and an unfinished cell continues from its checkpoint. Each cell writes ``refined.npz``,
 ``checkpoint.pt``, ``curves.csv/png``, ``buffer.png``, ``log.txt`` and ``result.json`` to
-``--out/<row>/<kind>_<seed>/seed<S>/`` (``<kind>_<seed>_gt`` with ``--refine-input gt``).
+``--out/<row>/<kind>_<seed>/seed<S>/`` (``<kind>_<seed>_hard`` for the hard suite's noisy files,
+``<kind>_<seed>_gt`` with ``--refine-input gt``, the same ground truth in both suites).
 
 ``--refine-input gt`` refines each clip's ground truth instead of its noisy file: what a row reaches
 when the reconstruction has no error, so what is left below 1.00 there is the physics' and the policy's.
@@ -42,6 +49,29 @@ from repho_ros.train.config import ABLATIONS, load_refine_config  # noqa: E402
 
 ROWS = tuple(ABLATIONS)  # the paper's order: naive ... full
 DEFAULT_CLIPS = "lift_box:0,carry_box:0,push_box:0,sit_stool:0,turn_ball:0"
+#: The hard suite's first generator seed: kind ``KINDS[i]`` is generated (and noised) with seed 1100 + i.
+HARD_FIRST_SEED = 1100
+SUITES = ("default", "hard")
+
+
+def suite_clips(suite: str) -> str:
+    """The ``--clips`` text of a suite (:data:`SUITES`)."""
+    from repho_ros.synth import KINDS
+
+    return DEFAULT_CLIPS if suite == "default" else ",".join(f"{k}:{HARD_FIRST_SEED + i}" for i, k in enumerate(KINDS))
+
+
+def suite_clip(kind: str, seed: int, suite: str):
+    """(gt, noisy) of a clip of ``suite``: ``generate(kind, seed)`` and its noisy copy with the suite's noise
+    profile, noise seed = ``seed``."""
+    if suite == "default":
+        return bundled_clip(kind, seed)
+    from repho_ros.synth import NoiseConfig, apply_noise, generate
+
+    gt = generate(kind, seed)
+    return gt, apply_noise(gt, NoiseConfig.hard(), seed)
+
+
 ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
 
 
@@ -66,10 +96,12 @@ def clip_name(kind: str, seed: int) -> str:
     return f"{kind}_{seed}"
 
 
-def cell_dir(out: str, row: str, kind: str, clip_seed: int, seed: int, refine_input: str = "noisy") -> str:
-    """A cell's folder; a ground-truth cell's clip folder ends in ``_gt`` so that it never resumes, or
-    is taken for, the noisy file's cell in the same ``--out``."""
-    clip = clip_name(kind, clip_seed) + ("_gt" if refine_input == "gt" else "")
+def cell_dir(
+    out: str, row: str, kind: str, clip_seed: int, seed: int, refine_input: str = "noisy", suite: str = "default"
+) -> str:
+    """A cell's folder; a ground-truth cell's clip folder ends in ``_gt`` and a hard noisy file's in ``_hard``,
+    so that no cell resumes, or is taken for, another input's cell in the same ``--out``."""
+    clip = clip_name(kind, clip_seed) + ("_gt" if refine_input == "gt" else "_hard" if suite == "hard" else "")
     return os.path.join(out, row, clip, f"seed{seed}")
 
 
@@ -87,7 +119,7 @@ def run_cell(args) -> int:
     kind, clip_seed = parse_clips(args.cell_clip)[0]
     d = args.cell_dir
     os.makedirs(d, exist_ok=True)
-    gt, noisy = bundled_clip(kind, clip_seed)
+    gt, noisy = suite_clip(kind, clip_seed, args.suite)
     source = gt if args.refine_input == "gt" else noisy  # the sequence this cell refines
     over = {
         "refine": {
@@ -141,6 +173,7 @@ def run_cell(args) -> int:
         "target": args.target,
         "overrides": list(args.set),
         "refine_input": args.refine_input,
+        "suite": args.suite,
         "method": {  # what the row and the overrides resolved to
             "dual": cfg.dual,
             "direction_split": cfg.direction_split,
@@ -160,7 +193,9 @@ def run_cell(args) -> int:
 def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
     """Run the unfinished cells, ``--parallel`` at a time, printing progress with an ETA."""
     todo = [
-        c for c in cells if not os.path.exists(os.path.join(cell_dir(args.out, *c, args.refine_input), "result.json"))
+        c
+        for c in cells
+        if not os.path.exists(os.path.join(cell_dir(args.out, *c, args.refine_input, args.suite), "result.json"))
     ]
     print(
         f"{len(cells)} cells, {len(cells) - len(todo)} already done, {len(todo)} to run, {args.parallel} at a time",
@@ -172,7 +207,7 @@ def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
     while todo or running:
         while todo and len(running) < args.parallel:
             c = todo.pop(0)
-            d = cell_dir(args.out, *c, args.refine_input)
+            d = cell_dir(args.out, *c, args.refine_input, args.suite)
             os.makedirs(d, exist_ok=True)
             cmd = [
                 sys.executable,
@@ -197,6 +232,8 @@ def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
                 "1" if args.parallel > 1 else "2",
                 "--refine-input",
                 args.refine_input,
+                "--suite",
+                args.suite,
             ]
             for item in args.set:
                 cmd += ["--set", item]
@@ -227,10 +264,31 @@ def run_cells(args, cells: list[tuple[str, str, int, int]]) -> None:
 def load_results(args, cells) -> list[dict]:
     out = []
     for c in cells:
-        path = os.path.join(cell_dir(args.out, *c, args.refine_input), "result.json")
+        path = os.path.join(cell_dir(args.out, *c, args.refine_input, args.suite), "result.json")
         if os.path.exists(path):
             with open(path) as fh:
                 out.append(json.load(fh))
+    return out
+
+
+def interaction_audit(results: list[dict]) -> list[str]:
+    """One line per cell whose output counts as a success (SR-F >= 0.5) while it keeps the interaction on
+    fewer than 95 % of its interaction frames (IntKeep), or whose ContRate-h is below its clip's input's."""
+    from repho_ros.metrics import MetricTotals
+
+    with_input = [c for c in results if "input" in c["totals"]]
+    contrate_in = {c["clip"]: MetricTotals(**c["totals"]["input"]).result()["ContRate-h"] for c in with_input}
+    out = []
+    for c in results:
+        got = MetricTotals(**c["totals"]["output"]).result()
+        keep, rate, rate_in = got["IntKeep"], got["ContRate-h"], contrate_in.get(c["clip"])
+        why = []
+        if c["SR-F"] >= 0.5 and keep is not None and keep < 0.95:
+            why.append(f"IntKeep {keep:.2f} at SR-F {c['SR-F']:.2f}")
+        if rate is not None and rate_in is not None and rate < rate_in:
+            why.append(f"ContRate-h {rate:.2f} < input {rate_in:.2f}")
+        if why:
+            out.append(f"{c['row']} / {c['clip']} / seed{c['seed']}: " + "; ".join(why))
     return out
 
 
@@ -261,7 +319,7 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
             pooled[r] = sum(tots[1:], tots[0])
     inputs = [MetricTotals(**c["totals"]["input"]) for c in results if "input" in c["totals"]]
     if inputs:
-        label = "ground-truth input" if args.refine_input == "gt" else "noisy input"
+        label = "ground-truth input" if args.refine_input == "gt" else f"noisy input ({args.suite} suite)"
         pooled = {label: sum(inputs[1:], inputs[0]), **pooled}
     table1 = [(name, t.result()) for name, t in pooled.items()]
     reach = {}
@@ -276,7 +334,8 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
         }
     n_seeds = len({c["seed"] for c in results})
     print(
-        f"\nTable 3: refined-output SR-B / SR-F, mean over {len(clips)} clips x {n_seeds} training seed(s), "
+        f"\nTable 3 ({args.suite} suite): refined-output SR-B / SR-F, mean over {len(clips)} clips x {n_seeds} "
+        f"training seed(s), "
         f"{args.samples} samples per cell\n"
     )
     print(markdown_table(table3, ("SR-B", "SR-F", "IntKeep")))
@@ -289,6 +348,13 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
     for r, v in reach.items():
         mean = "-" if v["mean_samples"] is None else f"{v['mean_samples']:.0f}"
         print(f"| {r} | {v['reached']}/{v['cells']} | {mean} |")
+    flagged = interaction_audit(results)
+    print(
+        f"\ninteraction audit: {len(flagged)} output(s) with SR-F >= 0.5 and IntKeep < 0.95, "
+        "or ContRate-h below the input's"
+    )
+    for line in flagged:
+        print(f"  {line}")
     tables = {
         "table3": [(n, v, info.get(n, {})) for n, v in table3],
         "table3_per_clip": [(n, v, {"sequences": len(cells_of(*n.split(" / ")))}) for n, v in per_clip],
@@ -300,6 +366,7 @@ def summarise(args, results: list[dict], rows: list[str], clips: list[str]) -> N
     atomic_write(os.path.join(args.out, "results.csv"), csv_text(tables))
     summary = {
         "samples_per_cell": args.samples,
+        "suite": args.suite,
         "preset": args.preset,
         "rows": rows,
         "clips": clips,
@@ -349,7 +416,13 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--samples", type=int, default=300_000, help="sample budget of every cell")
     ap.add_argument("--rows", default=",".join(ROWS), help="ablation rows (repho_ros.train.config.ABLATIONS)")
-    ap.add_argument("--clips", default=DEFAULT_CLIPS, help="KIND:NOISE_SEED,... (synthetic kinds, default noise)")
+    ap.add_argument(
+        "--suite",
+        choices=SUITES,
+        default="default",
+        help="default: 5 kinds at seed 0, default noise; hard: the 12 kinds at held-out seeds 1100-1111, hard noise",
+    )
+    ap.add_argument("--clips", default=None, help="KIND:SEED,... in place of the suite's clips (its noise kept)")
     ap.add_argument("--seeds", default="0", help="training seeds, comma-separated")
     ap.add_argument("--preset", default="cpu", help="refine preset (config/refine.yaml) the rows are applied to")
     ap.add_argument("--parallel", type=int, default=2, help="cells run side by side (one physics thread each)")
@@ -382,7 +455,7 @@ def main() -> int:
         unknown = [r for r in rows if r not in ABLATIONS]
         if unknown:
             raise InputError("--rows", f"unknown rows {unknown}; known: {list(ROWS)}")
-        clips = parse_clips(args.clips)
+        clips = parse_clips(args.clips or suite_clips(args.suite))
         seeds = [int(s) for s in args.seeds.split(",") if s]
         if args.samples <= 0 or args.parallel < 1:
             raise InputError("--samples/--parallel", "must be positive")

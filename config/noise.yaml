@@ -44,3 +44,20 @@
       # dropped frames (marked invalid, holding the last valid values)
       dropout_rate: 0.03
       dropout_mean_frames: 3.0
+      # reconstruction failure events (repho_ros/synth/events.py, docs/SYNTH.md): off here (rate 0); the
+      # hard profile (NoiseConfig.hard(), `repho synth --noise-profile hard`) sets the four rates. A file
+      # given with --noise-config replaces the profile's value of every field it sets, rates included
+      flip_rate_hz: 0.0
+      flip_duration_s: [0.3, 1.0]
+      flip_jump_rad: 1.0
+      flip_jump_m: 0.05
+      flip_symmetry_tol: 0.02
+      held_drift_rate_hz: 0.0
+      held_drift_m: [0.10, 0.20]
+      held_drift_duration_s: [1.0, 2.0]
+      held_drift_ramp_s: 0.25
+      depth_jump_rate_hz: 0.0
+      depth_jump_m: [0.10, 0.20]
+      depth_jump_duration_s: [0.5, 1.5]
+      missing_rate_hz: 0.0
+      missing_duration_s: [0.3, 1.0]

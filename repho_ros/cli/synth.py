@@ -1,6 +1,7 @@
 """``repho synth``: write a synthetic ground-truth interaction and a noisy reconstruction of it.
 
-``repho synth --kind KIND --seed N --out DIR [--format repho|vistracker|behave] [--noise-config YAML]``
+``repho synth --kind KIND --seed N --out DIR [--format repho|vistracker|behave] [--noise-profile default|hard]
+[--noise-config YAML]``
 writes ``DIR/gt.npz`` and ``DIR/noisy.npz`` (project format), or with ``--format vistracker`` /
 ``behave`` the real formats in the sequence's camera frame under ``DIR/gt/`` and ``DIR/noisy/``
 (pickle or npz files plus the object template), so loaders are exercised on real-format files.
@@ -8,7 +9,9 @@ writes ``DIR/gt.npz`` and ``DIR/noisy.npz`` (project format), or with ``--format
 then the long ones (``repho_ros.synth.long_kinds``).
 
 The noise YAML is a mapping of :class:`repho_ros.synth.NoiseConfig` fields (optionally under
-``ros__parameters``, or ``/synth: {ros__parameters: {noise: {...}}}``); unknown keys are an error.
+``ros__parameters``, or ``/synth: {ros__parameters: {noise: {...}}}``); unknown keys are an error. Its
+fields override those of the noise profile (``default``: the calibrated noise; ``hard``: the same with
+the reconstruction failure events on, ``NoiseConfig.hard()``).
 """
 
 from __future__ import annotations
@@ -30,24 +33,38 @@ def add_parser(sub) -> None:
     p.add_argument("--noise-seed", type=int, default=None, help="seed of the noise (default: --seed)")
     p.add_argument("--out", help="output folder")
     p.add_argument("--format", choices=FORMATS, default="repho", help="file format (default: repho .npz)")
-    p.add_argument("--noise-config", default=None, help="YAML with NoiseConfig fields (default magnitudes otherwise)")
+    p.add_argument(
+        "--noise-profile",
+        default="default",
+        choices=("default", "hard"),
+        help="noise profile: default (calibrated) or hard (plus reconstruction failure events)",
+    )
+    p.add_argument("--noise-config", default=None, help="YAML with NoiseConfig fields (override the profile's)")
     p.set_defaults(func=run)
 
 
-def load_noise_config(path: str | None):
-    """:class:`NoiseConfig` from a YAML file (flat, ``ros__parameters`` or ``/synth`` -> ``noise``)."""
+def load_noise_config(path: str | None, profile: str = "default"):
+    """:class:`NoiseConfig` of the named ``profile`` (``synth.noise.PROFILES``) with the fields a YAML file sets
+    (flat, ``ros__parameters`` or ``/synth`` -> ``noise``) in place of the profile's."""
+    import dataclasses
+
     from repho_ros.config import from_dict, read_yaml_mapping
     from repho_ros.synth import NoiseConfig
+    from repho_ros.synth.noise import PROFILES
 
+    if profile not in PROFILES:
+        raise InputError("noise profile", f"unknown profile {profile!r}; known: {', '.join(PROFILES)}")
+    base = PROFILES[profile]()
     if path is None:
-        return NoiseConfig()
+        return base
     data = read_yaml_mapping(path)
     for key in ("/synth", "synth"):
         if isinstance(data.get(key), dict):
             data = data[key]
     data = data.get("ros__parameters", data)
     data = data.get("noise", data) if isinstance(data.get("noise"), dict) else data
-    return from_dict(NoiseConfig, data, str(path))
+    loaded = from_dict(NoiseConfig, data, str(path))
+    return dataclasses.replace(base, **{k: getattr(loaded, k) for k in data})
 
 
 def run(args) -> int:
@@ -69,7 +86,7 @@ def run(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(out, "exists and is not a folder", "--out")
-    noise_cfg = load_noise_config(args.noise_config)
+    noise_cfg = load_noise_config(args.noise_config, args.noise_profile)
     gt = generate(args.kind, args.seed)
     noise_seed = args.seed if args.noise_seed is None else args.noise_seed
     noisy = apply_noise(gt, noise_cfg, np.random.default_rng([noise_seed, 20260]))

@@ -21,7 +21,10 @@ values unchanged):
   half of the GT contact frames); a correlated part shared by both hands sometimes sends the hands
   into the object instead;
 - the object sinking into / floating above the floor while it rests there;
-- dropped frames: marked invalid, holding the last valid values.
+- dropped frames: marked invalid, holding the last valid values;
+- reconstruction failure events (``events.py``, off by default; :meth:`NoiseConfig.hard` turns them on):
+  the object's pose flips (180 deg for a symmetric object) while a hand occludes it, a held object
+  drifts 10-20 cm away from the hands, the person's depth jumps, runs of frames go missing.
 
 The camera is ``gt.meta["camera_from_world"]`` when present (the generator stores one), else one is
 drawn from ``rng`` and stored in the output's meta.
@@ -41,6 +44,7 @@ from repho_ros.data.sequence import HOISequence, hold_invalid_frames
 from repho_ros.errors import InputError
 from repho_ros.synth.camera import CameraConfig, camera_centre, make_camera
 from repho_ros.synth.contacts import CONTACT_THRESHOLD_M, hand_object_distance, object_lowest_z, object_sdf
+from repho_ros.synth.events import EVENT_RATES, apply_events, check_events
 
 NOISE_TAG = "repho-noise-1"
 
@@ -95,12 +99,34 @@ class NoiseConfig:
     floor_cutoff_hz: float = doc_field(0.3, "low-pass cutoff of the floor offset [Hz]")
     dropout_rate: float = doc_field(0.03, "chance per frame that a run of dropped frames starts")
     dropout_mean_frames: float = doc_field(3.0, "mean length of a run of dropped frames [frames]")
+    # Reconstruction failure events (events.py): off by default, on in NoiseConfig.hard().
+    flip_rate_hz: float = doc_field(0.0, "object pose flips per second of GT hand contact (0 = off) [1/s]")
+    flip_duration_s: tuple = doc_field((0.3, 1.0), "range of a pose flip's length [s]")
+    flip_jump_rad: float = doc_field(1.0, "turn of an object without a 180 deg symmetry in a pose flip [rad]")
+    flip_jump_m: float = doc_field(0.05, "shift of an object without a 180 deg symmetry in a pose flip [m]")
+    flip_symmetry_tol: float = doc_field(
+        0.02, "a 180 deg turn is a symmetry when every vertex lands this close to the surface [x largest extent]"
+    )
+    held_drift_rate_hz: float = doc_field(0.0, "held-object drifts per second of GT holding (0 = off) [1/s]")
+    held_drift_m: tuple = doc_field((0.10, 0.20), "range of a held object's drift away from the person [m]")
+    held_drift_duration_s: tuple = doc_field((1.0, 2.0), "range of a held-object drift's length [s]")
+    held_drift_ramp_s: float = doc_field(0.25, "time a held-object drift takes to build up and to go back [s]")
+    depth_jump_rate_hz: float = doc_field(0.0, "person depth jumps per second (0 = off) [1/s]")
+    depth_jump_m: tuple = doc_field((0.10, 0.20), "range of a person depth jump along the camera ray [m]")
+    depth_jump_duration_s: tuple = doc_field((0.5, 1.5), "range of a person depth jump's length [s]")
+    missing_rate_hz: float = doc_field(0.0, "runs of missing frames per second (0 = off) [1/s]")
+    missing_duration_s: tuple = doc_field((0.3, 1.0), "range of a run of missing frames' length [s]")
     camera: CameraConfig = doc_field(CameraConfig, "camera drawn when the input has none")
 
     @staticmethod
     def zero() -> NoiseConfig:
         """Every effect off."""
         return NoiseConfig(**{k: 0.0 for k in ZERO_FIELDS})
+
+    @staticmethod
+    def hard() -> NoiseConfig:
+        """The calibrated defaults with the reconstruction failure events on (:data:`HARD_EVENTS`)."""
+        return NoiseConfig(**HARD_EVENTS)
 
 
 #: The magnitude fields (what :meth:`NoiseConfig.zero` sets to 0).
@@ -120,7 +146,13 @@ ZERO_FIELDS = (
     "arm_miss_std_m",
     "floor_offset_m",
     "dropout_rate",
+    *EVENT_RATES,
 )
+
+#: The rates :meth:`NoiseConfig.hard` sets (docs/SYNTH.md, "Reconstruction failure events").
+HARD_EVENTS = {"flip_rate_hz": 0.25, "held_drift_rate_hz": 0.3, "depth_jump_rate_hz": 0.1, "missing_rate_hz": 0.1}
+#: Named noise profiles (``repho synth --noise-profile``, ``bench/calibrate_noise.py --profile``).
+PROFILES = {"default": NoiseConfig, "hard": NoiseConfig.hard}
 
 
 def smooth_noise(rng: np.random.Generator, shape: tuple, std: float, cutoff_hz: float, fps: float) -> np.ndarray:
@@ -281,6 +313,7 @@ def apply_noise(
     for key in ZERO_FIELDS:
         if not np.isfinite(getattr(cfg, key)) or getattr(cfg, key) < 0:
             raise InputError("NoiseConfig", f"magnitude must be a finite number >= 0, got {getattr(cfg, key)}", key)
+    check_events(cfg)
     if not 0.0 <= cfg.obj_depth_touch_factor <= 1.0:
         raise InputError(
             "NoiseConfig", f"must be in [0, 1], got {cfg.obj_depth_touch_factor}", "obj_depth_touch_factor"
@@ -349,6 +382,8 @@ def apply_noise(
         _arm_miss(out, gt, touch(), cfg, rng)
     if cfg.dropout_rate > 0:
         _dropouts(out, cfg, rng)
+    events = apply_events(out, gt, cam, touch, cfg, rng)
+    if cfg.dropout_rate > 0 or any(e["kind"] == "missing" for e in events):
         hold_invalid_frames(out)
     out.name = f"{gt.name}_noisy"
     out.meta = dict(gt.meta)
@@ -358,6 +393,7 @@ def apply_noise(
             "noise_config": asdict(cfg),
             "camera_from_world": cam.tolist(),
             "occlusions": occl,
+            "events": events,
             "source": gt.name,
         }
     )
