@@ -73,8 +73,14 @@ class FrameFollower:
 
     @property
     def ended(self) -> bool:
-        """The end signal arrived, or every frame of the info did."""
-        return self.assembler.end is not None or (self.ready and self.last == self.info["num_frames"] - 1)
+        """The last frame of the info was delivered (after a lost frame: see :attr:`end_signalled`)."""
+        return self.ready and self.last == self.info["num_frames"] - 1
+
+    @property
+    def end_signalled(self) -> bool:
+        """The end signal arrived (frames sent before it may still be on their way: the reader's
+        callbacks do not keep the order of messages across topics)."""
+        return self.assembler.end is not None
 
     def add(self, topic_name: str, data: bytes) -> tuple[list[KinematicFrame], list[InputError]]:
         """One message; returns the frames it completes and the problems it shows (module doc)."""

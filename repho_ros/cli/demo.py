@@ -26,6 +26,12 @@ def add_parser(sub) -> None:
     p.add_argument("--minutes", type=float, default=DEMO_MINUTES, help="training budget of each tracker")
     p.add_argument("--source", default=None, help="another bag or sequence file instead of bags/lift_box.mcap")
     p.add_argument("--method", default=None, help="Table 3 row or preset instead of config/graph.yaml's")
+    p.add_argument(
+        "--live",
+        action="store_true",
+        help="replay in real time; the forward tracker publishes each frame simulated at once on /repho/live "
+        "(recorded too), then trains as usual",
+    )
     p.add_argument("--no-video", action="store_true", help="skip before_after.mp4")
     p.set_defaults(func=run)
 
@@ -43,6 +49,8 @@ def run(args) -> int:
         argv += ["--source", args.source]
     if args.method:
         argv += ["--method", args.method]
+    if args.live:
+        argv.append("--live")
     code = graph_main(argv)
     if code != 0 or args.no_video:
         return code

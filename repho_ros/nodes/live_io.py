@@ -5,14 +5,15 @@ message to :class:`msg_adapters.live.FrameFollower`, steps a :class:`repho_ros.t
 with every frame it completes and publishes each simulated frame under ``live_namespace`` with
 :class:`msg_adapters.live.LiveEncoder` (the layout of ``/repho/refined``, revision 0, the input frame's
 stamps). The tracker is built when the input's ``sequence_info`` and ``object_mesh`` are in. At the
-input's end (its end signal, or its last frame) the frames still pending are simulated and published,
+input's end (its last frame) the frames still pending are simulated and published,
 then the end signal (revision 0, ``final: false``), one summary line (frames, compute per frame,
 input stamp -> publish latency), and the received sequence goes to ``on_complete``: the offline
 training, whose revisions 1, 2, ... replace the live frames on ``output_namespace``.
 
 A bad stream keeps the node alive: each problem is one error line naming the topic (see
 ``msg_adapters/live.py``); when the input stops for ``frame_timeout_s``, the pending frames are
-published and the node waits for more.
+published and the node waits for more; after an end signal whose sequence lost frames, it ends once
+no frame has come for ``END_QUIET_S``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,10 @@ from repho_ros.errors import InputError
 from repho_ros.nodes.common import message_class, qos_for, reader_qos
 from repho_ros.train.config import load_refine_config
 from repho_ros.train.live import LiveTracker  # the simulation's imports now, not when the first frame waits
+
+#: After the input's end signal, the relay ends once no frame has come for this long [s] (its last frame
+#: normally ends it first).
+END_QUIET_S = 1.0
 
 
 class LiveRelay:
@@ -149,9 +154,13 @@ class LiveRelay:
                 self.node.get_logger().info(f"live: frame {f.frame} invalid ({f.failed_by}); re-initialised there")
 
     def _check_stall(self) -> None:
-        if self.done or self.tracker is None or self._last_rx is None or self._stalled:
+        if self.done or self.tracker is None or self._last_rx is None:
             return
-        if time.monotonic() - self._last_rx > self.cfg.frame_timeout_s:
+        quiet_s = time.monotonic() - self._last_rx
+        if self.follower.end_signalled and quiet_s > END_QUIET_S:  # frames were lost before the end signal
+            self._finish()
+            return
+        if not self._stalled and quiet_s > self.cfg.frame_timeout_s:
             self._stalled = True
             self._publish(self.tracker.finish())
             self.node.get_logger().error(
