@@ -54,6 +54,8 @@ class BatchOptions:
         inputs: the input options (``--object-dir`` for every input and ground truth instead of the nearest
             ``objects/`` folder, ``--namespace`` of bags, the world frame of camera-frame inputs and ground
             truths ``--up/--floor/--extrinsics``; None each: found or estimated per sequence).
+        windows: ``{"window_s", "no_windows"}`` (``--window-s`` / ``--no-windows``, ``batch/windowed.py``), or
+            None: sequences longer than the preset's ``refine.windows.auto_above_s`` are refined in windows.
     """
 
     out_dir: Path
@@ -64,6 +66,7 @@ class BatchOptions:
     address: str | None = None
     retries: int = 2
     inputs: InputOptions = field(default_factory=lambda: InputOptions(namespace=None))
+    windows: dict | None = None
 
 
 def error_line(exc: BaseException) -> str:
@@ -228,7 +231,8 @@ def run_batch(inputs: list[str], opts: BatchOptions, echo=None) -> int:
     gt_index = ground_truth_index(opts.gt_root, opts.inputs.object_dir) if opts.gt_root else {}
     t_start = time.monotonic()
     with OutputLock(out_dir):
-        manifest = Manifest(out_dir, opts.settings.as_dict())
+        windows = {"windows": opts.windows} if opts.windows else {}  # batches without the options still match
+        manifest = Manifest(out_dir, opts.settings.as_dict() | windows)
         for u in units:
             manifest.add(u.name, u.path, u.kind)
         todo = [u for u in units if not _finished(out_dir, u.name, manifest.sequences[u.name])]
@@ -362,7 +366,7 @@ def _schedule(todo, opts, c, manifest, out_dir, gt_index, echo, workers, preinit
                 (seq_dir / stale).unlink(missing_ok=True)
             ref = remote.options(
                 num_cpus=c, max_retries=int(opts.retries), retry_exceptions=False, name=f"refine {unit.name}"
-            ).remote(seq, gt, opts.settings, c, str(seq_dir), stop_flag)
+            ).remote(seq, gt, opts.settings, c, str(seq_dir), stop_flag, opts.windows)
             running[ref] = (unit, gt_unit, time.monotonic())
             manifest.set(unit.name, state="running", error=None, attempts=entry.get("attempts", 0) + 1)
             progress.last_line = 0.0  # a line after this round of submissions

@@ -102,7 +102,9 @@ def run_dir_of(seq_dir: str | os.PathLike) -> Path:
     return Path(seq_dir) / RUN_DIR_NAME
 
 
-def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str, stop_flag=None) -> dict:
+def refine_task(
+    seq, gt, settings: RefineSettings, threads: int, seq_dir: str, stop_flag=None, windows: dict | None = None
+) -> dict:
     """Refine ``seq`` with ``settings`` using ``threads`` cores; resume if ``seq_dir/run`` has a checkpoint.
 
     Args:
@@ -115,6 +117,9 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str, s
             ``progress.json`` (rewritten every iteration; the driver's ETA reads it).
         stop_flag: a :class:`StopFlag` actor handle or None; once it is set, training ends after the
             current iteration and the result is the best output so far (``repho refine``'s stop).
+        windows: ``{"window_s": S or None, "no_windows": bool}`` (``--window-s`` / ``--no-windows``); a sequence
+            longer than the preset's ``refine.windows.auto_above_s`` is refined in windows, each a Ray task of
+            its own (``batch/windowed.py``), unless ``no_windows``.
     Returns:
         ``{"refined": HOISequence, "result": {"SR-B", "SR-F", "valid_fraction"}, "wall_s": s,
         "resumed": bool, "metrics": sequence totals or None, "metrics_error": one line or None,
@@ -168,18 +173,35 @@ def refine_task(seq, gt, settings: RefineSettings, threads: int, seq_dir: str, s
             overrides["refine"]["update_threads"] = int(threads)
             overrides["env"] = {"num_threads": int(threads)}
             cfg, env_cfg = load_refine_config(settings.preset, settings.config, settings.ablation, overrides)
-            refined, result = refine_run(
-                seq,
-                cfg,
-                env_cfg,
-                run_dir,
-                settings.seed,
-                resume,
-                title=f"{seq.name} ({settings.ablation})",
-                log=log,
-                on_iteration=report,
-                stop_event=stop,
-            )
+            from repho_ros.train.windows import use_windows
+
+            win = windows or {}
+            if use_windows(seq, cfg.windows, win.get("window_s"), bool(win.get("no_windows"))):
+                from repho_ros.batch.windowed import FlagEvent, refine_windowed
+
+                refined, result = refine_windowed(
+                    seq,
+                    settings,
+                    run_dir,
+                    cfg.windows,
+                    window_s=win.get("window_s"),
+                    resume=True,
+                    log=log,
+                    stop_event=FlagEvent(stop_flag),
+                )
+            else:
+                refined, result = refine_run(
+                    seq,
+                    cfg,
+                    env_cfg,
+                    run_dir,
+                    settings.seed,
+                    resume,
+                    title=f"{seq.name} ({settings.ablation})",
+                    log=log,
+                    on_iteration=report,
+                    stop_event=stop,
+                )
             stopped = None
             if result["stopped"]:
                 stopped = {"iteration": result["stopped_at_iteration"], "resume_iteration": result["resume_iteration"]}

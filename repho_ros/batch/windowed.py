@@ -43,6 +43,20 @@ PROGRESS_INTERVAL_S = 30.0
 POLL_S = 0.5
 
 
+class FlagEvent:
+    """A stop event read from a batch's :class:`StopFlag` actor (``is_set()`` asks it; once set, stays set)."""
+
+    def __init__(self, flag):
+        self.flag, self._set = flag, False
+
+    def is_set(self) -> bool:
+        if not self._set and self.flag is not None:
+            from repho_ros.batch.task import stop_requested
+
+            self._set = stop_requested(self.flag) is not None
+        return self._set
+
+
 def window_dir(run_dir: Path, k: int) -> Path:
     return Path(run_dir) / WINDOWS_DIR / f"w{k:02d}"
 
@@ -339,4 +353,5 @@ def refine_windowed(
     refined, result = stitch_windows(seq, hoi_model, reference, plan, windows, settings, run_dir)
     result["train_wall_s"], result["stitch_wall_s"] = train_s, time.monotonic() - t0 - train_s
     result["stopped"] = any(w is None or w["stopped"] for w in windows)
+    result["stopped_at_iteration"], result["resume_iteration"] = refined.meta["iterations"], 0  # per window
     return refined, result

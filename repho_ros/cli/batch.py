@@ -53,6 +53,9 @@ def add_parser(sub) -> None:
     p.add_argument("--cpus-per-sequence", type=int, default=1, help="CPUs each sequence reserves and uses")
     p.add_argument("--address", default=None, help="join this Ray cluster (host:port) instead of starting Ray here")
     p.add_argument("--retries", type=int, default=2, help="attempts after a worker process dies")
+    from repho_ros.cli.refine_windows import add_window_choice
+
+    add_window_choice(p)
     from repho_ros.cli.inputs import add_input_arguments
 
     inputs = [
@@ -95,6 +98,9 @@ def run(args) -> int:
         args.address,
         args.retries,
         inputs=InputOptions.from_args(args),
+        windows={"window_s": args.window_s, "no_windows": args.no_windows}
+        if args.window_s or args.no_windows
+        else None,
     )
     try:
         return run_batch(args.inputs, opts)

@@ -15,7 +15,8 @@ from pathlib import Path
 from repho_ros.errors import InputError
 
 
-def add_window_arguments(p) -> None:
+def add_window_choice(p):
+    """``--window-s`` / ``--no-windows`` (``repho refine``, ``repho batch``); returns their argument group."""
     g = p.add_argument_group("long sequences (windows)")
     how = g.add_mutually_exclusive_group()
     how.add_argument(
@@ -26,6 +27,12 @@ def add_window_arguments(p) -> None:
         "automatic above the preset's refine.windows.auto_above_s)",
     )
     how.add_argument("--no-windows", action="store_true", help="one policy for the whole sequence, however long")
+    return g
+
+
+def add_window_arguments(p) -> None:
+    """``repho refine``'s window options: :func:`add_window_choice`, ``--address`` and ``--workers``."""
+    g = add_window_choice(p)
     g.add_argument("--address", default=None, help="Ray cluster for the windows' tasks (default: a local instance)")
     g.add_argument("--workers", type=int, default=None, help="windows trained at once (default: CPUs // C)")
 
