@@ -135,3 +135,13 @@ def test_no_state_jump_at_a_switch_frame(stitched):
     # A restart from window 1's reference at the switch would jump the pelvis farther than any step does.
     root_step = np.linalg.norm(np.diff(q[: end + 1, :3], axis=0), axis=1)
     assert np.linalg.norm(q[s, :3] - ref1.qpos[s - 10, :3]) > root_step.max()
+
+
+def test_refine_refuses_a_bad_window_length(tmp_path, capsys):
+    from repho_ros.cli.main import main
+    from repho_ros.data.io_repho import save_sequence
+
+    path = save_sequence(standing(240, (0, 1)), tmp_path / "in.npz")
+    assert main(["refine", str(path), "--out", str(tmp_path / "o.npz"), "--preset", "test", "--window-s", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--window-s" in err[0] and "must be > 0" in err[0]
