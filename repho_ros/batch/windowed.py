@@ -177,7 +177,7 @@ def train_windows(
     try:
         if address and not wcfg.workers:
             workers = max(1, int(ray.cluster_resources().get("CPU", c)) // c)
-        remote = ray.remote(window_task)
+        remote = ray.remote(max_calls=1)(window_task)  # a fresh worker per window: its memory ends with it
         flag = ray.remote(num_cpus=0)(StopFlag).remote()
         results: list[dict | None] = [None] * plan.count
         queue = []
@@ -192,7 +192,7 @@ def train_windows(
             f"windows: {plan.count} of {np.mean(plan.lengths_s(seq.fps)):.1f} s on average, "
             f"{plan.count - len(queue)} already trained, {workers} at a time, {c} CPU(s) each"
         )
-        running, durations, last_line, flagged = {}, [], 0.0, False
+        running, durations, last_line, flagged = {}, [], time.monotonic(), False
         while queue or running:
             while queue and len(running) < workers and not (stop_event is not None and stop_event.is_set()):
                 k = queue.pop(0)
@@ -208,6 +208,11 @@ def train_windows(
                 running[ref] = (k, time.monotonic())
             if not running:
                 break
+            if time.monotonic() - last_line >= PROGRESS_INTERVAL_S:  # after the submissions: counts are current
+                finished = sum(r is not None for r in results)
+                eta = _eta_s(running, durations, len(queue), workers, run_dir)
+                log(f"windows: {finished}/{plan.count} done, {len(running)} running, ETA {_fmt_s(eta)}")
+                last_line = time.monotonic()
             if stop_event is not None and stop_event.is_set() and not flagged:
                 flag.set.remote("stop")
                 flagged = True
@@ -225,11 +230,8 @@ def train_windows(
                     f"windows: w{k:02d} {'stopped' if out['stopped'] else 'done'}: SR-F {r['SR-F']:.2f} on its "
                     f"own frames, {out['samples']} samples, {_fmt_s(out['wall_s'])}, peak {out['peak_rss_mb']:.0f} MB"
                 )
-            if ready or time.monotonic() - last_line >= PROGRESS_INTERVAL_S:
-                finished = sum(r is not None for r in results)
-                eta = _eta_s(running, durations, len(queue), workers, run_dir)
-                log(f"windows: {finished}/{plan.count} done, {len(running)} running, ETA {_fmt_s(eta)}")
-                last_line = time.monotonic()
+            if ready:
+                last_line = 0.0  # a progress line once the next windows are submitted
         return results
     finally:
         if owned:
