@@ -1,17 +1,17 @@
 """Long sequences: windowed against whole-sequence refinement, against sequence length.
 
-For each length (10 / 20 / 40 / 60 s by default) the noisy copy of a long synthetic clip (``--kind``,
-generator ``--seed``, noise seed = seed, as the corpus makes its noisy copies) is cut to its first L seconds
-(a clip shorter than L is used whole; its true length is recorded) and refined twice with ``repho refine`` at
-the same total budget, ``--samples-per-s`` x L samples: in windows (``--window-s``, default the preset's) and as
-one sequence (``--no-windows``). Every run is a subprocess whose whole process tree (the command, its Ray
-instance and workers) is sampled for resident memory every 0.5 s. Per run the JSON has: the length, the mode,
-samples, wall time, samples per wall-clock second, the peak resident memory of the tree [MB], SR-B, SR-F, the
-valid-frame share, and the Table 1 metrics (``repho_ros.metrics.evaluate``) of the input and the output, each on
-its own valid frames; windowed runs add each window's samples, wall time and peak memory.
+For each length (10 / 20 / 40 / 60 s by default) the noisy copy of a long synthetic clip (``--kind``, generator
+``--seed``, noise seed = seed, as the corpus makes its noisy copies) is cut to its first L seconds (a clip shorter
+than L is used whole; its true length is recorded) and refined twice with ``repho refine`` at the same total budget,
+``--samples-per-s`` x L samples: in windows (``--window-s``, default the preset's, also below the automatic
+threshold) and as one sequence (``--no-windows``). Every run is a subprocess whose whole process tree (the command,
+its Ray instance and workers) is sampled for resident memory every 0.5 s. Per run the JSON has: the length, the
+mode, samples, wall time, samples per wall-clock second, the peak resident memory of the tree [MB], SR-B, SR-F, the
+valid-frame share, and the Table 1 metrics (``repho_ros.metrics.evaluate``) of the input and the output, each on its
+own valid frames; windowed runs add each window's samples, wall time and peak memory.
 
-``--address HOST:PORT`` runs the windowed refinements on that Ray cluster (e.g. two local workers started with
-``ray start --head --num-cpus 2``); without it each starts a local instance with ``--workers`` workers.
+``--address HOST:PORT`` runs the windowed refinements on that Ray cluster (e.g. two local workers started with ``ray
+start --head --num-cpus 2``); without it each starts a local instance with ``--workers`` workers.
 
     python bench/long.py --kind long_carry_cycles --seed 1200 --lengths 10 20 40 60 --samples-per-s 2000 \\
         --out out/bench_long.json
@@ -110,6 +110,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="out/bench_long.json")
     args = ap.parse_args(argv)
     work = Path(args.work)
+    from repho_ros.train.config import load_refine_config
+
+    window_s = args.window_s or load_refine_config(args.preset)[0].windows.window_s
     rows = []
     for length in args.lengths:
         folder = work / f"{args.kind}_{args.seed}_{int(length)}s"
@@ -122,7 +125,7 @@ def main(argv=None) -> int:
             if mode == "whole":
                 cmd += ["--no-windows"]
             else:
-                cmd += ["--window-s", str(args.window_s)] if args.window_s else []
+                cmd += ["--window-s", str(window_s)]  # also below the automatic threshold
                 cmd += ["--workers", str(args.workers)] if args.workers else []
                 cmd += ["--address", args.address] if args.address else []
             run = run_measured(cmd, folder / f"{mode}.log", 60.0 * args.timeout_min)
@@ -136,7 +139,7 @@ def main(argv=None) -> int:
                 row["valid_fraction"] = float(np.mean(out.valid))
                 row["refined"] = table1(gt_path, pred)
                 row["input"] = table1(gt_path, noisy_path)
-                if mode == "windowed":
+                if mode == "windowed" and Path(str(pred)[:-4] + ".run", "windows.json").is_file():
                     info = json.loads(Path(str(pred)[:-4] + ".run", "windows.json").read_text())
                     row["plan"] = info["plan"]
                     row["windows"] = [
