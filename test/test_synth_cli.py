@@ -6,12 +6,13 @@ import pytest
 from repho_ros.cli.main import main
 from repho_ros.data.io_repho import load_sequence
 from repho_ros.synth import KINDS
+from repho_ros.synth.long_kinds import LONG_KINDS
 
 
 def test_list_names_the_kinds(capsys):
     assert main(["synth", "--list"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert [line.split(":")[0] for line in out] == list(KINDS)
+    assert [line.split(":")[0] for line in out] == list(KINDS) + list(LONG_KINDS)  # the long kinds last
 
 
 def test_writes_gt_and_noisy_in_the_project_format(tmp_path, capsys):
