@@ -23,8 +23,8 @@ def add_window_choice(p):
         "--window-s",
         type=float,
         default=None,
-        help="refine in windows of about this many seconds (default: "
-        "automatic above the preset's refine.windows.auto_above_s)",
+        help="refine in windows of about this many seconds; not given: in windows above the preset's "
+        "refine.windows.auto_above_s",
     )
     how.add_argument("--no-windows", action="store_true", help="one policy for the whole sequence, however long")
     return g
@@ -33,8 +33,13 @@ def add_window_choice(p):
 def add_window_arguments(p) -> None:
     """``repho refine``'s window options: :func:`add_window_choice`, ``--address`` and ``--workers``."""
     g = add_window_choice(p)
-    g.add_argument("--address", default=None, help="Ray cluster for the windows' tasks (default: a local instance)")
-    g.add_argument("--workers", type=int, default=None, help="windows trained at once (default: CPUs // C)")
+    g.add_argument("--address", default=None, help="Ray cluster for the windows' tasks; not given: a local instance")
+    g.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="windows trained at once; not given: CPUs // refine.windows.cpus_per_window",
+    )
 
 
 def wants_windows(args, seq, cfg) -> bool:
