@@ -123,6 +123,7 @@ def test_checkpoint_layout_round_trips_and_names_the_file_on_a_misfit(seq, tmp_p
         "target_trial",  # None when off; a checkpoint without it resumes with a fresh trial
         "rest_trial",  # the same
         "rest_saved",  # the policies at the start of a rest trial (None when none is kept); absent = None
+        "tracked_streak",  # evaluations in a row with SR-B 1 (the early stop); absent = 0
     }  # fmt: skip
     assert state["format"] == "repho-refiner-1" and list(state["policies"]) == ["forward", "backward"]
     again = Refiner(seq, *_cfgs("full"), seed=0)
