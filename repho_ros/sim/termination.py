@@ -10,6 +10,7 @@ since a box left on the floor stays within InterMimic's 0.5 m mean point error o
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from repho_ros.sim.config import TerminationConfig
 from repho_ros.sim.kinematics import norm_last
@@ -96,8 +97,6 @@ def follow_tolerance_m(obj_pos_m: np.ndarray, held: np.ndarray, fps: float, cfg:
     ``cfg.object_follow_m`` plus :data:`FOLLOW_NOISE_STDS` robust standard deviations (1.4826 x the
     median absolute deviation) of the reference centre's jitter about its 0.1 s Gaussian smoothing over the
     held-up frames, so a noisier reconstruction is given more room. ``obj_pos_m`` (T, 3), ``held`` (T,)."""
-    from scipy.ndimage import gaussian_filter1d
-
     held = np.asarray(held, bool)
     if held.sum() < 3:
         return float(cfg.object_follow_m)
